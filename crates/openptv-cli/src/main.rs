@@ -1,0 +1,36 @@
+//! `openptv`: the command line of openptv-rs. Thin: parses flags, reads files through the
+//! core library's `formats`, calls the core's pipeline functions, reports.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod info;
+
+/// 3D particle tracking velocimetry (liboptv-compatible).
+#[derive(Debug, Parser)]
+#[command(name = "openptv", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print the cameras, image size and frame range of an experiment folder.
+    Info(info::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(a) => info::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! Reading and writing the files of a liboptv / PyPTV experiment folder.
+//!
+//! All I/O of the library lives here; algorithms never touch the filesystem.
+
+pub mod experiment;
+pub mod ori;
+pub mod par;
+pub mod tokens;

@@ -1,0 +1,161 @@
+//! Coordinate transforms on the sensor: pixel <-> metric, and distorted metric <-> flat.
+//!
+//! Frames (liboptv's):
+//! * **pixel**: origin at the top-left image corner, x right, y down; pixel column `j` spans
+//!   `[j, j+1)`.
+//! * **metric**: sensor mm, origin at the image centre, x right, y up.
+//! * **flat**: metric with distortion removed and the principal point `(xh, yh)` subtracted:
+//!   what an ideal pinhole camera at the calibrated pose sees.
+//!
+//! The distortion follows optv 0.3.2 (liboptv's 2025 `trafo.c`), see [`DistortionModel`].
+
+use crate::camera::{AddedPar, Calibration, DistortionModel};
+use crate::params::{Chfield, ControlParams};
+
+/// Pixel (x right, y down) to metric sensor mm (x right, y up), liboptv's `pixel_to_metric`.
+pub fn pixel_to_metric(x_pix: f64, y_pix: f64, cpar: &ControlParams) -> (f64, f64) {
+    let y_p = match cpar.chfield {
+        Chfield::Frame => y_pix,
+        Chfield::Odd => 2.0 * y_pix + 1.0,
+        Chfield::Even => 2.0 * y_pix,
+    };
+    let x_m = (x_pix - cpar.imx as f64 / 2.) * cpar.pix_x;
+    let y_m = (cpar.imy as f64 / 2. - y_p) * cpar.pix_y;
+    (x_m, y_m)
+}
+
+/// Metric sensor mm to pixel, liboptv's `metric_to_pixel`.
+pub fn metric_to_pixel(x_m: f64, y_m: f64, cpar: &ControlParams) -> (f64, f64) {
+    let x_p = x_m / cpar.pix_x + cpar.imx as f64 / 2.;
+    let y_p = cpar.imy as f64 / 2. - y_m / cpar.pix_y;
+    let y_p = match cpar.chfield {
+        Chfield::Frame => y_p,
+        Chfield::Odd => (y_p - 1.0) / 2.0,
+        Chfield::Even => y_p / 2.0,
+    };
+    (x_p, y_p)
+}
+
+/// Brown + affine distortion of an undistorted sensor point (mm, principal point included),
+/// optv 0.3.2's `distort_brown_affin`.
+pub fn distort_brown_affine(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
+    let r = (x * x + y * y).sqrt();
+    if r < 1e-10 {
+        return (0.0, 0.0);
+    }
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r6 = r4 * r2;
+    let rad = 1.0 + ap.k1 * r2 + ap.k2 * r4 + ap.k3 * r6;
+    let xd = x * rad + ap.p1 * (r2 + 2.0 * x * x) + 2.0 * ap.p2 * x * y;
+    let yd = y * rad + ap.p2 * (r2 + 2.0 * y * y) + 2.0 * ap.p1 * x * y;
+    let x1 = ap.scx * (xd - ap.she.sin() * yd);
+    let y1 = ap.scx * ap.she.cos() * yd;
+    (x1, y1)
+}
+
+/// optv 0.3.2's `correct_brown_affin`: damped fixed-point inversion of
+/// [`distort_brown_affine`] (at most 20 steps, relative tolerance 1e-8).
+pub fn correct_brown_affine(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
+    let inv = 1.0 / ap.scx;
+    let mut yq = y * inv / ap.she.cos();
+    let mut xq = x * inv + yq * ap.she.sin();
+    for _ in 0..20 {
+        let (xt, yt) = distort_brown_affine(xq, yq, ap);
+        let dx = 0.7 * (x - xt) * inv;
+        let dy = 0.7 * (y - yt) * inv;
+        xq += dx;
+        yq += dy;
+        let q = (xq * xq + yq * yq).sqrt();
+        if q > 1e-10 && (dx * dx + dy * dy).sqrt() / q < 1e-8 {
+            break;
+        }
+    }
+    (xq, yq)
+}
+
+/// optv 0.3.2's `correct_brown_affine_exact`: half-step iteration with absolute tolerance
+/// `tol` (mm) on the step. Inverts the *classic* affine part (see [`DistortionModel`]).
+pub fn correct_brown_affine_exact_optv(x: f64, y: f64, ap: &AddedPar, tol: f64) -> (f64, f64) {
+    if (x * x + y * y).sqrt() < 1e-10 {
+        return (0.0, 0.0);
+    }
+    let (s, c) = (ap.she.sin(), ap.she.cos());
+    let xt = (x + y * s) / ap.scx;
+    let yt = y / c;
+    let mut xq = xt;
+    let mut yq = yt;
+    for _ in 0..50 {
+        let r2 = xq * xq + yq * yq;
+        let rad = ap.k1 * r2 + ap.k2 * r2 * r2 + ap.k3 * r2 * r2 * r2;
+        let dx = xq * rad + ap.p1 * (r2 + 2.0 * xq * xq) + 2.0 * ap.p2 * xq * yq;
+        let dy = yq * rad + ap.p2 * (r2 + 2.0 * yq * yq) + 2.0 * ap.p1 * xq * yq;
+        let ddx = xt - dx - xq;
+        let ddy = yt - dy - yq;
+        xq += 0.5 * ddx;
+        yq += 0.5 * ddy;
+        if (ddx * ddx + ddy * ddy).sqrt() < tol {
+            break;
+        }
+    }
+    (xq, yq)
+}
+
+/// Exact inverse of [`distort_brown_affine`] by Newton iteration (numerical Jacobian),
+/// converged to 1e-12 mm; used by [`DistortionModel::Optv032Consistent`].
+pub fn correct_brown_affine_newton(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
+    if (x * x + y * y).sqrt() < 1e-10 {
+        return (0.0, 0.0);
+    }
+    let (mut xq, mut yq) = correct_brown_affine(x, y, ap);
+    for _ in 0..50 {
+        let (fx, fy) = distort_brown_affine(xq, yq, ap);
+        let (rx, ry) = (x - fx, y - fy);
+        if (rx * rx + ry * ry).sqrt() < 1e-13 {
+            break;
+        }
+        let h = 1e-7 * (1.0 + (xq * xq + yq * yq).sqrt());
+        let (ax, ay) = distort_brown_affine(xq + h, yq, ap);
+        let (bx, by) = distort_brown_affine(xq, yq + h, ap);
+        let (j00, j10) = ((ax - fx) / h, (ay - fy) / h);
+        let (j01, j11) = ((bx - fx) / h, (by - fy) / h);
+        let det = j00 * j11 - j01 * j10;
+        if det == 0.0 || !det.is_finite() {
+            break;
+        }
+        xq += (j11 * rx - j01 * ry) / det;
+        yq += (-j10 * rx + j00 * ry) / det;
+    }
+    (xq, yq)
+}
+
+/// Flat (undistorted, principal point removed) to distorted metric, liboptv's `flat_to_dist`.
+pub fn flat_to_dist(x_flat: f64, y_flat: f64, cal: &Calibration) -> (f64, f64) {
+    distort_brown_affine(x_flat + cal.int.xh, y_flat + cal.int.yh, &cal.added)
+}
+
+/// Distorted metric to flat, liboptv's `dist_to_flat(x, y, cal, tol)`; `tol` is the absolute
+/// step tolerance (mm) of optv's iteration (ignored by the consistent model).
+pub fn dist_to_flat(x_dist: f64, y_dist: f64, cal: &Calibration, tol: f64) -> (f64, f64) {
+    let (fx, fy) = match cal.model {
+        DistortionModel::Optv032 => {
+            correct_brown_affine_exact_optv(x_dist, y_dist, &cal.added, tol)
+        }
+        DistortionModel::Optv032Consistent => {
+            correct_brown_affine_newton(x_dist, y_dist, &cal.added)
+        }
+    };
+    (fx - cal.int.xh, fy - cal.int.yh)
+}
+
+/// Pixel to flat in one call: [`pixel_to_metric`] then [`dist_to_flat`].
+pub fn pixel_to_flat(
+    x_pix: f64,
+    y_pix: f64,
+    cpar: &ControlParams,
+    cal: &Calibration,
+    tol: f64,
+) -> (f64, f64) {
+    let (xm, ym) = pixel_to_metric(x_pix, y_pix, cpar);
+    dist_to_flat(xm, ym, cal, tol)
+}

@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Runs every test of the repository: formatting, lints, the Rust test suites.
+# This is the README's test command and what .ci/run calls.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
+cargo test --workspace --release
