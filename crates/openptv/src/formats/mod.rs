@@ -2,7 +2,10 @@
 //!
 //! All I/O of the library lives here; algorithms never touch the filesystem.
 
+pub mod atomic;
 pub mod experiment;
 pub mod ori;
 pub mod par;
 pub mod tokens;
+
+pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};

@@ -1,0 +1,94 @@
+//! Atomic file output: every file the library writes goes through [`write_atomic`], so a
+//! reader never sees a half-written file and a crash leaves the old file intact.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// Writes `bytes` to `path` atomically: the data goes to a temporary file in the same folder
+/// (`.<name>.tmp<pid>`), is flushed to disk, and is then renamed over `path`.
+///
+/// On any error the temporary file is removed and `path` is left as it was.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_path(path);
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}
+
+/// The backup name of `path`: `path` with `.bck` appended (`cam1.tif.ori` ->
+/// `cam1.tif.ori.bck`), as PyPTV names its calibration backups.
+pub fn backup_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_os_string();
+    s.push(".bck");
+    PathBuf::from(s)
+}
+
+/// As [`write_atomic`], but when `path` already exists its old content is first copied to
+/// [`backup_path`]`(path)` (replacing an older backup). Returns the backup's path when one
+/// was made.
+pub fn write_atomic_with_backup(path: &Path, bytes: &[u8]) -> Result<Option<PathBuf>> {
+    let backup = if path.exists() {
+        let b = backup_path(path);
+        let old = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        write_atomic(&b, &old)?;
+        Some(b)
+    } else {
+        None
+    };
+    write_atomic(path, bytes)?;
+    Ok(backup)
+}
+
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp_name = format!(".{name}.tmp{}", std::process::id());
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp_name),
+        _ => PathBuf::from(tmp_name),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_replaces_and_backs_up() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.ori");
+        assert_eq!(write_atomic_with_backup(&p, b"one").unwrap(), None);
+        assert_eq!(std::fs::read(&p).unwrap(), b"one");
+        let b = write_atomic_with_backup(&p, b"two").unwrap().unwrap();
+        assert_eq!(b, dir.path().join("a.ori.bck"));
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        assert_eq!(std::fs::read(&b).unwrap(), b"one");
+        // no temporary files left behind
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn error_names_path_and_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("missing_dir").join("x.ori");
+        let e = write_atomic(&p, b"x").unwrap_err().to_string();
+        assert!(e.contains("missing_dir"), "{e}");
+    }
+}
