@@ -55,43 +55,54 @@ pub fn distort_brown_affine(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
 }
 
 /// optv 0.3.2's `correct_brown_affin`: damped fixed-point inversion of
-/// [`distort_brown_affine`] (at most 20 steps, relative tolerance 1e-8).
+/// [`distort_brown_affine`] (at most 20 steps of 0.7 times the residual, stop when the step
+/// is below 1e-8 of the radius). No principal point shift (raw sensor mm in and out).
 pub fn correct_brown_affine(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
+    let (sin_she, cos_she) = (ap.she.sin(), ap.she.cos());
     let inv = 1.0 / ap.scx;
-    let mut yq = y * inv / ap.she.cos();
-    let mut xq = x * inv + yq * ap.she.sin();
+    let mut xq = x * inv;
+    let mut yq = y * inv / cos_she;
+    xq += yq * sin_she;
     for _ in 0..20 {
+        let (xq_old, yq_old) = (xq, yq);
         let (xt, yt) = distort_brown_affine(xq, yq, ap);
-        let dx = 0.7 * (x - xt) * inv;
-        let dy = 0.7 * (y - yt) * inv;
-        xq += dx;
-        yq += dy;
-        let q = (xq * xq + yq * yq).sqrt();
-        if q > 1e-10 && (dx * dx + dy * dy).sqrt() / q < 1e-8 {
+        let dx = (x - xt) * inv;
+        let dy = (y - yt) * inv;
+        xq += dx * 0.7;
+        yq += dy * 0.7;
+        let change = ((xq - xq_old) * (xq - xq_old) + (yq - yq_old) * (yq - yq_old)).sqrt();
+        let mag = (xq * xq + yq * yq).sqrt();
+        if mag > 1e-10 && change / mag < 1e-8 {
             break;
         }
     }
     (xq, yq)
 }
 
-/// optv 0.3.2's `correct_brown_affine_exact`: half-step iteration with absolute tolerance
-/// `tol` (mm) on the step. Inverts the *classic* affine part (see [`DistortionModel`]).
+/// optv 0.3.2's `correct_brown_affine_exact`: at most 50 half steps toward the fixed point
+/// `q = A^-1(x) - D(q)`, stopping when a full step is shorter than `tol` (sensor mm, an
+/// absolute tolerance). `A^-1` is the *classic* affine inverse `((x + y sin she)/scx,
+/// y/cos she)`, so with `scx != 1` the result misses the true inverse of
+/// [`distort_brown_affine`] by about `(scx - 1) y` (see [`DistortionModel`]).
 pub fn correct_brown_affine_exact_optv(x: f64, y: f64, ap: &AddedPar, tol: f64) -> (f64, f64) {
     if (x * x + y * y).sqrt() < 1e-10 {
         return (0.0, 0.0);
     }
-    let (s, c) = (ap.she.sin(), ap.she.cos());
-    let xt = (x + y * s) / ap.scx;
-    let yt = y / c;
+    let (sin_she, cos_she) = (ap.she.sin(), ap.she.cos());
+    let inv = 1.0 / ap.scx;
+    let xt = (x + y * sin_she) * inv;
+    let yt = y / cos_she;
     let mut xq = xt;
     let mut yq = yt;
     for _ in 0..50 {
         let r2 = xq * xq + yq * yq;
-        let rad = ap.k1 * r2 + ap.k2 * r2 * r2 + ap.k3 * r2 * r2 * r2;
+        let r4 = r2 * r2;
+        let r6 = r4 * r2;
+        let rad = ap.k1 * r2 + ap.k2 * r4 + ap.k3 * r6;
         let dx = xq * rad + ap.p1 * (r2 + 2.0 * xq * xq) + 2.0 * ap.p2 * xq * yq;
         let dy = yq * rad + ap.p2 * (r2 + 2.0 * yq * yq) + 2.0 * ap.p1 * xq * yq;
-        let ddx = xt - dx - xq;
-        let ddy = yt - dy - yq;
+        let ddx = (xt - dx) - xq;
+        let ddy = (yt - dy) - yq;
         xq += 0.5 * ddx;
         yq += 0.5 * ddy;
         if (ddx * ddx + ddy * ddy).sqrt() < tol {
