@@ -34,15 +34,13 @@ pub fn norm(a: Vec3) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
-/// `a / |a|`; the zero vector stays zero (as liboptv's `unit_vector`).
+/// `a * (1/|a|)` (liboptv's `unit_vector` multiplies by the reciprocal, which rounds
+/// differently from dividing); the zero vector stays zero.
 #[inline]
 pub fn unit(a: Vec3) -> Vec3 {
     let n = norm(a);
-    if n == 0.0 {
-        a
-    } else {
-        [a[0] / n, a[1] / n, a[2] / n]
-    }
+    let n = if n == 0.0 { 1.0 } else { n };
+    scale(a, 1. / n)
 }
 
 /// Cross product `a x b`.

@@ -189,9 +189,19 @@ fn run_set(set: &Set, dev: &mut Dev) -> usize {
                 let c = correct_brown_affine(v[1], v[2], ap);
                 dev.check("correct_brown_affin", &[c.0, c.1], &v[5..7], TOL_SENSOR_MM);
                 let e = correct_brown_affine_exact_optv(v[1], v[2], ap, 1e-5);
-                dev.check("correct_exact tol 1e-5", &[e.0, e.1], &v[7..9], TOL_SENSOR_MM);
+                dev.check(
+                    "correct_exact tol 1e-5",
+                    &[e.0, e.1],
+                    &v[7..9],
+                    TOL_SENSOR_MM,
+                );
                 let e = correct_brown_affine_exact_optv(v[1], v[2], ap, 1e4);
-                dev.check("correct_exact tol 1e4", &[e.0, e.1], &v[9..11], TOL_SENSOR_MM);
+                dev.check(
+                    "correct_exact tol 1e4",
+                    &[e.0, e.1],
+                    &v[9..11],
+                    TOL_SENSOR_MM,
+                );
             }
             "tri" => {
                 let mask = v[0] as usize;
