@@ -119,7 +119,8 @@ impl Default for AddedPar {
 
 /// Which Brown/affine distortion model, and which inverse, a calibration uses.
 ///
-/// See `docs/camera_model.md` (and `../shared/spec/liboptv.md` section 5.3) for the formulas.
+/// Both use optv 0.3.2's distortion (`flat_to_dist`); they differ in the correction used by
+/// `dist_to_flat`. See `docs/camera_model.md` for the formulas and the difference.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DistortionModel {
     /// optv 0.3.2 exactly (the 2025 model): its distortion, and its `correct_brown_affine_exact`,
@@ -127,9 +128,10 @@ pub enum DistortionModel {
     /// `scx != 1`. The compatibility default.
     #[default]
     Optv032,
-    /// The 2025 distortion with a correction that really inverts it (Newton iteration to
-    /// 1e-12 mm). Differs from `Optv032` only when `scx != 1` (or when liboptv's iteration
-    /// stops early).
+    /// The 2025 distortion with a correction that really inverts it (closed-form affine
+    /// inverse, Newton on the Brown part; round trip to 1e-12 mm). Differs from `Optv032` by
+    /// about `(scx - 1) * y` when `scx != 1`, and otherwise by optv's iteration tolerance
+    /// (up to `tol`).
     Optv032Consistent,
 }
 
@@ -162,6 +164,12 @@ impl Calibration {
         };
         c.validate()?;
         Ok(c)
+    }
+
+    /// The same calibration using distortion model `model`.
+    pub fn with_model(mut self, model: DistortionModel) -> Self {
+        self.model = model;
+        self
     }
 
     /// Checks the values the camera model divides by.

@@ -112,32 +112,50 @@ pub fn correct_brown_affine_exact_optv(x: f64, y: f64, ap: &AddedPar, tol: f64) 
     (xq, yq)
 }
 
-/// Exact inverse of [`distort_brown_affine`] by Newton iteration (numerical Jacobian),
-/// converged to 1e-12 mm; used by [`DistortionModel::Optv032Consistent`].
+/// Convergence of [`correct_brown_affine_newton`]: stop when a Newton step is below this
+/// (sensor mm).
+pub const NEWTON_STEP_TOL_MM: f64 = 1e-14;
+
+/// The exact inverse of [`distort_brown_affine`], used by
+/// [`DistortionModel::Optv032Consistent`]: the affine part `A(v) = scx (v_x - sin(she) v_y,
+/// cos(she) v_y)` is inverted in closed form, `A^-1(x, y) = (x/scx + tan(she) y/scx, y/(scx
+/// cos(she)))`, then the Brown part by Newton's method with its analytic Jacobian (at most
+/// 30 steps, until a step is below [`NEWTON_STEP_TOL_MM`]). For distortions of real lenses
+/// (|k1| r^2, |p| r well below 1) it converges quadratically in 3-5 steps, and
+/// `distort(correct(x))` reproduces `x` to about 1e-15 mm.
 pub fn correct_brown_affine_newton(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
     if (x * x + y * y).sqrt() < 1e-10 {
         return (0.0, 0.0);
     }
-    let (mut xq, mut yq) = correct_brown_affine(x, y, ap);
-    for _ in 0..50 {
-        let (fx, fy) = distort_brown_affine(xq, yq, ap);
-        let (rx, ry) = (x - fx, y - fy);
-        if (rx * rx + ry * ry).sqrt() < 1e-13 {
-            break;
-        }
-        let h = 1e-7 * (1.0 + (xq * xq + yq * yq).sqrt());
-        let (ax, ay) = distort_brown_affine(xq + h, yq, ap);
-        let (bx, by) = distort_brown_affine(xq, yq + h, ap);
-        let (j00, j10) = ((ax - fx) / h, (ay - fy) / h);
-        let (j01, j11) = ((bx - fx) / h, (by - fy) / h);
-        let det = j00 * j11 - j01 * j10;
+    let (sin_she, cos_she) = (ap.she.sin(), ap.she.cos());
+    // undo the affine part exactly
+    let yd = y / (ap.scx * cos_she);
+    let xd = x / ap.scx + sin_she * yd;
+    // solve brown(q) = (xd, yd)
+    let (mut qx, mut qy) = (xd, yd);
+    for _ in 0..30 {
+        let r2 = qx * qx + qy * qy;
+        let rad = 1.0 + ap.k1 * r2 + ap.k2 * r2 * r2 + ap.k3 * r2 * r2 * r2;
+        let drad = ap.k1 + 2.0 * ap.k2 * r2 + 3.0 * ap.k3 * r2 * r2; // d rad / d r2
+        let fx = qx * rad + ap.p1 * (r2 + 2.0 * qx * qx) + 2.0 * ap.p2 * qx * qy - xd;
+        let fy = qy * rad + ap.p2 * (r2 + 2.0 * qy * qy) + 2.0 * ap.p1 * qx * qy - yd;
+        let jxx = rad + 2.0 * qx * qx * drad + 6.0 * ap.p1 * qx + 2.0 * ap.p2 * qy;
+        let jxy = 2.0 * qx * qy * drad + 2.0 * ap.p1 * qy + 2.0 * ap.p2 * qx;
+        let jyx = 2.0 * qx * qy * drad + 2.0 * ap.p2 * qx + 2.0 * ap.p1 * qy;
+        let jyy = rad + 2.0 * qy * qy * drad + 6.0 * ap.p2 * qy + 2.0 * ap.p1 * qx;
+        let det = jxx * jyy - jxy * jyx;
         if det == 0.0 || !det.is_finite() {
             break;
         }
-        xq += (j11 * rx - j01 * ry) / det;
-        yq += (-j10 * rx + j00 * ry) / det;
+        let sx = (jyy * fx - jxy * fy) / det;
+        let sy = (jxx * fy - jyx * fx) / det;
+        qx -= sx;
+        qy -= sy;
+        if (sx * sx + sy * sy).sqrt() < NEWTON_STEP_TOL_MM {
+            break;
+        }
     }
-    (xq, yq)
+    (qx, qy)
 }
 
 /// Flat (undistorted, principal point removed) to distorted metric, liboptv's `flat_to_dist`.
@@ -145,8 +163,12 @@ pub fn flat_to_dist(x_flat: f64, y_flat: f64, cal: &Calibration) -> (f64, f64) {
     distort_brown_affine(x_flat + cal.int.xh, y_flat + cal.int.yh, &cal.added)
 }
 
-/// Distorted metric to flat, liboptv's `dist_to_flat(x, y, cal, tol)`; `tol` is the absolute
-/// step tolerance (mm) of optv's iteration (ignored by the consistent model).
+/// Distorted metric to flat, liboptv's `dist_to_flat(x, y, cal, tol)`: undistort, then
+/// subtract the principal point. With [`DistortionModel::Optv032`] this is optv 0.3.2's
+/// `correct_brown_affine_exact` and `tol` is its absolute step tolerance (sensor mm; liboptv
+/// callers use 1e-5, the legacy tracker 1e4 = a single half step). With
+/// [`DistortionModel::Optv032Consistent`] it is [`correct_brown_affine_newton`] and `tol`
+/// is not used.
 pub fn dist_to_flat(x_dist: f64, y_dist: f64, cal: &Calibration, tol: f64) -> (f64, f64) {
     let (fx, fy) = match cal.model {
         DistortionModel::Optv032 => {
