@@ -17,6 +17,10 @@ use crate::camera::{AddedPar, Calibration, Exterior, Interior};
 use crate::error::{Error, Result};
 
 /// Parses `.ori` content into exterior, interior and glass.
+///
+/// Errors name the file, the line and the value expected: a missing, non-numeric or
+/// non-finite value, `cc == 0`, or values after the 21st (liboptv ignores those; a file with
+/// more numbers than the format is not an `.ori` we can trust).
 pub fn parse_ori(path: &Path, text: &str) -> Result<(Exterior, Interior, [f64; 3])> {
     let mut t = Tokens::new(path, text);
     let x0 = t.next_f64("x0 (projection centre, mm)")?;
@@ -34,10 +38,20 @@ pub fn parse_ori(path: &Path, text: &str) -> Result<(Exterior, Interior, [f64; 3
     }
     let xh = t.next_f64("xh (principal point, mm)")?;
     let yh = t.next_f64("yh (principal point, mm)")?;
+    let cc_line = t.line();
     let cc = t.next_f64("cc (principal distance, mm)")?;
+    if cc == 0.0 {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            line: cc_line,
+            expected: "cc (principal distance, mm) != 0".into(),
+            found: "0".into(),
+        });
+    }
     let gx = t.next_f64("glass vector x (mm)")?;
     let gy = t.next_f64("glass vector y (mm)")?;
     let gz = t.next_f64("glass vector z (mm)")?;
+    expect_end(&mut t, "end of file after the glass vector (21 values)")?;
     Ok((
         Exterior::new([x0, y0, z0], omega, phi, kappa),
         Interior { xh, yh, cc },
@@ -45,17 +59,54 @@ pub fn parse_ori(path: &Path, text: &str) -> Result<(Exterior, Interior, [f64; 3
     ))
 }
 
-/// Parses `.addpar` content (7 values `k1 k2 k3 p1 p2 scx she`).
+/// Parses `.addpar` content (7 values `k1 k2 k3 p1 p2 scx she`); `scx` must not be 0 and
+/// `cos(she)` not 0 (the correction divides by both), nothing may follow `she`.
 pub fn parse_addpar(path: &Path, text: &str) -> Result<AddedPar> {
     let mut t = Tokens::new(path, text);
+    let k1 = t.next_f64("k1 (radial distortion, mm^-2)")?;
+    let k2 = t.next_f64("k2 (radial distortion, mm^-4)")?;
+    let k3 = t.next_f64("k3 (radial distortion, mm^-6)")?;
+    let p1 = t.next_f64("p1 (decentering, mm^-1)")?;
+    let p2 = t.next_f64("p2 (decentering, mm^-1)")?;
+    let scx_line = t.line();
+    let scx = t.next_f64("scx (affine x scale)")?;
+    let she_line = t.line();
+    let she = t.next_f64("she (shear, rad)")?;
+    let bad = |line, expected: &str, v: f64| Error::Parse {
+        path: path.to_path_buf(),
+        line,
+        expected: expected.into(),
+        found: v.to_string(),
+    };
+    if scx == 0.0 {
+        return Err(bad(scx_line, "scx (affine x scale) != 0", scx));
+    }
+    if she.cos() == 0.0 {
+        return Err(bad(she_line, "she (shear, rad) with cos(she) != 0", she));
+    }
+    expect_end(&mut t, "end of file after she (7 values)")?;
     Ok(AddedPar {
-        k1: t.next_f64("k1 (radial distortion)")?,
-        k2: t.next_f64("k2 (radial distortion)")?,
-        k3: t.next_f64("k3 (radial distortion)")?,
-        p1: t.next_f64("p1 (decentering)")?,
-        p2: t.next_f64("p2 (decentering)")?,
-        scx: t.next_f64("scx (affine x scale)")?,
-        she: t.next_f64("she (shear, rad)")?,
+        k1,
+        k2,
+        k3,
+        p1,
+        p2,
+        scx,
+        she,
+    })
+}
+
+fn expect_end(t: &mut Tokens<'_>, expected: &str) -> Result<()> {
+    if t.is_empty() {
+        return Ok(());
+    }
+    let line = t.line();
+    let found = t.next_str(expected)?;
+    Err(Error::Parse {
+        path: t.path().to_path_buf(),
+        line,
+        expected: expected.into(),
+        found: format!("{found:?}"),
     })
 }
 
@@ -69,6 +120,7 @@ pub fn read_calibration(ori: &Path, addpar: Option<&Path>) -> Result<Calibration
         Some(p) => parse_addpar(p, &read_text(p)?)?,
         None => AddedPar::default(),
     };
+    // every value was checked above (finite, cc != 0, scx != 0, cos(she) != 0)
     Calibration::new(ext, int, glass, added).map_err(|e| Error::Parse {
         path: ori.to_path_buf(),
         line: 1,
