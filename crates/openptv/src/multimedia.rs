@@ -79,8 +79,9 @@ pub fn multimed_r_nlay(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> f64 {
     let mut it = 0;
     loop {
         let beta1 = (rq / (cam[2] - z)).atan();
-        let beta2 = (beta1.sin() * mm.n1 / mm.n2).asin();
-        let beta3 = (beta1.sin() * mm.n1 / mm.n3).asin();
+        let sin_beta1 = beta1.sin(); // liboptv evaluates it twice, same value
+        let beta2 = (sin_beta1 * mm.n1 / mm.n2).asin();
+        let beta3 = (sin_beta1 * mm.n1 / mm.n3).asin();
         let rbeta = (cam[2] - mm.d) * beta1.tan() - zout * beta3.tan() + mm.d * beta2.tan();
         let rdiff = r - rbeta;
         rq += rdiff;
