@@ -300,3 +300,36 @@ fn ori_and_addpar_writers_match_optv_byte_for_byte() {
     }
     assert!(n >= 39, "only {n} calibrations");
 }
+
+/// Files in `data/` that liboptv itself wrote (their bytes are what its writer produces for
+/// their values): our writer reproduces them byte for byte from what it read.
+#[test]
+fn writers_reproduce_files_liboptv_wrote() {
+    let ori_files = [
+        "data/liboptv_fodder/py_tests/calibration/cam1.tif.ori",
+        "data/liboptv_fodder/py_tests/dumbbell/cam1.tif.ori",
+        "data/liboptv_fodder/c_tests/test_cavity/cal/cam1.tif.ori",
+        "data/liboptv_fodder/c_tests/track/cal/cam1.tif.ori",
+        "data/test_cavity/cal/cam1.tif.ori",
+        "data/test_cavity/cal/cam2.tif.ori",
+        "data/test_cavity/cal/cam3.tif.ori",
+        "data/test_cavity/cal/cam4.tif.ori",
+    ];
+    for f in ori_files {
+        let text = std::fs::read_to_string(repo().join(f)).unwrap();
+        let cal = read_calibration(&repo().join(f), None).unwrap();
+        assert_eq!(format_ori(&cal), text, "{f}");
+    }
+    let addpar_files = [
+        "data/liboptv_fodder/c_tests/track/cal/cam1.tif.addpar",
+        "data/liboptv_fodder/c_tests/track/cal/cam2.tif.addpar",
+        "data/liboptv_fodder/c_tests/burgers/cal/cam1.tif.addpar",
+        "data/test_cavity/cal/cam1.tif.addpar",
+    ];
+    for f in addpar_files {
+        let path = repo().join(f);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let ap = openptv::formats::ori::parse_addpar(&path, &text).unwrap();
+        assert_eq!(format_addpar(&ap), text, "{f}");
+    }
+}
