@@ -2,7 +2,10 @@
 //!
 //! All I/O of the library lives here; algorithms never touch the filesystem.
 
+pub mod atomic;
 pub mod experiment;
 pub mod ori;
 pub mod par;
+pub mod results;
+pub mod targets;
 pub mod tokens;

@@ -1,0 +1,160 @@
+//! `_targets` files: the detections of one camera in one frame (liboptv's `read_targets` /
+//! `write_targets`).
+//!
+//! Content: a line `N`, then N lines `pnr x y n nx ny sumg tnr` (pixel coordinates), written
+//! as `"%4d %9.4f %9.4f %5d %5d %5d %5d %5d"`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::atomic::write_atomic;
+use super::tokens::read_text;
+use crate::error::{Error, Result};
+use crate::target::Target;
+
+/// Name of the targets file liboptv **reads** for `base` and `frame`:
+/// `base%04d_targets` for `frame > 0`, else `base_targets`.
+pub fn targets_read_name(base: &str, frame: i32) -> String {
+    if frame > 0 {
+        format!("{base}{frame:04}_targets")
+    } else {
+        format!("{base}_targets")
+    }
+}
+
+/// Name of the targets file liboptv **writes** for `base` and `frame`:
+/// `base_targets` for `frame == 0`, else `base%04d_targets` (so a negative frame writes
+/// `base-001_targets`, which liboptv then cannot read back: its asymmetry, kept).
+pub fn targets_write_name(base: &str, frame: i32) -> String {
+    if frame == 0 {
+        format!("{base}_targets")
+    } else {
+        format!("{base}{frame:04}_targets")
+    }
+}
+
+/// Parses `_targets` content.
+pub fn parse_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let err = |line: usize, expected: &str, found: &str| Error::Parse {
+        path: path.to_path_buf(),
+        line,
+        expected: expected.to_string(),
+        found: found.to_string(),
+    };
+    let Some((i, head)) = lines.next() else {
+        return Err(err(1, "the number of targets", "an empty file"));
+    };
+    let n: usize = head.trim().parse().map_err(|_| {
+        err(
+            i + 1,
+            "the number of targets (an integer >= 0)",
+            head.trim(),
+        )
+    })?;
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let Some((i, line)) = lines.next() else {
+            return Err(err(
+                text.lines().count() + 1,
+                &format!("target {} of {n}", k + 1),
+                "end of file",
+            ));
+        };
+        let f: Vec<&str> = line.split_ascii_whitespace().collect();
+        let expected = "8 values: pnr x y n nx ny sumg tnr";
+        if f.len() < 8 {
+            return Err(err(i + 1, expected, line.trim()));
+        }
+        let int = |s: &str, what: &str| -> Result<i32> {
+            s.parse()
+                .map_err(|_| err(i + 1, &format!("{what} (an integer)"), s))
+        };
+        let float = |s: &str, what: &str| -> Result<f64> {
+            match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(err(i + 1, &format!("{what} (a finite number, pixels)"), s)),
+            }
+        };
+        out.push(Target {
+            pnr: int(f[0], "pnr")?,
+            x: float(f[1], "x")?,
+            y: float(f[2], "y")?,
+            n: int(f[3], "n")?,
+            nx: int(f[4], "nx")?,
+            ny: int(f[5], "ny")?,
+            sumg: int(f[6], "sumg")?,
+            tnr: int(f[7], "tnr")?,
+        });
+    }
+    Ok(out)
+}
+
+/// Reads a `_targets` file.
+pub fn read_targets(path: &Path) -> Result<Vec<Target>> {
+    parse_targets(path, &read_text(path)?)
+}
+
+/// Formats targets exactly as liboptv's `write_targets`.
+pub fn format_targets(targets: &[Target]) -> String {
+    let mut s = String::with_capacity(16 + 56 * targets.len());
+    let _ = writeln!(s, "{}", targets.len());
+    for t in targets {
+        let _ = writeln!(
+            s,
+            "{:4} {:9.4} {:9.4} {:5} {:5} {:5} {:5} {:5}",
+            t.pnr, t.x, t.y, t.n, t.nx, t.ny, t.sumg, t.tnr
+        );
+    }
+    s
+}
+
+/// Writes a `_targets` file atomically.
+pub fn write_targets(path: &Path, targets: &[Target]) -> Result<()> {
+    write_atomic(path, format_targets(targets).as_bytes())
+}
+
+/// Path of the targets file for an image base under `dir` (liboptv's write naming).
+pub fn targets_path(dir: &Path, short_base: &str, frame: i32) -> PathBuf {
+    dir.join(targets_write_name(short_base, frame))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // liboptv/tests/testing_fodder/sample_0042_targets (spec §4.4), byte for byte.
+    const SAMPLE: &str = "2\n   0 1127.0000  796.0000 13320   111   120 828903     1\n   1  796.0000  809.0000 13108   113   116 658928     0\n";
+
+    #[test]
+    fn round_trips_liboptv_sample_byte_exact() {
+        let t = parse_targets(Path::new("sample_0042_targets"), SAMPLE).unwrap();
+        assert_eq!(t.len(), 2);
+        assert_eq!(t[0].sumg, 828903);
+        assert_eq!(t[1].x, 796.0);
+        assert_eq!(format_targets(&t), SAMPLE);
+    }
+
+    #[test]
+    fn names_follow_liboptv() {
+        assert_eq!(targets_read_name("cam1.", 10001), "cam1.10001_targets");
+        assert_eq!(targets_read_name("cam1.", 333), "cam1.0333_targets");
+        assert_eq!(targets_read_name("cal/cam1.tif", 0), "cal/cam1.tif_targets");
+        assert_eq!(targets_write_name("base", -1), "base-001_targets");
+        assert_eq!(targets_read_name("base", -1), "base_targets");
+    }
+
+    #[test]
+    fn truncated_file_is_an_error_with_line() {
+        let text = "3\n   0 1.0 2.0 3 4 5 6 -1\n";
+        let e = parse_targets(Path::new("t"), text).unwrap_err().to_string();
+        assert_eq!(e, "t:3: expected target 2 of 3, found end of file");
+        let e = parse_targets(Path::new("t"), "1\n 0 1.0 x 3 4 5 6 -1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t:2: expected y (a finite number"), "{e}");
+    }
+}
