@@ -91,8 +91,12 @@ mod tests {
     #[test]
     fn error_names_path_and_leaves_nothing() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("missing_dir").join("x.ori");
+        // the parent "folder" is a plain file: neither it nor the target can be created
+        let blocker = dir.path().join("not_a_dir");
+        std::fs::write(&blocker, b"").unwrap();
+        let p = blocker.join("x.ori");
         let e = write_atomic(&p, b"x").unwrap_err().to_string();
-        assert!(e.contains("missing_dir"), "{e}");
+        assert!(e.contains("not_a_dir"), "{e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }
