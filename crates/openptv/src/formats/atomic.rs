@@ -9,8 +9,12 @@ use crate::error::{Error, Result};
 /// Writes `bytes` to `path` atomically: the data goes to a temporary file in the same folder
 /// (`.<name>.tmp<pid>`), is flushed to disk, and is then renamed over `path`.
 ///
-/// On any error the temporary file is removed and `path` is left as it was.
+/// Creates the parent folder if needed. On any error the temporary file is removed and
+/// `path` is left as it was.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
     let tmp = temp_path(path);
     let result = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
@@ -87,8 +91,12 @@ mod tests {
     #[test]
     fn error_names_path_and_leaves_nothing() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("missing_dir").join("x.ori");
+        // the parent "folder" is a plain file: neither it nor the target can be created
+        let blocker = dir.path().join("not_a_dir");
+        std::fs::write(&blocker, b"").unwrap();
+        let p = blocker.join("x.ori");
         let e = write_atomic(&p, b"x").unwrap_err().to_string();
-        assert!(e.contains("missing_dir"), "{e}");
+        assert!(e.contains("not_a_dir"), "{e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

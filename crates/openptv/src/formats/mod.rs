@@ -6,6 +6,8 @@ pub mod atomic;
 pub mod experiment;
 pub mod ori;
 pub mod par;
+pub mod results;
+pub mod targets;
 pub mod tokens;
 
 pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
