@@ -341,9 +341,10 @@ def cams(folder, names, with_addpar=True):
     return out
 
 
-def make_distorted_cavity(rng):
-    """test_cavity's cameras with random distortion, written through optv."""
-    folder = os.path.join(OUT, "cal", "distorted_cavity")
+def make_distorted_cavity(rng, name="distorted_cavity", unit_scale=False):
+    """test_cavity's cameras with random distortion, written through optv (scx = 1 exactly
+    with unit_scale: the case where optv's correction does invert its distortion)."""
+    folder = os.path.join(OUT, "cal", name)
     os.makedirs(folder, exist_ok=True)
     src = os.path.join(ROOT, "data", "test_cavity", "cal")
     names = []
@@ -356,7 +357,8 @@ def make_distorted_cavity(rng):
             np.array([rng.uniform(-3e-4, 3e-4), rng.uniform(-3e-6, 3e-6), rng.uniform(-2e-8, 2e-8)])
         )
         c.set_decentering(np.array([rng.uniform(-2e-4, 2e-4), rng.uniform(-2e-4, 2e-4)]))
-        c.set_affine_trans(np.array([1 + rng.uniform(-3e-3, 3e-3), rng.uniform(-3e-3, 3e-3)]))
+        scx = 1.0 + rng.uniform(-3e-3, 3e-3)
+        c.set_affine_trans(np.array([1.0 if unit_scale else scx, rng.uniform(-3e-3, 3e-3)]))
         base = os.path.join(folder, f"cam{k}.tif")
         c.write((base + ".ori").encode(), (base + ".addpar").encode())
         names.append(f"cam{k}.tif")
@@ -371,6 +373,11 @@ def calibration_sets(rng):
     return [
         ("test_cavity", cams(os.path.join(tc, "cal"), c4), os.path.join(tc, "parameters")),
         ("distorted_cavity", make_distorted_cavity(rng), os.path.join(tc, "parameters")),
+        (
+            "distorted_cavity_scx1",
+            make_distorted_cavity(rng, "distorted_cavity_scx1", unit_scale=True),
+            os.path.join(tc, "parameters"),
+        ),
         (
             "c_test_cavity",
             cams(fodder("c_tests", "test_cavity", "cal"), c4),

@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use openptv::camera::Calibration;
+use openptv::camera::{Calibration, DistortionModel};
 use openptv::epipolar::{epi_mm, epi_mm_2d};
 use openptv::formats::ori::{format_addpar, format_ori, read_calibration};
 use openptv::formats::par::{read_control_par, read_volume_par};
@@ -89,6 +89,7 @@ fn load_set(name: &str) -> Set {
 const SETS: &[&str] = &[
     "test_cavity",
     "distorted_cavity",
+    "distorted_cavity_scx1",
     "c_test_cavity",
     "c_burgers",
     "c_cal",
@@ -166,6 +167,18 @@ fn run_set(set: &Set, dev: &mut Dev) -> usize {
                 dev.check("pixel_to_metric", &[met.0, met.1], &v[3..5], TOL_SENSOR_MM);
                 let fl = dist_to_flat(v[3], v[4], cal, OPTV_FLAT_TOL);
                 dev.check("dist_to_flat", &[fl.0, fl.1], &v[5..7], TOL_SENSOR_MM);
+                // the consistent model agrees with optv within optv's tolerance when scx == 1
+                // (and differs by about (scx - 1) y otherwise: see geometry_properties.rs)
+                if cal.added.scx == 1.0 {
+                    let c = cal.with_model(DistortionModel::Optv032Consistent);
+                    let fc = dist_to_flat(v[3], v[4], &c, OPTV_FLAT_TOL);
+                    dev.check(
+                        "consistent (scx = 1)",
+                        &[fc.0, fc.1],
+                        &v[5..7],
+                        OPTV_FLAT_TOL,
+                    );
+                }
                 let di = flat_to_dist(v[5], v[6], cal);
                 dev.check("flat_to_dist", &[di.0, di.1], &v[7..9], TOL_SENSOR_MM);
                 let ray = ray_tracing(v[5], v[6], cal, mm);
