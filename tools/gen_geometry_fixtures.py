@@ -19,6 +19,8 @@ Writes crates/openptv/tests/fixtures/geometry/:
       epi2d cam flat_x flat_y  X Y Z                  (epi_mm_2D)
       dist  cam x y  dx dy  cx cy  ex ey  fx fy       (distort_brown_affin, correct_brown_affin,
             correct_brown_affine_exact tol 1e-5 and tol 1e4 on raw sensor mm, no xh/yh)
+      chf   chfield px py  met_x met_y  xm ym  pix_x pix_y   (pixel_to_metric of a pixel and
+            metric_to_pixel of a metric point with interlace mode chfield = 0, 1, 2)
       tri   mask X Y Z  (flat_x flat_y)*num_cams  res_x res_y res_z rcm
             (point_position on the flat coordinates of the cameras in `mask`, bit i = camera i;
              flat coordinates from point_to_pixel -> pixel_to_metric -> dist_to_flat tol 1e-5)
@@ -153,6 +155,7 @@ c_flat_image_coord = proto("flat_image_coord", None, Vec3, PCal, C.POINTER(MmNp)
 c_img_coord = proto("img_coord", None, Vec3, PCal, C.POINTER(MmNp), PD, PD)
 c_point_to_pixel = proto("point_to_pixel", None, Vec2, Vec3, PCal, C.POINTER(ControlPar))
 c_pixel_to_metric = proto("pixel_to_metric", None, PD, PD, D, D, C.POINTER(ControlPar))
+c_metric_to_pixel = proto("metric_to_pixel", None, PD, PD, D, D, C.POINTER(ControlPar))
 c_dist_to_flat = proto("dist_to_flat", None, D, D, PCal, PD, PD, D)
 c_flat_to_dist = proto("flat_to_dist", None, D, D, PCal, PD, PD)
 c_distort = proto("distort_brown_affin", None, D, D, Ap52, PD, PD)
@@ -201,6 +204,12 @@ def point_to_pixel(pos, cal, cpar):
 def pixel_to_metric(px, py, cpar):
     x, y = two()
     c_pixel_to_metric(C.byref(x), C.byref(y), px, py, cpar)
+    return x.value, y.value
+
+
+def metric_to_pixel(xm, ym, cpar):
+    x, y = two()
+    c_metric_to_pixel(C.byref(x), C.byref(y), xm, ym, cpar)
     return x.value, y.value
 
 
@@ -500,6 +509,15 @@ def gen_set(name, ori_add, par_dir, rng):
                 skipped += 1
                 continue
             lines.append("dist %d %s" % (cam, " ".join(map(f, vals))))
+    saved = cp.chfield
+    for chf in (0, 1, 2):
+        cpar.contents.chfield = chf
+        for _ in range(10):
+            pix = (rng.uniform(0, cp.imx), rng.uniform(0, cp.imy))
+            met = (rng.uniform(-half[0], half[0]), rng.uniform(-half[1], half[1]))
+            vals = (*pix, *pixel_to_metric(*pix, cpar), *met, *metric_to_pixel(*met, cpar))
+            lines.append("chf %d %s" % (chf, " ".join(map(f, vals))))
+    cpar.contents.chfield = saved
     n = len(cals)
     if n > 1:
         for k in range(N_TRI):

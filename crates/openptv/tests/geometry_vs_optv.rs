@@ -17,12 +17,12 @@ use openptv::epipolar::{epi_mm, epi_mm_2d};
 use openptv::formats::ori::{format_addpar, format_ori, read_calibration};
 use openptv::formats::par::{read_control_par, read_volume_par};
 use openptv::multimedia::{multimed_r_nlay, ray_tracing, trans_cam_point};
-use openptv::params::{ControlParams, VolumeParams};
+use openptv::params::{Chfield, ControlParams, VolumeParams};
 use openptv::projection::{flat_image_coord, img_coord, point_to_pixel};
 use openptv::reconstruction::point_position;
 use openptv::transforms::{
     correct_brown_affine, correct_brown_affine_exact_optv, dist_to_flat, distort_brown_affine,
-    flat_to_dist, pixel_to_metric,
+    flat_to_dist, metric_to_pixel, pixel_to_metric,
 };
 
 /// Sensor coordinates (flat or metric), mm.
@@ -216,6 +216,24 @@ fn run_set(set: &Set, dev: &mut Dev) -> usize {
                     TOL_SENSOR_MM,
                 );
             }
+            "chf" => {
+                let mut cpar = set.cpar.clone();
+                cpar.chfield = Chfield::from_code(v[0] as i64).unwrap();
+                let met = pixel_to_metric(v[1], v[2], &cpar);
+                dev.check(
+                    "pixel_to_metric chfield",
+                    &[met.0, met.1],
+                    &v[3..5],
+                    TOL_SENSOR_MM,
+                );
+                let pix = metric_to_pixel(v[5], v[6], &cpar);
+                dev.check(
+                    "metric_to_pixel chfield",
+                    &[pix.0, pix.1],
+                    &v[7..9],
+                    TOL_PIXEL,
+                );
+            }
             "tri" => {
                 let mask = v[0] as usize;
                 let nc = set.cals.len();
@@ -279,6 +297,8 @@ fn geometry_matches_optv_on_every_calibration() {
         "correct_brown_affin",
         "point_position",
         "project+triangulate",
+        "pixel_to_metric chfield",
+        "metric_to_pixel chfield",
     ] {
         assert!(dev.rows.iter().any(|r| r.0 == kind), "no {kind} records");
     }
