@@ -217,6 +217,31 @@ mod tests {
     }
 
     #[test]
+    fn write_calibration_backs_up_what_it_replaces() {
+        let dir = tempfile::tempdir().unwrap();
+        let (o, a) = (
+            dir.path().join("cam1.tif.ori"),
+            dir.path().join("cam1.tif.addpar"),
+        );
+        let p = Path::new("cam1.tif.ori");
+        let (ext, int, glass) = parse_ori(p, LIBOPTV_ORI).unwrap();
+        let mut cal = Calibration::new(ext, int, glass, AddedPar::default()).unwrap();
+        assert!(write_calibration(&cal, &o, &a).unwrap().is_empty());
+        let first_ori = std::fs::read_to_string(&o).unwrap();
+        cal.int.cc = 101.0;
+        let backups = write_calibration(&cal, &o, &a).unwrap();
+        assert_eq!(
+            backups,
+            vec![
+                dir.path().join("cam1.tif.ori.bck"),
+                dir.path().join("cam1.tif.addpar.bck")
+            ]
+        );
+        assert_eq!(std::fs::read_to_string(&backups[0]).unwrap(), first_ori);
+        assert!(std::fs::read_to_string(&o).unwrap().contains("101.0000"));
+    }
+
+    #[test]
     fn addpar_format_and_negative_zero() {
         let ap = AddedPar {
             k1: -1e-12,
