@@ -119,8 +119,9 @@ impl Default for AddedPar {
 
 /// Which Brown/affine distortion model, and which inverse, a calibration uses.
 ///
-/// Both use optv 0.3.2's distortion (`flat_to_dist`); they differ in the correction used by
-/// `dist_to_flat`. See `docs/camera_model.md` for the formulas and the difference.
+/// The two `Optv032*` variants share optv 0.3.2's distortion (`flat_to_dist`) and differ in
+/// the correction used by `dist_to_flat`; `Classic` is the older model with both directions
+/// its own. See `docs/camera_model.md` for the formulas and the differences.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DistortionModel {
     /// optv 0.3.2 exactly (the 2025 model): its distortion, and its `correct_brown_affine_exact`,
@@ -133,6 +134,12 @@ pub enum DistortionModel {
     /// about `(scx - 1) * y` when `scx != 1`, and otherwise by optv's iteration tolerance
     /// (up to `tol`).
     Optv032Consistent,
+    /// The classic model of liboptv 2016-2024 (= 3DPTV, openptv-python): its own distortion
+    /// (`scx` scales x only; the y decentering term uses the distorted x) and its iterative
+    /// correction (relative tolerance). For calibrations made with those versions; it is
+    /// self-consistent up to its iteration tolerance. Equals `Optv032` when `scx = 1`,
+    /// `she = 0` and `p1 = 0` in the forward direction.
+    Classic,
 }
 
 /// A camera: pose, interior orientation, glass vector and distortion.

@@ -158,9 +158,66 @@ pub fn correct_brown_affine_newton(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) 
     (qx, qy)
 }
 
+/// The classic (liboptv 2016-2024, 3DPTV, openptv-python) `distort_brown_affin`: the y
+/// decentering term uses the already distorted x, and `scx` scales x only:
+/// `x1 = scx x' - sin(she) y'`, `y1 = cos(she) y'`. Used by [`DistortionModel::Classic`].
+pub fn distort_brown_affine_classic(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
+    let r = (x * x + y * y).sqrt();
+    if r == 0.0 {
+        return (x, y);
+    }
+    let radial = ap.k1 * r * r + ap.k2 * r * r * r * r + ap.k3 * r * r * r * r * r * r;
+    let xd = x + x * radial + ap.p1 * (r * r + 2.0 * x * x) + 2.0 * ap.p2 * x * y;
+    let yd = y + y * radial + ap.p2 * (r * r + 2.0 * y * y) + 2.0 * ap.p1 * xd * y;
+    (ap.scx * xd - ap.she.sin() * yd, ap.she.cos() * yd)
+}
+
+/// The classic `correct_brown_affine_exact`: fixed-point iteration on the radius with a
+/// divergence limiter, stopping when the radius changes by less than `tol` **relative** (at
+/// most 201 passes), then one more step. `tol = 100000` gives the classic
+/// `correct_brown_affin` (a single pass). Used by [`DistortionModel::Classic`].
+pub fn correct_brown_affine_exact_classic(x: f64, y: f64, ap: &AddedPar, tol: f64) -> (f64, f64) {
+    if x == 0.0 && y == 0.0 {
+        return (0.0, 0.0);
+    }
+    let (sin_she, cos_she) = (ap.she.sin(), ap.she.cos());
+    let radial = |r: f64| ap.k1 * r * r + ap.k2 * r * r * r * r + ap.k3 * r * r * r * r * r * r;
+    let mut rq = (x * x + y * y).sqrt();
+    let (mut xq, mut yq) = (x, y);
+    let mut r;
+    let mut itnum = 0;
+    loop {
+        r = rq;
+        xq = (x + yq * sin_she) / ap.scx
+            - xq * radial(r)
+            - ap.p1 * (r * r + 2.0 * xq * xq)
+            - 2.0 * ap.p2 * xq * yq;
+        yq = y / cos_she - yq * radial(r) - ap.p2 * (r * r + 2.0 * yq * yq) - 2.0 * ap.p1 * xq * yq;
+        rq = (xq * xq + yq * yq).sqrt();
+        if rq > 1.2 * r {
+            rq = 0.5 * r;
+        }
+        itnum += 1;
+        if !((rq - r).abs() / r > tol && itnum < 201) {
+            break;
+        }
+    }
+    r = rq;
+    let x1 = (x + yq * sin_she) / ap.scx
+        - xq * radial(r)
+        - ap.p1 * (r * r + 2.0 * xq * xq)
+        - 2.0 * ap.p2 * xq * yq;
+    let y1 = y / cos_she - yq * radial(r) - ap.p2 * (r * r + 2.0 * yq * yq) - 2.0 * ap.p1 * xq * yq;
+    (x1, y1)
+}
+
 /// Flat (undistorted, principal point removed) to distorted metric, liboptv's `flat_to_dist`.
 pub fn flat_to_dist(x_flat: f64, y_flat: f64, cal: &Calibration) -> (f64, f64) {
-    distort_brown_affine(x_flat + cal.int.xh, y_flat + cal.int.yh, &cal.added)
+    let (x, y) = (x_flat + cal.int.xh, y_flat + cal.int.yh);
+    match cal.model {
+        DistortionModel::Classic => distort_brown_affine_classic(x, y, &cal.added),
+        _ => distort_brown_affine(x, y, &cal.added),
+    }
 }
 
 /// Distorted metric to flat, liboptv's `dist_to_flat(x, y, cal, tol)`: undistort, then
@@ -168,7 +225,8 @@ pub fn flat_to_dist(x_flat: f64, y_flat: f64, cal: &Calibration) -> (f64, f64) {
 /// `correct_brown_affine_exact` and `tol` is its absolute step tolerance (sensor mm; liboptv
 /// callers use 1e-5, the legacy tracker 1e4 = a single half step). With
 /// [`DistortionModel::Optv032Consistent`] it is [`correct_brown_affine_newton`] and `tol`
-/// is not used.
+/// is not used. With [`DistortionModel::Classic`] it is
+/// [`correct_brown_affine_exact_classic`] and `tol` is a relative radius change.
 pub fn dist_to_flat(x_dist: f64, y_dist: f64, cal: &Calibration, tol: f64) -> (f64, f64) {
     let (fx, fy) = match cal.model {
         DistortionModel::Optv032 => {
@@ -176,6 +234,9 @@ pub fn dist_to_flat(x_dist: f64, y_dist: f64, cal: &Calibration, tol: f64) -> (f
         }
         DistortionModel::Optv032Consistent => {
             correct_brown_affine_newton(x_dist, y_dist, &cal.added)
+        }
+        DistortionModel::Classic => {
+            correct_brown_affine_exact_classic(x_dist, y_dist, &cal.added, tol)
         }
     };
     (fx - cal.int.xh, fy - cal.int.yh)
