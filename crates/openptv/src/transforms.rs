@@ -7,7 +7,10 @@
 //! * **flat**: metric with distortion removed and the principal point `(xh, yh)` subtracted:
 //!   what an ideal pinhole camera at the calibrated pose sees.
 //!
-//! The distortion follows optv 0.3.2 (liboptv's 2025 `trafo.c`), see [`DistortionModel`].
+//! The distortion follows optv 0.3.2 (liboptv's 2025 `trafo.c`) by default; the calibration's
+//! [`DistortionModel`] selects a consistent inverse or liboptv's classic (2016-2024) model
+//! for `flat_to_dist` / `dist_to_flat`. The raw functions (`distort_*`, `correct_*`) work
+//! on sensor mm without the principal point shift. See `docs/camera_model.md`.
 
 use crate::camera::{AddedPar, Calibration, DistortionModel};
 use crate::params::{Chfield, ControlParams};
