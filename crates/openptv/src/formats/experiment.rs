@@ -47,7 +47,9 @@ impl Experiment {
         for base in &control.cal_img_base_names {
             let ori_path = dir.join(format!("{base}.ori"));
             let add_path = dir.join(format!("{base}.addpar"));
-            cals.push(ori::read_calibration(&ori_path, Some(&add_path))?);
+            // liboptv falls back to no distortion when the .addpar cannot be opened
+            let add = add_path.exists().then_some(add_path.as_path());
+            cals.push(ori::read_calibration(&ori_path, add)?);
         }
         Ok(Experiment {
             dir: dir.to_path_buf(),
