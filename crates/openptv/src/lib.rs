@@ -33,3 +33,5 @@ pub mod transforms;
 pub mod vec3;
 
 pub use error::{Error, Result};
+pub mod score;
+pub mod synth;

@@ -9,3 +9,4 @@ pub mod par;
 pub mod results;
 pub mod targets;
 pub mod tokens;
+pub mod truth;

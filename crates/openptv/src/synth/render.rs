@@ -1,0 +1,221 @@
+//! Particle images: Gaussian spots summed on a background, with Gaussian noise, 8-bit.
+//!
+//! Pixel frame: the pixel with column index `i` and row index `j` has the coordinate
+//! `(i, j)`, the convention of liboptv's detection (a target's position is the weighted mean
+//! of the pixel indices) and of [`crate::projection::point_to_pixel`]. A spot at `(x, y)`
+//! adds `peak * exp(-((i - x)^2 + (j - y)^2) / (2 sigma^2))` to pixel `(i, j)`, so its
+//! intensity-weighted centroid is `(x, y)`.
+
+use super::rng::SplitMix64;
+
+/// One particle image on one camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spot {
+    /// Centre x (column), pixels.
+    pub x: f64,
+    /// Centre y (row), pixels.
+    pub y: f64,
+    /// Peak grey value above the background (before saturation).
+    pub peak: f64,
+    /// Standard deviation of the Gaussian, pixels.
+    pub sigma: f64,
+}
+
+/// Background and noise of the rendered images.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    /// Constant background grey value.
+    pub background: f64,
+    /// Standard deviation of the additive Gaussian noise, grey values.
+    pub sigma: f64,
+}
+
+/// Spots are evaluated out to this many standard deviations (the Gaussian is below
+/// `exp(-4^2 / 2) = 3.4e-4` of its peak there, under half a grey value for peaks < 1000).
+pub const SPOT_RADIUS_SIGMAS: f64 = 4.0;
+
+/// An 8-bit grey image, row-major.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GreyImage {
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// `width * height` grey values, row by row from the top.
+    pub pixels: Vec<u8>,
+}
+
+/// Adds `spots` into a float canvas (`width * height`, row-major).
+pub fn accumulate(canvas: &mut [f64], width: usize, height: usize, spots: &[Spot]) {
+    for s in spots {
+        if !(s.sigma > 0.0 && s.peak.is_finite() && s.x.is_finite() && s.y.is_finite()) {
+            continue;
+        }
+        let r = SPOT_RADIUS_SIGMAS * s.sigma;
+        let x0 = (s.x - r).floor().max(0.0);
+        let x1 = (s.x + r).ceil().min(width as f64 - 1.0);
+        let y0 = (s.y - r).floor().max(0.0);
+        let y1 = (s.y + r).ceil().min(height as f64 - 1.0);
+        if x0 > x1 || y0 > y1 {
+            continue;
+        }
+        let inv = 1.0 / (2.0 * s.sigma * s.sigma);
+        let (x0, x1, y0, y1) = (x0 as usize, x1 as usize, y0 as usize, y1 as usize);
+        let gx: Vec<f64> = (x0..=x1)
+            .map(|i| (-(i as f64 - s.x).powi(2) * inv).exp())
+            .collect();
+        for j in y0..=y1 {
+            let gy = s.peak * (-(j as f64 - s.y).powi(2) * inv).exp();
+            let row = &mut canvas[j * width + x0..=j * width + x1];
+            for (c, g) in row.iter_mut().zip(&gx) {
+                *c += gy * g;
+            }
+        }
+    }
+}
+
+/// Renders `spots` on a `width x height` image: spots summed, background and noise added
+/// (noise drawn from `rng`, row by row), rounded and saturated to `0..=255`.
+pub fn render(
+    width: usize,
+    height: usize,
+    spots: &[Spot],
+    noise: &Noise,
+    rng: &mut SplitMix64,
+) -> GreyImage {
+    let mut canvas = vec![0.0f64; width * height];
+    accumulate(&mut canvas, width, height, spots);
+    let pixels = canvas
+        .iter()
+        .map(|&v| {
+            let n = if noise.sigma > 0.0 {
+                noise.sigma * rng.normal()
+            } else {
+                0.0
+            };
+            (v + noise.background + n).round().clamp(0.0, 255.0) as u8
+        })
+        .collect();
+    GreyImage {
+        width,
+        height,
+        pixels,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Intensity-weighted centroid of the pixels above `floor` in a window.
+    fn centroid(img: &GreyImage, cx: usize, cy: usize, half: usize, floor: f64) -> (f64, f64) {
+        let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for j in cy - half..=cy + half {
+            for i in cx - half..=cx + half {
+                let w = (img.pixels[j * img.width + i] as f64 - floor).max(0.0);
+                sw += w;
+                sx += w * i as f64;
+                sy += w * j as f64;
+            }
+        }
+        (sx / sw, sy / sw)
+    }
+
+    /// A noise-free spot's centroid is its centre: the sampled Gaussian's centroid is exact
+    /// to < 1e-6 px for sigma >= 1; rounding to 8 bits moves it by < 0.01 px (peak 200).
+    #[test]
+    fn spot_centroid_is_its_centre() {
+        const TOL_PX: f64 = 0.01;
+        let noise = Noise {
+            background: 0.0,
+            sigma: 0.0,
+        };
+        let mut rng = SplitMix64::new(1);
+        for &(x, y, sigma) in &[(20.3, 17.8, 1.0), (31.71, 12.05, 1.4), (15.5, 15.5, 2.0)] {
+            let spot = Spot {
+                x,
+                y,
+                peak: 200.0,
+                sigma,
+            };
+            let img = render(48, 32, &[spot], &noise, &mut rng);
+            let (mx, my) = centroid(&img, x.round() as usize, y.round() as usize, 9, 0.0);
+            assert!(
+                (mx - x).abs() < TOL_PX && (my - y).abs() < TOL_PX,
+                "{mx} {my}"
+            );
+        }
+    }
+
+    /// Overlaps add up and saturate at 255; the background and noise have the requested
+    /// level and spread (sample of 64k pixels: mean within 0.05, sd within 0.05).
+    #[test]
+    fn overlap_saturation_and_noise() {
+        let noise = Noise {
+            background: 0.0,
+            sigma: 0.0,
+        };
+        let mut rng = SplitMix64::new(2);
+        let a = Spot {
+            x: 10.0,
+            y: 10.0,
+            peak: 100.0,
+            sigma: 1.0,
+        };
+        let one = render(21, 21, &[a], &noise, &mut rng);
+        let two = render(21, 21, &[a, a], &noise, &mut rng);
+        let three = render(21, 21, &[a, a, a], &noise, &mut rng);
+        assert_eq!(one.pixels[10 * 21 + 10], 100);
+        assert_eq!(two.pixels[10 * 21 + 10], 200);
+        assert_eq!(three.pixels[10 * 21 + 10], 255);
+        let noise = Noise {
+            background: 30.0,
+            sigma: 3.0,
+        };
+        let flat = render(256, 256, &[], &noise, &mut rng);
+        let n = flat.pixels.len() as f64;
+        let mean = flat.pixels.iter().map(|&p| p as f64).sum::<f64>() / n;
+        let var = flat
+            .pixels
+            .iter()
+            .map(|&p| (p as f64 - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        assert!((mean - 30.0).abs() < 0.05, "mean {mean}");
+        // Rounding adds 1/12 grey^2 of variance.
+        assert!(
+            (var.sqrt() - (9.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.05,
+            "sd {}",
+            var.sqrt()
+        );
+    }
+
+    /// Spots partly or wholly outside the image are cropped, not a panic.
+    #[test]
+    fn spots_off_the_edge() {
+        let noise = Noise {
+            background: 0.0,
+            sigma: 0.0,
+        };
+        let mut rng = SplitMix64::new(3);
+        let spots = [
+            Spot {
+                x: -1.0,
+                y: 5.0,
+                peak: 100.0,
+                sigma: 1.0,
+            },
+            Spot {
+                x: 500.0,
+                y: -300.0,
+                peak: 100.0,
+                sigma: 1.0,
+            },
+        ];
+        let img = render(10, 10, &spots, &noise, &mut rng);
+        assert_eq!(img.pixels[5 * 10], (100.0 * (-0.5f64).exp()).round() as u8);
+        // Pixels with 100 exp(-d^2 / 2) >= 0.5, i.e. d^2 <= 2 ln 200 = 10.6, in columns
+        // 0, 1, 2 (dx = 1, 2, 3): 7 + 5 + 3 rows.
+        assert_eq!(img.pixels.iter().filter(|&&p| p > 0).count(), 15);
+    }
+}
