@@ -6,6 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod info;
+mod score;
+mod synth;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -19,12 +21,18 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Write a synthetic experiment (images, calibration, parameters, ground truth).
+    Synth(synth::Args),
+    /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
+    Score(score::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Score(a) => score::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,10 +1,10 @@
 //! Particle images: Gaussian spots summed on a background, with Gaussian noise, 8-bit.
 //!
-//! Pixel frame: the pixel with column index `i` and row index `j` has the coordinate
-//! `(i, j)`, the convention of liboptv's detection (a target's position is the weighted mean
-//! of the pixel indices) and of [`crate::projection::point_to_pixel`]. A spot at `(x, y)`
-//! adds `peak * exp(-((i - x)^2 + (j - y)^2) / (2 sigma^2))` to pixel `(i, j)`, so its
-//! intensity-weighted centroid is `(x, y)`.
+//! Pixel frame (liboptv's, as [`crate::projection::point_to_pixel`]): column `i` spans
+//! `[i, i + 1)`, its centre is at `i + 0.5`; liboptv's detection reports the weighted mean
+//! of the pixel indices plus 0.5. A spot at `(x, y)` adds
+//! `peak * exp(-((i + 0.5 - x)^2 + (j + 0.5 - y)^2) / (2 sigma^2))` to pixel `(i, j)`, so the
+//! intensity-weighted mean of its pixel centres is `(x, y)`.
 
 use super::rng::SplitMix64;
 
@@ -52,20 +52,22 @@ pub fn accumulate(canvas: &mut [f64], width: usize, height: usize, spots: &[Spot
             continue;
         }
         let r = SPOT_RADIUS_SIGMAS * s.sigma;
-        let x0 = (s.x - r).floor().max(0.0);
-        let x1 = (s.x + r).ceil().min(width as f64 - 1.0);
-        let y0 = (s.y - r).floor().max(0.0);
-        let y1 = (s.y + r).ceil().min(height as f64 - 1.0);
+        // Pixel centres are at index + 0.5.
+        let (cx, cy) = (s.x - 0.5, s.y - 0.5);
+        let x0 = (cx - r).floor().max(0.0);
+        let x1 = (cx + r).ceil().min(width as f64 - 1.0);
+        let y0 = (cy - r).floor().max(0.0);
+        let y1 = (cy + r).ceil().min(height as f64 - 1.0);
         if x0 > x1 || y0 > y1 {
             continue;
         }
         let inv = 1.0 / (2.0 * s.sigma * s.sigma);
         let (x0, x1, y0, y1) = (x0 as usize, x1 as usize, y0 as usize, y1 as usize);
         let gx: Vec<f64> = (x0..=x1)
-            .map(|i| (-(i as f64 - s.x).powi(2) * inv).exp())
+            .map(|i| (-(i as f64 - cx).powi(2) * inv).exp())
             .collect();
         for j in y0..=y1 {
-            let gy = s.peak * (-(j as f64 - s.y).powi(2) * inv).exp();
+            let gy = s.peak * (-(j as f64 - cy).powi(2) * inv).exp();
             let row = &mut canvas[j * width + x0..=j * width + x1];
             for (c, g) in row.iter_mut().zip(&gx) {
                 *c += gy * g;
@@ -107,7 +109,7 @@ pub fn render(
 mod tests {
     use super::*;
 
-    /// Intensity-weighted centroid of the pixels above `floor` in a window.
+    /// Intensity-weighted mean of the pixel centres (index + 0.5) above `floor` in a window.
     fn centroid(img: &GreyImage, cx: usize, cy: usize, half: usize, floor: f64) -> (f64, f64) {
         let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
         for j in cy - half..=cy + half {
@@ -118,7 +120,7 @@ mod tests {
                 sy += w * j as f64;
             }
         }
-        (sx / sw, sy / sw)
+        (sx / sw + 0.5, sy / sw + 0.5)
     }
 
     /// A noise-free spot's centroid is its centre: the sampled Gaussian's centroid is exact
@@ -164,10 +166,16 @@ mod tests {
         };
         let one = render(21, 21, &[a], &noise, &mut rng);
         let two = render(21, 21, &[a, a], &noise, &mut rng);
-        let three = render(21, 21, &[a, a, a], &noise, &mut rng);
-        assert_eq!(one.pixels[10 * 21 + 10], 100);
-        assert_eq!(two.pixels[10 * 21 + 10], 200);
-        assert_eq!(three.pixels[10 * 21 + 10], 255);
+        let four = render(21, 21, &[a, a, a, a], &noise, &mut rng);
+        // Spot at (10, 10): the four pixels around that corner get 100 exp(-0.25).
+        let v = (100.0 * (-0.25f64).exp()).round() as u8;
+        assert_eq!(one.pixels[9 * 21 + 9], v);
+        assert_eq!(one.pixels[10 * 21 + 10], v);
+        assert_eq!(
+            two.pixels[10 * 21 + 10],
+            (200.0 * (-0.25f64).exp()).round() as u8
+        );
+        assert_eq!(four.pixels[10 * 21 + 10], 255); // 4 x 77.9 saturates
         let noise = Noise {
             background: 30.0,
             sigma: 3.0,
@@ -213,9 +221,15 @@ mod tests {
             },
         ];
         let img = render(10, 10, &spots, &noise, &mut rng);
-        assert_eq!(img.pixels[5 * 10], (100.0 * (-0.5f64).exp()).round() as u8);
+        // Pixel (0, 4) has its centre at (0.5, 4.5): d^2 = 1.5^2 + 0.5^2 = 2.5 px^2.
+        assert_eq!(
+            img.pixels[4 * 10],
+            (100.0 * (-1.25f64).exp()).round() as u8
+        );
         // Pixels with 100 exp(-d^2 / 2) >= 0.5, i.e. d^2 <= 2 ln 200 = 10.6, in columns
-        // 0, 1, 2 (dx = 1, 2, 3): 7 + 5 + 3 rows.
-        assert_eq!(img.pixels.iter().filter(|&&p| p > 0).count(), 15);
+        // 0, 1, 2 (dx = 1.5, 2.5, 3.5 from x = -1; dy = 0.5, 1.5, ... from y = 5):
+        // dx 1.5: dy^2 <= 8.35, |dy| <= 2.5, 6 rows; dx 2.5: dy^2 <= 4.35, 4 rows;
+        // dx 3.5: 12.25 > 10.6, none.
+        assert_eq!(img.pixels.iter().filter(|&&p| p > 0).count(), 10);
     }
 }

@@ -10,8 +10,8 @@ fn cavity() -> Experiment {
     Experiment::load(&dir).expect("data/test_cavity loads")
 }
 
-/// A lone particle, rendered without noise on each camera, has its intensity-weighted
-/// centroid at the projected pixel position of the truth. Tolerance: 8-bit rounding of a
+/// A lone particle, rendered without noise on each camera, has the intensity-weighted
+/// centroid of its pixel centres at the projected pixel position of the truth. Tolerance: 8-bit rounding of a
 /// spot with peak >= 54 moves the centroid by < 0.02 px.
 #[test]
 fn particle_renders_at_its_projection() {
@@ -38,7 +38,8 @@ fn particle_renders_at_its_projection() {
                 }
             }
             assert!(sw > 0.0);
-            let (mx, my) = (sx / sw, sy / sw);
+            // Pixel centres are at index + 0.5 (liboptv's detection reports the same).
+            let (mx, my) = (sx / sw + 0.5, sy / sw + 0.5);
             assert!(
                 (mx - tx).abs() < TOL_PX && (my - ty).abs() < TOL_PX,
                 "cam {cam}: centroid ({mx}, {my}) truth ({tx}, {ty})"
