@@ -222,10 +222,7 @@ mod tests {
         ];
         let img = render(10, 10, &spots, &noise, &mut rng);
         // Pixel (0, 4) has its centre at (0.5, 4.5): d^2 = 1.5^2 + 0.5^2 = 2.5 px^2.
-        assert_eq!(
-            img.pixels[4 * 10],
-            (100.0 * (-1.25f64).exp()).round() as u8
-        );
+        assert_eq!(img.pixels[4 * 10], (100.0 * (-1.25f64).exp()).round() as u8);
         // Pixels with 100 exp(-d^2 / 2) >= 0.5, i.e. d^2 <= 2 ln 200 = 10.6, in columns
         // 0, 1, 2 (dx = 1.5, 2.5, 3.5 from x = -1; dy = 0.5, 1.5, ... from y = 5):
         // dx 1.5: dy^2 <= 8.35, |dy| <= 2.5, 6 rows; dx 2.5: dy^2 <= 4.35, 4 rows;
