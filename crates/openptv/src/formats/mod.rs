@@ -11,3 +11,4 @@ pub mod targets;
 pub mod tokens;
 
 pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
+pub mod truth;
