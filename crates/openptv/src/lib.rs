@@ -24,6 +24,7 @@ pub mod camera;
 pub mod epipolar;
 pub mod error;
 pub mod formats;
+pub mod ipr;
 pub mod multimedia;
 pub mod params;
 pub mod projection;
