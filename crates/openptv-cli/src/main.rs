@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod info;
+mod ipr;
 mod score;
 mod synth;
 
@@ -23,6 +24,8 @@ enum Command {
     Info(info::Args),
     /// Write a synthetic experiment (images, calibration, parameters, ground truth).
     Synth(synth::Args),
+    /// Per-frame Iterative Particle Reconstruction (dense seeding): rt_is files.
+    Ipr(ipr::Args),
     /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
     Score(score::Args),
 }
@@ -33,6 +36,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Score(a) => score::run(a),
+        Command::Ipr(a) => ipr::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

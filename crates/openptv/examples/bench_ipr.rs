@@ -8,6 +8,9 @@
 //! i.e. counted in the illuminated region, not the whole sensor.
 //!
 //! usage: cargo run --release --example bench_ipr -- [EXP_DIR] [PPP ...]
+//! Time per frame: wall and CPU seconds of `run_ipr` alone (the machine is shared, so the
+//! CPU time is the steadier figure).
+//!
 //! env:   SEED (default 1), REPEATS (timed IPR runs per density, median reported; default 1)
 use std::path::PathBuf;
 use std::time::Instant;
@@ -17,6 +20,19 @@ use openptv::ipr::{run_ipr, IprParams};
 use openptv::projection::point_to_pixel;
 use openptv::score::{match_points, DEFAULT_TOLERANCE_MM};
 use openptv::synth::{self, SynthParams};
+
+/// CPU time (user + system) of this process so far, seconds, from `/proc/self/stat`
+/// (clock ticks of 1/100 s); NaN where that file does not exist.
+fn cpu_seconds() -> f64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // fields after the command name in parentheses: utime is the 14th, stime the 15th
+    let rest = s.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    (tick(11) + tick(12)) / 100.0
+}
 
 fn hull_area(mut pts: Vec<(f64, f64)>) -> f64 {
     pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
@@ -100,18 +116,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let prm = IprParams::default();
     println!(
         "IPR on {} ({} cameras {}x{}), illuminated area {:.0} px (mean over cameras), \
-         {} threads, seed {seed}, tolerance {} mm",
+         {:.4} mm per object-space pixel, {} threads, seed {seed}, tolerance {} mm",
         dir.display(),
         cals.len(),
         cpar.imx,
         cpar.imy,
         area,
+        openptv::ipr::mm_per_px(cals, cpar, &exp.volume),
         rayon::current_num_threads(),
         DEFAULT_TOLERANCE_MM
     );
     println!(
-        "{:>7} {:>6} {:>6} {:>7} {:>7} {:>7} {:>5} {:>9} {:>8}  loops (tol px: candidates -> particles)",
-        "ppp", "N", "Ns", "found", "recall", "ghosts", "near", "rms_mm", "s/frame"
+        "{:>7} {:>6} {:>6} {:>7} {:>7} {:>7} {:>5} {:>9} {:>9} {:>8} {:>8}  loops (tol px: candidates -> particles)",
+        "ppp", "N", "Ns", "found", "recall", "ghosts", "near", "rms_mm", "rms_z_mm", "wall_s", "cpu_s"
     );
     for &ppp in &ppps {
         let n = (ppp * area).round() as usize;
@@ -128,13 +145,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect();
         let mut times = Vec::new();
+        let mut cpu = Vec::new();
         let mut res = None;
         for _ in 0..repeats {
             let t0 = Instant::now();
+            let c0 = cpu_seconds();
             res = Some(run_ipr(&images, cals, cpar, &exp.volume, &prm)?);
             times.push(t0.elapsed().as_secs_f64());
+            cpu.push(cpu_seconds() - c0);
         }
         times.sort_by(f64::total_cmp);
+        cpu.sort_by(f64::total_cmp);
         let res = res.unwrap();
         let pts: Vec<[f64; 3]> = res.particles.iter().map(|p| p.pos).collect();
         let m = match_points(&pos, &pts, DEFAULT_TOLERANCE_MM);
@@ -161,7 +182,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|l| format!("{:.2}:{}->{}", l.tol_px, l.candidates, l.particles))
             .collect();
         println!(
-            "{:>7.4} {:>6} {:>6.3} {:>7} {:>7.4} {:>7.4} {:>5} {:>9.5} {:>8.2}  {}",
+            "{:>7.4} {:>6} {:>6.3} {:>7} {:>7.4} {:>7.4} {:>5} {:>9.5} {:>9.5} {:>8.2} {:>8.2}  {}",
             ppp,
             n,
             ns,
@@ -170,7 +191,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ghosts,
             near,
             rms,
+            (m.sq_err[2] / m.matched.max(1) as f64).sqrt(),
             times[times.len() / 2],
+            cpu[cpu.len() / 2],
             loops.join(" ")
         );
     }

@@ -1,0 +1,107 @@
+//! `openptv ipr EXP_DIR`: per-frame Iterative Particle Reconstruction (dense seeding).
+//!
+//! Reads each frame's images (`sequence.par` names, 8 or 16 bit grey), runs
+//! `openptv::ipr::run_ipr` with the experiment's calibrations, `ptv.par` and `criteria.par`,
+//! and writes `rt_is.FRAME` into `--out` (default `EXP_DIR/res`). IPR does not use
+//! `_targets`, so every camera column is -1.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use openptv::formats::experiment::Experiment;
+use openptv::formats::results::{result_name, write_rt_is, RtIsRecord};
+use openptv::ipr::{run_ipr, IprParams};
+
+/// Arguments of `openptv ipr`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Experiment folder (parameters/, cal/, images).
+    pub exp_dir: PathBuf,
+    /// First frame [default: sequence.par's].
+    #[arg(long)]
+    pub first: Option<i32>,
+    /// Last frame [default: sequence.par's].
+    #[arg(long)]
+    pub last: Option<i32>,
+    /// Output folder of the rt_is files [default: EXP_DIR/res].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Gaussian sigma of the particle images, pixels (all cameras).
+    #[arg(long, default_value_t = 1.2)]
+    pub sigma: f64,
+    /// 2D peak threshold, grey values above the background.
+    #[arg(long, default_value_t = 15.0)]
+    pub threshold: f32,
+    /// Outer loops with all cameras.
+    #[arg(long, default_value_t = 4)]
+    pub outer_loops: usize,
+}
+
+fn read_grey(path: &std::path::Path) -> anyhow::Result<(Vec<f32>, usize, usize, f32)> {
+    let img = image::open(path).with_context(|| format!("reading image {}", path.display()))?;
+    let sixteen = matches!(
+        img.color(),
+        image::ColorType::L16 | image::ColorType::La16 | image::ColorType::Rgb16
+    );
+    if sixteen {
+        let g = img.to_luma16();
+        let (w, h) = g.dimensions();
+        Ok((g.into_raw().into_iter().map(f32::from).collect(), w as usize, h as usize, 65535.0))
+    } else {
+        let g = img.to_luma8();
+        let (w, h) = g.dimensions();
+        Ok((g.into_raw().into_iter().map(f32::from).collect(), w as usize, h as usize, 255.0))
+    }
+}
+
+/// Runs `openptv ipr`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.exp_dir)?;
+    let first = args.first.unwrap_or(exp.sequence.first);
+    let last = args.last.unwrap_or(exp.sequence.last);
+    if last < first {
+        bail!("last frame {last} is before first frame {first}");
+    }
+    let out = args.out.clone().unwrap_or_else(|| exp.dir.join("res"));
+    let mut prm = IprParams {
+        sigma_px: vec![args.sigma],
+        peak_threshold: args.threshold,
+        outer_loops: args.outer_loops,
+        ..IprParams::default()
+    };
+    let (imx, imy) = (exp.control.imx, exp.control.imy);
+    for frame in first..=last {
+        let mut images = Vec::with_capacity(exp.cals.len());
+        for cam in 0..exp.cals.len() {
+            let path = exp.image_path(cam, frame);
+            let (px, w, h, sat) = read_grey(&path)?;
+            if (w, h) != (imx, imy) {
+                bail!(
+                    "image {} is {w} x {h}, ptv.par says {imx} x {imy}",
+                    path.display()
+                );
+            }
+            prm.saturation = sat;
+            images.push(px);
+        }
+        let t0 = std::time::Instant::now();
+        let res = run_ipr(&images, &exp.cals, &exp.control, &exp.volume, &prm)?;
+        let recs: Vec<RtIsRecord> = res
+            .particles
+            .iter()
+            .map(|p| RtIsRecord {
+                pos: p.pos,
+                p: vec![-1; exp.cals.len().max(4)],
+            })
+            .collect();
+        let path = out.join(result_name("rt_is", frame));
+        write_rt_is(&path, &recs)?;
+        println!(
+            "frame {frame}: {} particles in {:.2} s -> {}",
+            recs.len(),
+            t0.elapsed().as_secs_f64(),
+            path.display()
+        );
+    }
+    Ok(())
+}
