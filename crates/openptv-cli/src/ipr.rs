@@ -46,11 +46,21 @@ fn read_grey(path: &std::path::Path) -> anyhow::Result<(Vec<f32>, usize, usize, 
     if sixteen {
         let g = img.to_luma16();
         let (w, h) = g.dimensions();
-        Ok((g.into_raw().into_iter().map(f32::from).collect(), w as usize, h as usize, 65535.0))
+        Ok((
+            g.into_raw().into_iter().map(f32::from).collect(),
+            w as usize,
+            h as usize,
+            65535.0,
+        ))
     } else {
         let g = img.to_luma8();
         let (w, h) = g.dimensions();
-        Ok((g.into_raw().into_iter().map(f32::from).collect(), w as usize, h as usize, 255.0))
+        Ok((
+            g.into_raw().into_iter().map(f32::from).collect(),
+            w as usize,
+            h as usize,
+            255.0,
+        ))
     }
 }
 

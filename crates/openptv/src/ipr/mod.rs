@@ -64,6 +64,9 @@ pub struct IprParams {
     /// Largest position step of one Gauss-Newton iteration in any camera, pixels.
     /// Default 0.5.
     pub max_step_px: f64,
+    /// Range of the per-particle image width (relative to the camera's sigma) fitted by
+    /// the shake; `[1, 1]` disables the fit. Default `[0.7, 1.4]`.
+    pub width_range: [f64; 2],
     /// Finite-difference step of the projection Jacobian, world mm. Default 0.05 (about
     /// one pixel in test_cavity): liboptv's refraction solve stops at a 1e-3 mm radius
     /// change, so the projection has steps of up to ~0.01 px that a smaller step would
@@ -100,6 +103,7 @@ impl Default for IprParams {
             gn_iterations: 2,
             lm_damping: 1e-3,
             max_step_px: 0.5,
+            width_range: [0.7, 1.4],
             fd_step_mm: 0.05,
             tol_px: 0.5,
             tol_growth: 1.3,
@@ -123,6 +127,8 @@ pub struct IprParticle {
     pub amp: Vec<f64>,
     /// Intensity used for ghost removal ([`shake::intensity`]), grey values.
     pub intensity: f64,
+    /// Width of the particle images relative to each camera's sigma (1 = the model's).
+    pub width: f64,
 }
 
 impl IprParticle {
@@ -139,6 +145,7 @@ impl IprParticle {
                 .collect(),
             amp: vec![amp; cals.len()],
             intensity: amp,
+            width: 1.0,
         }
     }
 }

@@ -33,19 +33,22 @@ impl CameraModel {
         (self.saturation - self.background).max(0.0)
     }
 
-    /// `exp(-(dx^2 + dy^2) / (2 sigma^2))` for offsets in pixels.
+    /// `exp(-(dx^2 + dy^2) / (2 (width sigma)^2))` for offsets in pixels; `width` scales
+    /// the camera's sigma for one particle.
     #[inline]
-    pub fn unit(&self, dx: f64, dy: f64) -> f64 {
-        (-(dx * dx + dy * dy) / (2.0 * self.sigma * self.sigma)).exp()
+    pub fn unit(&self, dx: f64, dy: f64, width: f64) -> f64 {
+        let s = self.sigma * width;
+        (-(dx * dx + dy * dy) / (2.0 * s * s)).exp()
     }
 
     /// The pixel index ranges `(i0..=i1, j0..=j1)` of the window around a projection
-    /// `(u, v)` (pixels), clipped to the image; `None` when empty or not finite.
-    pub fn window(&self, u: f64, v: f64) -> Option<(usize, usize, usize, usize)> {
+    /// `(u, v)` (pixels) of a particle of relative width `width`, clipped to the image;
+    /// `None` when empty or not finite.
+    pub fn window(&self, u: f64, v: f64, width: f64) -> Option<(usize, usize, usize, usize)> {
         if !(u.is_finite() && v.is_finite()) {
             return None;
         }
-        let h = self.half as f64;
+        let h = (self.half as f64 * width).ceil().max(1.0);
         let (cu, cv) = (u - 0.5, v - 0.5);
         let i0 = (cu - h).round().max(0.0);
         let i1 = (cu + h).round().min(self.width as f64 - 1.0);
@@ -68,9 +71,10 @@ impl CameraModel {
     }
 }
 
-/// Adds amplitude `amp` times the model's Gaussian at `(u, v)` into `canvas`.
-pub fn stamp(canvas: &mut [f32], m: &CameraModel, u: f64, v: f64, amp: f64) {
-    let Some((i0, i1, j0, j1)) = m.window(u, v) else {
+/// Adds amplitude `amp` times the model's Gaussian of relative width `width` at `(u, v)`
+/// into `canvas`.
+pub fn stamp(canvas: &mut [f32], m: &CameraModel, u: f64, v: f64, amp: f64, width: f64) {
+    let Some((i0, i1, j0, j1)) = m.window(u, v, width) else {
         return;
     };
     for j in j0..=j1 {
@@ -78,7 +82,7 @@ pub fn stamp(canvas: &mut [f32], m: &CameraModel, u: f64, v: f64, amp: f64) {
         let row = &mut canvas[j * m.width..(j + 1) * m.width];
         for (i, c) in row.iter_mut().enumerate().take(i1 + 1).skip(i0) {
             let dx = i as f64 + 0.5 - u;
-            *c += (amp * m.unit(dx, dy)) as f32;
+            *c += (amp * m.unit(dx, dy, width)) as f32;
         }
     }
 }
@@ -91,7 +95,7 @@ pub fn render_sum(particles: &[IprParticle], cam: usize, m: &CameraModel) -> Vec
         let [u, v] = p.pix[cam];
         let a = p.amp[cam];
         if a > 0.0 {
-            stamp(&mut canvas, m, u, v, a);
+            stamp(&mut canvas, m, u, v, a, p.width);
         }
     }
     canvas
@@ -154,6 +158,7 @@ mod tests {
             pix: vec![[u, v]],
             amp: vec![a],
             intensity: a,
+            width: 1.0,
         }
     }
 

@@ -63,8 +63,8 @@ impl CamWin {
 
     /// The separable Gaussian factors at centre `(u, v)`: per column `(x - u, g_x)`, per
     /// row `(y - v, g_y)`.
-    fn factors(&self, u: f64, v: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
-        let s = 1.0 / (2.0 * self.sigma2);
+    fn factors(&self, u: f64, v: f64, sigma2: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+        let s = 1.0 / (2.0 * sigma2);
         let gx = (0..self.w)
             .map(|i| {
                 let dx = (self.i0 + i) as f64 + 0.5 - u;
@@ -82,7 +82,11 @@ impl CamWin {
 
     /// Closed-form amplitude at centre `(u, v)`: least squares over unsaturated pixels.
     fn amplitude(&self, u: f64, v: f64) -> f64 {
-        let (gx, gy) = self.factors(u, v);
+        self.amplitude_w(u, v, self.sigma2)
+    }
+
+    fn amplitude_w(&self, u: f64, v: f64, sigma2: f64) -> f64 {
+        let (gx, gy) = self.factors(u, v, sigma2);
         let (mut sag, mut sgg) = (0.0, 0.0);
         let sat = self.head - 0.5;
         for (j, &(_, fy)) in gy.iter().enumerate() {
@@ -104,7 +108,11 @@ impl CamWin {
     }
 
     fn cost(&self, u: f64, v: f64, amp: f64) -> f64 {
-        let (gx, gy) = self.factors(u, v);
+        self.cost_w(u, v, amp, self.sigma2)
+    }
+
+    fn cost_w(&self, u: f64, v: f64, amp: f64, sigma2: f64) -> f64 {
+        let (gx, gy) = self.factors(u, v, sigma2);
         let mut c = 0.0;
         for (j, &(_, fy)) in gy.iter().enumerate() {
             let row = &self.a[j * self.w..(j + 1) * self.w];
@@ -116,6 +124,9 @@ impl CamWin {
         c
     }
 }
+
+/// Relative step of the width search of one shake.
+const WIDTH_STEP: f64 = 0.08;
 
 /// Central-difference Jacobian of the projection (pixels per mm) and the projection.
 fn linearise(
@@ -194,7 +205,7 @@ pub fn shake_particle(p: &IprParticle, ctx: &ShakeContext) -> IprParticle {
         if !m.sees(u, v) {
             continue;
         }
-        let Some((i0, i1, j0, j1)) = m.window(u, v) else {
+        let Some((i0, i1, j0, j1)) = m.window(u, v, p.width.max(1.0)) else {
             continue;
         };
         let head = m.headroom() as f64;
@@ -204,7 +215,7 @@ pub fn shake_particle(p: &IprParticle, ctx: &ShakeContext) -> IprParticle {
             let y = j as f64 + 0.5;
             for i in i0..=i1 {
                 let x = i as f64 + 0.5;
-                let own = p.amp[k] * m.unit(x - u, y - v);
+                let own = p.amp[k] * m.unit(x - u, y - v, p.width);
                 a.push((r[j * m.width + i] as f64 + own).clamp(0.0, head));
             }
         }
@@ -217,7 +228,7 @@ pub fn shake_particle(p: &IprParticle, ctx: &ShakeContext) -> IprParticle {
             a,
             u0,
             jac,
-            sigma2: m.sigma * m.sigma,
+            sigma2: (m.sigma * p.width).powi(2),
             head,
         });
     }
@@ -248,7 +259,7 @@ pub fn shake_particle(p: &IprParticle, ctx: &ShakeContext) -> IprParticle {
         let mut b = [0.0f64; 3];
         for (w, &amp) in wins.iter().zip(&amps) {
             let (u, v) = w.centre(d);
-            let (gx, gy) = w.factors(u, v);
+            let (gx, gy) = w.factors(u, v, w.sigma2);
             for (j, &(dy, fy)) in gy.iter().enumerate() {
                 let row = &w.a[j * w.w..(j + 1) * w.w];
                 for (&a, &(dx, fx)) in row.iter().zip(&gx) {
@@ -300,6 +311,41 @@ pub fn shake_particle(p: &IprParticle, ctx: &ShakeContext) -> IprParticle {
         }
         if !accepted {
             break;
+        }
+    }
+    // the image width: a 3-point parabola in the relative width, amplitudes re-fitted
+    let [wlo, whi] = prm.width_range;
+    if whi > wlo {
+        let cost_w = |wd: f64| -> f64 {
+            wins.iter()
+                .map(|w| {
+                    let (u, v) = w.centre(d);
+                    let s2 = w.sigma2 * (wd / p.width).powi(2);
+                    let a = w.amplitude_w(u, v, s2);
+                    w.cost_w(u, v, a, s2)
+                })
+                .sum()
+        };
+        let (w0, dw) = (p.width, WIDTH_STEP * p.width);
+        let (cm, c0, cp) = (cost_w(w0 - dw), cost_w(w0), cost_w(w0 + dw));
+        let den = cm - 2.0 * c0 + cp;
+        let mut best = (c0, w0);
+        let vertex = if den > 0.0 {
+            w0 + 0.5 * dw * (cm - cp) / den
+        } else if cm < cp {
+            w0 - 2.0 * dw
+        } else {
+            w0 + 2.0 * dw
+        };
+        let vertex = vertex.clamp(w0 - 2.0 * dw, w0 + 2.0 * dw).clamp(wlo, whi);
+        for (c, wd) in [(cm, w0 - dw), (cp, w0 + dw), (cost_w(vertex), vertex)] {
+            if c < best.0 && (wlo..=whi).contains(&wd) {
+                best = (c, wd);
+            }
+        }
+        out.width = best.1;
+        for w in wins.iter_mut() {
+            w.sigma2 *= (out.width / p.width).powi(2);
         }
     }
     out.pos = [p.pos[0] + d[0], p.pos[1] + d[1], p.pos[2] + d[2]];
