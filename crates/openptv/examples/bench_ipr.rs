@@ -11,7 +11,10 @@
 //! Time per frame: wall and CPU seconds of `run_ipr` alone (the machine is shared, so the
 //! CPU time is the steadier figure).
 //!
-//! env:   SEED (default 1), REPEATS (timed IPR runs per density, median reported; default 1)
+//! env:   SEED (default 1), REPEATS (timed IPR runs per density, median reported; default 1);
+//!        parameter overrides IPR_OUTER, IPR_REDUCED, IPR_GHOST, IPR_TOL_MAX, IPR_SHAKES
+//!        (`IprParams` fields outer_loops, reduced_loops, ghost_fraction, tol_max_px,
+//!        shake_iterations)
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -117,7 +120,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
         .sum::<f64>()
         / cals.len() as f64;
-    let prm = IprParams::default();
+    let mut prm = IprParams::default();
+    // overrides for parameter studies (documented in the usage above)
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(v) = env("IPR_OUTER") {
+        prm.outer_loops = v as usize;
+    }
+    if let Some(v) = env("IPR_REDUCED") {
+        prm.reduced_loops = v as usize;
+    }
+    if let Some(v) = env("IPR_GHOST") {
+        prm.ghost_fraction = v;
+    }
+    if let Some(v) = env("IPR_TOL_MAX") {
+        prm.tol_max_px = v;
+    }
+    if let Some(v) = env("IPR_SHAKES") {
+        prm.shake_iterations = v as usize;
+    }
     println!(
         "IPR on {} ({} cameras {}x{}), illuminated area {:.0} px (mean over cameras), \
          {:.4} mm per object-space pixel, {} threads, seed {seed}, tolerance {} mm",

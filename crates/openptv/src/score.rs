@@ -214,8 +214,8 @@ pub fn score(frames: &[FrameInput], tol_mm: f64) -> Result<Scores> {
         s.truth += f.truth.len();
         s.points += f.points.len();
         s.matched += m.matched;
-        for k in 0..3 {
-            sq[k] += m.sq_err[k];
+        for (q, e) in sq.iter_mut().zip(m.sq_err) {
+            *q += e;
         }
         s.per_frame.push(FrameScore {
             frame: f.frame,

@@ -444,9 +444,9 @@ pub fn run_ipr(
         for c in cands {
             // start from the mean peak value of its peaks
             let (mut s, mut m) = (0.0, 0);
-            for k in 0..n {
-                if let Some(i) = c.peaks[k] {
-                    s += pk[k][i].value as f64;
+            for (pc, p) in pk.iter().zip(&c.peaks) {
+                if let Some(i) = *p {
+                    s += pc[i].value as f64;
                     m += 1;
                 }
             }

@@ -33,6 +33,10 @@ pub struct ShakeContext<'a> {
     pub params: &'a IprParams,
 }
 
+/// Per column (or row) of a window: the offset from the centre (pixels) and the Gaussian
+/// factor.
+type Factors = Vec<(f64, f64)>;
+
 /// One camera's data of a shake: the augmented window and the linearised projection.
 struct CamWin {
     cam: usize,
@@ -63,7 +67,7 @@ impl CamWin {
 
     /// The separable Gaussian factors at centre `(u, v)`: per column `(x - u, g_x)`, per
     /// row `(y - v, g_y)`.
-    fn factors(&self, u: f64, v: f64, sigma2: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    fn factors(&self, u: f64, v: f64, sigma2: f64) -> (Factors, Factors) {
         let s = 1.0 / (2.0 * sigma2);
         let gx = (0..self.w)
             .map(|i| {
@@ -157,7 +161,7 @@ fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
             + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
     };
     let d = det(a);
-    if !(d.abs() > 1e-300) || !d.is_finite() {
+    if d.is_nan() || d.abs() <= 1e-300 || !d.is_finite() {
         return None;
     }
     let mut x = [0.0; 3];

@@ -249,9 +249,9 @@ pub fn prune(cands: Vec<Candidate>, peaks_per_cam: &[usize]) -> Vec<Candidate> {
     let n = peaks_per_cam.len();
     let mut best: Vec<Vec<f64>> = peaks_per_cam.iter().map(|&m| vec![f64::MAX; m]).collect();
     for c in &cands {
-        for k in 0..n {
-            if let Some(i) = c.peaks[k] {
-                best[k][i] = best[k][i].min(c.err);
+        for (b, p) in best.iter_mut().zip(&c.peaks) {
+            if let Some(i) = *p {
+                b[i] = b[i].min(c.err);
             }
         }
     }
@@ -279,9 +279,9 @@ pub fn prune(cands: Vec<Candidate>, peaks_per_cam: &[usize]) -> Vec<Candidate> {
         if (0..n).any(|k| c.peaks[k].is_some_and(|i| used[k][i])) {
             continue;
         }
-        for k in 0..n {
-            if let Some(i) = c.peaks[k] {
-                used[k][i] = true;
+        for (u, p) in used.iter_mut().zip(&c.peaks) {
+            if let Some(i) = *p {
+                u[i] = true;
             }
         }
         keep[ci] = true;

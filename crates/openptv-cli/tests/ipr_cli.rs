@@ -1,0 +1,94 @@
+//! End-to-end: `openptv synth` (test_cavity's cameras) then `openptv ipr` writes rt_is files
+//! that `openptv score` scores against the generated truth; and a bad frame range fails.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use openptv::formats::results::{read_rt_is, result_name};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_openptv"));
+    c.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."));
+    c
+}
+
+fn ok(c: &mut Command) -> String {
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// 300 particles (about 0.0004 ppp in test_cavity's illuminated region): IPR finds at
+/// least 95 % of them with at most 5 % ghosts (the bars of the core's dense-scene test),
+/// scored by `openptv score`; every camera column of rt_is is -1.
+#[test]
+fn synth_then_ipr_then_score() {
+    const MIN_RECALL: f64 = 0.95;
+    const MAX_GHOSTS: f64 = 0.05;
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    let out = dir.path().join("ipr");
+    ok(bin().args([
+        "synth",
+        exp.to_str().unwrap(),
+        "--particles",
+        "300",
+        "--frames",
+        "1",
+    ]));
+    let text = ok(bin().args(["ipr", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]));
+    assert!(text.contains("particles"), "{text}");
+    let first = std::fs::read_dir(&out).unwrap().count();
+    assert_eq!(first, 1);
+    let name = std::fs::read_dir(&out)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .file_name();
+    let frame: i32 = name
+        .to_str()
+        .unwrap()
+        .trim_start_matches("rt_is.")
+        .parse()
+        .unwrap();
+    let recs = read_rt_is(&out.join(result_name("rt_is", frame))).unwrap();
+    assert!(recs.iter().all(|r| r.p.iter().all(|&p| p == -1)));
+    let json = dir.path().join("score.json");
+    ok(bin().args([
+        "score",
+        exp.to_str().unwrap(),
+        "--results",
+        out.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let recall = v["scores"]["recall"].as_f64().unwrap();
+    let ghosts = v["scores"]["ghost_fraction"].as_f64().unwrap();
+    assert!(
+        recall >= MIN_RECALL && ghosts <= MAX_GHOSTS,
+        "{recall} {ghosts}"
+    );
+}
+
+#[test]
+fn ipr_bad_frame_range_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    ok(bin().args([
+        "synth",
+        exp.to_str().unwrap(),
+        "--particles",
+        "10",
+        "--frames",
+        "1",
+    ]));
+    let o = bin()
+        .args(["ipr", exp.to_str().unwrap(), "--first", "5", "--last", "3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("before first frame"));
+}
