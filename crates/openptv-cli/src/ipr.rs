@@ -38,7 +38,12 @@ pub struct Args {
 }
 
 fn read_grey(path: &std::path::Path) -> anyhow::Result<(Vec<f32>, usize, usize, f32)> {
-    let img = image::open(path).with_context(|| format!("reading image {}", path.display()))?;
+    // liboptv's image names end in the frame number: guess the format from the content
+    let img = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .with_context(|| format!("reading image {}", path.display()))?
+        .decode()
+        .with_context(|| format!("decoding image {}", path.display()))?;
     let sixteen = matches!(
         img.color(),
         image::ColorType::L16 | image::ColorType::La16 | image::ColorType::Rgb16
