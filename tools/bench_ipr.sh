@@ -11,6 +11,9 @@
 #    correspondences on it, `openptv ipr` runs on the same folder, and `openptv score`
 #    scores both. Prints a second table (liboptv next to ours).
 #
+#    liboptv's results are kept in WORK_DIR and reused by a later run with the same
+#    WORK_DIR (they do not depend on the IPR parameters).
+#
 # usage: tools/bench_ipr.sh [WORK_DIR]
 # env:   PPP (default "0.001 0.004 0.01 0.05"), SEED (default 1), LIBOPTV (1|0, default 1),
 #        PY (python with optv 0.3.2, default /work/venv-optv/bin/python), REPEATS (default 1)
@@ -41,16 +44,23 @@ ROWS=$WORK/rows.tsv
 # the particle counts of the in-memory table (column 2 of its data rows)
 for n in $(awk 'NR > 2 {print $2}' "$WORK/inmemory.txt"); do
     exp=$WORK/synth_$n
-    rm -rf "$exp" "$WORK/liboptv_$n" "$WORK/ipr_$n"
-    echo "== $n particles: synth, liboptv, openptv ipr" >&2
-    "$BIN" synth "$exp" --particles "$n" --frames 1 --seed "$SEED" --cameras data/test_cavity >&2
-    t0=$(now)
-    "$PY" tools/liboptv_reference.py "$exp" "$WORK/liboptv_$n" > "$WORK/liboptv_$n.log"
-    t1=$(now)
-    "$BIN" score "$exp" --results "$WORK/liboptv_$n/sequence" \
-        --json "$WORK/score_liboptv_$n.json" > /dev/null
+    if [ -f "$WORK/liboptv_$n.wall" ] && [ -f "$WORK/score_liboptv_$n.json" ]; then
+        echo "== $n particles: reusing synth + liboptv results in $WORK" >&2
+    else
+        rm -rf "$exp" "$WORK/liboptv_$n"
+        echo "== $n particles: synth, liboptv" >&2
+        "$BIN" synth "$exp" --particles "$n" --frames 1 --seed "$SEED" --cameras data/test_cavity >&2
+        t0=$(now)
+        "$PY" tools/liboptv_reference.py "$exp" "$WORK/liboptv_$n" > "$WORK/liboptv_$n.log"
+        t1=$(now)
+        echo "$t1 - $t0" | bc > "$WORK/liboptv_$n.wall"
+        "$BIN" score "$exp" --results "$WORK/liboptv_$n/sequence" \
+            --json "$WORK/score_liboptv_$n.json" > /dev/null
+    fi
     printf '%s\tliboptv sequence\t%s\t%s\n' "$n" "$WORK/score_liboptv_$n.json" \
-        "$(echo "$t1 - $t0" | bc)" >> "$ROWS"
+        "$(cat "$WORK/liboptv_$n.wall")" >> "$ROWS"
+    echo "== $n particles: openptv ipr" >&2
+    rm -rf "$WORK/ipr_$n"
     t0=$(now)
     "$BIN" ipr "$exp" --out "$WORK/ipr_$n" > "$WORK/ipr_$n.log"
     t1=$(now)
