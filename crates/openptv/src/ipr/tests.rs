@@ -160,3 +160,32 @@ fn dense_synthetic_scene() {
         res.loops
     );
 }
+
+/// The result does not depend on the number of threads (Jacobi shaking, order-preserving
+/// parallel collects, per-camera rendering): bitwise equal with 1 and 3 threads.
+#[test]
+fn deterministic_across_thread_counts() {
+    let exp = cavity();
+    let (cals, cpar) = (&exp.cals, &exp.control);
+    let sp = SynthParams::new(300, 1, 3);
+    let bounds = synth::observation_box(&exp.volume, cals, cpar).unwrap();
+    let pos = synth::particle_paths(&sp, &bounds).unwrap().remove(0);
+    let truth = synth::truth_frame(&pos, cals, cpar);
+    let images: Vec<Vec<f32>> = (0..cals.len())
+        .map(|k| {
+            synth::render_camera(&truth, k, 0, cpar, &sp)
+                .pixels
+                .iter()
+                .map(|&v| v as f32)
+                .collect()
+        })
+        .collect();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_ipr(&images, cals, cpar, &exp.volume, &IprParams::default()).unwrap())
+    };
+    assert_eq!(run(1), run(3));
+}
