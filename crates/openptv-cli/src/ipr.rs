@@ -33,7 +33,7 @@ pub struct Args {
     #[arg(long, default_value_t = 15.0)]
     pub threshold: f32,
     /// Outer loops with all cameras.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 6)]
     pub outer_loops: usize,
 }
 

@@ -50,9 +50,9 @@ pub struct IprParams {
     pub saturation: f32,
     /// 2D peak threshold, grey values above the background. Default 15.
     pub peak_threshold: f32,
-    /// Outer loops with all cameras. Default 4.
+    /// Outer loops with all cameras. Default 6.
     pub outer_loops: usize,
-    /// Outer loops per reduced subset (one camera left out). Default 1.
+    /// Outer loops per reduced subset (one camera left out). Default 2.
     pub reduced_loops: usize,
     /// Shake iterations (residual re-render + shake of every particle) per outer loop.
     /// Default 4.
@@ -97,8 +97,8 @@ impl Default for IprParams {
             background: Vec::new(),
             saturation: 255.0,
             peak_threshold: 15.0,
-            outer_loops: 4,
-            reduced_loops: 1,
+            outer_loops: 6,
+            reduced_loops: 2,
             shake_iterations: 4,
             gn_iterations: 2,
             lm_damping: 1e-3,
