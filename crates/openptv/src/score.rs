@@ -104,8 +104,8 @@ pub fn match_points(truth: &[Vec3], points: &[Vec3], tol_mm: f64) -> Matching {
             used[t] = true;
             matched += 1;
             let d = sub(points[r], truth[t]);
-            for k in 0..3 {
-                sq_err[k] += d[k] * d[k];
+            for (acc, e) in sq_err.iter_mut().zip(d) {
+                *acc += e * e;
             }
         }
     }
@@ -214,8 +214,8 @@ pub fn score(frames: &[FrameInput], tol_mm: f64) -> Result<Scores> {
         s.truth += f.truth.len();
         s.points += f.points.len();
         s.matched += m.matched;
-        for k in 0..3 {
-            sq[k] += m.sq_err[k];
+        for (acc, e) in sq.iter_mut().zip(m.sq_err) {
+            *acc += e;
         }
         s.per_frame.push(FrameScore {
             frame: f.frame,
