@@ -119,7 +119,9 @@ impl Default for AddedPar {
 
 /// Which Brown/affine distortion model, and which inverse, a calibration uses.
 ///
-/// See `docs/camera_model.md` (and `../shared/spec/liboptv.md` section 5.3) for the formulas.
+/// The two `Optv032*` variants share optv 0.3.2's distortion (`flat_to_dist`) and differ in
+/// the correction used by `dist_to_flat`; `Classic` is the older model with both directions
+/// its own. See `docs/camera_model.md` for the formulas and the differences.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DistortionModel {
     /// optv 0.3.2 exactly (the 2025 model): its distortion, and its `correct_brown_affine_exact`,
@@ -127,10 +129,17 @@ pub enum DistortionModel {
     /// `scx != 1`. The compatibility default.
     #[default]
     Optv032,
-    /// The 2025 distortion with a correction that really inverts it (Newton iteration to
-    /// 1e-12 mm). Differs from `Optv032` only when `scx != 1` (or when liboptv's iteration
-    /// stops early).
+    /// The 2025 distortion with a correction that really inverts it (closed-form affine
+    /// inverse, Newton on the Brown part; round trip to 1e-12 mm). Differs from `Optv032` by
+    /// about `(scx - 1) * y` when `scx != 1`, and otherwise by optv's iteration tolerance
+    /// (up to `tol`).
     Optv032Consistent,
+    /// The classic model of liboptv 2016-2024 (= 3DPTV, openptv-python): its own distortion
+    /// (`scx` scales x only; the y decentering term uses the distorted x) and its iterative
+    /// correction (relative tolerance). For calibrations made with those versions; it is
+    /// self-consistent up to its iteration tolerance. Equals `Optv032` when `scx = 1`,
+    /// `she = 0` and `p1 = 0` in the forward direction.
+    Classic,
 }
 
 /// A camera: pose, interior orientation, glass vector and distortion.
@@ -162,6 +171,12 @@ impl Calibration {
         };
         c.validate()?;
         Ok(c)
+    }
+
+    /// The same calibration using distortion model `model`.
+    pub fn with_model(mut self, model: DistortionModel) -> Self {
+        self.model = model;
+        self
     }
 
     /// Checks the values the camera model divides by.

@@ -10,3 +10,5 @@ pub mod results;
 pub mod targets;
 pub mod tokens;
 pub mod truth;
+
+pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
