@@ -13,6 +13,7 @@ use anyhow::{bail, Context};
 use openptv::camera::{AddedPar, Calibration, Exterior, Interior};
 use openptv::formats::atomic::write_atomic;
 use openptv::formats::experiment::{format_frame_name, Experiment};
+use openptv::formats::ori::write_calibration;
 use openptv::formats::truth::{truth_path, write_truth};
 use openptv::params::{
     Chfield, ControlParams, MultimediaParams, SequenceParams, TargetParams, TrackParams,
@@ -332,8 +333,7 @@ fn write_generated(rig: Rig, out: &Path, first: i32, last: i32) -> anyhow::Resul
         let base = out.join(&cpar.cal_img_base_names[c]);
         let ori = PathBuf::from(format!("{}.ori", base.display()));
         let add = PathBuf::from(format!("{}.addpar", base.display()));
-        write_atomic(&ori, legacy::ori(cal).as_bytes())?;
-        write_atomic(&add, legacy::addpar(&cal.added).as_bytes())?;
+        write_calibration(cal, &ori, &add)?;
     }
     Ok(())
 }
@@ -367,10 +367,10 @@ fn track_par(dv: f64) -> TrackParams {
     }
 }
 
-/// Minimal writers of the legacy files in liboptv's layouts.
+/// Minimal writers of the `.par` files in liboptv's layouts.
 ///
-/// TO BE REPLACED by the `formats::par` and `formats::ori` writers (branches `cli` and
-/// `geometry`) once they land; kept local so as not to collide with them.
+/// TO BE REPLACED by the `formats::par` writers (branch `cli`, `format_control_par` ...)
+/// once they are on main; kept local so as not to collide with them.
 mod legacy {
     use super::*;
     use std::fmt::Write as _;
@@ -456,31 +456,5 @@ mod legacy {
         ]);
         let _ = writeln!(s, "{}", if t.add { 1 } else { 0 });
         s
-    }
-
-    /// `.ori` in liboptv's `write_ori` layout.
-    pub fn ori(c: &Calibration) -> String {
-        let e = &c.ext;
-        let mut s = format!(
-            "{:.8} {:.8} {:.8}\n    {:.8} {:.8} {:.8}\n\n",
-            e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa
-        );
-        for row in &e.dm {
-            let _ = writeln!(s, "    {:.7} {:.7} {:.7}", row[0], row[1], row[2]);
-        }
-        let _ = write!(
-            s,
-            "\n    {:.4} {:.4}\n    {:.4}\n\n    {:.15} {:.15} {:.15}\n",
-            c.int.xh, c.int.yh, c.int.cc, c.glass[0], c.glass[1], c.glass[2]
-        );
-        s
-    }
-
-    /// `.addpar`.
-    pub fn addpar(a: &AddedPar) -> String {
-        format!(
-            "{:.8} {:.8} {:.8} {:.8} {:.8} {:.8} {:.8}\n",
-            a.k1, a.k2, a.k3, a.p1, a.p2, a.scx, a.she
-        )
     }
 }
