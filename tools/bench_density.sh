@@ -9,7 +9,7 @@
 # usage: tools/bench_density.sh [WORK_DIR]
 # env:   PY (python with optv 0.3.2, default /work/venv-optv/bin/python),
 #        COUNTS (default "1500 5000 15000"), FRAMES (default 3), SEED (default 1),
-#        CAMERAS (default data/test_cavity)
+#        CAMERAS (default data/test_cavity), RIG (ring4 or plane3: generated cameras instead)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -21,6 +21,8 @@ COUNTS=${COUNTS:-"1500 5000 15000"}
 FRAMES=${FRAMES:-3}
 SEED=${SEED:-1}
 CAMERAS=${CAMERAS:-data/test_cavity}
+RIG=${RIG:-}
+if [ -n "$RIG" ]; then SOURCE=(--rig "$RIG"); CAMERAS="generated rig $RIG"; else SOURCE=(--cameras "$CAMERAS"); fi
 
 cargo build --release -q -p openptv-cli
 BIN=$ROOT/target/release/openptv
@@ -28,9 +30,12 @@ HAVE_RUN=0
 if "$BIN" run --help 2>/dev/null | grep -q -- "--out"; then HAVE_RUN=1; fi
 
 now() { date +%s.%N; }
-# The folder under $1 holding rt_is files (the folder itself or its res/).
+# The folder holding our rt_is/ptv_is files: $1 itself, or its forward/, res/ or sequence/.
 results_dir() {
-    if compgen -G "$1/rt_is.*" > /dev/null; then echo "$1"; else echo "$1/res"; fi
+    for d in "$1" "$1/forward" "$1/res" "$1/sequence"; do
+        if compgen -G "$d/rt_is.*" > /dev/null; then echo "$d"; return; fi
+    done
+    echo "$1"
 }
 
 ROWS=$WORK/rows.tsv
@@ -39,7 +44,7 @@ for n in $COUNTS; do
     exp=$WORK/synth_$n
     rm -rf "$exp" "$WORK/liboptv_$n" "$WORK/ours_$n"
     echo "== $n particles: synth" >&2
-    "$BIN" synth "$exp" --particles "$n" --frames "$FRAMES" --seed "$SEED" --cameras "$CAMERAS" >&2
+    "$BIN" synth "$exp" --particles "$n" --frames "$FRAMES" --seed "$SEED" "${SOURCE[@]}" >&2
     echo "== $n particles: liboptv" >&2
     t0=$(now)
     "$PY" tools/liboptv_reference.py "$exp" "$WORK/liboptv_$n" > "$WORK/liboptv_$n.log"
@@ -63,7 +68,7 @@ for n in $COUNTS; do
 done
 
 echo
-echo "synthetic experiments in $CAMERAS's cameras, $FRAMES frames, seed $SEED (work dir $WORK)"
+echo "synthetic experiments, cameras: $CAMERAS, $FRAMES frames, seed $SEED (work dir $WORK)"
 python3 - "$ROWS" <<'PY'
 import json, sys
 print(f"{'particles':>9} {'pipeline':<17} {'targets/cam':>11} {'points/fr':>9} {'recall':>7} "

@@ -100,3 +100,24 @@ fn deterministic_from_the_seed() {
     assert_ne!(a, c);
     assert_ne!(ia, ic);
 }
+
+/// A volume no camera sees, an empty volume and bad parameters are errors.
+#[test]
+fn invalid_inputs_are_errors() {
+    let exp = cavity();
+    let mut far = exp.volume;
+    far.x_lay = [5000.0, 5100.0];
+    assert!(observation_box(&far, &exp.cals, &exp.control).is_err());
+    let mut empty = exp.volume;
+    empty.zmin_lay = [30.0, 30.0];
+    assert!(observation_box(&empty, &exp.cals, &exp.control).is_err());
+    let b = observation_box(&exp.volume, &exp.cals, &exp.control).unwrap();
+    let mut p = SynthParams::new(10, 0, 1);
+    assert!(particle_paths(&p, &b).is_err());
+    p.frames = 2;
+    p.appearance.sigma_min = 0.0;
+    assert!(particle_paths(&p, &b).is_err());
+    p.appearance.sigma_min = 1.0;
+    p.max_speed = f64::NAN;
+    assert!(particle_paths(&p, &b).is_err());
+}
