@@ -102,11 +102,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     p.max_speed = args
         .speed
         .unwrap_or(0.02 * size[0].max(size[1]).max(size[2]));
-    let paths = synth::particle_paths(&p, &bounds)?;
+    let mut particles = synth::Particles::new(&p, &bounds)?;
     // 2. Images and truth, frame by frame.
-    for (k, pos) in paths.iter().enumerate() {
+    for k in 0..args.frames {
+        if k > 0 {
+            particles.step();
+        }
         let frame = args.first_frame + k as i32;
-        let truth = synth::truth_frame(pos, &exp.cals, cpar);
+        let truth = synth::truth_frame(particles.positions(), &exp.cals, cpar);
         write_truth(&truth_path(&out.join("truth"), frame), &truth)?;
         let images: Vec<GreyImage> = (0..cpar.num_cams)
             .into_par_iter()

@@ -205,23 +205,53 @@ pub fn observation_box(
     })
 }
 
-/// Particle positions (world mm) in every frame: uniform random start in `bounds`, then
-/// carried by the [`CellFlow`] filling `bounds`. Indexed `[frame][particle]`.
-pub fn particle_paths(params: &SynthParams, bounds: &Box3) -> Result<Vec<Vec<Vec3>>> {
-    params.validate()?;
-    let flow = CellFlow::new(*bounds, params.max_speed);
-    let mut rng = SplitMix64::from_keys(params.seed, &[KEY_POSITIONS]);
-    let mut cur: Vec<Vec3> = (0..params.particles)
-        .map(|_| std::array::from_fn(|k| rng.uniform(bounds.lo[k], bounds.hi[k])))
-        .collect();
-    let mut out = Vec::with_capacity(params.frames);
-    out.push(cur.clone());
-    for _ in 1..params.frames {
-        cur = cur
-            .iter()
-            .map(|&p| flow.advance_frame(p, params.substeps))
+/// Particles carried by the flow, one frame at a time (memory for one frame only).
+#[derive(Debug, Clone)]
+pub struct Particles {
+    flow: CellFlow,
+    substeps: usize,
+    positions: Vec<Vec3>,
+}
+
+impl Particles {
+    /// `params.particles` particles placed uniformly at random in `bounds`, in the
+    /// [`CellFlow`] filling `bounds` with the largest speed `params.max_speed`.
+    pub fn new(params: &SynthParams, bounds: &Box3) -> Result<Self> {
+        params.validate()?;
+        let mut rng = SplitMix64::from_keys(params.seed, &[KEY_POSITIONS]);
+        let positions = (0..params.particles)
+            .map(|_| std::array::from_fn(|k| rng.uniform(bounds.lo[k], bounds.hi[k])))
             .collect();
-        out.push(cur.clone());
+        Ok(Particles {
+            flow: CellFlow::new(*bounds, params.max_speed),
+            substeps: params.substeps,
+            positions,
+        })
+    }
+
+    /// Positions in the current frame, world mm; particle `i` has id `i`.
+    pub fn positions(&self) -> &[Vec3] {
+        &self.positions
+    }
+
+    /// Advances every particle by one frame.
+    pub fn step(&mut self) {
+        let (flow, n) = (self.flow, self.substeps);
+        for p in &mut self.positions {
+            *p = flow.advance_frame(*p, n);
+        }
+    }
+}
+
+/// Particle positions (world mm) in every frame, indexed `[frame][particle]`: the frames
+/// of [`Particles`].
+pub fn particle_paths(params: &SynthParams, bounds: &Box3) -> Result<Vec<Vec<Vec3>>> {
+    let mut p = Particles::new(params, bounds)?;
+    let mut out = Vec::with_capacity(params.frames);
+    out.push(p.positions().to_vec());
+    for _ in 1..params.frames {
+        p.step();
+        out.push(p.positions().to_vec());
     }
     Ok(out)
 }
