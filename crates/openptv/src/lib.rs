@@ -21,11 +21,14 @@
 //! [`reconstruction`] (ray intersection).
 
 pub mod camera;
+pub mod detection;
 pub mod epipolar;
 pub mod error;
 pub mod formats;
+pub mod image_processing;
 pub mod multimedia;
 pub mod params;
+pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;

@@ -3,6 +3,7 @@
 //! All I/O of the library lives here; algorithms never touch the filesystem.
 
 pub mod experiment;
+pub mod image;
 pub mod ori;
 pub mod par;
 pub mod tokens;

@@ -1,0 +1,424 @@
+//! Particle detection: liboptv's `targ_rec` (`segmentation.c`) and the y-sort that PyPTV
+//! applies to its result (`TargetArray.sort_y()`).
+//!
+//! `targ_rec` thresholds the image, starts a blob at every local maximum (a pixel above
+//! the camera's grey threshold and `>=` its 8 neighbours), grows it over 4-connected
+//! neighbours in FIFO order (left, right, up, down) while the discontinuity criterion holds
+//! (this is what splits touching particles), then accepts the blob by its pixel count,
+//! bounding box and grey sum. The centroid weights are `gv - threshold` and the pixel centre
+//! is at `i + 0.5` (**pixel** coordinates: origin at the top-left image corner, y down).
+//! liboptv's other detector, `peak_fit`, is not reachable from the Python bindings PyPTV
+//! uses and is not provided.
+
+use crate::error::{Error, Result};
+use crate::image_processing::{GreyImage, Pixel};
+use crate::params::TargetParams;
+use crate::target::{Target, CORRES_NONE};
+
+/// The search window of `targ_rec`, pixels, half-open `[xmin, xmax) × [ymin, ymax)`.
+/// liboptv clamps it to `[1, width - 1) × [1, height - 1)`, so the outermost rows and columns
+/// never belong to a target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SearchWindow {
+    /// First column.
+    pub xmin: i64,
+    /// One past the last column.
+    pub xmax: i64,
+    /// First row.
+    pub ymin: i64,
+    /// One past the last row.
+    pub ymax: i64,
+}
+
+impl SearchWindow {
+    /// The whole image (the default of optv's `target_recognition`).
+    pub fn full(width: usize, height: usize) -> Self {
+        SearchWindow {
+            xmin: 0,
+            xmax: width as i64,
+            ymin: 0,
+            ymax: height as i64,
+        }
+    }
+}
+
+/// Options of [`targ_rec`] beyond liboptv's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TargRecOptions {
+    /// liboptv quirk (spec §8.3 item 14): when nothing is found, `targ_rec` returns one
+    /// fake target `{pnr 1, x 1, y 1, n 1, nx 1, ny 1, sumg 1, tnr -1}` so that callers
+    /// never see 0 targets. `true` (the default) reproduces it; `false` returns an empty
+    /// list instead.
+    pub fake_target_when_empty: bool,
+}
+
+impl Default for TargRecOptions {
+    fn default() -> Self {
+        TargRecOptions {
+            fake_target_when_empty: true,
+        }
+    }
+}
+
+/// liboptv's `targ_rec` over the whole image for camera `cam` (0-based; selects
+/// `tpar.gvthres[cam]`). Targets come in scan order (row-major order of their peaks) with
+/// `pnr` = index and `tnr` = [`CORRES_NONE`]; use [`sort_targets_y`] for PyPTV's order.
+pub fn targ_rec<T: Pixel>(
+    img: &GreyImage<T>,
+    tpar: &TargetParams,
+    cam: usize,
+    opts: &TargRecOptions,
+) -> Result<Vec<Target>> {
+    targ_rec_window(
+        img,
+        tpar,
+        cam,
+        SearchWindow::full(img.width(), img.height()),
+        opts,
+    )
+}
+
+/// The fake target liboptv returns when it finds nothing.
+pub fn fake_target() -> Target {
+    Target {
+        pnr: 1,
+        x: 1.0,
+        y: 1.0,
+        n: 1,
+        nx: 1,
+        ny: 1,
+        sumg: 1,
+        tnr: CORRES_NONE,
+    }
+}
+
+/// [`targ_rec`] in a sub-window (liboptv's `xmin, xmax, ymin, ymax` arguments).
+///
+/// Differences from the C code, none of which changes a result it defines: the pixel
+/// queue is unbounded (liboptv's holds 2048 pixels and overflows its stack beyond), and a
+/// negative grey threshold is rejected (liboptv's u8 arithmetic wraps there).
+pub fn targ_rec_window<T: Pixel>(
+    img: &GreyImage<T>,
+    tpar: &TargetParams,
+    cam: usize,
+    window: SearchWindow,
+    opts: &TargRecOptions,
+) -> Result<Vec<Target>> {
+    let thres = *tpar.gvthres.get(cam).ok_or_else(|| {
+        Error::invalid(
+            "camera index",
+            format!(
+                "camera {cam} has no grey threshold (targ_rec.par gives {})",
+                tpar.gvthres.len()
+            ),
+        )
+    })? as i64;
+    if thres < 0 {
+        return Err(Error::invalid(
+            "grey threshold",
+            format!("camera {cam}: {thres} (must be >= 0)"),
+        ));
+    }
+    let disco = tpar.discont as i64;
+    let imx = img.width() as i64;
+    let imy = img.height() as i64;
+    let SearchWindow {
+        mut xmin,
+        mut xmax,
+        mut ymin,
+        mut ymax,
+    } = window;
+    if xmin <= 0 {
+        xmin = 1;
+    }
+    if ymin <= 0 {
+        ymin = 1;
+    }
+    if xmax >= imx {
+        xmax = imx - 1;
+    }
+    if ymax >= imy {
+        ymax = imy - 1;
+    }
+
+    let orig = img.data();
+    let mut mask: Vec<T> = orig.to_vec();
+    let w = imx as usize;
+    let mut targets = Vec::new();
+    let mut queue: Vec<(u32, u32)> = Vec::new();
+
+    for i in ymin.max(0)..ymax {
+        let row = i as usize * w;
+        for j in xmin.max(0)..xmax {
+            let idx = row + j as usize;
+            let gv = mask[idx];
+            if gv.to_i64() <= thres {
+                continue;
+            }
+            if !(gv >= mask[idx - 1]
+                && gv >= mask[idx + 1]
+                && gv >= mask[idx - w]
+                && gv >= mask[idx + w]
+                && gv >= mask[idx - w - 1]
+                && gv >= mask[idx + w - 1]
+                && gv >= mask[idx - w + 1]
+                && gv >= mask[idx + w + 1])
+            {
+                continue;
+            }
+            // A peak: grow its blob.
+            let gv = gv.to_i64();
+            let mut sumg = gv;
+            mask[idx] = T::default();
+            let (mut xa, mut xb, mut ya, mut yb) = (j, j, i, i);
+            let mut xs = j * (gv - thres);
+            let mut ys = i * (gv - thres);
+            let mut numpix: i64 = 1;
+            queue.clear();
+            queue.push((j as u32, i as u32));
+            let mut head = 0;
+            while head < queue.len() {
+                let (wx, wy) = (queue[head].0 as i64, queue[head].1 as i64);
+                head += 1;
+                let gvref = orig[wy as usize * w + wx as usize].to_i64();
+                let lim = gvref + disco;
+                for (xn, yn) in [(wx - 1, wy), (wx + 1, wy), (wx, wy - 1), (wx, wy + 1)] {
+                    if xn >= xmax || yn >= ymax || xn < xmin || yn < ymin {
+                        continue;
+                    }
+                    let k = yn as usize * w + xn as usize;
+                    let g = mask[k].to_i64();
+                    if g > thres
+                        && g <= lim
+                        && lim >= orig[k - w].to_i64()
+                        && lim >= orig[k + w].to_i64()
+                        && lim >= orig[k - 1].to_i64()
+                        && lim >= orig[k + 1].to_i64()
+                    {
+                        sumg += g;
+                        mask[k] = T::default();
+                        xa = xa.min(xn);
+                        xb = xb.max(xn);
+                        ya = ya.min(yn);
+                        yb = yb.max(yn);
+                        queue.push((xn as u32, yn as u32));
+                        xs += xn * (g - thres);
+                        ys += yn * (g - thres);
+                        numpix += 1;
+                    }
+                }
+            }
+            // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
+            let nx = xb - xa + 1;
+            let ny = yb - ya + 1;
+            if numpix >= tpar.nnmin as i64
+                && numpix <= tpar.nnmax as i64
+                && nx >= tpar.nxmin as i64
+                && nx <= tpar.nxmax as i64
+                && ny >= tpar.nymin as i64
+                && ny <= tpar.nymax as i64
+                && sumg > tpar.sumg_min as i64
+            {
+                let weight = (sumg - numpix * thres) as f64;
+                targets.push(Target {
+                    pnr: targets.len() as i32,
+                    x: xs as f64 / weight + 0.5,
+                    y: ys as f64 / weight + 0.5,
+                    n: numpix as i32,
+                    nx: nx as i32,
+                    ny: ny as i32,
+                    sumg: sumg as i32,
+                    tnr: CORRES_NONE,
+                });
+            }
+        }
+    }
+    if targets.is_empty() && opts.fake_target_when_empty {
+        targets.push(fake_target());
+    }
+    Ok(targets)
+}
+
+/// optv's `TargetArray.sort_y()`: liboptv's `quicksort_target_y` (a Hoare quicksort with
+/// the middle element as pivot, **not stable**: equal y keep the order this produces),
+/// then `pnr` renumbered to the new index.
+pub fn sort_targets_y(targets: &mut [Target]) {
+    if targets.len() > 1 {
+        // liboptv recurses on (left, j) then (i, right); the two ranges are disjoint, so an
+        // explicit stack gives the same result without deep recursion.
+        let mut stack = vec![(0usize, targets.len() - 1)];
+        while let Some((left, right)) = stack.pop() {
+            let (l, r) = (left as isize, right as isize);
+            let mut i = l;
+            let mut j = r;
+            let ym = targets[(left + right) / 2].y;
+            loop {
+                while targets[i as usize].y < ym && i < r {
+                    i += 1;
+                }
+                while ym < targets[j as usize].y && j > l {
+                    j -= 1;
+                }
+                if i <= j {
+                    targets.swap(i as usize, j as usize);
+                    i += 1;
+                    j -= 1;
+                }
+                if i > j {
+                    break;
+                }
+            }
+            if l < j {
+                stack.push((left, j as usize));
+            }
+            if i < r {
+                stack.push((i as usize, right));
+            }
+        }
+    }
+    for (k, t) in targets.iter_mut().enumerate() {
+        t.pnr = k as i32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tpar(thres: i32, disco: i32, nmax: i32, sumg_min: i32) -> TargetParams {
+        TargetParams {
+            gvthres: vec![thres; 4],
+            discont: disco,
+            nnmin: 1,
+            nnmax: nmax,
+            nxmin: 1,
+            nxmax: nmax,
+            nymin: 1,
+            nymax: nmax,
+            sumg_min,
+            cr_sz: 2,
+        }
+    }
+
+    fn img5(pixels: &[(usize, usize, u8)]) -> GreyImage<u8> {
+        let mut d = vec![0u8; 25];
+        for &(x, y, v) in pixels {
+            d[y * 5 + x] = v;
+        }
+        GreyImage::new(5, 5, d).unwrap()
+    }
+
+    /// liboptv check_segmentation.c / test_segmentation.py (spec §5.11): a 3×3 block of 255,
+    /// thres 250, disco 5, size bounds 1..10, sumg_min 12 → 1 target, n 9, (nx, ny) (3, 3),
+    /// position (2.5, 2.5), tnr -1.
+    #[test]
+    fn block_is_one_target() {
+        let mut px = vec![];
+        for y in 1..4 {
+            for x in 1..4 {
+                px.push((x, y, 255));
+            }
+        }
+        let t = targ_rec(&img5(&px), &tpar(250, 5, 10, 12), 0, &TargRecOptions::default())
+            .unwrap();
+        assert_eq!(t.len(), 1);
+        assert_eq!((t[0].n, t[0].nx, t[0].ny, t[0].tnr), (9, 3, 3, -1));
+        assert_eq!((t[0].x, t[0].y), (2.5, 2.5));
+        assert_eq!(t[0].sumg, 9 * 255);
+    }
+
+    /// Spec §5.11: single pixels 255 at (1,1) and 251 at (3,3), thres 100 → 2 targets of
+    /// (1, 1, 1); thres 252 → 1 target; 255 in the corner (4,4) must not crash.
+    #[test]
+    fn single_pixels_and_corner() {
+        let img = img5(&[(1, 1, 255), (3, 3, 251)]);
+        let opts = TargRecOptions::default();
+        let t = targ_rec(&img, &tpar(100, 5, 10, 12), 0, &opts).unwrap();
+        assert_eq!(t.len(), 2);
+        for tt in &t {
+            assert_eq!((tt.n, tt.nx, tt.ny), (1, 1, 1));
+        }
+        let t = targ_rec(&img, &tpar(252, 5, 10, 12), 0, &opts).unwrap();
+        assert_eq!(t.len(), 1);
+        assert_eq!((t[0].x, t[0].y), (1.5, 1.5));
+        let corner = img5(&[(4, 4, 255)]);
+        let t = targ_rec(&corner, &tpar(100, 5, 10, 12), 0, &opts).unwrap();
+        // Nothing is found in the clamped window: the fake target comes back.
+        assert_eq!(t, vec![fake_target()]);
+        let none = TargRecOptions {
+            fake_target_when_empty: false,
+        };
+        assert!(targ_rec(&corner, &tpar(100, 5, 10, 12), 0, &none)
+            .unwrap()
+            .is_empty());
+    }
+
+    /// test_segmentation.py: block [[255,250,250],[251,253,251]] at rows 1-2, thres 250 →
+    /// 1 target with (n, nx, ny) = (4, 3, 2).
+    #[test]
+    fn python_binding_block() {
+        let img = img5(&[
+            (1, 1, 255),
+            (2, 1, 250),
+            (3, 1, 250),
+            (1, 2, 251),
+            (2, 2, 253),
+            (3, 2, 251),
+        ]);
+        let mut p = tpar(250, 5, 10, 12);
+        p.nnmax = 10;
+        let t = targ_rec(&img, &p, 0, &TargRecOptions::default()).unwrap();
+        assert_eq!(t.len(), 1);
+        assert_eq!((t[0].n, t[0].nx, t[0].ny), (4, 3, 2));
+    }
+
+    /// Two touching blobs with a dip between them deeper than `disco` stay separate; with a
+    /// large `disco` they merge (the discontinuity criterion, spec §5.11).
+    #[test]
+    fn discontinuity_splits() {
+        let row: [u8; 9] = [0, 200, 100, 40, 100, 200, 100, 0, 0];
+        let mut d = vec![0u8; 9 * 3];
+        d[9..18].copy_from_slice(&row);
+        let img = GreyImage::new(9, 3, d).unwrap();
+        let opts = TargRecOptions::default();
+        let split = targ_rec(&img, &tpar(10, 5, 100, 0), 0, &opts).unwrap();
+        assert_eq!(split.len(), 2);
+        let merged = targ_rec(&img, &tpar(10, 300, 100, 0), 0, &opts).unwrap();
+        assert_eq!(merged.len(), 1);
+        assert_eq!(merged[0].n, 6);
+        assert_eq!(merged[0].sumg, 200 + 100 + 40 + 100 + 200 + 100);
+    }
+
+    #[test]
+    fn bad_camera_and_threshold() {
+        let img = img5(&[]);
+        let opts = TargRecOptions::default();
+        assert!(targ_rec(&img, &tpar(10, 5, 10, 0), 7, &opts).is_err());
+        assert!(targ_rec(&img, &tpar(-1, 5, 10, 0), 0, &opts).is_err());
+    }
+
+    /// `sort_y` of py_bind's `frame/cam1_reversed.0333_targets` equals
+    /// `frame/cam1.0333_targets` (test_framebuf.py); here on the y column only.
+    #[test]
+    fn sort_y_orders_and_renumbers() {
+        let ys = [5.0, 1.0, 4.0, 1.0, 3.0, 2.0, 9.0, 0.5];
+        let mut t: Vec<Target> = ys
+            .iter()
+            .enumerate()
+            .map(|(k, &y)| Target {
+                pnr: k as i32,
+                x: k as f64,
+                y,
+                n: 1,
+                nx: 1,
+                ny: 1,
+                sumg: 1,
+                tnr: -1,
+            })
+            .collect();
+        sort_targets_y(&mut t);
+        let sorted: Vec<f64> = t.iter().map(|t| t.y).collect();
+        assert_eq!(sorted, vec![0.5, 1.0, 1.0, 2.0, 3.0, 4.0, 5.0, 9.0]);
+        assert!(t.iter().enumerate().all(|(k, t)| t.pnr == k as i32));
+    }
+}

@@ -1,0 +1,5 @@
+//! Pipeline stages over an [`Experiment`](crate::formats::experiment::Experiment): each
+//! stage reads its inputs through [`formats`](crate::formats), runs the algorithms (in
+//! parallel where they allow it) and returns its results; writing them is the caller's job.
+
+pub mod detect;
