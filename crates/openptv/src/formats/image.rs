@@ -137,6 +137,19 @@ pub fn decode_image(path: &Path, bytes: &[u8]) -> Result<Image> {
     if bytes.is_empty() {
         return Err(image_error(path, "empty file"));
     }
+    match super::tiff_fast::decode(bytes) {
+        Some(super::tiff_fast::FastTiff::U8(g)) => return Ok(Image::U8(g)),
+        Some(super::tiff_fast::FastTiff::U16(g)) => return Ok(Image::U16(g)),
+        None => {}
+    }
+    decode_image_with_crate(path, bytes)
+}
+
+/// [`decode_image`] through the `image` crate only (no TIFF fast path).
+pub fn decode_image_with_crate(path: &Path, bytes: &[u8]) -> Result<Image> {
+    if bytes.is_empty() {
+        return Err(image_error(path, "empty file"));
+    }
     let reader = ImageReader::new(Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| image_error(path, e.to_string()))?;

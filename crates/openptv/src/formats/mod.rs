@@ -9,4 +9,5 @@ pub mod ori;
 pub mod par;
 pub mod results;
 pub mod targets;
+pub mod tiff_fast;
 pub mod tokens;

@@ -1,0 +1,310 @@
+//! A fast path for the TIFF files PTV cameras write: single-channel 8- or 16-bit grey
+//! (BlackIsZero), stored in strips, uncompressed or LZW (with or without horizontal
+//! predictor). Everything else (tiles, colour, deflate, old-style LZW, odd tags) returns
+//! `None` and is decoded by the `image` crate, which also produces the error messages for
+//! damaged files.
+//!
+//! Why: LZW decoding is most of the cost of reading a frame. This decoder keeps every
+//! dictionary string as an (offset, length) reference into the already decoded output (a
+//! new entry is always the previous string plus one byte, i.e. a contiguous run of the
+//! output), so each code costs one table write and one short copy. The result is checked
+//! against the `image` crate on every test image (`formats::image` tests).
+
+use crate::image_processing::GreyImage;
+
+/// A decoded grey TIFF.
+#[derive(Debug)]
+pub enum FastTiff {
+    /// 8-bit grey.
+    U8(GreyImage<u8>),
+    /// 16-bit grey (native-endian values).
+    U16(GreyImage<u16>),
+}
+
+struct Ifd<'a> {
+    b: &'a [u8],
+    le: bool,
+}
+
+impl Ifd<'_> {
+    fn u16_at(&self, o: usize) -> Option<u16> {
+        let s = self.b.get(o..o + 2)?;
+        Some(if self.le {
+            u16::from_le_bytes([s[0], s[1]])
+        } else {
+            u16::from_be_bytes([s[0], s[1]])
+        })
+    }
+    fn u32_at(&self, o: usize) -> Option<u32> {
+        let s = self.b.get(o..o + 4)?;
+        let a = [s[0], s[1], s[2], s[3]];
+        Some(if self.le {
+            u32::from_le_bytes(a)
+        } else {
+            u32::from_be_bytes(a)
+        })
+    }
+    /// Values of an IFD entry of type SHORT or LONG.
+    fn values(&self, entry: usize) -> Option<Vec<u32>> {
+        let typ = self.u16_at(entry + 2)?;
+        let count = self.u32_at(entry + 4)? as usize;
+        let size = match typ {
+            3 => 2,
+            4 => 4,
+            _ => return None,
+        };
+        let total = count.checked_mul(size)?;
+        let base = if total <= 4 {
+            entry + 8
+        } else {
+            self.u32_at(entry + 8)? as usize
+        };
+        if base.checked_add(total)? > self.b.len() {
+            return None;
+        }
+        (0..count)
+            .map(|i| {
+                if size == 2 {
+                    self.u16_at(base + 2 * i).map(u32::from)
+                } else {
+                    self.u32_at(base + 4 * i)
+                }
+            })
+            .collect()
+    }
+}
+
+/// Decodes `bytes` if it is a TIFF this fast path handles; `None` otherwise (also for
+/// damaged files: the caller then decodes with the `image` crate and reports its error).
+pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
+    let le = match bytes.get(..4)? {
+        [b'I', b'I', 42, 0] => true,
+        [b'M', b'M', 0, 42] => false,
+        _ => return None,
+    };
+    let f = Ifd { b: bytes, le };
+    let ifd = f.u32_at(4)? as usize;
+    let n = f.u16_at(ifd)? as usize;
+    let (mut width, mut height, mut bps, mut compression, mut photometric) = (0, 0, 1, 1, 9);
+    let (mut offsets, mut counts) = (None, None);
+    let (mut spp, mut rows_per_strip, mut predictor) = (1, u32::MAX, 1);
+    for i in 0..n {
+        let e = ifd + 2 + 12 * i;
+        let tag = f.u16_at(e)?;
+        let first = || f.values(e).and_then(|v| v.first().copied());
+        match tag {
+            256 => width = first()?,
+            257 => height = first()?,
+            258 => {
+                let v = f.values(e)?;
+                bps = *v.first()?;
+                if v.iter().any(|&x| x != bps) {
+                    return None;
+                }
+            }
+            259 => compression = first()?,
+            262 => photometric = first()?,
+            273 => offsets = Some(f.values(e)?),
+            277 => spp = first()?,
+            278 => rows_per_strip = first()?,
+            279 => counts = Some(f.values(e)?),
+            317 => predictor = first()?,
+            // FillOrder, PlanarConfiguration, SampleFormat: only the defaults.
+            266 | 284 | 339 => {
+                if first()? != 1 {
+                    return None;
+                }
+            }
+            // Tiles, colour maps, extra samples, JPEG tables ...: not for this path.
+            320 | 322 | 323 | 324 | 325 | 338 | 347 => return None,
+            _ => {}
+        }
+    }
+    let (offsets, counts) = (offsets?, counts?);
+    if spp != 1 || photometric != 1 || !(bps == 8 || bps == 16) || width == 0 || height == 0 {
+        return None;
+    }
+    if !(compression == 1 || compression == 5) || !(predictor == 1 || predictor == 2) {
+        return None;
+    }
+    let (w, h) = (width as usize, height as usize);
+    let bpp = bps as usize / 8;
+    let row_bytes = w.checked_mul(bpp)?;
+    let rps = (rows_per_strip as usize).clamp(1, h);
+    let nstrips = h.div_ceil(rps);
+    if offsets.len() < nstrips || counts.len() < nstrips {
+        return None;
+    }
+    let mut out = vec![0u8; row_bytes.checked_mul(h)?];
+    let mut lzw = Lzw::new();
+    for s in 0..nstrips {
+        let (off, cnt) = (offsets[s] as usize, counts[s] as usize);
+        let src = bytes.get(off..off.checked_add(cnt)?)?;
+        let start = s * rps * row_bytes;
+        let end = ((s + 1) * rps * row_bytes).min(out.len());
+        let dst = &mut out[start..end];
+        if compression == 1 {
+            dst.copy_from_slice(src.get(..dst.len())?);
+        } else {
+            // Old-style (pre-TIFF 6) LZW is LSB-first: leave it to the image crate.
+            if src.len() >= 2 && src[0] == 0 && src[1] & 1 == 1 {
+                return None;
+            }
+            lzw.decode_strip(src, dst)?;
+        }
+    }
+    if bpp == 1 {
+        if predictor == 2 {
+            for row in out.chunks_exact_mut(row_bytes) {
+                for x in 1..w {
+                    row[x] = row[x].wrapping_add(row[x - 1]);
+                }
+            }
+        }
+        return GreyImage::new(w, h, out).ok().map(FastTiff::U8);
+    }
+    let mut v: Vec<u16> = out
+        .chunks_exact(2)
+        .map(|p| {
+            if le {
+                u16::from_le_bytes([p[0], p[1]])
+            } else {
+                u16::from_be_bytes([p[0], p[1]])
+            }
+        })
+        .collect();
+    if predictor == 2 {
+        for row in v.chunks_exact_mut(w) {
+            for x in 1..w {
+                row[x] = row[x].wrapping_add(row[x - 1]);
+            }
+        }
+    }
+    GreyImage::new(w, h, v).ok().map(FastTiff::U16)
+}
+
+const CLEAR: u32 = 256;
+const EOI: u32 = 257;
+const MAX_CODES: usize = 4096;
+
+/// TIFF LZW (MSB-first, 9-12 bit codes, "early change" width switch at 511/1023/2047).
+struct Lzw {
+    /// For codes >= 258: start of the string in the strip's output, and its length.
+    start: Vec<u32>,
+    len: Vec<u32>,
+}
+
+impl Lzw {
+    fn new() -> Self {
+        Lzw {
+            start: vec![0; MAX_CODES],
+            len: vec![0; MAX_CODES],
+        }
+    }
+
+    /// Decodes one strip into exactly `dst.len()` bytes; `None` for damaged data.
+    fn decode_strip(&mut self, src: &[u8], dst: &mut [u8]) -> Option<()> {
+        let mut bitbuf: u64 = 0;
+        let mut nbits: u32 = 0;
+        let mut inpos = 0usize;
+        let mut width: u32 = 9;
+        let mut next: usize = 258;
+        let mut pos = 0usize;
+        // The previous code's string in the output: start, length (None after a clear).
+        let mut prev: Option<(usize, usize)> = None;
+        let out_len = dst.len();
+        loop {
+            if nbits < width {
+                if inpos + 8 <= src.len() {
+                    while nbits <= 56 {
+                        bitbuf |= (src[inpos] as u64) << (56 - nbits);
+                        inpos += 1;
+                        nbits += 8;
+                    }
+                } else {
+                    while nbits < width {
+                        if inpos >= src.len() {
+                            // Out of data without an EOI code: accept a complete strip.
+                            return (pos == out_len).then_some(());
+                        }
+                        bitbuf |= (src[inpos] as u64) << (56 - nbits);
+                        inpos += 1;
+                        nbits += 8;
+                    }
+                }
+            }
+            let code = (bitbuf >> (64 - width)) as u32;
+            bitbuf <<= width;
+            nbits -= width;
+            if code == CLEAR {
+                width = 9;
+                next = 258;
+                prev = None;
+                continue;
+            }
+            if code == EOI {
+                break;
+            }
+            let code = code as usize;
+            let cur_start = pos;
+            match prev {
+                None => {
+                    if code >= 256 || pos >= out_len {
+                        return if pos >= out_len { Some(()) } else { None };
+                    }
+                    dst[pos] = code as u8;
+                    pos += 1;
+                    prev = Some((cur_start, 1));
+                    continue;
+                }
+                Some((pstart, plen)) => {
+                    let clen;
+                    if code < 256 {
+                        if pos >= out_len {
+                            break;
+                        }
+                        dst[pos] = code as u8;
+                        clen = 1;
+                    } else if code < next {
+                        let (s, l) = (self.start[code] as usize, self.len[code] as usize);
+                        if pos + l > out_len {
+                            let room = out_len - pos;
+                            dst.copy_within(s..s + room, pos);
+                            pos = out_len;
+                            break;
+                        }
+                        dst.copy_within(s..s + l, pos);
+                        clen = l;
+                    } else if code == next {
+                        // The KwKwK case: previous string + its first byte.
+                        let l = plen + 1;
+                        if pos + l > out_len {
+                            break;
+                        }
+                        dst.copy_within(pstart..pstart + plen, pos);
+                        dst[pos + plen] = dst[pstart];
+                        clen = l;
+                    } else {
+                        return None;
+                    }
+                    pos += clen;
+                    if next < MAX_CODES {
+                        // New entry: previous string + first byte of this one, which lies
+                        // contiguous in the output.
+                        self.start[next] = pstart as u32;
+                        self.len[next] = (plen + 1) as u32;
+                        next += 1;
+                        if next + 1 == (1 << width) && width < 12 {
+                            width += 1;
+                        }
+                    }
+                    prev = Some((cur_start, clen));
+                }
+            }
+            if pos >= out_len {
+                break;
+            }
+        }
+        (pos == out_len).then_some(())
+    }
+}
