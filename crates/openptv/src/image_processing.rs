@@ -263,12 +263,179 @@ pub fn subtract_mask<T: Pixel, M: Pixel>(img: &GreyImage<T>, mask: &GreyImage<M>
     })
 }
 
-/// Exact truncating quotient `a / b` of non-negative integers below 2^53 (through f64: the
-/// correctly rounded quotient of such integers never crosses an integer boundary when
-/// `a, b` are this small, so truncation gives C's integer division).
+/// Integer accumulator of the box blur: `i32` as liboptv's `int` for 8-bit images (while
+/// `255 * n^3` fits), `i64` otherwise.
+trait Acc:
+    Copy
+    + Default
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::AddAssign
+    + std::ops::SubAssign
+    + PartialOrd
+{
+    fn of(v: i64) -> Self;
+    fn get(self) -> i64;
+    /// Truncating `self / d` for `0 <= self`, through floating point (exact, see
+    /// the implementations): vectorisable where integer division is not.
+    fn div_float(self, d: f64) -> Self;
+}
+
+impl Acc for i32 {
+    #[inline(always)]
+    fn of(v: i64) -> Self {
+        v as i32
+    }
+    #[inline(always)]
+    fn get(self) -> i64 {
+        self as i64
+    }
+    #[inline(always)]
+    fn div_float(self, d: f64) -> Self {
+        // |self| < 2^24 and d <= 65000 (checked by the caller): the f32 quotient of two
+        // such integers is within q * 2^-24 < 1/d of the true one, so it truncates exactly.
+        (self as f32 / d as f32) as i32
+    }
+}
+
+impl Acc for i64 {
+    #[inline(always)]
+    fn of(v: i64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn get(self) -> i64 {
+        self
+    }
+    #[inline(always)]
+    fn div_float(self, d: f64) -> Self {
+        // |self| < 2^53 and the quotient < 2^17: the f64 quotient truncates exactly.
+        (self as f64 / d) as i64
+    }
+}
+
+/// liboptv's row pass of one row: `out[k]` = window sum (middle) or `sum * n / m` (edges).
+#[inline]
+fn box_row<T: Pixel, A: Acc>(srow: &[T], arow: &mut [A], fs: usize) {
+    let imx = srow.len();
+    let n = 2 * fs + 1;
+    let ni = A::of(n as i64);
+    let mut accum = A::of(srow[0].to_i64());
+    arow[0] = accum * ni;
+    let mut m = 3;
+    for k in 1..=fs {
+        accum += A::of(srow[2 * k - 1].to_i64()) + A::of(srow[2 * k].to_i64());
+        arow[k] = accum * ni / A::of(m);
+        m += 2;
+    }
+    for k in fs + 1..imx - fs {
+        accum += A::of(srow[k + fs].to_i64()) - A::of(srow[k - fs - 1].to_i64());
+        arow[k] = accum;
+    }
+    let mut l = imx - n;
+    let mut m = n as i64 - 2;
+    for a in arow[imx - fs..].iter_mut() {
+        accum -= A::of(srow[l].to_i64()) + A::of(srow[l + 1].to_i64());
+        *a = accum * ni / A::of(m);
+        l += 2;
+        m -= 2;
+    }
+}
+
+/// One output value: the lowpass, or with `HIGHPASS` `max(src - lowpass, 0)`.
 #[inline(always)]
-fn div_exact(a: i64, b: f64) -> i64 {
-    (a as f64 / b) as i64
+fn value<T: Pixel, A: Acc, const HIGHPASS: bool>(s: T, lp: A) -> T {
+    if HIGHPASS {
+        let v = A::of(s.to_i64());
+        T::from_i64_wrapping(if v > lp { (v - lp).get() } else { 0 })
+    } else {
+        T::from_i64_wrapping(lp.get())
+    }
+}
+
+/// The box blur (or, with `HIGHPASS`, `max(src - blur, 0)`) with row accumulations kept in
+/// a ring of `n + 1` rows instead of a full image (same values, much less memory traffic).
+fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyImage<T>) -> Vec<T> {
+    let (imx, imy) = (src.width, src.height);
+    let n = 2 * fs + 1;
+    let ni = A::of(n as i64);
+    let nq = ni * ni;
+    let nqf = (n * n) as f64;
+    let slots = n + 1;
+    let mut ring = vec![A::default(); slots * imx];
+    for r in 0..n {
+        box_row(src.row(r), &mut ring[r * imx..(r + 1) * imx], fs);
+    }
+    let mut dest = vec![T::default(); imx * imy];
+    let put = |d: &mut [T], s: &[T], x: usize, lp: A| {
+        d[x] = value::<T, A, HIGHPASS>(s[x], lp);
+    };
+    let mut col: Vec<A> = ring[..imx].to_vec();
+    for x in 0..imx {
+        put(&mut dest[..imx], src.row(0), x, col[x] / ni);
+    }
+    let edge = |col: &[A], i: usize, d: &mut [T], s: &[T]| {
+        let den = A::of(2 * i as i64 + 1);
+        for x in 0..imx {
+            put(d, s, x, ni * col[x] / nq / den);
+        }
+    };
+    for i in 1..=fs {
+        let (r1, r2) = ((2 * i - 1) % slots, (2 * i) % slots);
+        for x in 0..imx {
+            col[x] += ring[r1 * imx + x] + ring[r2 * imx + x];
+        }
+        edge(&col, i, &mut dest[i * imx..(i + 1) * imx], src.row(i));
+    }
+    for i in fs + 1..imy - fs {
+        let add = (i + fs) % slots;
+        box_row(src.row(i + fs), &mut ring[add * imx..(add + 1) * imx], fs);
+        let sub = (i - fs - 1) % slots;
+        let (s_row, d_row) = (src.row(i), &mut dest[i * imx..(i + 1) * imx]);
+        let (ra, rs) = (&ring[add * imx..(add + 1) * imx], &ring[sub * imx..(sub + 1) * imx]);
+        for (((c, &a), &b), (d, &s)) in col
+            .iter_mut()
+            .zip(ra)
+            .zip(rs)
+            .zip(d_row.iter_mut().zip(s_row))
+        {
+            *c += a - b;
+            *d = value::<T, A, HIGHPASS>(s, c.div_float(nqf));
+        }
+    }
+    for i in (1..=fs).rev() {
+        let (r1, r2) = ((imy - 2 * i - 1) % slots, (imy - 2 * i) % slots);
+        for x in 0..imx {
+            col[x] -= ring[r1 * imx + x] + ring[r2 * imx + x];
+        }
+        edge(&col, i, &mut dest[(imy - i) * imx..(imy - i + 1) * imx], src.row(imy - i));
+    }
+    dest
+}
+
+fn box_blur_checked<T: Pixel>(filt_span: usize, src: &GreyImage<T>, highpass: bool) -> Result<GreyImage<T>> {
+    let (imx, imy) = (src.width, src.height);
+    let n = filt_span
+        .checked_mul(2)
+        .and_then(|v| v.checked_add(1))
+        .unwrap_or(usize::MAX);
+    if imx < n || imy < n {
+        return Err(Error::invalid(
+            "box blur size",
+            format!("window {n} px is larger than the {imx} x {imy} px image"),
+        ));
+    }
+    // i32 (liboptv's int) while 255 * n^3 fits and the f32 division is exact (n^2 <= 60000).
+    let small = T::MAX == 255 && (n as u64).pow(3) * 255 < (1u64 << 31) && n * n <= 60000;
+    let data = match (small, highpass) {
+        (true, true) => box_blur_core::<T, i32, true>(filt_span, src),
+        (true, false) => box_blur_core::<T, i32, false>(filt_span, src),
+        (false, true) => box_blur_core::<T, i64, true>(filt_span, src),
+        (false, false) => box_blur_core::<T, i64, false>(filt_span, src),
+    };
+    GreyImage::new(imx, imy, data)
 }
 
 /// liboptv's `fast_box_blur(filt_span, src, dest)`: a separable mean over a square of side
@@ -276,79 +443,13 @@ fn div_exact(a: i64, b: f64) -> i64 {
 /// symmetrically at the borders, see the spec §5.12) and C's truncating integer divisions.
 /// Requires `width, height >= n`.
 pub fn fast_box_blur<T: Pixel>(filt_span: usize, src: &GreyImage<T>) -> Result<GreyImage<T>> {
-    let (imx, imy) = (src.width, src.height);
-    let n = 2 * filt_span + 1;
-    if imx < n || imy < n {
-        return Err(Error::invalid(
-            "box blur size",
-            format!("window {n} px is larger than the {imx} x {imy} px image"),
-        ));
-    }
-    let fs = filt_span;
-    let ni = n as i64;
-    let nq = ni * ni;
-    let nqf = nq as f64;
-    let nf = ni as f64;
-    // Row pass.
-    let mut row_accum = vec![0i64; imx * imy];
-    for (srow, arow) in src.data.chunks_exact(imx).zip(row_accum.chunks_exact_mut(imx)) {
-        let mut accum = srow[0].to_i64();
-        arow[0] = accum * ni;
-        let mut m = 3i64;
-        for k in 1..=fs {
-            accum += srow[2 * k - 1].to_i64() + srow[2 * k].to_i64();
-            arow[k] = accum * ni / m;
-            m += 2;
-        }
-        for k in fs + 1..imx - fs {
-            accum += srow[k + fs].to_i64() - srow[k - fs - 1].to_i64();
-            arow[k] = accum;
-        }
-        let mut l = imx - n;
-        let mut m = ni - 2;
-        for k in imx - fs..imx {
-            accum -= srow[l].to_i64() + srow[l + 1].to_i64();
-            arow[k] = accum * ni / m;
-            l += 2;
-            m -= 2;
-        }
-    }
-    // Column pass.
-    let mut dest = vec![T::default(); imx * imy];
-    let mut col: Vec<i64> = row_accum[..imx].to_vec();
-    for (d, &c) in dest[..imx].iter_mut().zip(&col) {
-        *d = T::from_i64_wrapping(div_exact(c, nf));
-    }
-    for i in 1..=fs {
-        let r1 = &row_accum[(2 * i - 1) * imx..2 * i * imx];
-        let r2 = &row_accum[2 * i * imx..(2 * i + 1) * imx];
-        let den = (2 * i + 1) as f64;
-        let drow = &mut dest[i * imx..(i + 1) * imx];
-        for x in 0..imx {
-            col[x] += r1[x] + r2[x];
-            drow[x] = T::from_i64_wrapping(div_exact(div_exact(ni * col[x], nqf), den));
-        }
-    }
-    for i in fs + 1..imy - fs {
-        let add = &row_accum[(i + fs) * imx..(i + fs + 1) * imx];
-        let sub = &row_accum[(i - fs - 1) * imx..(i - fs) * imx];
-        let drow = &mut dest[i * imx..(i + 1) * imx];
-        for x in 0..imx {
-            col[x] += add[x] - sub[x];
-            drow[x] = T::from_i64_wrapping(div_exact(col[x], nqf));
-        }
-    }
-    for i in (1..=fs).rev() {
-        let r1 = &row_accum[(imy - 2 * i - 1) * imx..(imy - 2 * i) * imx];
-        let r2 = &row_accum[(imy - 2 * i) * imx..(imy - 2 * i + 1) * imx];
-        let den = (2 * i + 1) as f64;
-        let drow = &mut dest[(imy - i) * imx..(imy - i + 1) * imx];
-        for x in 0..imx {
-            col[x] -= r1[x] + r2[x];
-            drow[x] = T::from_i64_wrapping(div_exact(div_exact(ni * col[x], nqf), den));
-        }
-    }
-    GreyImage::new(imx, imy, dest)
+    box_blur_checked(filt_span, src, false)
+}
+
+/// `subtract_img(src, fast_box_blur(filt_span, src))` in one pass (the first two steps of
+/// liboptv's `prepare_image`).
+pub fn subtract_box_blur<T: Pixel>(filt_span: usize, src: &GreyImage<T>) -> Result<GreyImage<T>> {
+    box_blur_checked(filt_span, src, true)
 }
 
 /// The linear index range liboptv's 3×3 filters write: `[imx + 1, imx*imy - imx - 1)`.
@@ -520,8 +621,7 @@ pub fn prepare_image<T: Pixel>(
     filter: &HighpassFilter,
     chfield: Chfield,
 ) -> Result<GreyImage<T>> {
-    let lp = fast_box_blur(dim_lp, img)?;
-    let mut hp = subtract_img(img, &lp)?;
+    let mut hp = subtract_box_blur(dim_lp, img)?;
     split(&mut hp, chfield);
     match filter {
         HighpassFilter::None => {}

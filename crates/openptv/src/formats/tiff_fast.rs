@@ -135,24 +135,26 @@ pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
     if offsets.len() < nstrips || counts.len() < nstrips {
         return None;
     }
-    let mut out = vec![0u8; row_bytes.checked_mul(h)?];
+    let total = row_bytes.checked_mul(h)?;
+    // SLACK spare bytes after the image let the LZW decoder copy in 16-byte blocks.
+    let mut out = vec![0u8; total + SLACK];
     let mut lzw = Lzw::new();
     for s in 0..nstrips {
         let (off, cnt) = (offsets[s] as usize, counts[s] as usize);
         let src = bytes.get(off..off.checked_add(cnt)?)?;
         let start = s * rps * row_bytes;
-        let end = ((s + 1) * rps * row_bytes).min(out.len());
-        let dst = &mut out[start..end];
+        let end = ((s + 1) * rps * row_bytes).min(total);
         if compression == 1 {
-            dst.copy_from_slice(src.get(..dst.len())?);
+            out[start..end].copy_from_slice(src.get(..end - start)?);
         } else {
             // Old-style (pre-TIFF 6) LZW is LSB-first: leave it to the image crate.
             if src.len() >= 2 && src[0] == 0 && src[1] & 1 == 1 {
                 return None;
             }
-            lzw.decode_strip(src, dst)?;
+            lzw.decode_strip(src, &mut out[start..], end - start)?;
         }
     }
+    out.truncate(total);
     if bpp == 1 {
         if predictor == 2 {
             for row in out.chunks_exact_mut(row_bytes) {
@@ -186,24 +188,41 @@ pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
 const CLEAR: u32 = 256;
 const EOI: u32 = 257;
 const MAX_CODES: usize = 4096;
+/// Spare bytes after the decoded data (block copies may write past a string's end).
+const SLACK: usize = 16;
+
+/// Copies `len` bytes from `dst[src..]` to `dst[pos..]` where `src + len <= pos`, in
+/// 16-byte blocks: bytes past `src + len` that a block reads are never the ones the string
+/// needs, and bytes a block writes past `pos + len` are overwritten later (or are slack).
+#[inline(always)]
+fn copy_string(dst: &mut [u8], src: usize, pos: usize, len: usize) {
+    let mut k = 0;
+    while k < len {
+        let block: [u8; 16] = dst[src + k..src + k + 16].try_into().unwrap();
+        dst[pos + k..pos + k + 16].copy_from_slice(&block);
+        k += 16;
+    }
+}
 
 /// TIFF LZW (MSB-first, 9-12 bit codes, "early change" width switch at 511/1023/2047).
 struct Lzw {
     /// For codes >= 258: start of the string in the strip's output, and its length.
-    start: Vec<u32>,
-    len: Vec<u32>,
+    table: Vec<(u32, u32)>,
 }
 
 impl Lzw {
     fn new() -> Self {
         Lzw {
-            start: vec![0; MAX_CODES],
-            len: vec![0; MAX_CODES],
+            table: vec![(0, 0); MAX_CODES],
         }
     }
 
-    /// Decodes one strip into exactly `dst.len()` bytes; `None` for damaged data.
-    fn decode_strip(&mut self, src: &[u8], dst: &mut [u8]) -> Option<()> {
+    /// Decodes one strip into exactly `out_len` bytes at the start of `dst`, which must
+    /// extend at least [`SLACK`] bytes further; `None` for damaged data.
+    fn decode_strip(&mut self, src: &[u8], dst: &mut [u8], out_len: usize) -> Option<()> {
+        if dst.len() < out_len + SLACK {
+            return None;
+        }
         let mut bitbuf: u64 = 0;
         let mut nbits: u32 = 0;
         let mut inpos = 0usize;
@@ -212,7 +231,6 @@ impl Lzw {
         let mut pos = 0usize;
         // The previous code's string in the output: start, length (None after a clear).
         let mut prev: Option<(usize, usize)> = None;
-        let out_len = dst.len();
         loop {
             if nbits < width {
                 if inpos + 8 <= src.len() {
@@ -266,14 +284,15 @@ impl Lzw {
                         dst[pos] = code as u8;
                         clen = 1;
                     } else if code < next {
-                        let (s, l) = (self.start[code] as usize, self.len[code] as usize);
+                        let (s, l) = self.table[code];
+                        let (s, l) = (s as usize, l as usize);
                         if pos + l > out_len {
                             let room = out_len - pos;
                             dst.copy_within(s..s + room, pos);
                             pos = out_len;
                             break;
                         }
-                        dst.copy_within(s..s + l, pos);
+                        copy_string(dst, s, pos, l);
                         clen = l;
                     } else if code == next {
                         // The KwKwK case: previous string + its first byte.
@@ -281,7 +300,7 @@ impl Lzw {
                         if pos + l > out_len {
                             break;
                         }
-                        dst.copy_within(pstart..pstart + plen, pos);
+                        copy_string(dst, pstart, pos, plen);
                         dst[pos + plen] = dst[pstart];
                         clen = l;
                     } else {
@@ -291,8 +310,7 @@ impl Lzw {
                     if next < MAX_CODES {
                         // New entry: previous string + first byte of this one, which lies
                         // contiguous in the output.
-                        self.start[next] = pstart as u32;
-                        self.len[next] = (plen + 1) as u32;
+                        self.table[next] = (pstart as u32, (plen + 1) as u32);
                         next += 1;
                         if next + 1 == (1 << width) && width < 12 {
                             width += 1;
