@@ -147,12 +147,30 @@ pub fn targ_rec_window<T: Pixel>(
     let mut targets = Vec::new();
     let mut queue: Vec<(u32, u32)> = Vec::new();
 
+    // No grey value exceeds a threshold at or above the type's maximum.
+    let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
+    const SKIP: usize = 16;
     for i in ymin.max(0)..ymax {
+        let Some(thres_t) = thres_t else { break };
         let row = i as usize * w;
-        for j in xmin.max(0)..xmax {
+        let (x0, x1) = (xmin.max(0) as usize, xmax.max(0) as usize);
+        let mut jj = x0;
+        while jj < x1 {
+            // Skip runs of 16 pixels none of which exceeds the threshold.
+            if jj + SKIP <= x1 {
+                let m = mask[row + jj..row + jj + SKIP]
+                    .iter()
+                    .fold(T::default(), |a, &b| a.max(b));
+                if m <= thres_t {
+                    jj += SKIP;
+                    continue;
+                }
+            }
+            let j = jj as i64;
+            jj += 1;
             let idx = row + j as usize;
             let gv = mask[idx];
-            if gv.to_i64() <= thres {
+            if gv <= thres_t {
                 continue;
             }
             if !(gv >= mask[idx - 1]
@@ -319,8 +337,13 @@ mod tests {
                 px.push((x, y, 255));
             }
         }
-        let t = targ_rec(&img5(&px), &tpar(250, 5, 10, 12), 0, &TargRecOptions::default())
-            .unwrap();
+        let t = targ_rec(
+            &img5(&px),
+            &tpar(250, 5, 10, 12),
+            0,
+            &TargRecOptions::default(),
+        )
+        .unwrap();
         assert_eq!(t.len(), 1);
         assert_eq!((t[0].n, t[0].nx, t[0].ny, t[0].tnr), (9, 3, 3, -1));
         assert_eq!((t[0].x, t[0].y), (2.5, 2.5));

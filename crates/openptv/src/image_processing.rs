@@ -208,7 +208,13 @@ pub fn subtract_img<T: Pixel>(a: &GreyImage<T>, b: &GreyImage<T>) -> Result<Grey
             .data
             .iter()
             .zip(&b.data)
-            .map(|(&x, &y)| if x > y { T::from_i64_wrapping(x.to_i64() - y.to_i64()) } else { T::default() })
+            .map(|(&x, &y)| {
+                if x > y {
+                    T::from_i64_wrapping(x.to_i64() - y.to_i64())
+                } else {
+                    T::default()
+                }
+            })
             .collect(),
     })
 }
@@ -249,7 +255,10 @@ pub fn subtract_background(
 }
 
 /// liboptv's `subtract_mask`: pixels where `mask == 0` become 0, the others keep their value.
-pub fn subtract_mask<T: Pixel, M: Pixel>(img: &GreyImage<T>, mask: &GreyImage<M>) -> Result<GreyImage<T>> {
+pub fn subtract_mask<T: Pixel, M: Pixel>(
+    img: &GreyImage<T>,
+    mask: &GreyImage<M>,
+) -> Result<GreyImage<T>> {
     img.same_size(mask, "mask image")?;
     Ok(GreyImage {
         width: img.width,
@@ -394,7 +403,10 @@ fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyIm
         box_row(src.row(i + fs), &mut ring[add * imx..(add + 1) * imx], fs);
         let sub = (i - fs - 1) % slots;
         let (s_row, d_row) = (src.row(i), &mut dest[i * imx..(i + 1) * imx]);
-        let (ra, rs) = (&ring[add * imx..(add + 1) * imx], &ring[sub * imx..(sub + 1) * imx]);
+        let (ra, rs) = (
+            &ring[add * imx..(add + 1) * imx],
+            &ring[sub * imx..(sub + 1) * imx],
+        );
         for (((c, &a), &b), (d, &s)) in col
             .iter_mut()
             .zip(ra)
@@ -410,12 +422,21 @@ fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyIm
         for x in 0..imx {
             col[x] -= ring[r1 * imx + x] + ring[r2 * imx + x];
         }
-        edge(&col, i, &mut dest[(imy - i) * imx..(imy - i + 1) * imx], src.row(imy - i));
+        edge(
+            &col,
+            i,
+            &mut dest[(imy - i) * imx..(imy - i + 1) * imx],
+            src.row(imy - i),
+        );
     }
     dest
 }
 
-fn box_blur_checked<T: Pixel>(filt_span: usize, src: &GreyImage<T>, highpass: bool) -> Result<GreyImage<T>> {
+fn box_blur_checked<T: Pixel>(
+    filt_span: usize,
+    src: &GreyImage<T>,
+    highpass: bool,
+) -> Result<GreyImage<T>> {
     let (imx, imy) = (src.width, src.height);
     let n = filt_span
         .checked_mul(2)
@@ -637,13 +658,20 @@ pub fn prepare_image<T: Pixel>(
             let mut as_u8 = GreyImage::new(
                 hp.width,
                 hp.height,
-                hp.data.iter().map(|v| v.to_i64().clamp(0, 255) as u8).collect(),
+                hp.data
+                    .iter()
+                    .map(|v| v.to_i64().clamp(0, 255) as u8)
+                    .collect(),
             )?;
             filter_3_in_place(&mut as_u8, k)?;
             hp = GreyImage::new(
                 hp.width,
                 hp.height,
-                as_u8.data.iter().map(|&v| T::from_i64_wrapping(v as i64)).collect(),
+                as_u8
+                    .data
+                    .iter()
+                    .map(|&v| T::from_i64_wrapping(v as i64))
+                    .collect(),
             )?;
         }
     }
@@ -687,8 +715,8 @@ mod tests {
     fn general_filter_liboptv() {
         let k = [[0.0, 0.2, 0.0], [0.2, 0.2, 0.2], [0.0, 0.2, 0.0]];
         let correct: [u8; 25] = [
-            0, 0, 0, 0, 0, 0, 153, 204, 153, 51, 51, 204, 255, 204, 51, 51, 153, 204, 153, 0,
-            0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 153, 204, 153, 51, 51, 204, 255, 204, 51, 51, 153, 204, 153, 0, 0, 0,
+            0, 0, 0,
         ];
         let img = block();
         let mut out = GreyImage::filled(5, 5, 0u8).unwrap();
@@ -731,7 +759,10 @@ mod tests {
     fn split_fields() {
         let mut odd = block();
         split(&mut odd, Chfield::Odd);
-        assert_eq!(&odd.data()[..10], &[0, 255, 255, 255, 0, 0, 255, 255, 255, 0]);
+        assert_eq!(
+            &odd.data()[..10],
+            &[0, 255, 255, 255, 0, 0, 255, 255, 255, 0]
+        );
         assert!(odd.data()[12..].iter().all(|&v| v == 2));
         let mut even = block();
         split(&mut even, Chfield::Even);
@@ -783,7 +814,9 @@ mod tests {
         assert_eq!(negative(&img).data(), &[255, 245, 0]);
         let bg = GreyImage::new(3, 1, vec![5u8, 5, 5]).unwrap();
         assert_eq!(
-            subtract_background(&img, &bg, BackgroundMode::Clamp).unwrap().data(),
+            subtract_background(&img, &bg, BackgroundMode::Clamp)
+                .unwrap()
+                .data(),
             &[0, 5, 250]
         );
         assert_eq!(

@@ -16,7 +16,9 @@ use openptv::target::Target;
 const POSITION_TOL_PX: f64 = 1e-9;
 
 fn fixture(name: &str) -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/detect").join(name);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/detect")
+        .join(name);
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
@@ -24,7 +26,9 @@ fn nums<T: std::str::FromStr>(line: &str) -> Vec<T>
 where
     T::Err: std::fmt::Debug,
 {
-    line.split_whitespace().map(|v| v.parse().unwrap()).collect()
+    line.split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect()
 }
 
 fn read_image<'a>(lines: &mut impl Iterator<Item = &'a str>, w: usize, h: usize) -> GreyImage<u8> {
@@ -50,8 +54,8 @@ fn highpass_equals_liboptv() {
         } else {
             HighpassFilter::None
         };
-        let got = prepare_image(&img, dim, &filter, Chfield::from_code(ch as i64).unwrap())
-            .unwrap();
+        let got =
+            prepare_image(&img, dim, &filter, Chfield::from_code(ch as i64).unwrap()).unwrap();
         assert_eq!(got, want, "case {head}");
         n += 1;
     }
@@ -79,7 +83,13 @@ fn targ_rec_equals_liboptv() {
             cr_sz: 0,
         };
         let img = read_image(&mut lines, w, h);
-        let count: usize = lines.next().unwrap().strip_prefix("targets ").unwrap().parse().unwrap();
+        let count: usize = lines
+            .next()
+            .unwrap()
+            .strip_prefix("targets ")
+            .unwrap()
+            .parse()
+            .unwrap();
         let want: Vec<Vec<f64>> = (0..count).map(|_| nums(lines.next().unwrap())).collect();
         let mut got = targ_rec(&img, &tpar, 0, &TargRecOptions::default()).unwrap();
         sort_targets_y(&mut got);
@@ -88,8 +98,18 @@ fn targ_rec_equals_liboptv() {
             let ints = [g.pnr, g.n, g.nx, g.ny, g.sumg, g.tnr];
             let wints = [w[0], w[3], w[4], w[5], w[6], w[7]].map(|v| v as i32);
             assert_eq!(ints, wints, "case {head}");
-            assert!((g.x - w[1]).abs() <= POSITION_TOL_PX, "case {head}: x {} vs {}", g.x, w[1]);
-            assert!((g.y - w[2]).abs() <= POSITION_TOL_PX, "case {head}: y {} vs {}", g.y, w[2]);
+            assert!(
+                (g.x - w[1]).abs() <= POSITION_TOL_PX,
+                "case {head}: x {} vs {}",
+                g.x,
+                w[1]
+            );
+            assert!(
+                (g.y - w[2]).abs() <= POSITION_TOL_PX,
+                "case {head}: y {} vs {}",
+                g.y,
+                w[2]
+            );
         }
         n += 1;
     }
@@ -97,7 +117,9 @@ fn targ_rec_equals_liboptv() {
 }
 
 fn fodder(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/liboptv_fodder/frame").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/liboptv_fodder/frame")
+        .join(name)
 }
 
 /// optv test_framebuf.py: `sort_y` of `cam1_reversed.0333_targets` equals

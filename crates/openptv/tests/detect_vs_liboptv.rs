@@ -44,5 +44,8 @@ fn test_cavity_targets_equal_liboptv() {
         }
     }
     assert_eq!(checked, 20);
-    assert!(worst <= POSITION_TOL_PX, "worst position difference {worst} px");
+    assert!(
+        worst <= POSITION_TOL_PX,
+        "worst position difference {worst} px"
+    );
 }

@@ -9,7 +9,9 @@ use openptv::formats::image::{
 };
 
 fn fx(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/images").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/images")
+        .join(name)
 }
 
 const W: usize = 257;
@@ -74,9 +76,17 @@ fn sixteen_bit_files_keep_precision() {
         assert_eq!(g.data(), grey16().as_slice(), "{name}");
     }
     // These layouts take the fast path (not the image crate fallback).
-    for name in ["grey8_raw.tif", "grey8_lzw.tif", "grey16_raw.tif", "grey16_lzw.tif"] {
+    for name in [
+        "grey8_raw.tif",
+        "grey8_lzw.tif",
+        "grey16_raw.tif",
+        "grey16_lzw.tif",
+    ] {
         let bytes = std::fs::read(fx(name)).unwrap();
-        assert!(openptv::formats::tiff_fast::decode(&bytes).is_some(), "{name}");
+        assert!(
+            openptv::formats::tiff_fast::decode(&bytes).is_some(),
+            "{name}"
+        );
     }
 }
 
@@ -128,13 +138,18 @@ fn damaged_and_unsupported_files_give_clear_errors() {
     let txt = tmp.path().join("notes.txt");
     std::fs::write(&txt, "not an image").unwrap();
     let e = read_image(&txt).unwrap_err().to_string();
-    assert!(e.contains("notes.txt") && e.contains("not an image file"), "{e}");
+    assert!(
+        e.contains("notes.txt") && e.contains("not an image file"),
+        "{e}"
+    );
     let gif = tmp.path().join("a.gif");
     std::fs::write(&gif, b"GIF89a\x01\x00\x01\x00\x00\x00\x00;").unwrap();
     let e = read_image(&gif).unwrap_err().to_string();
     assert!(e.contains("a.gif"), "{e}");
     // Missing file: the path is named.
-    let e = read_image(&tmp.path().join("none.tif")).unwrap_err().to_string();
+    let e = read_image(&tmp.path().join("none.tif"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("none.tif"), "{e}");
     // Size mismatch against the experiment.
     let e = read_image_sized(&fx("grey8_lzw.tif"), 1280, 1024)
@@ -142,6 +157,8 @@ fn damaged_and_unsupported_files_give_clear_errors() {
         .to_string();
     assert!(e.contains("257 x 131") && e.contains("1280 x 1024"), "{e}");
     // Raw with the wrong size.
-    let e = read_raw_u8(&fx("grey8.raw"), 256, 131).unwrap_err().to_string();
+    let e = read_raw_u8(&fx("grey8.raw"), 256, 131)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("33536 bytes"), "{e}");
 }
