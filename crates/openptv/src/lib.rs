@@ -21,11 +21,13 @@
 //! [`reconstruction`] (ray intersection).
 
 pub mod camera;
+pub mod correspondences;
 pub mod epipolar;
 pub mod error;
 pub mod formats;
 pub mod multimedia;
 pub mod params;
+pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;

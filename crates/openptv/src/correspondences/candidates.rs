@@ -1,0 +1,422 @@
+//! The epipolar candidate search (liboptv's `find_candidate`, epi.c), in two equal forms:
+//!
+//! * [`find_candidate`]: liboptv's linear scan of the x-sorted flat coordinates from a
+//!   binary-searched start to the end of the segment's x-range (cost grows with the number of
+//!   targets per query);
+//! * [`CandidateGrid`]: the same candidates in the same order from a uniform grid over the
+//!   sensor, visiting only the cells the epipolar band crosses (cost per query independent of
+//!   the number of targets outside the band).
+//!
+//! Both apply exactly liboptv's tests, in its order and with its strictness: the segment's
+//! bounding box widened by `eps0`, the distance to the line (`< eps0`), the four quality ratios
+//! (`qn >= cn`, `qnx >= cnx`, `qny >= cny`, `qsumg > csumg`, written as liboptv's rejections so
+//! that NaN ratios pass as they do there) and the truncation at the `max` first passing
+//! candidates in x-sorted order (`MAXCAND = 200` in liboptv). They also reproduce liboptv's
+//! start index (the approximate binary search minus 12), so a candidate that liboptv's scan
+//! would skip is skipped here too.
+
+use crate::camera::Calibration;
+use crate::params::{ControlParams, VolumeParams};
+use crate::target::Target;
+use crate::transforms::correct_brown_affine;
+
+use super::FlatCoord;
+
+/// One candidate of an epipolar search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// Index into the searched camera's x-sorted flat coordinates (not a target number).
+    pub index: usize,
+    /// Distance from the epipolar line, flat mm.
+    pub dist: f64,
+    /// liboptv's correlation score: `(4 qsumg + 2 qn + qnx + qny) * (sumg1 + sumg2)`.
+    pub corr: f64,
+}
+
+/// The sensor's extent in flat mm (liboptv: image corners minus the principal point, passed
+/// through `correct_brown_affin`), used to reject epipolar segments off the sensor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorBounds {
+    /// Minimum flat x, mm.
+    pub xmin: f64,
+    /// Maximum flat x, mm.
+    pub xmax: f64,
+    /// Minimum flat y, mm.
+    pub ymin: f64,
+    /// Maximum flat y, mm.
+    pub ymax: f64,
+}
+
+impl SensorBounds {
+    /// The bounds of camera `cal` with the image size and pixel pitch of `cpar`.
+    pub fn new(cpar: &ControlParams, cal: &Calibration) -> SensorBounds {
+        let (imx, imy) = (cpar.imx as f64, cpar.imy as f64);
+        let xmin = -cpar.pix_x * imx / 2.0 - cal.int.xh;
+        let xmax = cpar.pix_x * imx / 2.0 - cal.int.xh;
+        let ymin = -cpar.pix_y * imy / 2.0 - cal.int.yh;
+        let ymax = cpar.pix_y * imy / 2.0 - cal.int.yh;
+        let (xmin, ymin) = correct_brown_affine(xmin, ymin, &cal.added);
+        let (xmax, ymax) = correct_brown_affine(xmax, ymax, &cal.added);
+        SensorBounds {
+            xmin,
+            xmax,
+            ymin,
+            ymax,
+        }
+    }
+}
+
+/// An epipolar segment prepared as liboptv does: line `y = m x + b` from the original end
+/// points, then the coordinates ordered so that `xa <= xb` and `ya <= yb`.
+#[derive(Debug, Clone, Copy)]
+struct Band {
+    m: f64,
+    b: f64,
+    xa: f64,
+    xb: f64,
+    ya: f64,
+    yb: f64,
+    tol: f64,
+}
+
+impl Band {
+    /// `None` when the segment lies off the sensor (liboptv returns -1).
+    fn new(seg: ((f64, f64), (f64, f64)), tol: f64, bounds: &SensorBounds) -> Option<Band> {
+        let ((mut xa, mut ya), (mut xb, mut yb)) = seg;
+        if xa == xb {
+            xb += 1e-10;
+        }
+        let m = (yb - ya) / (xb - xa);
+        let b = ya - m * xa;
+        if xa > xb {
+            std::mem::swap(&mut xa, &mut xb);
+        }
+        if ya > yb {
+            std::mem::swap(&mut ya, &mut yb);
+        }
+        if !(xb > bounds.xmin && xa < bounds.xmax && yb > bounds.ymin && ya < bounds.ymax) {
+            return None;
+        }
+        Some(Band {
+            m,
+            b,
+            xa,
+            xb,
+            ya,
+            yb,
+            tol,
+        })
+    }
+
+    /// liboptv's geometric tests on one coordinate; the distance when it passes.
+    #[inline]
+    fn distance(&self, c: &FlatCoord) -> Option<f64> {
+        let tol = self.tol;
+        if !(c.y > self.ya - tol && c.y < self.yb + tol) {
+            return None;
+        }
+        if !(c.x > self.xa - tol && c.x < self.xb + tol) {
+            return None;
+        }
+        let d = ((c.y - self.m * c.x - self.b) / (self.m * self.m + 1.0).sqrt()).abs();
+        if d < tol {
+            Some(d)
+        } else {
+            None
+        }
+    }
+}
+
+/// liboptv's quality ratio of two integer properties (`0/0` is NaN, as in C).
+#[inline]
+fn ratio(a: i32, b: i32) -> f64 {
+    if a < b {
+        a as f64 / b as f64
+    } else {
+        b as f64 / a as f64
+    }
+}
+
+/// liboptv's quality tests and correlation score of target `t` against reference `r`.
+#[inline]
+fn score(r: &Target, t: &Target, vpar: &VolumeParams) -> Option<f64> {
+    let qn = ratio(r.n, t.n);
+    let qnx = ratio(r.nx, t.nx);
+    let qny = ratio(r.ny, t.ny);
+    let qsumg = ratio(r.sumg, t.sumg);
+    if qn < vpar.cn || qnx < vpar.cnx || qny < vpar.cny || qsumg <= vpar.csumg {
+        return None;
+    }
+    // C adds the two ints (wrapping on overflow) before converting.
+    let sum = r.sumg.wrapping_add(t.sumg) as f64;
+    Some((4.0 * qsumg + 2.0 * qn + qnx + qny) * sum)
+}
+
+/// liboptv's start index of the scan: an approximate binary search for `xa - tol`, minus 12.
+fn scan_start(crd: &[FlatCoord], x_from: f64) -> usize {
+    let num = crd.len() as isize;
+    let mut j0 = num / 2;
+    let mut dj = num / 4;
+    while dj > 1 {
+        if crd[j0 as usize].x < x_from {
+            j0 += dj;
+        } else {
+            j0 -= dj;
+        }
+        dj /= 2;
+    }
+    (j0 - 12).max(0) as usize
+}
+
+/// Outcome of one search: the candidates were appended to the output vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SearchOutcome {
+    /// The segment lies off the sensor (liboptv's -1); nothing appended.
+    OffSensor,
+    /// All candidates were appended.
+    Complete,
+    /// The limit was reached: only the first `max` candidates were appended.
+    Truncated,
+}
+
+/// liboptv's `find_candidate`: the targets of camera 2 near the epipolar segment `seg`
+/// (flat mm, `((x, y) at Zmin, (x, y) at Zmax)`), appended to `out` in x-sorted order.
+///
+/// `crd` are camera 2's flat coordinates **sorted by x** (as [`super::flat_coords`] makes
+/// them), whose `pnr` index `targets`; `reference` is the camera-1 target. At most `max`
+/// candidates (`Some(MAXCAND)` in liboptv); `None` for no limit.
+#[allow(clippy::too_many_arguments)]
+pub fn find_candidate(
+    crd: &[FlatCoord],
+    targets: &[Target],
+    seg: ((f64, f64), (f64, f64)),
+    reference: &Target,
+    vpar: &VolumeParams,
+    bounds: &SensorBounds,
+    max: Option<usize>,
+    out: &mut Vec<Candidate>,
+) -> SearchOutcome {
+    let Some(band) = Band::new(seg, vpar.eps0, bounds) else {
+        return SearchOutcome::OffSensor;
+    };
+    let max = max.unwrap_or(usize::MAX);
+    let mut count = 0;
+    for (j, c) in crd
+        .iter()
+        .enumerate()
+        .skip(scan_start(crd, band.xa - band.tol))
+    {
+        if c.x > band.xb + band.tol {
+            break;
+        }
+        let Some(dist) = band.distance(c) else {
+            continue;
+        };
+        let Some(corr) = score(reference, &targets[c.pnr], vpar) else {
+            continue;
+        };
+        if count >= max {
+            return SearchOutcome::Truncated;
+        }
+        out.push(Candidate {
+            index: j,
+            dist,
+            corr,
+        });
+        count += 1;
+    }
+    SearchOutcome::Complete
+}
+
+/// Extra margin (flat mm) added around the band when choosing grid cells, far above the
+/// rounding error of liboptv's distance test; the exact test then decides.
+const CELL_SLACK_MM: f64 = 1e-7;
+
+/// A uniform grid over one camera's x-sorted flat coordinates, giving [`find_candidate`]'s
+/// result while visiting only the cells crossed by the epipolar band.
+#[derive(Debug, Clone)]
+pub struct CandidateGrid {
+    x0: f64,
+    y0: f64,
+    h: f64,
+    nx: usize,
+    ny: usize,
+    /// `items[start[c]..start[c+1]]` = indices (ascending) of the coordinates in cell `c`.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CandidateGrid {
+    /// Builds the grid for `crd` (x-sorted), sized for band half-width `tol` (flat mm).
+    pub fn new(crd: &[FlatCoord], tol: f64) -> CandidateGrid {
+        let finite = || crd.iter().filter(|c| c.x.is_finite() && c.y.is_finite());
+        let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for c in finite() {
+            xmin = xmin.min(c.x);
+            xmax = xmax.max(c.x);
+            ymin = ymin.min(c.y);
+            ymax = ymax.max(c.y);
+        }
+        let n = finite().count();
+        if n == 0 {
+            return CandidateGrid {
+                x0: 0.0,
+                y0: 0.0,
+                h: 1.0,
+                nx: 1,
+                ny: 1,
+                start: vec![0, 0],
+                items: Vec::new(),
+            };
+        }
+        let (w, hgt) = (xmax - xmin, ymax - ymin);
+        // Cells about as wide as the band and holding about one target each.
+        let mut h = (2.0 * tol)
+            .max((w * hgt / n as f64).sqrt())
+            .max(w.max(hgt) / 4096.0)
+            .max(1e-6);
+        let dims = |h: f64| ((w / h) as usize + 1, (hgt / h) as usize + 1);
+        while dims(h).0 * dims(h).1 > 4 * n + 64 {
+            h *= 2.0;
+        }
+        let (nx, ny) = dims(h);
+        let mut grid = CandidateGrid {
+            x0: xmin,
+            y0: ymin,
+            h,
+            nx,
+            ny,
+            start: vec![0; nx * ny + 1],
+            items: Vec::new(),
+        };
+        let cells: Vec<Option<usize>> = crd
+            .iter()
+            .map(|c| (c.x.is_finite() && c.y.is_finite()).then(|| grid.cy(c.y) * nx + grid.cx(c.x)))
+            .collect();
+        for c in cells.iter().flatten() {
+            grid.start[c + 1] += 1;
+        }
+        for k in 0..nx * ny {
+            grid.start[k + 1] += grid.start[k];
+        }
+        let mut fill = grid.start.clone();
+        grid.items = vec![0; n];
+        for (j, c) in cells.iter().enumerate() {
+            if let Some(c) = c {
+                grid.items[fill[*c] as usize] = j as u32;
+                fill[*c] += 1;
+            }
+        }
+        grid
+    }
+
+    #[inline]
+    fn cx(&self, x: f64) -> usize {
+        (((x - self.x0) / self.h).floor().max(0.0) as usize).min(self.nx - 1)
+    }
+
+    #[inline]
+    fn cy(&self, y: f64) -> usize {
+        (((y - self.y0) / self.h).floor().max(0.0) as usize).min(self.ny - 1)
+    }
+
+    /// Appends to `idx` the indices of all coordinates in the cells that the band around
+    /// `band`'s line, clipped to its widened bounding box, touches.
+    fn collect(&self, band: &Band, idx: &mut Vec<u32>) {
+        let s = CELL_SLACK_MM;
+        let (tol, m, b) = (band.tol, band.m, band.b);
+        let (bx0, bx1) = (band.xa - tol - s, band.xb + tol + s);
+        let (by0, by1) = (band.ya - tol - s, band.yb + tol + s);
+        let gx1 = self.x0 + self.nx as f64 * self.h;
+        let gy1 = self.y0 + self.ny as f64 * self.h;
+        if bx1 < self.x0 || by1 < self.y0 || bx0 > gx1 || by0 > gy1 {
+            return;
+        }
+        let half = tol * (m * m + 1.0).sqrt();
+        let mut push = |cx: usize, cy: usize| {
+            let c = cy * self.nx + cx;
+            idx.extend_from_slice(&self.items[self.start[c] as usize..self.start[c + 1] as usize]);
+        };
+        if m.abs() <= 1.0 {
+            // Walk the columns; in each, the rows the band covers (vertical half-width `half`).
+            let w = half + s + s * m.abs();
+            for cx in self.cx(bx0)..=self.cx(bx1) {
+                let xl = (self.x0 + cx as f64 * self.h - s).max(bx0);
+                let xr = (self.x0 + (cx + 1) as f64 * self.h + s).min(bx1);
+                let (y1, y2) = (m * xl + b, m * xr + b);
+                let lo = (y1.min(y2) - w).max(by0);
+                let hi = (y1.max(y2) + w).min(by1);
+                if lo > hi || hi < self.y0 || lo > gy1 {
+                    continue;
+                }
+                for cy in self.cy(lo)..=self.cy(hi) {
+                    push(cx, cy);
+                }
+            }
+        } else {
+            // Steep line: walk the rows; x = (y - b) / m, horizontal half-width half / |m|.
+            let w = half / m.abs() + 2.0 * s;
+            for cy in self.cy(by0)..=self.cy(by1) {
+                let yl = (self.y0 + cy as f64 * self.h - s).max(by0);
+                let yr = (self.y0 + (cy + 1) as f64 * self.h + s).min(by1);
+                let (x1, x2) = ((yl - b) / m, (yr - b) / m);
+                let lo = (x1.min(x2) - w).max(bx0);
+                let hi = (x1.max(x2) + w).min(bx1);
+                if lo > hi || hi < self.x0 || lo > gx1 {
+                    continue;
+                }
+                for cx in self.cx(lo)..=self.cx(hi) {
+                    push(cx, cy);
+                }
+            }
+        }
+    }
+
+    /// Same contract and result as [`find_candidate`] (the grid must have been built from
+    /// `crd`); `scratch` is a reusable buffer.
+    #[allow(clippy::too_many_arguments)]
+    pub fn find(
+        &self,
+        crd: &[FlatCoord],
+        targets: &[Target],
+        seg: ((f64, f64), (f64, f64)),
+        reference: &Target,
+        vpar: &VolumeParams,
+        bounds: &SensorBounds,
+        max: Option<usize>,
+        out: &mut Vec<Candidate>,
+        scratch: &mut Vec<u32>,
+    ) -> SearchOutcome {
+        let Some(band) = Band::new(seg, vpar.eps0, bounds) else {
+            return SearchOutcome::OffSensor;
+        };
+        let max = max.unwrap_or(usize::MAX);
+        scratch.clear();
+        self.collect(&band, scratch);
+        if scratch.is_empty() {
+            return SearchOutcome::Complete;
+        }
+        scratch.sort_unstable();
+        let first = scan_start(crd, band.xa - band.tol) as u32;
+        let mut count = 0;
+        for &j in scratch.iter().filter(|&&j| j >= first) {
+            let c = &crd[j as usize];
+            let Some(dist) = band.distance(c) else {
+                continue;
+            };
+            let Some(corr) = score(reference, &targets[c.pnr], vpar) else {
+                continue;
+            };
+            if count >= max {
+                return SearchOutcome::Truncated;
+            }
+            out.push(Candidate {
+                index: j as usize,
+                dist,
+                corr,
+            });
+            count += 1;
+        }
+        SearchOutcome::Complete
+    }
+}

@@ -1,0 +1,272 @@
+//! Clique search and greedy selection (liboptv's `four_camera_matching`,
+//! `three_camera_matching`, `consistent_pair_matching` and `take_best_candidates`).
+//!
+//! Enumeration order, which decides the order of equal scores after liboptv's non-stable
+//! sort, is liboptv's: for cliques of size `k`, base camera `c0` ascending, then its targets
+//! (x-sorted index) ascending, then recursively the next camera ascending and that camera's
+//! candidates in the base target's pair list in list order, each checked for consistency with
+//! the members already chosen (the candidate must appear in the pair list of every earlier
+//! non-base member). For `k = 4` of 4 cameras this is liboptv's `(j, k, l)` loop order, for
+//! `k = 3` its `(i1, i, i2, j, i3, k)` order. Pairs: camera pair, then target.
+
+use rayon::prelude::*;
+
+use super::sort::sort_desc_by_corr;
+use super::PairList;
+
+/// Candidate or accepted cliques of one stage, flat: `p[k * n .. (k + 1) * n]` per clique
+/// (index into that camera's flat coordinates, -1 for none).
+#[derive(Debug, Clone, Default)]
+struct Tuples {
+    p: Vec<i32>,
+    corr: Vec<f64>,
+}
+
+/// An accepted clique.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Accepted {
+    pub p: Vec<i32>,
+    pub corr: f64,
+}
+
+/// State of the selection over the stages of one frame.
+#[derive(Debug)]
+pub(crate) struct Selection {
+    n: usize,
+    num_targets: Vec<usize>,
+    /// Per camera and flat index: the target is used by an accepted clique.
+    used: Vec<Vec<bool>>,
+    max_cliques: Option<usize>,
+    pub accepted: Vec<Accepted>,
+    /// Accepted cliques per stage, largest size first (sizes `n` down to 2).
+    pub counts: Vec<usize>,
+    pub truncated_stages: usize,
+}
+
+#[inline]
+fn pair_index(n: usize, a: usize, b: usize) -> usize {
+    a * (2 * n - a - 1) / 2 + (b - a - 1)
+}
+
+impl Selection {
+    pub fn new(n: usize, num_targets: &[usize], max_cliques: Option<usize>) -> Selection {
+        Selection {
+            n,
+            num_targets: num_targets.to_vec(),
+            used: num_targets.iter().map(|&k| vec![false; k]).collect(),
+            max_cliques,
+            accepted: Vec::new(),
+            counts: vec![0; n.saturating_sub(1)],
+            truncated_stages: 0,
+        }
+    }
+
+    /// All stages: `n`-cliques (when `n >= 3`), then unless `all_cam` the smaller cliques
+    /// down to 3 and the unambiguous pairs; for `n == 2` only the pairs (unless `all_cam`).
+    pub fn run(&mut self, lists: &[PairList], corrmin: f64, all_cam: bool) {
+        let n = self.n;
+        for k in (3..=n).rev() {
+            if k == n || !all_cam {
+                let cand = self.cliques_of_size(lists, k, corrmin);
+                self.counts[n - k] = self.take_best(cand);
+            }
+        }
+        if n >= 2 && !all_cam {
+            let cand = self.pairs(lists, corrmin);
+            self.counts[n - 2] = self.take_best(cand);
+        }
+    }
+
+    fn limit(&mut self, mut t: Tuples) -> Tuples {
+        if let Some(max) = self.max_cliques {
+            if t.corr.len() >= max {
+                self.truncated_stages += 1;
+                t.corr.truncate(max);
+                t.p.truncate(max * self.n);
+            }
+        }
+        t
+    }
+
+    /// Candidate cliques of exactly `k >= 3` cameras with score `> corrmin` (NaN passes),
+    /// using only targets not yet used.
+    fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) -> Tuples {
+        let n = self.n;
+        let mut parts: Vec<Tuples> = Vec::new();
+        for c0 in 0..=(n - k) {
+            let chunk: Vec<Tuples> = (0..self.num_targets[c0])
+                .into_par_iter()
+                .map(|i| {
+                    let mut out = Tuples::default();
+                    if !self.used[c0][i] {
+                        let mut s = Search {
+                            n,
+                            k,
+                            lists,
+                            used: &self.used,
+                            corrmin,
+                            cams: vec![c0],
+                            pts: vec![i],
+                            terms: vec![(0.0, 0.0); k * k],
+                            out: &mut out,
+                        };
+                        s.extend(c0);
+                    }
+                    out
+                })
+                .collect();
+            parts.extend(chunk);
+        }
+        let mut all = Tuples::default();
+        for t in parts {
+            all.p.extend(t.p);
+            all.corr.extend(t.corr);
+            if let Some(max) = self.max_cliques {
+                if all.corr.len() >= max {
+                    break;
+                }
+            }
+        }
+        self.limit(all)
+    }
+
+    /// Unambiguous pairs: a target whose pair list holds exactly one candidate, both unused,
+    /// score `corr / dist > corrmin` (NaN passes).
+    fn pairs(&mut self, lists: &[PairList], corrmin: f64) -> Tuples {
+        let n = self.n;
+        let mut t = Tuples::default();
+        for c1 in 0..n {
+            for c2 in c1 + 1..n {
+                let list = &lists[pair_index(n, c1, c2)];
+                for i in 0..self.num_targets[c1] {
+                    if self.used[c1][i] {
+                        continue;
+                    }
+                    let [c] = list.of(i) else { continue };
+                    if self.used[c2][c.index] {
+                        continue;
+                    }
+                    let corr = c.corr / c.dist;
+                    if corr <= corrmin {
+                        continue;
+                    }
+                    let base = t.p.len();
+                    t.p.resize(base + n, -1);
+                    t.p[base + c1] = i as i32;
+                    t.p[base + c2] = c.index as i32;
+                    t.corr.push(corr);
+                }
+            }
+        }
+        self.limit(t)
+    }
+
+    /// liboptv's `take_best_candidates`: sort by descending score (its quicksort), take each
+    /// clique none of whose targets is used yet, and mark its targets. Returns the count.
+    fn take_best(&mut self, t: Tuples) -> usize {
+        let n = self.n;
+        let mut order: Vec<u32> = (0..t.corr.len() as u32).collect();
+        sort_desc_by_corr(&mut order, &t.corr);
+        let mut taken = 0;
+        for &k in &order {
+            let p = &t.p[k as usize * n..(k as usize + 1) * n];
+            let clash = p
+                .iter()
+                .enumerate()
+                .any(|(cam, &q)| q >= 0 && self.used[cam][q as usize]);
+            if clash {
+                continue;
+            }
+            for (cam, &q) in p.iter().enumerate() {
+                if q >= 0 {
+                    self.used[cam][q as usize] = true;
+                }
+            }
+            self.accepted.push(Accepted {
+                p: p.to_vec(),
+                corr: t.corr[k as usize],
+            });
+            taken += 1;
+        }
+        taken
+    }
+}
+
+/// Depth-first clique enumeration from one base target.
+struct Search<'a> {
+    n: usize,
+    k: usize,
+    lists: &'a [PairList],
+    used: &'a [Vec<bool>],
+    corrmin: f64,
+    /// Cameras and flat indices of the members chosen so far (base first).
+    cams: Vec<usize>,
+    pts: Vec<usize>,
+    /// `terms[a * k + b]` = (corr, dist) of the pair of members `a < b`.
+    terms: Vec<(f64, f64)>,
+    out: &'a mut Tuples,
+}
+
+impl Search<'_> {
+    fn extend(&mut self, last_cam: usize) {
+        let depth = self.cams.len();
+        let (n, k) = (self.n, self.k);
+        let (c0, i) = (self.cams[0], self.pts[0]);
+        for c in last_cam + 1..=n - (k - depth) {
+            let base_list = &self.lists[pair_index(n, c0, c)];
+            'cand: for cand in base_list.of(i) {
+                let p = cand.index;
+                if self.used[c][p] {
+                    continue;
+                }
+                self.terms[depth] = (cand.corr, cand.dist);
+                for a in 1..depth {
+                    let list = &self.lists[pair_index(n, self.cams[a], c)];
+                    let Some(pos) = list.find(self.pts[a], p) else {
+                        continue 'cand;
+                    };
+                    let e = &list.of(self.pts[a])[pos];
+                    self.terms[a * k + depth] = (e.corr, e.dist);
+                }
+                self.cams.push(c);
+                self.pts.push(p);
+                if depth + 1 == k {
+                    self.emit();
+                } else {
+                    self.extend(c);
+                }
+                self.cams.pop();
+                self.pts.pop();
+            }
+        }
+    }
+
+    /// Scores the complete clique (pair terms summed in lexicographic order) and keeps it.
+    fn emit(&mut self) {
+        let k = self.k;
+        let (mut sc, mut sd) = (0.0, 0.0);
+        let mut first = true;
+        for a in 0..k {
+            for b in a + 1..k {
+                let (c, d) = self.terms[a * k + b];
+                if first {
+                    (sc, sd) = (c, d);
+                    first = false;
+                } else {
+                    sc += c;
+                    sd += d;
+                }
+            }
+        }
+        let corr = sc / sd;
+        if corr <= self.corrmin {
+            return;
+        }
+        let base = self.out.p.len();
+        self.out.p.resize(base + self.n, -1);
+        for (&c, &p) in self.cams.iter().zip(&self.pts) {
+            self.out.p[base + c] = p as i32;
+        }
+        self.out.corr.push(corr);
+    }
+}

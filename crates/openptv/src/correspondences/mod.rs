@@ -1,0 +1,373 @@
+//! Multi-camera correspondences: liboptv's `correspondences` (correspondences.c) for any
+//! number of cameras.
+//!
+//! Steps, as liboptv:
+//! 1. **pair lists**: for every camera pair `c1 < c2` and every target of `c1`, the epipolar
+//!    candidates in `c2` ([`candidates`]);
+//! 2. **cliques** of decreasing size, each stage sorted by its score (liboptv's non-stable
+//!    quicksort, descending) and taken greedily, a clique being rejected when any of its
+//!    targets is already used: all-camera cliques (quadruplets for 4 cameras), then, unless
+//!    `allCam_flag`, smaller cliques (triplets), then unambiguous pairs (a camera-1 target
+//!    whose pair list holds exactly one candidate);
+//! 3. each used target's `tnr` is set to its clique's row.
+//!
+//! A clique's score is the sum of its pair correlations divided by the sum of its pair
+//! distances (pairs in lexicographic camera order, added in that order); it must exceed
+//! `corrmin` (a NaN score passes, as in liboptv). For 2-4 cameras the search order, scores and
+//! tie order are liboptv's, so the output is the same list in the same order. For more than
+//! four cameras (which liboptv does not support) the same rules are applied to cliques of
+//! every size from `num_cams` down to 3, then pairs.
+//!
+//! Limits: liboptv keeps at most `MAXCAND = 200` candidates per pair list and at most
+//! `4 * nmax` candidate cliques per stage; both truncations are reproduced by
+//! [`Limits::LIBOPTV`] (the default) and reported in [`Correspondences`], and lifted by
+//! [`Limits::NONE`]. liboptv's other fixed sizes (target arrays of `nmax`) are not limits
+//! here.
+
+pub mod candidates;
+mod cliques;
+pub mod sort;
+
+use rayon::prelude::*;
+
+use crate::camera::Calibration;
+use crate::multimedia::{move_along_ray, ray_tracing, Ray};
+use crate::params::{ControlParams, VolumeParams};
+use crate::projection::flat_image_coord;
+use crate::target::Target;
+use crate::transforms::pixel_to_flat;
+
+pub use candidates::{find_candidate, Candidate, CandidateGrid, SearchOutcome, SensorBounds};
+pub use sort::{sort_coords_x, sort_targets_y};
+
+/// liboptv's `MAXCAND`: candidates kept per epipolar search.
+pub const MAXCAND: usize = 200;
+/// liboptv's `nmax`: its per-camera target capacity; candidate cliques per stage are capped
+/// at `4 * NMAX`.
+pub const NMAX: usize = 20240;
+/// Tolerance (mm, absolute step) of the distortion inversion used by optv's `MatchedCoords`.
+pub const MATCHED_COORDS_TOL_MM: f64 = 1e-5;
+/// liboptv's `PT_UNUSED`: a flat coordinate with this x is skipped as a pair-list source.
+pub const PT_UNUSED: f64 = -999.0;
+
+/// A target's flat position (mm), liboptv's `coord_2d`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlatCoord {
+    /// Index of the target in its camera's target list.
+    pub pnr: usize,
+    /// Flat x, mm.
+    pub x: f64,
+    /// Flat y, mm.
+    pub y: f64,
+}
+
+/// optv's `MatchedCoords(targets, cpar, cal, tol=1e-5)`: the targets' flat coordinates
+/// (`pixel_to_metric`, then `dist_to_flat` with `tol`), `pnr` = index in `targets`, sorted by
+/// x with liboptv's quicksort.
+pub fn flat_coords(
+    targets: &[Target],
+    cpar: &ControlParams,
+    cal: &Calibration,
+    tol: f64,
+) -> Vec<FlatCoord> {
+    let mut out: Vec<FlatCoord> = targets
+        .iter()
+        .enumerate()
+        .map(|(pnr, t)| {
+            let (x, y) = pixel_to_flat(t.x, t.y, cpar, cal, tol);
+            FlatCoord { pnr, x, y }
+        })
+        .collect();
+    sort_coords_x(&mut out);
+    out
+}
+
+/// Truncations liboptv applies (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Candidates kept per epipolar search (liboptv: `MAXCAND = 200`).
+    pub max_candidates: Option<usize>,
+    /// Candidate cliques kept per stage before selection (liboptv: `4 * nmax`).
+    pub max_cliques: Option<usize>,
+}
+
+impl Limits {
+    /// liboptv's truncations: the default.
+    pub const LIBOPTV: Limits = Limits {
+        max_candidates: Some(MAXCAND),
+        max_cliques: Some(4 * NMAX),
+    };
+    /// No truncation.
+    pub const NONE: Limits = Limits {
+        max_candidates: None,
+        max_cliques: None,
+    };
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits::LIBOPTV
+    }
+}
+
+/// How the epipolar candidates are searched (same result either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CandidateSearch {
+    /// [`CandidateGrid`]: cells along the band (default).
+    #[default]
+    Grid,
+    /// liboptv's linear scan ([`find_candidate`]), kept as the reference.
+    Scan,
+}
+
+/// Options of [`correspondences`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CorrespondenceOptions {
+    /// Truncations (default: liboptv's).
+    pub limits: Limits,
+    /// Candidate search method.
+    pub search: CandidateSearch,
+}
+
+/// One matched particle: a target in two or more cameras.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clique {
+    /// Per camera: index into that camera's x-sorted flat coordinates, or `None`.
+    pub flat: Vec<Option<usize>>,
+    /// Per camera: the target's `pnr` (index in the camera's target list), or -1.
+    pub pnr: Vec<i32>,
+    /// Score (sum of pair correlations / sum of pair distances; for a pair corr / dist).
+    pub corr: f64,
+}
+
+/// The result of [`correspondences`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Correspondences {
+    /// Accepted cliques, largest first, each size in descending score (liboptv's order).
+    pub cliques: Vec<Clique>,
+    /// Number of cliques per stage, largest size first: for 4 cameras `[quadruplets,
+    /// triplets, pairs]` (liboptv's `match_counts[0..3]`), for 3 `[triplets, pairs]`, for 2
+    /// `[pairs]`, for 1 `[targets]`.
+    pub counts: Vec<usize>,
+    /// Epipolar searches cut at `max_candidates`.
+    pub truncated_searches: usize,
+    /// Stages whose candidate cliques were cut at `max_cliques`.
+    pub truncated_stages: usize,
+}
+
+/// Pairwise candidate lists of one camera pair `c1 < c2`: for target `i` of `c1` (index in
+/// its x-sorted flat coordinates) the candidates `cands[start[i]..start[i+1]]`, with
+/// ascending `index`.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct PairList {
+    pub start: Vec<usize>,
+    pub cands: Vec<Candidate>,
+}
+
+impl PairList {
+    #[inline]
+    pub fn of(&self, i: usize) -> &[Candidate] {
+        &self.cands[self.start[i]..self.start[i + 1]]
+    }
+
+    /// Position in target `i`'s list of the candidate with `index`, if any.
+    #[inline]
+    pub fn find(&self, i: usize, index: usize) -> Option<usize> {
+        self.of(i).binary_search_by(|c| c.index.cmp(&index)).ok()
+    }
+}
+
+/// The epipolar segment in camera `cal2` of a camera-1 ray (liboptv's `epi_mm` with the ray
+/// traced once per target and reused for every camera pair).
+fn epi_segment(
+    ray: &Ray,
+    cal2: &Calibration,
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+) -> ((f64, f64), (f64, f64)) {
+    let (zmin, zmax) = crate::epipolar::depth_limits(ray.vertex[0], vpar);
+    let a = flat_image_coord(move_along_ray(zmin, ray.vertex, ray.dir), cal2, &cpar.mm);
+    let b = flat_image_coord(move_along_ray(zmax, ray.vertex, ray.dir), cal2, &cpar.mm);
+    (a, b)
+}
+
+/// liboptv's `match_pairs`: the candidate lists of every camera pair, in the order
+/// `(0,1), (0,2), .., (1,2), ..`, and the number of truncated searches.
+fn match_pairs(
+    targets: &[&[Target]],
+    flat: &[&[FlatCoord]],
+    cals: &[Calibration],
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    opts: &CorrespondenceOptions,
+) -> (Vec<PairList>, usize) {
+    let n = cals.len();
+    let bounds: Vec<SensorBounds> = cals.iter().map(|c| SensorBounds::new(cpar, c)).collect();
+    let grids: Vec<Option<CandidateGrid>> = (0..n)
+        .into_par_iter()
+        .map(|c| {
+            (opts.search == CandidateSearch::Grid && c > 0)
+                .then(|| CandidateGrid::new(flat[c], vpar.eps0))
+        })
+        .collect();
+    let rays: Vec<Vec<Option<Ray>>> = (0..n.saturating_sub(1))
+        .map(|c| {
+            flat[c]
+                .par_iter()
+                .map(|f| (f.x != PT_UNUSED).then(|| ray_tracing(f.x, f.y, &cals[c], &cpar.mm)))
+                .collect()
+        })
+        .collect();
+    let pairs: Vec<(usize, usize)> = (0..n)
+        .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+        .collect();
+    const CHUNK: usize = 256;
+    let mut lists = Vec::with_capacity(pairs.len());
+    let mut truncated = 0;
+    for &(c1, c2) in &pairs {
+        let chunks: Vec<(Vec<usize>, Vec<Candidate>, usize)> = rays[c1]
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(k, chunk)| {
+                let mut lens = Vec::with_capacity(chunk.len());
+                let mut cands = Vec::new();
+                let mut scratch = Vec::new();
+                let mut trunc = 0;
+                for (off, ray) in chunk.iter().enumerate() {
+                    let before = cands.len();
+                    if let Some(ray) = ray {
+                        let i = k * CHUNK + off;
+                        let seg = epi_segment(ray, &cals[c2], cpar, vpar);
+                        let reference = &targets[c1][flat[c1][i].pnr];
+                        let max = opts.limits.max_candidates;
+                        let outcome = match &grids[c2] {
+                            Some(g) => g.find(
+                                flat[c2],
+                                targets[c2],
+                                seg,
+                                reference,
+                                vpar,
+                                &bounds[c2],
+                                max,
+                                &mut cands,
+                                &mut scratch,
+                            ),
+                            None => find_candidate(
+                                flat[c2],
+                                targets[c2],
+                                seg,
+                                reference,
+                                vpar,
+                                &bounds[c2],
+                                max,
+                                &mut cands,
+                            ),
+                        };
+                        trunc += (outcome == SearchOutcome::Truncated) as usize;
+                    }
+                    lens.push(cands.len() - before);
+                }
+                (lens, cands, trunc)
+            })
+            .collect();
+        let mut list = PairList {
+            start: Vec::with_capacity(flat[c1].len() + 1),
+            cands: Vec::new(),
+        };
+        list.start.push(0);
+        for (lens, cands, trunc) in chunks {
+            for l in lens {
+                list.start.push(list.start.last().unwrap() + l);
+            }
+            list.cands.extend(cands);
+            truncated += trunc;
+        }
+        lists.push(list);
+    }
+    (lists, truncated)
+}
+
+/// liboptv's `correspondences` (see the module documentation) on one frame.
+///
+/// `targets[cam]` are the camera's targets (pixel), `flat[cam]` their flat coordinates from
+/// [`flat_coords`] (x-sorted, `pnr` indexing `targets[cam]`), `cals[cam]` the calibrations.
+/// `cpar` gives the image size, multimedia and `allCam_flag`; `vpar` the volume, `eps0` and
+/// the quality criteria. One camera: every target is its own clique, in x order (optv's
+/// `single_cam_correspondence`).
+pub fn correspondences(
+    targets: &[&[Target]],
+    flat: &[&[FlatCoord]],
+    cals: &[Calibration],
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    opts: &CorrespondenceOptions,
+) -> Correspondences {
+    let n = cals.len();
+    if n == 1 {
+        let cliques: Vec<Clique> = flat[0]
+            .iter()
+            .enumerate()
+            .map(|(i, f)| Clique {
+                flat: vec![Some(i)],
+                pnr: vec![f.pnr as i32],
+                corr: 0.0,
+            })
+            .collect();
+        return Correspondences {
+            counts: vec![cliques.len()],
+            cliques,
+            ..Default::default()
+        };
+    }
+    let (lists, truncated_searches) = match_pairs(targets, flat, cals, cpar, vpar, opts);
+    let counts_targets: Vec<usize> = flat.iter().map(|f| f.len()).collect();
+    let mut sel = cliques::Selection::new(n, &counts_targets, opts.limits.max_cliques);
+    sel.run(&lists, vpar.corrmin, cpar.all_cam_flag);
+    let cliques = sel
+        .accepted
+        .iter()
+        .map(|p| Clique {
+            flat: p
+                .p
+                .iter()
+                .map(|&k| (k >= 0).then_some(k as usize))
+                .collect(),
+            pnr: p
+                .p
+                .iter()
+                .enumerate()
+                .map(|(cam, &k)| {
+                    if k >= 0 {
+                        flat[cam][k as usize].pnr as i32
+                    } else {
+                        -1
+                    }
+                })
+                .collect(),
+            corr: p.corr,
+        })
+        .collect();
+    Correspondences {
+        cliques,
+        counts: sel.counts,
+        truncated_searches,
+        truncated_stages: sel.truncated_stages,
+    }
+}
+
+/// Sets `tnr` of every target used by a clique to the clique's row (0-based), as liboptv;
+/// other targets keep their `tnr`.
+pub fn assign_tnr(targets: &mut [Vec<Target>], result: &Correspondences) {
+    for (row, c) in result.cliques.iter().enumerate() {
+        for (cam, &p) in c.pnr.iter().enumerate() {
+            if p >= 0 {
+                if let Some(t) = targets[cam].get_mut(p as usize) {
+                    t.tnr = row as i32;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

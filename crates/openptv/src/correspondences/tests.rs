@@ -1,0 +1,216 @@
+//! Unit tests: the grid search equals liboptv's scan; clique selection rules on hand-made
+//! pair lists. (Agreement with optv on real and synthetic scenes: `tests/correspondences.rs`.)
+
+use super::candidates::*;
+use super::cliques::Selection;
+use super::*;
+use crate::params::VolumeParams;
+
+fn vpar(eps0: f64) -> VolumeParams {
+    VolumeParams {
+        x_lay: [-40.0, 40.0],
+        zmin_lay: [-20.0, -20.0],
+        zmax_lay: [25.0, 25.0],
+        cn: 0.02,
+        cnx: 0.02,
+        cny: 0.02,
+        csumg: 0.02,
+        eps0,
+        corrmin: 33.0,
+    }
+}
+
+/// Deterministic xorshift generator in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn scene(rng: &mut Rng, n: usize) -> (Vec<Target>, Vec<FlatCoord>) {
+    let targets: Vec<Target> = (0..n)
+        .map(|i| Target {
+            pnr: i as i32,
+            x: 0.0,
+            y: 0.0,
+            n: 5 + (rng.next() * 40.0) as i32,
+            nx: 2 + (rng.next() * 6.0) as i32,
+            ny: 2 + (rng.next() * 6.0) as i32,
+            sumg: 100 + (rng.next() * 5000.0) as i32,
+            tnr: -1,
+        })
+        .collect();
+    let mut crd: Vec<FlatCoord> = (0..n)
+        .map(|pnr| FlatCoord {
+            pnr,
+            // Coarse coordinates make exact ties and points on cell boundaries common.
+            x: ((rng.next() * 16.0 - 8.0) * 50.0).round() / 50.0,
+            y: ((rng.next() * 12.0 - 6.0) * 50.0).round() / 50.0,
+        })
+        .collect();
+    sort_coords_x(&mut crd);
+    (targets, crd)
+}
+
+const BOUNDS: SensorBounds = SensorBounds {
+    xmin: -7.68,
+    xmax: 7.68,
+    ymin: -6.144,
+    ymax: 6.144,
+};
+
+#[test]
+fn grid_equals_liboptv_scan_on_random_segments() {
+    let mut rng = Rng(0x9e3779b97f4a7c15);
+    for &(n, eps0) in &[
+        (50usize, 0.2),
+        (2000, 0.2),
+        (2000, 0.02),
+        (5000, 0.05),
+        (300, 1.0),
+    ] {
+        let (targets, crd) = scene(&mut rng, n);
+        let v = vpar(eps0);
+        let grid = CandidateGrid::new(&crd, eps0);
+        let mut scratch = Vec::new();
+        for q in 0..400 {
+            let mut p = || (rng.next() * 20.0 - 10.0, rng.next() * 16.0 - 8.0);
+            let (a, mut b) = (p(), p());
+            match q % 5 {
+                0 => b.0 = a.0,                   // vertical (liboptv's xb += 1e-10)
+                1 => b.1 = a.1,                   // horizontal
+                2 => b = (a.0 + 0.01, a.1 + 3.0), // steep
+                _ => {}
+            }
+            let reference = targets[q % n];
+            for max in [None, Some(3), Some(MAXCAND)] {
+                let (mut s, mut g) = (Vec::new(), Vec::new());
+                let os =
+                    find_candidate(&crd, &targets, (a, b), &reference, &v, &BOUNDS, max, &mut s);
+                let og = grid.find(
+                    &crd,
+                    &targets,
+                    (a, b),
+                    &reference,
+                    &v,
+                    &BOUNDS,
+                    max,
+                    &mut g,
+                    &mut scratch,
+                );
+                assert_eq!(os, og, "n {n} eps {eps0} q {q}");
+                assert_eq!(s, g, "n {n} eps {eps0} q {q} max {max:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn segment_off_sensor_is_reported() {
+    let mut rng = Rng(7);
+    let (targets, crd) = scene(&mut rng, 10);
+    let mut out = Vec::new();
+    let seg = ((20.0, 0.0), (30.0, 1.0));
+    let o = find_candidate(
+        &crd,
+        &targets,
+        seg,
+        &targets[0],
+        &vpar(0.2),
+        &BOUNDS,
+        None,
+        &mut out,
+    );
+    assert_eq!(o, SearchOutcome::OffSensor);
+    assert!(out.is_empty());
+}
+
+/// Builds pair lists for `n` cameras from explicit candidate tuples
+/// `(c1, c2, i, j, corr, dist)`.
+fn lists(
+    n: usize,
+    counts: &[usize],
+    edges: &[(usize, usize, usize, usize, f64, f64)],
+) -> Vec<PairList> {
+    let mut out = Vec::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            let mut l = PairList {
+                start: vec![0],
+                cands: Vec::new(),
+            };
+            for i in 0..counts[a] {
+                let mut c: Vec<Candidate> = edges
+                    .iter()
+                    .filter(|e| e.0 == a && e.1 == b && e.2 == i)
+                    .map(|e| Candidate {
+                        index: e.3,
+                        corr: e.4,
+                        dist: e.5,
+                    })
+                    .collect();
+                c.sort_by_key(|c| c.index);
+                l.cands.extend(c);
+                l.start.push(l.cands.len());
+            }
+            out.push(l);
+        }
+    }
+    out
+}
+
+#[test]
+fn triplets_take_leftovers_and_pairs_need_unambiguous_lists() {
+    // 3 cameras, 2 targets each. Target 0 forms a strong triplet; target 1 of cam 0 has two
+    // candidates in cam 1 (ambiguous, no pair) while cam 1 target 1 - cam 2 target 1 is a
+    // lone candidate (pair).
+    let e = [
+        (0, 1, 0, 0, 100.0, 0.1),
+        (0, 2, 0, 0, 100.0, 0.1),
+        (1, 2, 0, 0, 100.0, 0.1),
+        (0, 1, 1, 0, 100.0, 0.1),
+        (0, 1, 1, 1, 100.0, 0.1),
+        (1, 2, 1, 1, 90.0, 0.5),
+    ];
+    let l = lists(3, &[2, 2, 2], &e);
+    let mut s = Selection::new(3, &[2, 2, 2], Limits::LIBOPTV.max_cliques);
+    s.run(&l, 33.0, false);
+    assert_eq!(s.counts, vec![1, 1]);
+    assert_eq!(s.accepted[0].p, vec![0, 0, 0]);
+    assert!((s.accepted[0].corr - 1000.0).abs() < 1e-9);
+    assert_eq!(s.accepted[1].p, vec![-1, 1, 1]);
+    assert!((s.accepted[1].corr - 180.0).abs() < 1e-9);
+    // allCam_flag: with 3 cameras only triplets.
+    let mut s = Selection::new(3, &[2, 2, 2], None);
+    s.run(&l, 33.0, true);
+    assert_eq!(s.counts, vec![1, 0]);
+}
+
+#[test]
+fn greedy_selection_prefers_the_better_score_and_respects_corrmin() {
+    // 2 cameras: both cam-0 targets see only cam-1 target 0; the better pair wins.
+    let e = [(0, 1, 0, 0, 50.0, 1.0), (0, 1, 1, 0, 80.0, 1.0)];
+    let l = lists(2, &[2, 1], &e);
+    let mut s = Selection::new(2, &[2, 1], None);
+    s.run(&l, 33.0, false);
+    assert_eq!(s.counts, vec![1]);
+    assert_eq!(s.accepted[0].p, vec![1, 0]);
+    let mut s = Selection::new(2, &[2, 1], None);
+    s.run(&l, 80.0, false); // strictly greater required
+    assert_eq!(s.counts, vec![0]);
+}
+
+#[test]
+fn max_cliques_truncates_the_candidate_list() {
+    let e = [(0, 1, 0, 0, 50.0, 1.0), (0, 1, 1, 1, 80.0, 1.0)];
+    let l = lists(2, &[2, 2], &e);
+    let mut s = Selection::new(2, &[2, 2], Some(1));
+    s.run(&l, 33.0, false);
+    assert_eq!(s.counts, vec![1]);
+    assert_eq!(s.accepted[0].p, vec![0, 0]);
+    assert_eq!(s.truncated_stages, 1);
+}
