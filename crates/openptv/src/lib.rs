@@ -22,9 +22,11 @@
 
 pub mod camera;
 pub mod correspondences;
+pub mod detection;
 pub mod epipolar;
 pub mod error;
 pub mod formats;
+pub mod image_processing;
 pub mod multimedia;
 pub mod params;
 pub mod pipeline;

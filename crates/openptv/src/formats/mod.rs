@@ -4,6 +4,7 @@
 
 pub mod atomic;
 pub mod experiment;
+pub mod image;
 pub mod ori;
 pub mod par;
 pub mod results;
