@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod detect;
 mod info;
+mod sequence;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -22,6 +23,8 @@ enum Command {
     Info(info::Args),
     /// Highpass + particle detection; writes liboptv `_targets` files.
     Detect(detect::Args),
+    /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
+    Sequence(sequence::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +32,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(a) => info::run(a),
         Command::Detect(a) => detect::run(a),
+        Command::Sequence(a) => sequence::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,117 @@
+//! `openptv sequence EXP_DIR [--first N] [--last N] [--out DIR]`: detection, correspondences
+//! and 3D positions for every frame (PyPTV's sequence step on liboptv), writing the y-sorted
+//! `_targets` files with their `tnr` and `res/rt_is.FRAME` like liboptv, under the experiment
+//! folder or under `--out` (same relative paths).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use openptv::correspondences::{CorrespondenceOptions, Limits};
+use openptv::formats::experiment::{short_base, Experiment};
+use openptv::formats::results::{result_name, write_rt_is};
+use openptv::formats::targets::{targets_path, write_targets};
+use openptv::pipeline::detect::{detect_frames, DetectOptions};
+use openptv::pipeline::sequence::{run_sequence, Scene, SequenceOptions};
+
+/// Arguments of `openptv sequence`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Experiment folder (holds `parameters/`, `cal/`, images).
+    pub exp_dir: PathBuf,
+    /// First frame (default: sequence.par's).
+    #[arg(long)]
+    pub first: Option<i32>,
+    /// Last frame (default: sequence.par's).
+    #[arg(long)]
+    pub last: Option<i32>,
+    /// Write `_targets` and `res/rt_is.*` under this folder instead of the experiment folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parameter folder (default: EXP_DIR/parameters).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Lift liboptv's truncations (200 candidates per epipolar search, 4*20240 candidate
+    /// cliques per stage); they only bite in very dense scenes.
+    #[arg(long)]
+    pub no_limits: bool,
+    /// Print nothing on success.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs `openptv sequence`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let exp = match &args.params {
+        Some(p) => Experiment::load_with_params(&args.exp_dir, p),
+        None => Experiment::load(&args.exp_dir),
+    }
+    .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    let first = args.first.unwrap_or(exp.sequence.first);
+    let last = args.last.unwrap_or(exp.sequence.last);
+    // Detection y-sorts and renumbers the targets (PyPTV's sort_y).
+    let detected = detect_frames(&exp, first, last, &DetectOptions::default())?;
+    let t_detect = t0.elapsed().as_secs_f64();
+    let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
+    let bases: Vec<String> = exp
+        .sequence
+        .img_base_names
+        .iter()
+        .map(|b| short_base(b))
+        .collect();
+    let scene = Scene {
+        cpar: &exp.control,
+        vpar: &exp.volume,
+        cals: &exp.cals,
+    };
+    let opts = SequenceOptions {
+        sort_y: false,
+        corresp: CorrespondenceOptions {
+            limits: if args.no_limits {
+                Limits::NONE
+            } else {
+                Limits::LIBOPTV
+            },
+            ..Default::default()
+        },
+    };
+    let frames: Vec<i32> = detected.iter().map(|f| f.frame).collect();
+    let summaries = run_sequence(
+        &frames,
+        &scene,
+        &opts,
+        |frame| {
+            let k = (frame - first) as usize;
+            Ok(detected[k].cams.clone())
+        },
+        |out| {
+            for (cam, t) in out.targets.iter().enumerate() {
+                write_targets(&targets_path(&out_root, &bases[cam], out.frame), t)?;
+            }
+            let rt = out_root.join(result_name("res/rt_is", out.frame));
+            write_rt_is(&rt, &out.rt_is)
+        },
+    )?;
+    if !args.quiet {
+        for s in &summaries {
+            let trunc = if s.truncated_searches > 0 {
+                format!(", {} epipolar searches truncated", s.truncated_searches)
+            } else {
+                String::new()
+            };
+            eprintln!(
+                "frame {}: targets {:?}, cliques {:?}, {} points{trunc}",
+                s.frame, s.targets, s.counts, s.points
+            );
+        }
+        eprintln!(
+            "sequence: {} frames, detection {:.3} s, total {:.3} s; results under {}",
+            summaries.len(),
+            t_detect,
+            t0.elapsed().as_secs_f64(),
+            out_root.display()
+        );
+    }
+    Ok(())
+}
