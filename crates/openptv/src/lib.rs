@@ -21,6 +21,7 @@
 //! [`reconstruction`] (ray intersection).
 
 pub mod camera;
+pub mod correspondences;
 pub mod detection;
 pub mod epipolar;
 pub mod error;

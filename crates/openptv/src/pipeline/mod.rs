@@ -3,3 +3,4 @@
 //! parallel where they allow it) and returns its results; writing them is the caller's job.
 
 pub mod detect;
+pub mod sequence;
