@@ -5,7 +5,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod detect;
 mod info;
+mod sequence;
 mod score;
 mod synth;
 
@@ -21,6 +23,10 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Highpass + particle detection; writes liboptv `_targets` files.
+    Detect(detect::Args),
+    /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
+    Sequence(sequence::Args),
     /// Write a synthetic experiment (images, calibration, parameters, ground truth).
     Synth(synth::Args),
     /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
@@ -31,6 +37,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Detect(a) => detect::run(a),
+        Command::Sequence(a) => sequence::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Score(a) => score::run(a),
     };

@@ -4,10 +4,12 @@
 
 pub mod atomic;
 pub mod experiment;
+pub mod image;
 pub mod ori;
 pub mod par;
 pub mod results;
 pub mod targets;
+pub mod tiff_fast;
 pub mod tokens;
 pub mod truth;
 
