@@ -28,6 +28,10 @@ cargo build --release -q -p openptv-cli
 BIN=$ROOT/target/release/openptv
 HAVE_RUN=0
 if "$BIN" run --help 2>/dev/null | grep -q -- "--out"; then HAVE_RUN=1; fi
+HAVE_SEQ=0
+if "$BIN" sequence --help 2>/dev/null | grep -q -- "--out"; then HAVE_SEQ=1; fi
+NO_LIMITS=0
+if "$BIN" sequence --help 2>/dev/null | grep -q -- "--no-limits"; then NO_LIMITS=1; fi
 
 now() { date +%s.%N; }
 # The folder holding our rt_is/ptv_is files: $1 itself, or its forward/, res/ or sequence/.
@@ -55,6 +59,25 @@ for n in $COUNTS; do
         printf '%s\tliboptv %s\t%s\t%s\t%s\n' "$n" "$stage" "$WORK/score_liboptv_${stage}_$n.json" \
             "$(echo "$t1 - $t0" | bc)" "$WORK/liboptv_$n/timings.json" >> "$ROWS"
     done
+    # Our correspondence stage alone (`openptv sequence`), with liboptv's limits and
+    # without them.
+    if [ "$HAVE_SEQ" = 1 ]; then
+        variants=("sequence")
+        [ "$NO_LIMITS" = 1 ] && variants+=("sequence --no-limits")
+        for v in "${variants[@]}"; do
+            tag=${v// /_}
+            echo "== $n particles: openptv $v" >&2
+            rm -rf "$WORK/ours_${tag}_$n"
+            t0=$(now)
+            # shellcheck disable=SC2086
+            "$BIN" $v "$exp" --out "$WORK/ours_${tag}_$n" --quiet > "$WORK/ours_${tag}_$n.log" 2>&1
+            t1=$(now)
+            "$BIN" score "$exp" --results "$(results_dir "$WORK/ours_${tag}_$n")" \
+                --json "$WORK/score_ours_${tag}_$n.json" > /dev/null
+            printf '%s\topenptv %s\t%s\t%s\t-\n' "$n" "$v" "$WORK/score_ours_${tag}_$n.json" \
+                "$(echo "$t1 - $t0" | bc)" >> "$ROWS"
+        done
+    fi
     if [ "$HAVE_RUN" = 1 ]; then
         echo "== $n particles: openptv run" >&2
         t0=$(now)
@@ -71,7 +94,7 @@ echo
 echo "synthetic experiments, cameras: $CAMERAS, $FRAMES frames, seed $SEED (work dir $WORK)"
 python3 - "$ROWS" <<'PY'
 import json, sys
-print(f"{'particles':>9} {'pipeline':<17} {'targets/cam':>11} {'points/fr':>9} {'recall':>7} "
+print(f"{'particles':>9} {'pipeline':<28} {'targets/cam':>11} {'points/fr':>9} {'recall':>7} "
       f"{'ghosts':>7} {'RMS mm':>7} {'link P':>7} {'link R':>7} {'wall s':>7}")
 for line in open(sys.argv[1]):
     n, name, score, wall, timings = line.rstrip("\n").split("\t")
@@ -83,7 +106,7 @@ for line in open(sys.argv[1]):
     l = s.get("links")
     lp = f"{l['precision']:.3f}" if l else "-"
     lr = f"{l['recall']:.3f}" if l else "-"
-    print(f"{n:>9} {name:<17} {tg:>11} {s['points'] / s['frames']:>9.0f} {s['recall']:>7.3f} "
+    print(f"{n:>9} {name:<28} {tg:>11} {s['points'] / s['frames']:>9.0f} {s['recall']:>7.3f} "
           f"{s['ghost_fraction']:>7.3f} {s['rms_mm']:>7.3f} {lp:>7} {lr:>7} {float(wall):>7.1f}")
 PY
-echo "matching tolerance $(python3 -c "import json;print(json.load(open('$(head -1 "$ROWS" | cut -f3)'))['scores']['tolerance_mm'])") mm; wall s: the whole liboptv_reference.py run (all stages) or openptv run"
+echo "matching tolerance $(python3 -c "import json;print(json.load(open('$(head -1 "$ROWS" | cut -f3)'))['scores']['tolerance_mm'])") mm; wall s: the whole liboptv_reference.py run (all stages), or the openptv command"
