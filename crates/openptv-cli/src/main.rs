@@ -7,8 +7,8 @@ use clap::{Parser, Subcommand};
 
 mod detect;
 mod info;
-mod sequence;
 mod score;
+mod sequence;
 mod synth;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
