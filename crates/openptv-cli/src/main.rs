@@ -5,9 +5,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod detect;
 mod info;
 mod ipr;
 mod score;
+mod sequence;
 mod synth;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
@@ -22,6 +24,10 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Highpass + particle detection; writes liboptv `_targets` files.
+    Detect(detect::Args),
+    /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
+    Sequence(sequence::Args),
     /// Write a synthetic experiment (images, calibration, parameters, ground truth).
     Synth(synth::Args),
     /// Per-frame Iterative Particle Reconstruction (dense seeding): rt_is files.
@@ -34,6 +40,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Detect(a) => detect::run(a),
+        Command::Sequence(a) => sequence::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Score(a) => score::run(a),
         Command::Ipr(a) => ipr::run(a),

@@ -4,11 +4,13 @@
 
 pub mod atomic;
 pub mod experiment;
+pub mod image;
 pub mod ori;
 pub mod par;
 pub mod results;
 pub mod targets;
+pub mod tiff_fast;
 pub mod tokens;
+pub mod truth;
 
 pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
-pub mod truth;
