@@ -26,9 +26,11 @@ pub mod error;
 pub mod formats;
 pub mod multimedia;
 pub mod params;
+pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
+pub mod tracking;
 pub mod transforms;
 pub mod vec3;
 

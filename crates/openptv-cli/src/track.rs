@@ -1,0 +1,115 @@
+//! `openptv track EXP_DIR [--first N] [--last N] [--backward] [--out DIR]`: liboptv's
+//! tracker on the sequence step's results.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use openptv::formats::experiment::{short_base, Experiment};
+use openptv::pipeline::track::{run_track, TrackFiles, TrackRun};
+use openptv::tracking::TrackOptions;
+
+/// Arguments of `openptv track`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Experiment folder (holds `parameters/`, `cal/`, `res/rt_is.N`, the `_targets` files).
+    pub exp_dir: PathBuf,
+    /// First frame (default: `sequence.par`).
+    #[arg(long)]
+    pub first: Option<i32>,
+    /// Last frame, inclusive (default: `sequence.par`).
+    #[arg(long)]
+    pub last: Option<i32>,
+    /// Backward pass over the forward results (run forward first).
+    #[arg(long)]
+    pub backward: bool,
+    /// Result folder. Default: `EXP_DIR/res`, with the `_targets` files rewritten next to
+    /// the images, as liboptv does. With `--out DIR` forward tracking reads `EXP_DIR/res`
+    /// and writes `rt_is`/`ptv_is`/`added` and the `_targets` files into DIR; `--backward
+    /// --out DIR` then reads and writes DIR. The inputs are not modified.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parameter folder (default `EXP_DIR/parameters`).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Fix: read a frame without particles as empty (liboptv: "unreadable", -1 header).
+    #[arg(long)]
+    pub fix_empty_frames: bool,
+    /// Fix: treat the missing frame after next in the last forward steps as empty
+    /// (liboptv: reuses a stale frame).
+    #[arg(long)]
+    pub fix_stale_lookahead: bool,
+    /// Fix: let the backward pass create particles (liboptv never does).
+    #[arg(long)]
+    pub fix_backward_add: bool,
+    /// No per-step statistics.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs `openptv track`.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let params = a.params.clone().unwrap_or_else(|| a.exp_dir.join("parameters"));
+    let exp = Experiment::load_with_params(&a.exp_dir, &params)?;
+    let bases: Vec<String> = exp
+        .sequence
+        .img_base_names
+        .iter()
+        .map(|b| short_base(b))
+        .collect();
+    let mut files = TrackFiles::in_place(&a.exp_dir, &bases);
+    if let Some(out) = &a.out {
+        let out_bases: Vec<PathBuf> = files
+            .targets_in
+            .iter()
+            .map(|b| out.join(b.file_name().unwrap_or_default()))
+            .collect();
+        files.res_out = out.clone();
+        files.targets_out = out_bases.clone();
+        if a.backward {
+            files.res_in = out.clone();
+            files.targets_in = out_bases;
+        }
+    }
+    let run = TrackRun {
+        cpar: &exp.control,
+        vpar: &exp.volume,
+        tpar: &exp.track,
+        cals: &exp.cals,
+        first: a.first.unwrap_or(exp.sequence.first),
+        last: a.last.unwrap_or(exp.sequence.last),
+        backward: a.backward,
+        options: TrackOptions {
+            fix_empty_frames: a.fix_empty_frames,
+            fix_stale_lookahead: a.fix_stale_lookahead,
+            fix_backward_add: a.fix_backward_add,
+            flatten_tol: None,
+        },
+    };
+    let summary = run_track(&run, &files).with_context(|| {
+        format!(
+            "tracking {} frames {}..{}",
+            a.exp_dir.display(),
+            run.first,
+            run.last
+        )
+    })?;
+    if !a.quiet {
+        for s in &summary.steps {
+            println!(
+                "step: {}, curr: {}, next: {}, links: {}, lost: {}, add: {}",
+                s.step,
+                s.curr,
+                s.next,
+                s.links,
+                s.lost(),
+                s.added
+            );
+        }
+        let (np, nl) = (summary.avg_particles(), summary.avg_links());
+        println!(
+            "Average over sequence, particles: {np:5.1}, links: {nl:5.1}, lost: {:5.1}",
+            np - nl
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,493 @@
+//! The building blocks of liboptv's tracker (`track.c`): search volume in image space,
+//! nearest-target searches, candidate ranking by camera count, the motion criteria.
+//!
+//! Every function reproduces liboptv's arithmetic and comparison order (strict versus
+//! non-strict tests, the bubble sorts, the f32 fitness) because the link decisions depend on
+//! them bit for bit.
+
+use crate::camera::Calibration;
+use crate::params::{ControlParams, TrackParams};
+use crate::projection::point_to_pixel;
+use crate::target::Target;
+use crate::vec3::{dot, norm, sub, Vec3};
+
+/// liboptv's `MAX_CANDS`: nearest-neighbour candidates kept per camera.
+pub const MAX_CANDS: usize = 4;
+/// liboptv's `PT_UNUSED`: an empty candidate slot.
+pub const PT_UNUSED: i32 = -999;
+/// liboptv's `TR_UNUSED`: an unused `foundpix` / a target not used by a particle.
+pub const TR_UNUSED: i32 = -1;
+/// liboptv's `ADD_PART`: half-width (pixels) of the window searched for unused targets when
+/// a particle is created.
+pub const ADD_PART: f64 = 3.0;
+/// liboptv's `TR_MAX_CAMS`.
+pub const MAX_CAMS: usize = 4;
+
+/// liboptv's `foundpix`: a particle of the searched frame seen by some cameras.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FoundPix {
+    /// Particle index in the searched frame, or [`TR_UNUSED`].
+    pub ftnr: i32,
+    /// Number of cameras in which the particle's target lies in the search window.
+    pub freq: i32,
+    /// Per camera: 1 when the particle was found there.
+    pub whichcam: [i32; MAX_CAMS],
+}
+
+impl Default for FoundPix {
+    fn default() -> Self {
+        FoundPix {
+            ftnr: TR_UNUSED,
+            freq: 0,
+            whichcam: [0; MAX_CAMS],
+        }
+    }
+}
+
+/// A search rectangle in one camera: distances (pixels) from the centre to the left, right,
+/// upper and lower border, liboptv's `searchquader` output.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Quader {
+    /// Distance to the left border (`xl`), pixels.
+    pub left: f64,
+    /// Distance to the right border (`xr`), pixels.
+    pub right: f64,
+    /// Distance to the upper border (`yu`, smaller y), pixels.
+    pub up: f64,
+    /// Distance to the lower border (`yd`, larger y), pixels.
+    pub down: f64,
+}
+
+/// liboptv's `pos3d_in_bounds`: every component strictly inside the velocity bounds.
+pub fn pos3d_in_bounds(d: Vec3, tpar: &TrackParams) -> bool {
+    tpar.dvxmin < d[0]
+        && d[0] < tpar.dvxmax
+        && tpar.dvymin < d[1]
+        && d[1] < tpar.dvymax
+        && tpar.dvzmin < d[2]
+        && d[2] < tpar.dvzmax
+}
+
+/// liboptv's `search_volume_center_moving`: `2 curr - prev` (world mm).
+pub fn search_volume_center_moving(prev: Vec3, curr: Vec3) -> Vec3 {
+    [
+        curr[0] * 2.0 - prev[0],
+        curr[1] * 2.0 - prev[1],
+        curr[2] * 2.0 - prev[2],
+    ]
+}
+
+/// liboptv's `predict` (2D): `2 b - a`.
+pub fn predict(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [2.0 * b[0] - a[0], 2.0 * b[1] - a[1]]
+}
+
+/// liboptv's `angle_acc`: the angle (gon) between `pred - start` and `cand - start`, and the
+/// acceleration `|pred - cand|` (mm/frame^2). No clamping of the `acos` argument (a value
+/// rounding above 1 gives NaN, which fails every criterion, as in liboptv).
+pub fn angle_acc(start: Vec3, pred: Vec3, cand: Vec3) -> (f64, f64) {
+    let v0 = sub(pred, start);
+    let v1 = sub(cand, start);
+    let acc = norm(sub(v0, v1));
+    let angle = if v0[0] == -v1[0] && v0[1] == -v1[1] && v0[2] == -v1[2] {
+        200.0
+    } else if v0 == v1 {
+        0.0
+    } else {
+        (200.0 / std::f64::consts::PI) * (dot(v0, v1) / norm(v0) / norm(v1)).acos()
+    };
+    (angle, acc)
+}
+
+/// The tracker's acceptance test: `(acc < dacc && angle < dangle) || acc < dacc/10`.
+#[inline]
+pub fn motion_ok(angle: f64, acc: f64, tpar: &TrackParams) -> bool {
+    (acc < tpar.dacc && angle < tpar.dangle) || acc < tpar.dacc / 10.0
+}
+
+/// liboptv's `searchquader`: per camera, the image-space rectangle covering the projections
+/// of the 8 corners of the velocity box around `point` (world mm), clamped to the image,
+/// as distances from the projected centre (pixels; negative when the centre projects
+/// outside the image). `centre[cam]` must be `point_to_pixel(point)` (passed in because the
+/// tracker has always just computed it; liboptv recomputes the same value).
+pub fn searchquader(
+    point: Vec3,
+    tpar: &TrackParams,
+    cpar: &ControlParams,
+    cals: &[Calibration],
+    centre: &[[f64; 2]],
+    out: &mut [Quader],
+) {
+    let mins = [tpar.dvxmin, tpar.dvymin, tpar.dvzmin];
+    let maxes = [tpar.dvxmax, tpar.dvymax, tpar.dvzmax];
+    let mut quader = [[0.0; 3]; 8];
+    for (pt, q) in quader.iter_mut().enumerate() {
+        for dim in 0..3 {
+            q[dim] = point[dim]
+                + if pt & (1 << dim) != 0 {
+                    maxes[dim]
+                } else {
+                    mins[dim]
+                };
+        }
+    }
+    let imx = cpar.imx as f64;
+    let imy = cpar.imy as f64;
+    for (cam, cal) in cals.iter().enumerate().take(cpar.num_cams) {
+        let (mut xr, mut xl, mut yd, mut yu) = (0.0, imx, 0.0, imy);
+        for q in &quader {
+            let (cx, cy) = point_to_pixel(*q, cal, cpar);
+            if cx < xl {
+                xl = cx;
+            }
+            if cy < yu {
+                yu = cy;
+            }
+            if cx > xr {
+                xr = cx;
+            }
+            if cy > yd {
+                yd = cy;
+            }
+        }
+        if xl < 0.0 {
+            xl = 0.0;
+        }
+        if yu < 0.0 {
+            yu = 0.0;
+        }
+        if xr > imx {
+            xr = imx;
+        }
+        if yd > imy {
+            yd = imy;
+        }
+        let c = centre[cam];
+        out[cam] = Quader {
+            right: xr - c[0],
+            left: c[0] - xl,
+            down: yd - c[1],
+            up: c[1] - yu,
+        };
+    }
+}
+
+/// The clamped search window `[xmin, xmax] x [ymin, ymax]` (pixels) of a centre and a
+/// [`Quader`], as liboptv's `candsearch_in_pix` computes it.
+#[inline]
+pub fn window(cx: f64, cy: f64, q: &Quader, cpar: &ControlParams) -> [f64; 4] {
+    let mut xmin = cx - q.left;
+    let mut xmax = cx + q.right;
+    let mut ymin = cy - q.up;
+    let mut ymax = cy + q.down;
+    if xmin < 0.0 {
+        xmin = 0.0;
+    }
+    if xmax > cpar.imx as f64 {
+        xmax = cpar.imx as f64;
+    }
+    if ymin < 0.0 {
+        ymin = 0.0;
+    }
+    if ymax > cpar.imy as f64 {
+        ymax = cpar.imy as f64;
+    }
+    [xmin, xmax, ymin, ymax]
+}
+
+/// liboptv's binary search for the scan start in y-sorted targets (then `- 12`, clamped).
+#[inline]
+fn scan_start(next: &[Target], ymin: f64) -> usize {
+    let n = next.len() as i64;
+    let mut j0 = n / 2;
+    let mut dj = n / 4;
+    while dj > 1 {
+        // j0 stays inside 0..n for n >= 1 (liboptv's invariant); guard anyway.
+        let y = next.get(j0.clamp(0, (n - 1).max(0)) as usize).map(|t| t.y);
+        if y.is_some_and(|y| y < ymin) {
+            j0 += dj;
+        } else {
+            j0 -= dj;
+        }
+        dj /= 2;
+    }
+    (j0 - 12).max(0) as usize
+}
+
+/// Whether a centre (pixels) lies in the image (`0 <= c <= im`, liboptv's test).
+#[inline]
+fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
+    cx >= 0.0 && cx <= cpar.imx as f64 && cy >= 0.0 && cy <= cpar.imy as f64
+}
+
+/// liboptv's `candsearch_in_pix`: the (up to) 4 targets nearest to `(cx, cy)` (pixels)
+/// strictly inside the window among targets **used by a particle** (`tnr != -1`); `next`
+/// must be y-sorted. Slots are indices into `next` or [`PT_UNUSED`]; returns the count.
+/// A target at exactly the same distance as a kept one is dropped (liboptv's chain).
+pub fn candsearch_in_pix(
+    next: &[Target],
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+) -> ([i32; MAX_CANDS], usize) {
+    let mut p = [PT_UNUSED; MAX_CANDS];
+    if !centre_in_image(cx, cy, cpar) {
+        return (p, 0);
+    }
+    let [xmin, xmax, ymin, ymax] = window(cx, cy, q, cpar);
+    let mut d = [1e20f64; MAX_CANDS];
+    for (j, t) in next.iter().enumerate().skip(scan_start(next, ymin)) {
+        if t.tnr == TR_UNUSED {
+            continue;
+        }
+        if t.y > ymax {
+            break;
+        }
+        if t.x > xmin && t.x < xmax && t.y > ymin && t.y < ymax {
+            let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
+            let j = j as i32;
+            if dd < d[0] {
+                p = [j, p[0], p[1], p[2]];
+                d = [dd, d[0], d[1], d[2]];
+            } else if d[0] < dd && dd < d[1] {
+                p = [p[0], j, p[1], p[2]];
+                d = [d[0], dd, d[1], d[2]];
+            } else if d[1] < dd && dd < d[2] {
+                p[3] = p[2];
+                p[2] = j;
+                d[3] = d[2];
+                d[2] = dd;
+            } else if d[2] < dd && dd < d[3] {
+                p[3] = j;
+                d[3] = dd;
+            }
+        }
+    }
+    let n = p.iter().filter(|&&x| x != PT_UNUSED).count();
+    (p, n)
+}
+
+/// liboptv's `candsearch_in_pix_rest`: the single nearest **unused** target (`tnr == -1`)
+/// strictly inside the window around `(cx, cy)` (pixels), or [`PT_UNUSED`].
+pub fn candsearch_in_pix_rest(
+    next: &[Target],
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+) -> i32 {
+    if !centre_in_image(cx, cy, cpar) {
+        return PT_UNUSED;
+    }
+    let [xmin, xmax, ymin, ymax] = window(cx, cy, q, cpar);
+    let mut dmin = 1e20;
+    let mut best = PT_UNUSED;
+    for (j, t) in next.iter().enumerate().skip(scan_start(next, ymin)) {
+        if t.tnr != TR_UNUSED {
+            continue;
+        }
+        if t.y > ymax {
+            break;
+        }
+        if t.x > xmin && t.x < xmax && t.y > ymin && t.y < ymax {
+            let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
+            if dd < dmin {
+                dmin = dd;
+                best = j as i32;
+            }
+        }
+    }
+    best
+}
+
+/// liboptv's `sort_candidates_by_freq` on `num_cams * 4` entries (in place); returns the
+/// number of distinct particles kept (entries with `freq != 0`, sorted first).
+pub fn sort_candidates_by_freq(item: &mut [FoundPix], num_cams: usize) -> usize {
+    let n = num_cams * MAX_CANDS;
+    let item = &mut item[..n];
+    for i in 0..n {
+        for j in 0..num_cams {
+            for m in 0..MAX_CANDS {
+                if item[i].ftnr == item[4 * j + m].ftnr {
+                    item[i].whichcam[j] = 1;
+                }
+            }
+        }
+    }
+    for it in item.iter_mut() {
+        for j in 0..num_cams {
+            if it.whichcam[j] == 1 && it.ftnr != TR_UNUSED {
+                it.freq += 1;
+            }
+        }
+    }
+    bubble_by_freq(item);
+    for i in 0..n {
+        for j in i + 1..n {
+            if item[i].ftnr == item[j].ftnr || item[j].freq < 2 {
+                item[j].freq = 0;
+                item[j].ftnr = TR_UNUSED;
+            }
+        }
+    }
+    bubble_by_freq(item);
+    item.iter().filter(|it| it.freq != 0).count()
+}
+
+fn bubble_by_freq(item: &mut [FoundPix]) {
+    let n = item.len();
+    for i in 1..n {
+        for j in (i..n).rev() {
+            if item[j - 1].freq < item[j].freq {
+                item.swap(j - 1, j);
+            }
+        }
+    }
+}
+
+/// liboptv's `sort(n, float a[], int b[])`: repeated bubble passes, ascending by `a` with
+/// strict `>`, permuting `b` alongside.
+pub fn sort_links(a: &mut [f32], b: &mut [i32]) {
+    let n = a.len();
+    loop {
+        let mut swapped = false;
+        for i in 0..n.saturating_sub(1) {
+            if a[i] > a[i + 1] {
+                a.swap(i, i + 1);
+                b.swap(i, i + 1);
+                swapped = true;
+            }
+        }
+        if !swapped {
+            break;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Expected values: liboptv tests/check_track.c (spec liboptv.md §5.14, §6.1).
+    const ANGLE_TOL_GON: f64 = 1e-6;
+
+    fn target(pnr: i32, x: f64, y: f64, tnr: i32) -> Target {
+        Target {
+            pnr,
+            x,
+            y,
+            n: 1,
+            nx: 1,
+            ny: 1,
+            sumg: 1,
+            tnr,
+        }
+    }
+
+    fn cpar(imx: usize, imy: usize) -> ControlParams {
+        let mut c = crate::formats::par::parse_control_par(
+            std::path::Path::new("ptv.par"),
+            "1\nimg/c1\ncal/c1\n1\n0\n1\n1280\n1024\n0.01\n0.01\n0\n1\n1\n1\n1\n",
+        )
+        .unwrap();
+        c.imx = imx;
+        c.imy = imy;
+        c
+    }
+
+    #[test]
+    fn angle_acc_matches_check_track() {
+        let (a, acc) = angle_acc([0.0; 3], [1.0, 1.0, 1.0], [1.1, 1.0, 1.0]);
+        assert!((a - 2.902234).abs() < ANGLE_TOL_GON, "{a}");
+        assert!((acc - 0.1).abs() < 1e-12);
+        assert_eq!(angle_acc([0.0; 3], [1.0; 3], [1.0; 3]), (0.0, 0.0));
+        assert_eq!(angle_acc([0.0; 3], [1.0; 3], [-1.0; 3]).0, 200.0);
+    }
+
+    #[test]
+    fn predict_and_centre() {
+        assert_eq!(predict([1.1, 0.6], [2.0, -0.8]), [2.9, -2.2]);
+        let c = search_volume_center_moving([1.1, 0.6, 0.1], [2.0, -0.8, 0.2]);
+        assert!((c[0] - 2.9).abs() < 1e-12 && (c[1] + 2.2).abs() < 1e-12);
+        assert!((c[2] - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn candsearch_counts_match_check_track() {
+        // check_track.c test_candsearch_in_pix: 7 targets with tnr -999, y-sorted.
+        let t: Vec<Target> = [
+            (0, 0.0, -0.2),
+            (6, 0.2, 0.2),
+            (3, 0.2, 0.3),
+            (4, 0.2, 1.0),
+            (1, -0.7, 1.2),
+            (7, 1.2, 1.3),
+            (5, 10.4, 2.1),
+        ]
+        .iter()
+        .map(|&(p, x, y)| target(p, x, y, -999))
+        .collect();
+        let c = cpar(1280, 1024);
+        let q = Quader {
+            left: 0.1,
+            right: 0.1,
+            up: 0.1,
+            down: 0.1,
+        };
+        assert_eq!(candsearch_in_pix(&t, 0.2, 0.2, &q, &c).1, 2);
+        let q = Quader {
+            left: 10.2,
+            right: 10.2,
+            up: 10.2,
+            down: 10.2,
+        };
+        assert_eq!(candsearch_in_pix(&t, 0.5, 0.3, &q, &c).1, 4);
+    }
+
+    #[test]
+    fn candsearch_rest_finds_unused() {
+        let t = vec![
+            target(0, 10.0, 10.0, 0),
+            target(1, 100.0, 100.0, -1),
+            target(2, 101.0, 103.0, 1),
+        ];
+        let q = Quader {
+            left: 3.0,
+            right: 3.0,
+            up: 3.0,
+            down: 3.0,
+        };
+        let c = cpar(1280, 1024);
+        assert_eq!(candsearch_in_pix_rest(&t, 98.9, 98.9, &q, &c), 1);
+    }
+
+    #[test]
+    fn sort_candidates_matches_check_track() {
+        let mut item = [FoundPix::default(); 8];
+        item[0] = FoundPix {
+            ftnr: 1,
+            freq: 0,
+            whichcam: [1, 0, 0, 0],
+        };
+        item[1] = FoundPix {
+            ftnr: 2,
+            freq: 0,
+            whichcam: [1, 1, 0, 0],
+        };
+        let n = sort_candidates_by_freq(&mut item, 2);
+        assert_eq!(item[0].ftnr, 2);
+        assert_eq!(item[0].freq, 2);
+        assert_eq!(item[1].freq, 0);
+        assert_eq!(n, 1);
+    }
+
+    #[test]
+    fn bubble_sort_of_fitness() {
+        let mut a = [1.0f32, 2200.2, 0.3, -0.8, 100.0];
+        let mut b = [0, 1, 2, 3, 4];
+        sort_links(&mut a, &mut b);
+        assert_eq!(a[0], -0.8);
+        assert_eq!(b, [3, 2, 0, 4, 1]);
+    }
+}

@@ -1,0 +1,246 @@
+//! liboptv's 4-frame particle tracker (Willneff / Malik; `track.c`), in memory.
+//!
+//! * [`track_forward`] = optv's `Tracker.full_forward()`: links every frame `first..last`
+//!   to the next one, using the previous frame for the prediction and the frame after next
+//!   for the quality of a link; may create particles from unused targets (`track.par`'s
+//!   `add`).
+//! * [`track_backward`] = `Tracker.full_backward()` on the forward results: tries to give
+//!   the first particle of each forward trajectory a predecessor.
+//!
+//! Both work on a slice of [`FrameData`] (one per frame, `first..=last`, the content of
+//! `rt_is`/`ptv_is`/`added`/`_targets`) and update it in place, as liboptv updates the
+//! files. With [`TrackOptions::default`] the result equals liboptv 0.3.2's, including its
+//! quirks; the options name the fixes (see `docs/tracking.md`).
+//!
+//! Units: positions world mm; velocity bounds mm/frame; `dangle` gon; `dacc` mm/frame^2;
+//! search windows pixels.
+
+pub mod candidates;
+pub mod frame;
+mod track;
+
+pub use frame::{FrameData, Particle, NEXT_NONE, PREV_NONE};
+pub use track::{track_backward, track_forward};
+
+use crate::camera::Calibration;
+use crate::multimedia::ray_tracing;
+use crate::params::{ControlParams, TrackParams, VolumeParams};
+use crate::transforms::{correct_brown_affine, pixel_to_metric};
+use crate::vec3::norm;
+
+/// liboptv's `TR_BUFSPACE`: frames in the ring.
+pub const TR_BUFSPACE: usize = 4;
+/// optv's `Tracker` default `flatten_tol` (mm): tolerance of the distortion correction of
+/// targets when a particle is created.
+pub const FLATTEN_TOL_PYTHON: f64 = 1e-4;
+
+/// Fixes of liboptv quirks; all `false` (= liboptv's behaviour) by default.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrackOptions {
+    /// liboptv reads a frame without `rt_is` records as "unreadable" (`num_parts = -1`):
+    /// its targets are not read (the ring slot keeps the previous occupant's targets and
+    /// particles, which are then searched and written under this frame's number) and the
+    /// frame is written with a `-1` header. With this fix such a frame is an ordinary empty
+    /// frame: its own targets are used and it is written with a `0` header.
+    pub fix_empty_frames: bool,
+    /// In the last two forward steps liboptv has no frame `step + 2` and uses the stale
+    /// ring slot (frame `step - 1`) as if it were. With this fix that slot is treated as an
+    /// empty frame.
+    pub fix_stale_lookahead: bool,
+    /// liboptv's backward pass checks new particles against `0 < y < 0` (local `Ymin =
+    /// Ymax = 0`), so it never creates one. With this fix it uses the tracker's y range.
+    pub fix_backward_add: bool,
+    /// Tolerance (mm) of the distortion correction when a particle is created
+    /// (`dist_to_flat`). `None`: optv's `Tracker` default, [`FLATTEN_TOL_PYTHON`]
+    /// (liboptv's `tr_new_legacy` uses 10000).
+    pub flatten_tol: Option<f64>,
+}
+
+/// Statistics of one tracking step, as liboptv prints them
+/// (`step: %d, curr: %d, next: %d, links: %d, lost: %d, add: %d`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepStats {
+    /// Frame processed.
+    pub step: i32,
+    /// Particles in that frame (liboptv's `num_parts`, -1 for an unreadable frame).
+    pub curr: i32,
+    /// Particles in the frame linked to.
+    pub next: i32,
+    /// Links made (liboptv's `count1`).
+    pub links: i32,
+    /// Particles added (forward) or links added (backward).
+    pub added: i32,
+}
+
+impl StepStats {
+    /// `curr - links`, liboptv's "lost".
+    pub fn lost(&self) -> i32 {
+        self.curr - self.links
+    }
+}
+
+/// Summary of a tracking run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackSummary {
+    /// One entry per step.
+    pub steps: Vec<StepStats>,
+    /// Sum of `curr` over the steps (liboptv's `npart`).
+    pub npart: i64,
+    /// Sum of `links` over the steps (liboptv's `nlinks`).
+    pub nlinks: i64,
+    /// liboptv's divisor for the averages: `last - first` forward, `last - first - 1`
+    /// backward.
+    pub range: i32,
+}
+
+impl TrackSummary {
+    /// Average particles per step, as liboptv prints it.
+    pub fn avg_particles(&self) -> f64 {
+        self.npart as f64 / self.range as f64
+    }
+
+    /// Average links per step (what `trackback_c` returns).
+    pub fn avg_links(&self) -> f64 {
+        self.nlinks as f64 / self.range as f64
+    }
+}
+
+/// The observation volume the tracker checks created particles against, as liboptv's
+/// `tr_new` computes it (world mm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackVolume {
+    /// x range: `criteria.par`'s `X_lay` expanded by the cameras' view frusta.
+    pub x: [f64; 2],
+    /// y range: from 0 expanded by the frusta (liboptv starts from uninitialised memory,
+    /// in practice 0).
+    pub y: [f64; 2],
+    /// z range: min of `Zmin_lay`, max of `Zmax_lay`.
+    pub z: [f64; 2],
+    /// liboptv's `lmax`: the norm of the velocity box diagonal, mm.
+    pub lmax: f64,
+}
+
+/// liboptv's `volumedimension`: expands `x`/`y` (in/out, world mm) by the points where the
+/// rays of the 4 image corners of every camera cross `z = zmin` and `z = zmax`; returns
+/// `(zmin, zmax)` = (min of `Zmin_lay`, max of `Zmax_lay`).
+pub fn volumedimension(
+    x: &mut [f64; 2],
+    y: &mut [f64; 2],
+    vpar: &VolumeParams,
+    cpar: &ControlParams,
+    cals: &[Calibration],
+) -> (f64, f64) {
+    let mut zmin = vpar.zmin_lay[0];
+    let mut zmax = vpar.zmax_lay[0];
+    if vpar.zmin_lay[1] < zmin {
+        zmin = vpar.zmin_lay[1];
+    }
+    if vpar.zmax_lay[1] > zmax {
+        zmax = vpar.zmax_lay[1];
+    }
+    let xc = [0.0, cpar.imx as f64];
+    let yc = [0.0, cpar.imy as f64];
+    for cal in cals.iter().take(cpar.num_cams) {
+        for &px in &xc {
+            for &py in &yc {
+                let (xm, ym) = pixel_to_metric(px, py, cpar);
+                let (xf, yf) =
+                    correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
+                let ray = ray_tracing(xf, yf, cal, &cpar.mm);
+                for z in [zmin, zmax] {
+                    let xx = ray.vertex[0] + (z - ray.vertex[2]) * ray.dir[0] / ray.dir[2];
+                    let yy = ray.vertex[1] + (z - ray.vertex[2]) * ray.dir[1] / ray.dir[2];
+                    if xx > x[1] {
+                        x[1] = xx;
+                    }
+                    if xx < x[0] {
+                        x[0] = xx;
+                    }
+                    if yy > y[1] {
+                        y[1] = yy;
+                    }
+                    if yy < y[0] {
+                        y[0] = yy;
+                    }
+                }
+            }
+        }
+    }
+    (zmin, zmax)
+}
+
+impl TrackVolume {
+    /// liboptv's `tr_new`: the volume from `criteria.par` and the cameras, `lmax` from the
+    /// velocity bounds.
+    pub fn new(
+        vpar: &VolumeParams,
+        cpar: &ControlParams,
+        cals: &[Calibration],
+        tpar: &TrackParams,
+    ) -> Self {
+        let mut x = vpar.x_lay;
+        let mut y = [0.0, 0.0];
+        let (zmin, zmax) = volumedimension(&mut x, &mut y, vpar, cpar, cals);
+        let lmax = norm([
+            tpar.dvxmin - tpar.dvxmax,
+            tpar.dvymin - tpar.dvymax,
+            tpar.dvzmin - tpar.dvzmax,
+        ]);
+        TrackVolume {
+            x,
+            y,
+            z: [zmin, zmax],
+            lmax,
+        }
+    }
+
+    /// Strictly inside (liboptv's test for created particles); `y` given separately
+    /// because the backward pass uses its own (empty) y range.
+    #[inline]
+    pub(crate) fn contains(&self, p: crate::vec3::Vec3, y: [f64; 2]) -> bool {
+        self.x[0] < p[0]
+            && p[0] < self.x[1]
+            && y[0] < p[1]
+            && p[1] < y[1]
+            && self.z[0] < p[2]
+            && p[2] < self.z[1]
+    }
+}
+
+/// Everything the tracker needs besides the frames.
+#[derive(Debug, Clone, Copy)]
+pub struct Tracker<'a> {
+    /// `ptv.par`.
+    pub cpar: &'a ControlParams,
+    /// One calibration per camera.
+    pub cals: &'a [Calibration],
+    /// `track.par`.
+    pub tpar: &'a TrackParams,
+    /// The volume from [`TrackVolume::new`].
+    pub volume: TrackVolume,
+    /// Quirk fixes.
+    pub options: TrackOptions,
+}
+
+impl<'a> Tracker<'a> {
+    /// A tracker as optv's `Tracker(cpar, vpar, tpar, spar, cals)` sets it up.
+    pub fn new(
+        cpar: &'a ControlParams,
+        vpar: &VolumeParams,
+        tpar: &'a TrackParams,
+        cals: &'a [Calibration],
+        options: TrackOptions,
+    ) -> Self {
+        Tracker {
+            cpar,
+            cals,
+            tpar,
+            volume: TrackVolume::new(vpar, cpar, cals, tpar),
+            options,
+        }
+    }
+
+    pub(crate) fn flatten_tol(&self) -> f64 {
+        self.options.flatten_tol.unwrap_or(FLATTEN_TOL_PYTHON)
+    }
+}

@@ -1,0 +1,139 @@
+//! Forward and backward tracking on data/test_cavity against liboptv 0.3.2.
+//!
+//! Reference: `data/test_cavity/reference_liboptv/{forward,backward}/`, produced by
+//! `tools/liboptv_reference.py` (optv 0.3.2's `Tracker(...).full_forward()` then a new
+//! `Tracker(...).full_backward()`, frames 10000-10004) from the sequence-step outputs
+//! `reference_liboptv/sequence/rt_is.*` and `reference_liboptv/detect/*_targets`, which
+//! are the inputs here too.
+
+use std::path::{Path, PathBuf};
+
+use openptv::formats::experiment::{short_base, Experiment};
+use openptv::formats::results::{parse_links, parse_rt_is};
+use openptv::pipeline::track::{run_track, TrackFiles, TrackRun};
+use openptv::tracking::TrackOptions;
+
+/// Positions are written with 3 decimals; a difference beyond one unit of the last digit
+/// would be a real disagreement (mm).
+const POS_TOL_MM: f64 = 1e-3;
+const FIRST: i32 = 10000;
+const LAST: i32 = 10004;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity")
+}
+
+/// A scratch copy: `res/rt_is.*` from the sequence step, `img/camN.*_targets` from detect.
+fn scratch(exp: &Experiment) -> (tempfile::TempDir, TrackFiles) {
+    let dir = tempfile::tempdir().unwrap();
+    let refd = root().join("reference_liboptv");
+    std::fs::create_dir_all(dir.path().join("res")).unwrap();
+    std::fs::create_dir_all(dir.path().join("img")).unwrap();
+    for f in FIRST..=LAST {
+        let n = format!("rt_is.{f}");
+        std::fs::copy(refd.join("sequence").join(&n), dir.path().join("res").join(&n)).unwrap();
+        for cam in 1..=exp.control.num_cams {
+            let n = format!("cam{cam}.{f}_targets");
+            std::fs::copy(refd.join("detect").join(&n), dir.path().join("img").join(&n)).unwrap();
+        }
+    }
+    let bases: Vec<String> = exp
+        .sequence
+        .img_base_names
+        .iter()
+        .map(|b| short_base(b))
+        .collect();
+    let files = TrackFiles::in_place(dir.path(), &bases);
+    (dir, files)
+}
+
+/// Compares our `kind.frame` with liboptv's: same rows, identical links and camera
+/// columns, positions within [`POS_TOL_MM`]. Returns whether the files are byte-identical.
+fn compare(ours: &Path, reference: &Path, kind: &str, frame: i32) -> bool {
+    let a_path = ours.join(format!("{kind}.{frame}"));
+    let b_path = reference.join(format!("{kind}.{frame}"));
+    let a = std::fs::read_to_string(&a_path).unwrap();
+    let b = std::fs::read_to_string(&b_path).unwrap();
+    assert_eq!(
+        a.lines().next(),
+        b.lines().next(),
+        "{kind}.{frame}: header"
+    );
+    if kind == "rt_is" {
+        let ra = parse_rt_is(&a_path, &a).unwrap();
+        let rb = parse_rt_is(&b_path, &b).unwrap();
+        assert_eq!(ra.len(), rb.len(), "{kind}.{frame}: rows");
+        for (i, (x, y)) in ra.iter().zip(&rb).enumerate() {
+            assert_eq!(x.p, y.p, "{kind}.{frame} row {}: targets", i + 1);
+            for k in 0..3 {
+                assert!(
+                    (x.pos[k] - y.pos[k]).abs() <= POS_TOL_MM,
+                    "{kind}.{frame} row {}: {:?} vs {:?}",
+                    i + 1,
+                    x.pos,
+                    y.pos
+                );
+            }
+        }
+    } else {
+        let prio = kind == "added";
+        let la = parse_links(&a_path, &a, prio).unwrap();
+        let lb = parse_links(&b_path, &b, prio).unwrap();
+        assert_eq!(la.len(), lb.len(), "{kind}.{frame}: rows");
+        for (i, (x, y)) in la.iter().zip(&lb).enumerate() {
+            assert_eq!(
+                (x.prev, x.next, x.prio),
+                (y.prev, y.next, y.prio),
+                "{kind}.{frame} row {}: links",
+                i
+            );
+            for k in 0..3 {
+                assert!(
+                    (x.pos[k] - y.pos[k]).abs() <= POS_TOL_MM,
+                    "{kind}.{frame} row {i}: {:?} vs {:?}",
+                    x.pos,
+                    y.pos
+                );
+            }
+        }
+    }
+    a == b
+}
+
+#[test]
+fn forward_then_backward_reproduce_liboptv() {
+    let exp = Experiment::load(&root()).unwrap();
+    let (dir, files) = scratch(&exp);
+    let mut run = TrackRun {
+        cpar: &exp.control,
+        vpar: &exp.volume,
+        tpar: &exp.track,
+        cals: &exp.cals,
+        first: FIRST,
+        last: LAST,
+        backward: false,
+        options: TrackOptions::default(),
+    };
+    let fw = run_track(&run, &files).unwrap();
+    let res = dir.path().join("res");
+    let refd = root().join("reference_liboptv");
+    let mut identical = 0;
+    for f in FIRST..=LAST {
+        for kind in ["rt_is", "ptv_is", "added"] {
+            identical += compare(&res, &refd.join("forward"), kind, f) as usize;
+        }
+    }
+    assert_eq!(identical, 15, "forward files byte-identical to liboptv's");
+    assert_eq!(fw.steps.len(), 4);
+
+    run.backward = true;
+    let bw = run_track(&run, &files).unwrap();
+    let mut identical = 0;
+    for f in FIRST..=LAST {
+        for kind in ["rt_is", "ptv_is", "added"] {
+            identical += compare(&res, &refd.join("backward"), kind, f) as usize;
+        }
+    }
+    assert_eq!(identical, 15, "backward files byte-identical to liboptv's");
+    assert_eq!(bw.steps.len(), 3);
+}
