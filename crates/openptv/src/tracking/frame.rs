@@ -240,8 +240,10 @@ impl Slot {
     /// row -1 (outside its buffer) and the particle is lost; reproduced by not storing it.
     pub(crate) fn add_particle(&mut self, pos: Vec3, cand: &[i32; MAX_CAMS], num_cams: usize) {
         let n = self.num_parts;
-        let mut corres = [-1; MAX_CAMS];
+        // Columns of cameras beyond num_cams keep the slot's old content, as in liboptv.
+        let mut corres = self.part(n).corres;
         for cam in 0..num_cams {
+            corres[cam] = -1;
             let ix = cand[cam];
             if ix != super::candidates::PT_UNUSED {
                 if let Some(t) = usize::try_from(ix)
