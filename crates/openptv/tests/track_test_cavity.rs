@@ -137,3 +137,32 @@ fn forward_then_backward_reproduce_liboptv() {
     assert_eq!(identical, 15, "backward files byte-identical to liboptv's");
     assert_eq!(bw.steps.len(), 3);
 }
+
+#[test]
+fn sequential_forward_equals_liboptv_too() {
+    // The parallel speculation must not change anything: the strictly sequential loop
+    // gives the same files.
+    let exp = Experiment::load(&root()).unwrap();
+    let (dir, files) = scratch(&exp);
+    let run = TrackRun {
+        cpar: &exp.control,
+        vpar: &exp.volume,
+        tpar: &exp.track,
+        cals: &exp.cals,
+        first: FIRST,
+        last: LAST,
+        backward: false,
+        options: TrackOptions {
+            parallel: false,
+            ..TrackOptions::default()
+        },
+    };
+    run_track(&run, &files).unwrap();
+    let res = dir.path().join("res");
+    let refd = root().join("reference_liboptv/forward");
+    for f in FIRST..=LAST {
+        for kind in ["rt_is", "ptv_is", "added"] {
+            assert!(compare(&res, &refd, kind, f), "{kind}.{f} byte-identical");
+        }
+    }
+}

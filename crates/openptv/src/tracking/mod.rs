@@ -34,8 +34,9 @@ pub const TR_BUFSPACE: usize = 4;
 /// targets when a particle is created.
 pub const FLATTEN_TOL_PYTHON: f64 = 1e-4;
 
-/// Fixes of liboptv quirks; all `false` (= liboptv's behaviour) by default.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// Fixes of liboptv quirks (all `false` = liboptv's behaviour by default) and execution
+/// options that do not change results.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackOptions {
     /// liboptv reads a frame without `rt_is` records as "unreadable" (`num_parts = -1`):
     /// its targets are not read (the ring slot keeps the previous occupant's targets and
@@ -54,6 +55,22 @@ pub struct TrackOptions {
     /// (`dist_to_flat`). `None`: optv's `Tracker` default, [`FLATTEN_TOL_PYTHON`]
     /// (liboptv's `tr_new_legacy` uses 10000).
     pub flatten_tol: Option<f64>,
+    /// Work on the particles of a step in parallel (rayon). The result is identical to the
+    /// sequential run (particles whose work depends on an earlier particle's creations are
+    /// redone in order); `false` runs liboptv's loop strictly sequentially.
+    pub parallel: bool,
+}
+
+impl Default for TrackOptions {
+    fn default() -> Self {
+        TrackOptions {
+            fix_empty_frames: false,
+            fix_stale_lookahead: false,
+            fix_backward_add: false,
+            flatten_tol: None,
+            parallel: true,
+        }
+    }
 }
 
 /// Statistics of one tracking step, as liboptv prints them

@@ -54,14 +54,23 @@ impl Tracker<'_> {
 
     /// liboptv's `sorted_candidates_in_volume`: `proj` = projections of `center`,
     /// `search` = the window centres (usually the same).
-    fn sorted_candidates(&self, center: Vec3, proj: &Proj, search: &Proj, frm: &Slot) -> Cands {
+    fn sorted_candidates(
+        &self,
+        center: Vec3,
+        proj: &Proj,
+        search: &Proj,
+        frm: &Slot,
+        rec: &mut Recorder,
+    ) -> Cands {
         let nc = self.ncams();
         let mut q = [Quader::default(); MAX_CAMS];
         searchquader(center, self.tpar, self.cpar, self.cals, proj, &mut q[..nc]);
         let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
         for cam in 0..nc {
             let targets = &frm.targets[cam];
-            let (p, _) = candsearch_in_pix(targets, search[cam][0], search[cam][1], &q[cam], self.cpar);
+            rec.window(cam, search[cam], &q[cam], self.cpar);
+            let (p, _) =
+                candsearch_in_pix(targets, search[cam][0], search[cam][1], &q[cam], self.cpar);
             for (k, &ix) in p.iter().enumerate() {
                 let it = &mut items[cam * MAX_CANDS + k];
                 if ix == PT_UNUSED {
@@ -78,7 +87,8 @@ impl Tracker<'_> {
 
     /// liboptv's `assess_new_position`: nearest unused target within ±3 px of the
     /// projection of `pos` in every camera, converted to flat mm.
-    fn assess_new_position(&self, pos: Vec3, frm: &Slot) -> NewPos {
+    /// `proj` = `point_to_pixel(pos)` per camera.
+    fn assess_new_position(&self, proj: &Proj, frm: &Slot, rec: &mut Recorder) -> NewPos {
         let nc = self.ncams();
         let q = Quader {
             left: ADD_PART,
@@ -92,7 +102,8 @@ impl Tracker<'_> {
             philf: [PT_UNUSED; MAX_CAMS],
         };
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
-            let (u, v) = point_to_pixel(pos, cal, self.cpar);
+            let [u, v] = proj[cam];
+            rec.window(cam, proj[cam], &q, self.cpar);
             let ix = candsearch_in_pix_rest(&frm.targets[cam], u, v, &q, self.cpar);
             out.philf[cam] = ix;
             if ix != PT_UNUSED {
@@ -258,121 +269,299 @@ fn put_back(ring: &mut Ring, slots: [Slot; 4]) {
     }
 }
 
-/// One `trackcorr_c_loop(step)`: links `buf[1]` to `buf[2]`.
-fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
-    let [b0, mut b1, mut b2, mut b3] = take4(ring);
+/// Search windows of one particle's work (frame 2 or 3 of the ring, camera, clamped
+/// window in pixels), to detect whether targets changed by earlier particles matter.
+#[derive(Default)]
+pub(crate) struct Recorder {
+    on: bool,
+    frame: u8,
+    wins: Vec<(u8, u8, [f64; 4])>,
+}
+
+impl Recorder {
+    fn off() -> Self {
+        Recorder::default()
+    }
+
+    #[inline]
+    fn window(&mut self, cam: usize, c: [f64; 2], q: &Quader, cpar: &crate::params::ControlParams) {
+        if self.on {
+            let w = super::candidates::window(c[0], c[1], q, cpar);
+            self.wins.push((self.frame, cam as u8, w));
+        }
+    }
+
+    /// Whether a target at `(x, y)` of `frame`/`cam` lies in a recorded window (closed).
+    fn hits(&self, frame: u8, cam: usize, x: f64, y: f64) -> bool {
+        self.wins.iter().any(|&(f, c, [x0, x1, y0, y1])| {
+            f == frame && c as usize == cam && x >= x0 && x <= x1 && y >= y0 && y <= y1
+        })
+    }
+}
+
+/// The frames a particle's work reads: `buf[2]`, `buf[3]`; either read-only (speculative:
+/// any particle creation aborts) or mutable (sequential, liboptv's order).
+trait Ahead {
+    fn b2(&self) -> &Slot;
+    fn b3(&self) -> &Slot;
+    /// `add_particle` into `buf[k]` (k = 2, 3); false: not allowed here.
+    fn add(&mut self, k: u8, pos: Vec3, philf: &[i32; MAX_CAMS], nc: usize) -> bool;
+}
+
+struct ReadOnly<'a>(&'a Slot, &'a Slot);
+
+impl Ahead for ReadOnly<'_> {
+    fn b2(&self) -> &Slot {
+        self.0
+    }
+    fn b3(&self) -> &Slot {
+        self.1
+    }
+    fn add(&mut self, _: u8, _: Vec3, _: &[i32; MAX_CAMS], _: usize) -> bool {
+        false
+    }
+}
+
+/// Mutable frames plus the list of targets whose `tnr` the additions changed.
+struct Writable<'a> {
+    b2: &'a mut Slot,
+    b3: &'a mut Slot,
+    dirty: Vec<(u8, usize, f64, f64)>,
+}
+
+impl Ahead for Writable<'_> {
+    fn b2(&self) -> &Slot {
+        self.b2
+    }
+    fn b3(&self) -> &Slot {
+        self.b3
+    }
+    fn add(&mut self, k: u8, pos: Vec3, philf: &[i32; MAX_CAMS], nc: usize) -> bool {
+        let slot = if k == 2 { &mut *self.b2 } else { &mut *self.b3 };
+        for cam in 0..nc {
+            if let Some(t) = usize::try_from(philf[cam])
+                .ok()
+                .and_then(|i| slot.targets[cam].get(i))
+            {
+                self.dirty.push((k, cam, t.x, t.y));
+            }
+        }
+        slot.add_particle(pos, philf, nc);
+        true
+    }
+}
+
+/// The part of a `buf[1]` particle the work needs.
+#[derive(Clone, Copy)]
+struct Curr {
+    x: Vec3,
+    prev: i32,
+    corres: [i32; MAX_CAMS],
+}
+
+/// Result of one particle's work: its link candidates and the number of particles it
+/// created; `None` when a read-only run reached a particle creation.
+struct Work {
+    links: Vec<(f64, i32)>,
+    added: i32,
+}
+
+/// The body of liboptv's h loop for one particle of `buf[1]`.
+fn particle_work<A: Ahead>(
+    tr: &Tracker,
+    b0: &Slot,
+    b1_targets: &[Vec<crate::target::Target>],
+    c: Curr,
+    ahead: &mut A,
+    rec: &mut Recorder,
+) -> Option<Work> {
     let tpar = tr.tpar;
     let nc = tr.ncams();
-    let mut num_added = 0;
-    let orig_parts = b1.len();
-    for h in 0..orig_parts {
-        let (x1, prev, corres) = {
-            let p = &mut b1.parts[h];
-            p.decis.clear();
-            p.linkdecis.clear();
-            (p.x, p.prev, p.corres)
-        };
-        let has_prev = prev >= 0;
-        let mut links: Vec<(f64, i32)> = Vec::new();
-        let x0 = if has_prev { b0.x(prev) } else { [f64::NAN; 3] };
-        let x2 = if has_prev {
-            search_volume_center_moving(x0, x1)
+    let mut added = 0;
+    let mut links: Vec<(f64, i32)> = Vec::new();
+    let x1 = c.x;
+    let has_prev = c.prev >= 0;
+    let x0 = if has_prev { b0.x(c.prev) } else { [f64::NAN; 3] };
+    let x2 = if has_prev {
+        search_volume_center_moving(x0, x1)
+    } else {
+        x1
+    };
+    let proj2 = tr.project(x2);
+    let mut v1 = proj2;
+    if !has_prev {
+        for cam in 0..nc {
+            let ix = c.corres[cam];
+            if ix != -1 {
+                if let Some(t) = b1_targets[cam].get(ix as usize) {
+                    v1[cam] = [t.x, t.y];
+                }
+            }
+        }
+    }
+    rec.frame = 2;
+    let w = tr.sorted_candidates(x2, &proj2, &v1, ahead.b2(), rec);
+    if w.n == 0 {
+        return Some(Work { links, added });
+    }
+    for wm in w.as_slice() {
+        let x3 = ahead.b2().x(wm.ftnr);
+        let x5 = if has_prev {
+            [
+                0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
+                0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
+                0.5 * (5.0 * x3[2] - 4.0 * x1[2] + x0[2]),
+            ]
         } else {
-            x1
+            search_volume_center_moving(x1, x3)
         };
-        let proj2 = tr.project(x2);
-        let mut v1 = proj2;
-        if !has_prev {
-            for cam in 0..nc {
-                let ix = corres[cam];
-                if ix != -1 {
-                    if let Some(t) = b1.targets[cam].get(ix as usize) {
-                        v1[cam] = [t.x, t.y];
-                    }
+        let proj5 = tr.project(x5);
+        rec.frame = 3;
+        let wn = tr.sorted_candidates(x5, &proj5, &proj5, ahead.b3(), rec);
+        for wk in wn.as_slice() {
+            let x4 = ahead.b3().x(wk.ftnr);
+            if pos3d_in_bounds(sub(x4, x3), tpar) {
+                let (angle1, acc1) = angle_acc(x3, x4, x5);
+                let (angle0, acc0) = if has_prev {
+                    angle_acc(x1, x2, x3)
+                } else {
+                    (angle1, acc1)
+                };
+                let acc = (acc0 + acc1) / 2.0;
+                let angle = (angle0 + angle1) / 2.0;
+                let quali = wk.freq + wm.freq;
+                if motion_ok(angle, acc, tpar) {
+                    let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
+                    links.push((tr.cost(dl, acc, angle, quali as f64), wm.ftnr));
                 }
             }
         }
-        let w = tr.sorted_candidates(x2, &proj2, &v1, &b2);
-        if w.n == 0 {
-            continue;
-        }
-        for wm in w.as_slice() {
-            let x3 = b2.x(wm.ftnr);
-            let x5 = if has_prev {
-                [
-                    0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
-                    0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
-                    0.5 * (5.0 * x3[2] - 4.0 * x1[2] + x0[2]),
-                ]
-            } else {
-                search_volume_center_moving(x1, x3)
-            };
-            let proj5 = tr.project(x5);
-            let wn = tr.sorted_candidates(x5, &proj5, &proj5, &b3);
-            for wk in wn.as_slice() {
-                let x4 = b3.x(wk.ftnr);
-                if pos3d_in_bounds(sub(x4, x3), tpar) {
-                    let (angle1, acc1) = angle_acc(x3, x4, x5);
-                    let (angle0, acc0) = if has_prev {
-                        angle_acc(x1, x2, x3)
-                    } else {
-                        (angle1, acc1)
-                    };
-                    let acc = (acc0 + acc1) / 2.0;
-                    let angle = (angle0 + angle1) / 2.0;
-                    let quali = wk.freq + wm.freq;
-                    if motion_ok(angle, acc, tpar) {
-                        let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
-                        links.push((tr.cost(dl, acc, angle, quali as f64), wm.ftnr));
-                    }
-                }
-            }
-            let np = tr.assess_new_position(x5, &b3);
-            if np.quali >= 2 {
-                let x4 = tr.triangulate(&np);
-                let in_volume = tr.volume.contains(x4, tr.volume.y);
-                if in_volume && pos3d_in_bounds(sub(x3, x4), tpar) {
-                    let (angle, acc) = angle_acc(x3, x4, x5);
-                    if motion_ok(angle, acc, tpar) {
-                        let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
-                        let q = (np.quali as i32 + wm.freq) as f64;
-                        links.push((tr.cost(dl, acc, angle, q), wm.ftnr));
-                        if tpar.add {
-                            b3.add_particle(x4, &np.philf, nc);
-                            num_added += 1;
+        let np = tr.assess_new_position(&proj5, ahead.b3(), rec);
+        if np.quali >= 2 {
+            let x4 = tr.triangulate(&np);
+            let in_volume = tr.volume.contains(x4, tr.volume.y);
+            if in_volume && pos3d_in_bounds(sub(x3, x4), tpar) {
+                let (angle, acc) = angle_acc(x3, x4, x5);
+                if motion_ok(angle, acc, tpar) {
+                    let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
+                    let q = (np.quali as i32 + wm.freq) as f64;
+                    links.push((tr.cost(dl, acc, angle, q), wm.ftnr));
+                    if tpar.add {
+                        if !ahead.add(3, x4, &np.philf, nc) {
+                            return None;
                         }
+                        added += 1;
                     }
                 }
             }
-            if links.is_empty() && has_prev && pos3d_in_bounds(sub(x3, x1), tpar) {
+        }
+        if links.is_empty() && has_prev && pos3d_in_bounds(sub(x3, x1), tpar) {
+            let (angle, acc) = angle_acc(x1, x2, x3);
+            if motion_ok(angle, acc, tpar) {
+                let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
+                links.push((tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr));
+            }
+        }
+    }
+    if tpar.add && links.is_empty() && has_prev {
+        rec.frame = 2;
+        let np = tr.assess_new_position(&proj2, ahead.b2(), rec);
+        if np.quali >= 2 {
+            let x3 = tr.triangulate(&np);
+            let in_volume = tr.volume.contains(x3, tr.volume.y);
+            if in_volume && pos3d_in_bounds(sub(x2, x3), tpar) {
                 let (angle, acc) = angle_acc(x1, x2, x3);
                 if motion_ok(angle, acc, tpar) {
                     let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
-                    links.push((tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr));
-                }
-            }
-        }
-        if tpar.add && links.is_empty() && has_prev {
-            let np = tr.assess_new_position(x2, &b2);
-            if np.quali >= 2 {
-                let x3 = tr.triangulate(&np);
-                let in_volume = tr.volume.contains(x3, tr.volume.y);
-                if in_volume && pos3d_in_bounds(sub(x2, x3), tpar) {
-                    let (angle, acc) = angle_acc(x1, x2, x3);
-                    if motion_ok(angle, acc, tpar) {
-                        let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
-                        links.push((tr.cost(dl, acc, angle, np.quali as f64), b2.num_parts));
-                        b2.add_particle(x3, &np.philf, nc);
-                        num_added += 1;
+                    let n2 = ahead.b2().num_parts;
+                    if !ahead.add(2, x3, &np.philf, nc) {
+                        return None;
                     }
+                    links.push((tr.cost(dl, acc, angle, np.quali as f64), n2));
+                    added += 1;
                 }
             }
-        }
-        let p = &mut b1.parts[h];
-        for (rr, c) in links {
-            p.register(rr, c);
         }
     }
+    Some(Work { links, added })
+}
+
+fn y_sorted(s: &Slot) -> bool {
+    s.targets
+        .iter()
+        .all(|t| t.windows(2).all(|w| w[0].y <= w[1].y))
+}
+
+/// One `trackcorr_c_loop(step)`: links `buf[1]` to `buf[2]`.
+///
+/// Particles are worked on in parallel against the frames as they are at the start of the
+/// step; then, in liboptv's order, each result is kept unless the particle creates a
+/// particle or one of its search windows contains a target whose use changed by an earlier
+/// creation — those particles are redone sequentially on the current frames. The result
+/// is therefore liboptv's sequential one.
+fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
+    use rayon::prelude::*;
+    let [b0, mut b1, mut b2, mut b3] = take4(ring);
+    let mut num_added = 0;
+    let orig_parts = b1.len();
+    let currs: Vec<Curr> = b1.parts[..orig_parts]
+        .iter()
+        .map(|p| Curr {
+            x: p.x,
+            prev: p.prev,
+            corres: p.corres,
+        })
+        .collect();
+    for p in b1.parts[..orig_parts].iter_mut() {
+        p.decis.clear();
+        p.linkdecis.clear();
+    }
+    let speculate = tr.options.parallel && y_sorted(&b2) && y_sorted(&b3);
+    let spec: Vec<Option<(Work, Recorder)>> = if speculate {
+        let (r2, r3, b0r, t1) = (&b2, &b3, &b0, &b1.targets);
+        currs
+            .par_iter()
+            .map(|&c| {
+                let mut rec = Recorder {
+                    on: true,
+                    ..Recorder::default()
+                };
+                particle_work(tr, b0r, t1, c, &mut ReadOnly(r2, r3), &mut rec).map(|w| (w, rec))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut spec = spec.into_iter();
+    let mut wr = Writable {
+        b2: &mut b2,
+        b3: &mut b3,
+        dirty: Vec::new(),
+    };
+    for (h, &c) in currs.iter().enumerate() {
+        let reuse = match spec.next() {
+            Some(Some((w, rec)))
+                if !wr
+                    .dirty
+                    .iter()
+                    .any(|&(f, cam, x, y)| rec.hits(f, cam, x, y)) =>
+            {
+                Some(w)
+            }
+            _ => None,
+        };
+        let work = match reuse {
+            Some(w) => w,
+            None => particle_work(tr, &b0, &b1.targets, c, &mut wr, &mut Recorder::off())
+                .expect("sequential work never aborts"),
+        };
+        num_added += work.added;
+        let p = &mut b1.parts[h];
+        for (rr, cand) in work.links {
+            p.register(rr, cand);
+        }
+    }
+    drop(wr);
 
     // Decision: sort each particle's candidates, then resolve conflicts greedily in order.
     let n1 = b1.len();
@@ -482,7 +671,7 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
         let x0 = b0.x(next);
         let x2 = search_volume_center_moving(x0, x1);
         let proj2 = tr.project(x2);
-        let w = tr.sorted_candidates(x2, &proj2, &proj2, &b2);
+        let w = tr.sorted_candidates(x2, &proj2, &proj2, &b2, &mut Recorder::off());
         let mut links: Vec<(f64, i32)> = Vec::new();
         for wi in w.as_slice() {
             let x3 = b2.x(wi.ftnr);
@@ -495,7 +684,7 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
             }
         }
         if tpar.add && links.is_empty() {
-            let np = tr.assess_new_position(x2, &b2);
+            let np = tr.assess_new_position(&proj2, &b2, &mut Recorder::off());
             if np.quali >= 2 {
                 let x3 = tr.triangulate(&np);
                 let in_volume = tr.volume.contains(x3, y_range);

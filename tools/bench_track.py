@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+"""Tracking benchmark: forward + backward tracking on test_cavity, liboptv 0.3.2 (optv's
+Tracker) next to openptv-rs (`openptv track`, release build), in one run.
+
+usage:
+  cargo build --release -p openptv-cli
+  /work/venv-optv/bin/python tools/bench_track.py [--reps N] [--first F --last L]
+
+Inputs (both sides, fresh copies in a temp folder for every repetition): data/test_cavity's
+parameters/ and cal/, the sequence-step outputs reference_liboptv/sequence/rt_is.* as res/,
+reference_liboptv/detect/*_targets as img/. liboptv: `Tracker(...).full_forward()` then a
+new `Tracker(...).full_backward()`, timed inside Python (imports and parameter reading
+excluded: favourable to liboptv). openptv-rs: two whole processes `openptv track` and
+`openptv track --backward` (start-up, parameter reading, file I/O included). Repetitions
+alternate between the two. Prints the medians and the ratio.
+"""
+import argparse, os, shutil, statistics, subprocess, tempfile, time
+from pathlib import Path
+from optv.calibration import Calibration
+from optv.parameters import ControlParams, VolumeParams, TrackingParams, SequenceParams
+from optv.tracker import Tracker, default_naming
+
+root = Path(__file__).resolve().parent.parent
+ap = argparse.ArgumentParser()
+ap.add_argument("--reps", type=int, default=7)
+ap.add_argument("--first", type=int, default=10000)
+ap.add_argument("--last", type=int, default=10004)
+ap.add_argument("--openptv", default=str(root / "target/release/openptv"))
+a = ap.parse_args()
+cav = root / "data/test_cavity"
+
+
+def prepare(dst):
+    shutil.copytree(cav / "parameters", dst / "parameters")
+    shutil.copytree(cav / "cal", dst / "cal")
+    shutil.copytree(cav / "reference_liboptv/sequence", dst / "res")
+    shutil.copytree(cav / "reference_liboptv/detect", dst / "img")
+
+
+def liboptv(work):
+    cwd = os.getcwd()
+    os.chdir(work)
+    n = int(open("parameters/ptv.par").readline())
+    cpar = ControlParams(n); cpar.read_control_par("parameters/ptv.par")
+    vpar = VolumeParams(); vpar.read_volume_par("parameters/criteria.par")
+    tpar = TrackingParams(); tpar.read_track_par("parameters/track.par")
+    spar = SequenceParams(num_cams=n); spar.read_sequence_par("parameters/sequence.par", n)
+    for i in range(n):
+        spar.set_img_base_name(i, spar.get_img_base_name(i).replace("%d", ""))
+    spar.set_first(a.first); spar.set_last(a.last)
+    cals = []
+    for i in range(n):
+        base = cpar.get_cal_img_base_name(i); c = Calibration()
+        c.from_file((base + ".ori").encode(), (base + ".addpar").encode()); cals.append(c)
+    devnull = os.open(os.devnull, os.O_WRONLY); saved = os.dup(1); os.dup2(devnull, 1)
+    t0 = time.perf_counter()
+    Tracker(cpar, vpar, tpar, spar, cals, default_naming).full_forward()
+    Tracker(cpar, vpar, tpar, spar, cals, default_naming).full_backward()
+    dt = time.perf_counter() - t0
+    os.dup2(saved, 1); os.close(devnull); os.close(saved)
+    os.chdir(cwd)
+    return dt
+
+
+def ours(work):
+    rng = ["--first", str(a.first), "--last", str(a.last), "--quiet"]
+    t0 = time.perf_counter()
+    subprocess.run([a.openptv, "track", str(work)] + rng, check=True)
+    subprocess.run([a.openptv, "track", str(work), "--backward"] + rng, check=True)
+    return time.perf_counter() - t0
+
+
+lib, rs, same = [], [], True
+for rep in range(a.reps):
+    with tempfile.TemporaryDirectory() as tmp:
+        wl, wr = Path(tmp) / "liboptv", Path(tmp) / "ours"
+        prepare(wl); prepare(wr)
+        if rep % 2:
+            rs.append(ours(wr)); lib.append(liboptv(wl))
+        else:
+            lib.append(liboptv(wl)); rs.append(ours(wr))
+        for f in range(a.first, a.last + 1):
+            for k in ["rt_is", "ptv_is", "added"]:
+                same &= (wl / f"res/{k}.{f}").read_bytes() == (wr / f"res/{k}.{f}").read_bytes()
+
+med = statistics.median
+print(f"test_cavity frames {a.first}-{a.last}, forward + backward tracking, {a.reps} repetitions, "
+      f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
+print(f"liboptv (optv 0.3.2 Tracker, in-process) : {med(lib) * 1000:9.1f} ms (median; min {min(lib) * 1000:.1f})")
+print(f"openptv-rs (2 x `openptv track` process) : {med(rs) * 1000:9.1f} ms (median; min {min(rs) * 1000:.1f})")
+print(f"ratio liboptv / openptv-rs               : {med(lib) / med(rs):9.1f}x (median)")
+print(f"result files identical                   : {same}")
