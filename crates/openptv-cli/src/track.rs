@@ -41,6 +41,9 @@ pub struct Args {
     /// Fix: let the backward pass create particles (liboptv never does).
     #[arg(long)]
     pub fix_backward_add: bool,
+    /// Run liboptv's particle loop strictly sequentially (same results, slower).
+    #[arg(long)]
+    pub sequential: bool,
     /// No per-step statistics.
     #[arg(long)]
     pub quiet: bool,
@@ -83,6 +86,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             fix_stale_lookahead: a.fix_stale_lookahead,
             fix_backward_add: a.fix_backward_add,
             flatten_tol: None,
+            parallel: !a.sequential,
         },
     };
     let summary = run_track(&run, &files).with_context(|| {

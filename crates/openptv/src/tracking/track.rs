@@ -379,6 +379,7 @@ fn particle_work<A: Ahead>(
     let nc = tr.ncams();
     let mut added = 0;
     let mut links: Vec<(f64, i32)> = Vec::new();
+    let mut best: Option<f32> = None;
     let x1 = c.x;
     let has_prev = c.prev >= 0;
     let x0 = if has_prev { b0.x(c.prev) } else { [f64::NAN; 3] };
@@ -417,7 +418,31 @@ fn particle_work<A: Ahead>(
         };
         let proj5 = tr.project(x5);
         rec.frame = 3;
-        let wn = tr.sorted_candidates(x5, &proj5, &proj5, ahead.b3(), rec);
+        // Only the cheapest link of a particle matters (liboptv keeps `decis[0]` after a
+        // stable sort; an equal later one loses). The 4-frame links through `wm` cost at
+        // least `lower` (every term of the cost rounded monotonically, the unknown ones
+        // >= 0, `quali <= ncams + freq`); when that cannot beat the best so far, the
+        // search in `buf[3]` is skipped. Nothing else depends on it: `links` is already
+        // non-empty, and particle creation below does not use it.
+        let skip = best.is_some_and(|b| {
+            let d13 = dist(x1, x3) / 2.0;
+            let (mut a0, mut g0) = (0.0, 0.0);
+            if has_prev {
+                let (angle0, acc0) = angle_acc(x1, x2, x3);
+                (a0, g0) = (acc0 / 2.0, angle0 / 2.0);
+            }
+            let q = (nc as i32 + wm.freq) as f64;
+            let lower = tr.cost(d13, a0, g0, q);
+            (lower as f32) >= b
+        });
+        let wn = if skip {
+            Cands {
+                items: [FoundPix::default(); MAX_CAMS * MAX_CANDS],
+                n: 0,
+            }
+        } else {
+            tr.sorted_candidates(x5, &proj5, &proj5, ahead.b3(), rec)
+        };
         for wk in wn.as_slice() {
             let x4 = ahead.b3().x(wk.ftnr);
             if pos3d_in_bounds(sub(x4, x3), tpar) {
@@ -432,7 +457,7 @@ fn particle_work<A: Ahead>(
                 let quali = wk.freq + wm.freq;
                 if motion_ok(angle, acc, tpar) {
                     let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
-                    links.push((tr.cost(dl, acc, angle, quali as f64), wm.ftnr));
+                    push(&mut links, &mut best, (tr.cost(dl, acc, angle, quali as f64), wm.ftnr));
                 }
             }
         }
@@ -445,7 +470,7 @@ fn particle_work<A: Ahead>(
                 if motion_ok(angle, acc, tpar) {
                     let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
                     let q = (np.quali as i32 + wm.freq) as f64;
-                    links.push((tr.cost(dl, acc, angle, q), wm.ftnr));
+                    push(&mut links, &mut best, (tr.cost(dl, acc, angle, q), wm.ftnr));
                     if tpar.add {
                         if !ahead.add(3, x4, &np.philf, nc) {
                             return None;
@@ -459,7 +484,7 @@ fn particle_work<A: Ahead>(
             let (angle, acc) = angle_acc(x1, x2, x3);
             if motion_ok(angle, acc, tpar) {
                 let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
-                links.push((tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr));
+                push(&mut links, &mut best, (tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr));
             }
         }
     }
@@ -477,13 +502,23 @@ fn particle_work<A: Ahead>(
                     if !ahead.add(2, x3, &np.philf, nc) {
                         return None;
                     }
-                    links.push((tr.cost(dl, acc, angle, np.quali as f64), n2));
+                    push(&mut links, &mut best, (tr.cost(dl, acc, angle, np.quali as f64), n2));
                     added += 1;
                 }
             }
         }
     }
     Some(Work { links, added })
+}
+
+/// Registers a link candidate and keeps the lowest fitness (f32, as stored) seen so far.
+#[inline]
+fn push(links: &mut Vec<(f64, i32)>, best: &mut Option<f32>, l: (f64, i32)) {
+    let f = l.0 as f32;
+    if best.is_none_or(|b| f < b) {
+        *best = Some(f);
+    }
+    links.push(l);
 }
 
 fn y_sorted(s: &Slot) -> bool {
