@@ -41,7 +41,8 @@ pub struct Args {
     /// Fix: let the backward pass create particles (liboptv never does).
     #[arg(long)]
     pub fix_backward_add: bool,
-    /// Run liboptv's particle loop strictly sequentially (same results, slower).
+    /// Run liboptv's loop as it is written: sequentially, all 8 box corners projected
+    /// (same results, slower).
     #[arg(long)]
     pub sequential: bool,
     /// No per-step statistics.
@@ -87,6 +88,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             fix_backward_add: a.fix_backward_add,
             flatten_tol: None,
             parallel: !a.sequential,
+            fast_search: !a.sequential,
         },
     };
     let summary = run_track(&run, &files).with_context(|| {

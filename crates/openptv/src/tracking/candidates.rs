@@ -105,19 +105,9 @@ pub fn motion_ok(angle: f64, acc: f64, tpar: &TrackParams) -> bool {
     (acc < tpar.dacc && angle < tpar.dangle) || acc < tpar.dacc / 10.0
 }
 
-/// liboptv's `searchquader`: per camera, the image-space rectangle covering the projections
-/// of the 8 corners of the velocity box around `point` (world mm), clamped to the image,
-/// as distances from the projected centre (pixels; negative when the centre projects
-/// outside the image). `centre[cam]` must be `point_to_pixel(point)` (passed in because the
-/// tracker has always just computed it; liboptv recomputes the same value).
-pub fn searchquader(
-    point: Vec3,
-    tpar: &TrackParams,
-    cpar: &ControlParams,
-    cals: &[Calibration],
-    centre: &[[f64; 2]],
-    out: &mut [Quader],
-) {
+/// The 8 corners of the velocity box around `point` (world mm), in liboptv's order (corner
+/// `k` takes the max bound in dimension `d` when bit `d` of `k` is set).
+pub fn quader_corners(point: Vec3, tpar: &TrackParams) -> [Vec3; 8] {
     let mins = [tpar.dvxmin, tpar.dvymin, tpar.dvzmin];
     let maxes = [tpar.dvxmax, tpar.dvymax, tpar.dvzmax];
     let mut quader = [[0.0; 3]; 8];
@@ -131,44 +121,75 @@ pub fn searchquader(
                 };
         }
     }
+    quader
+}
+
+/// `searchquader`'s rectangle from projected corners (pixels): min/max, clamped to the
+/// image, as distances from `centre` (pixels). With a subset of the 8 corners the result
+/// is a rectangle inside the full one (min over fewer values is larger, max smaller, and
+/// the arithmetic is monotone), which [`candsearch_in_pix_inner`] uses.
+pub fn quader_from_corners(
+    corners: impl IntoIterator<Item = (f64, f64)>,
+    centre: [f64; 2],
+    cpar: &ControlParams,
+) -> Quader {
     let imx = cpar.imx as f64;
     let imy = cpar.imy as f64;
-    for (cam, cal) in cals.iter().enumerate().take(cpar.num_cams) {
-        let (mut xr, mut xl, mut yd, mut yu) = (0.0, imx, 0.0, imy);
-        for q in &quader {
-            let (cx, cy) = point_to_pixel(*q, cal, cpar);
-            if cx < xl {
-                xl = cx;
-            }
-            if cy < yu {
-                yu = cy;
-            }
-            if cx > xr {
-                xr = cx;
-            }
-            if cy > yd {
-                yd = cy;
-            }
+    let (mut xr, mut xl, mut yd, mut yu) = (0.0, imx, 0.0, imy);
+    for (cx, cy) in corners {
+        if cx < xl {
+            xl = cx;
         }
-        if xl < 0.0 {
-            xl = 0.0;
+        if cy < yu {
+            yu = cy;
         }
-        if yu < 0.0 {
-            yu = 0.0;
+        if cx > xr {
+            xr = cx;
         }
-        if xr > imx {
-            xr = imx;
+        if cy > yd {
+            yd = cy;
         }
-        if yd > imy {
-            yd = imy;
-        }
-        let c = centre[cam];
-        out[cam] = Quader {
-            right: xr - c[0],
-            left: c[0] - xl,
-            down: yd - c[1],
-            up: c[1] - yu,
-        };
+    }
+    if xl < 0.0 {
+        xl = 0.0;
+    }
+    if yu < 0.0 {
+        yu = 0.0;
+    }
+    if xr > imx {
+        xr = imx;
+    }
+    if yd > imy {
+        yd = imy;
+    }
+    Quader {
+        right: xr - centre[0],
+        left: centre[0] - xl,
+        down: yd - centre[1],
+        up: centre[1] - yu,
+    }
+}
+
+/// liboptv's `searchquader`: per camera, the image-space rectangle covering the projections
+/// of the 8 corners of the velocity box around `point` (world mm), clamped to the image,
+/// as distances from the projected centre (pixels; negative when the centre projects
+/// outside the image). `centre[cam]` must be `point_to_pixel(point)` (passed in because the
+/// tracker has always just computed it; liboptv recomputes the same value).
+pub fn searchquader(
+    point: Vec3,
+    tpar: &TrackParams,
+    cpar: &ControlParams,
+    cals: &[Calibration],
+    centre: &[[f64; 2]],
+    out: &mut [Quader],
+) {
+    let quader = quader_corners(point, tpar);
+    for (cam, cal) in cals.iter().enumerate().take(cpar.num_cams.min(out.len())) {
+        out[cam] = quader_from_corners(
+            quader.iter().map(|q| point_to_pixel(*q, cal, cpar)),
+            centre[cam],
+            cpar,
+        );
     }
 }
 
@@ -216,8 +237,98 @@ fn scan_start(next: &[Target], ymin: f64) -> usize {
 
 /// Whether a centre (pixels) lies in the image (`0 <= c <= im`, liboptv's test).
 #[inline]
-fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
+pub fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
     cx >= 0.0 && cx <= cpar.imx as f64 && cy >= 0.0 && cy <= cpar.imy as f64
+}
+
+/// The targets of one camera that belong to a particle (`tnr != -1`), in index order, as
+/// contiguous coordinates: what [`candsearch_in_pix`] scans, without the unused ones.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UsedTargets {
+    /// x, pixels.
+    pub xs: Vec<f64>,
+    /// y, pixels.
+    pub ys: Vec<f64>,
+    /// Index in the camera's target list.
+    pub idx: Vec<u32>,
+}
+
+impl UsedTargets {
+    /// The used targets of `next`.
+    pub fn new(next: &[Target]) -> Self {
+        let mut u = UsedTargets::default();
+        for (j, t) in next.iter().enumerate() {
+            if t.tnr != TR_UNUSED {
+                u.xs.push(t.x);
+                u.ys.push(t.y);
+                u.idx.push(j as u32);
+            }
+        }
+        u
+    }
+
+    /// Target `j` (at `(x, y)`) became used.
+    pub fn insert(&mut self, j: usize, x: f64, y: f64) {
+        let k = self.idx.partition_point(|&i| (i as usize) < j);
+        if self.idx.get(k) != Some(&(j as u32)) {
+            self.idx.insert(k, j as u32);
+            self.xs.insert(k, x);
+            self.ys.insert(k, y);
+        }
+    }
+}
+
+/// [`candsearch_in_pix`] scanning only the used targets `used` of `next` (same targets in
+/// the same order, hence the same result).
+pub fn candsearch_in_pix_used(
+    next: &[Target],
+    used: &UsedTargets,
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+) -> ([i32; MAX_CANDS], usize) {
+    let mut p = [PT_UNUSED; MAX_CANDS];
+    if !centre_in_image(cx, cy, cpar) {
+        return (p, 0);
+    }
+    let [xmin, xmax, ymin, ymax] = window(cx, cy, q, cpar);
+    let s = scan_start(next, ymin);
+    let k0 = used.idx.partition_point(|&i| (i as usize) < s);
+    let mut d = [1e20f64; MAX_CANDS];
+    for k in k0..used.idx.len() {
+        let y = used.ys[k];
+        if y > ymax {
+            break;
+        }
+        let x = used.xs[k];
+        if x > xmin && x < xmax && y > ymin && y < ymax {
+            let dd = ((cx - x) * (cx - x) + (cy - y) * (cy - y)).sqrt();
+            chain(&mut p, &mut d, used.idx[k] as i32, dd);
+        }
+    }
+    let n = p.iter().filter(|&&x| x != PT_UNUSED).count();
+    (p, n)
+}
+
+/// liboptv's insertion chain of the 4 nearest (a distance equal to a kept one is dropped).
+#[inline]
+fn chain(p: &mut [i32; MAX_CANDS], d: &mut [f64; MAX_CANDS], j: i32, dd: f64) {
+    if dd < d[0] {
+        *p = [j, p[0], p[1], p[2]];
+        *d = [dd, d[0], d[1], d[2]];
+    } else if d[0] < dd && dd < d[1] {
+        *p = [p[0], j, p[1], p[2]];
+        *d = [d[0], dd, d[1], d[2]];
+    } else if d[1] < dd && dd < d[2] {
+        p[3] = p[2];
+        p[2] = j;
+        d[3] = d[2];
+        d[2] = dd;
+    } else if d[2] < dd && dd < d[3] {
+        p[3] = j;
+        d[3] = dd;
+    }
 }
 
 /// liboptv's `candsearch_in_pix`: the (up to) 4 targets nearest to `(cx, cy)` (pixels)
@@ -246,26 +357,49 @@ pub fn candsearch_in_pix(
         }
         if t.x > xmin && t.x < xmax && t.y > ymin && t.y < ymax {
             let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
-            let j = j as i32;
-            if dd < d[0] {
-                p = [j, p[0], p[1], p[2]];
-                d = [dd, d[0], d[1], d[2]];
-            } else if d[0] < dd && dd < d[1] {
-                p = [p[0], j, p[1], p[2]];
-                d = [d[0], dd, d[1], d[2]];
-            } else if d[1] < dd && dd < d[2] {
-                p[3] = p[2];
-                p[2] = j;
-                d[3] = d[2];
-                d[2] = dd;
-            } else if d[2] < dd && dd < d[3] {
-                p[3] = j;
-                d[3] = dd;
-            }
+            chain(&mut p, &mut d, j as i32, dd);
         }
     }
     let n = p.iter().filter(|&&x| x != PT_UNUSED).count();
     (p, n)
+}
+
+/// Margin (pixels) for floating-point rounding in [`candsearch_in_pix_inner`]'s distance
+/// tests.
+const INNER_MARGIN_PX: f64 = 1e-6;
+
+/// [`candsearch_in_pix`] on a rectangle `q_in` **inside** the true search rectangle
+/// (y-sorted `next`). Returns the result only when it provably equals the search on the
+/// true rectangle: 4 candidates were found and every target the true search could add
+/// (outside `q_in`, or before the scan start) is farther from the centre than the 4th one,
+/// so liboptv's insertion chain ends the same. `None`: search the true rectangle.
+pub fn candsearch_in_pix_inner(
+    next: &[Target],
+    used: &UsedTargets,
+    cx: f64,
+    cy: f64,
+    q_in: &Quader,
+    cpar: &ControlParams,
+) -> Option<[i32; MAX_CANDS]> {
+    if !centre_in_image(cx, cy, cpar) {
+        return Some([PT_UNUSED; MAX_CANDS]);
+    }
+    let (p, n) = candsearch_in_pix_used(next, used, cx, cy, q_in, cpar);
+    if n < MAX_CANDS {
+        return None;
+    }
+    let [xmin, xmax, ymin, ymax] = window(cx, cy, q_in, cpar);
+    let t4 = &next[p[3] as usize];
+    let d4 = ((cx - t4.x) * (cx - t4.x) + (cy - t4.y) * (cy - t4.y)).sqrt() + INNER_MARGIN_PX;
+    let edge = (cx - xmin).min(xmax - cx).min(cy - ymin).min(ymax - cy);
+    if d4 >= edge {
+        return None;
+    }
+    let s = scan_start(next, ymin);
+    if s > 0 && next[s - 1].y >= cy - d4 {
+        return None;
+    }
+    Some(p)
 }
 
 /// liboptv's `candsearch_in_pix_rest`: the single nearest **unused** target (`tnr == -1`)
@@ -489,5 +623,82 @@ mod tests {
         sort_links(&mut a, &mut b);
         assert_eq!(a[0], -0.8);
         assert_eq!(b, [3, 2, 0, 4, 1]);
+    }
+}
+
+#[cfg(test)]
+mod equivalence {
+    //! The accelerated searches against liboptv's plain scan on random scenes (generated
+    //! ground truth: the plain scan is the reference).
+    use super::*;
+
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn used_and_inner_searches_equal_the_plain_scan() {
+        let cpar = tests_cpar();
+        let mut rng = Lcg(42);
+        let mut inner_used = 0;
+        for scene in 0..200 {
+            let n = 50 + (rng.next() * 1500.0) as usize;
+            let mut t: Vec<Target> = (0..n)
+                .map(|i| Target {
+                    pnr: i as i32,
+                    // coarse grid coordinates make equal distances (ties) frequent
+                    x: (rng.next() * 1280.0 * 4.0).round() / 4.0,
+                    y: (rng.next() * 1024.0 * 4.0).round() / 4.0,
+                    n: 1,
+                    nx: 1,
+                    ny: 1,
+                    sumg: 1,
+                    tnr: if rng.next() < 0.5 { -1 } else { i as i32 },
+                })
+                .collect();
+            t.sort_by(|a, b| a.y.total_cmp(&b.y));
+            let used = UsedTargets::new(&t);
+            for _ in 0..50 {
+                let (cx, cy) = (rng.next() * 1400.0 - 60.0, rng.next() * 1100.0 - 40.0);
+                let q = Quader {
+                    left: rng.next() * 300.0,
+                    right: rng.next() * 300.0,
+                    up: rng.next() * 300.0,
+                    down: rng.next() * 300.0,
+                };
+                let plain = candsearch_in_pix(&t, cx, cy, &q, &cpar);
+                assert_eq!(candsearch_in_pix_used(&t, &used, cx, cy, &q, &cpar), plain);
+                let f = rng.next();
+                let q_in = Quader {
+                    left: q.left * f,
+                    right: q.right * f,
+                    up: q.up * f,
+                    down: q.down * f,
+                };
+                if let Some(p) = candsearch_in_pix_inner(&t, &used, cx, cy, &q_in, &cpar) {
+                    assert_eq!(p, plain.0, "scene {scene}");
+                    inner_used += 1;
+                }
+            }
+        }
+        assert!(inner_used > 100, "the inner search was conclusive {inner_used} times");
+    }
+
+    fn tests_cpar() -> ControlParams {
+        let mut c = crate::formats::par::parse_control_par(
+            std::path::Path::new("ptv.par"),
+            "1\nimg/c1\ncal/c1\n1\n0\n1\n1280\n1024\n0.01\n0.01\n0\n1\n1\n1\n1\n",
+        )
+        .unwrap();
+        c.imx = 1280;
+        c.imy = 1024;
+        c
     }
 }

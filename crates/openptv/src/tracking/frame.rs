@@ -119,14 +119,34 @@ pub(crate) struct Slot {
     pub num_parts: i32,
     pub parts: Vec<PathInfo>,
     pub targets: Vec<Vec<Target>>,
+    /// Per camera: targets sorted by y (what liboptv's searches assume).
+    pub sorted: Vec<bool>,
+    /// Per camera: the targets in use (kept in step with `tnr`).
+    pub used: Vec<super::candidates::UsedTargets>,
 }
 
 impl Slot {
+    /// Recomputes [`Slot::sorted`].
+    pub(crate) fn refresh_sorted(&mut self) {
+        self.sorted = self
+            .targets
+            .iter()
+            .map(|t| t.windows(2).all(|w| w[0].y <= w[1].y))
+            .collect();
+        self.used = self
+            .targets
+            .iter()
+            .map(|t| super::candidates::UsedTargets::new(t))
+            .collect();
+    }
+
     fn new(num_cams: usize) -> Self {
         Slot {
             num_parts: 0,
             parts: Vec::new(),
             targets: vec![Vec::new(); num_cams],
+            sorted: vec![true; num_cams],
+            used: vec![Default::default(); num_cams],
         }
     }
 
@@ -136,6 +156,8 @@ impl Slot {
             num_parts: 0,
             parts: Vec::new(),
             targets: Vec::new(),
+            sorted: Vec::new(),
+            used: Vec::new(),
         }
     }
 
@@ -212,6 +234,7 @@ impl Slot {
                 t.extend_from_slice(src);
             }
         }
+        self.refresh_sorted();
     }
 
     /// liboptv's `write_frame` into memory.
@@ -251,6 +274,9 @@ impl Slot {
                     .and_then(|ix| self.targets[cam].get_mut(ix))
                 {
                     t.tnr = n;
+                    if n != -1 {
+                        self.used[cam].insert(ix as usize, t.x, t.y);
+                    }
                 }
                 corres[cam] = ix;
             }

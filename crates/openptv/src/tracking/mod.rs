@@ -59,6 +59,10 @@ pub struct TrackOptions {
     /// sequential run (particles whose work depends on an earlier particle's creations are
     /// redone in order); `false` runs liboptv's loop strictly sequentially.
     pub parallel: bool,
+    /// Search windows from 2 of the 8 box corners per camera where that provably gives the
+    /// same candidates (`candidates::candsearch_in_pix_inner`), else from all 8. Same
+    /// results, fewer projections; `false` projects all 8 corners always, as liboptv.
+    pub fast_search: bool,
 }
 
 impl Default for TrackOptions {
@@ -69,6 +73,7 @@ impl Default for TrackOptions {
             fix_backward_add: false,
             flatten_tol: None,
             parallel: true,
+            fast_search: true,
         }
     }
 }

@@ -8,9 +8,9 @@ use crate::transforms::{dist_to_flat, pixel_to_metric};
 use crate::vec3::{norm, sub, Vec3};
 
 use super::candidates::{
-    angle_acc, candsearch_in_pix, candsearch_in_pix_rest, motion_ok, pos3d_in_bounds,
-    search_volume_center_moving, searchquader, sort_candidates_by_freq, sort_links, FoundPix,
-    Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED, TR_UNUSED,
+    angle_acc, candsearch_in_pix_rest, candsearch_in_pix_used, motion_ok, pos3d_in_bounds,
+    candsearch_in_pix_inner, quader_corners, quader_from_corners, search_volume_center_moving,
+    sort_candidates_by_freq, sort_links, window, FoundPix, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED, TR_UNUSED,
 };
 use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
 use super::{StepStats, TrackSummary, Tracker, TR_BUFSPACE};
@@ -63,14 +63,51 @@ impl Tracker<'_> {
         rec: &mut Recorder,
     ) -> Cands {
         let nc = self.ncams();
-        let mut q = [Quader::default(); MAX_CAMS];
-        searchquader(center, self.tpar, self.cpar, self.cals, proj, &mut q[..nc]);
+        let corners = quader_corners(center, self.tpar);
         let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
-        for cam in 0..nc {
+        for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let targets = &frm.targets[cam];
-            rec.window(cam, search[cam], &q[cam], self.cpar);
-            let (p, _) =
-                candsearch_in_pix(targets, search[cam][0], search[cam][1], &q[cam], self.cpar);
+            let c = search[cam];
+            let mut found = None;
+            if self.options.fast_search && frm.sorted.get(cam).copied().unwrap_or(false) {
+                // Exact projections of the diagonal corner pair spanning the largest
+                // window (chosen on an approximate pinhole projection; the choice does not
+                // affect correctness, see candsearch_in_pix_inner).
+                let ph = corners.map(|q| pinhole(q, cal, self.cpar));
+                let mut best = (f64::NEG_INFINITY, 0);
+                for k in 0..4 {
+                    let q = quader_from_corners([ph[k], ph[7 - k]], proj[cam], self.cpar);
+                    let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
+                    let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
+                    if e > best.0 {
+                        best = (e, k);
+                    }
+                }
+                let k = best.1;
+                let pair = [
+                    point_to_pixel(corners[k], cal, self.cpar),
+                    point_to_pixel(corners[7 - k], cal, self.cpar),
+                ];
+                let q_in = quader_from_corners(pair, proj[cam], self.cpar);
+                if let Some(p) =
+                    candsearch_in_pix_inner(targets, &frm.used[cam], c[0], c[1], &q_in, self.cpar)
+                {
+                    rec.window(cam, c, &q_in, self.cpar);
+                    found = Some(p);
+                }
+            }
+            let p = match found {
+                Some(p) => p,
+                None => {
+                    let q = quader_from_corners(
+                        corners.iter().map(|x| point_to_pixel(*x, cal, self.cpar)),
+                        proj[cam],
+                        self.cpar,
+                    );
+                    rec.window(cam, c, &q, self.cpar);
+                    candsearch_in_pix_used(targets, &frm.used[cam], c[0], c[1], &q, self.cpar).0
+                }
+            };
             for (k, &ix) in p.iter().enumerate() {
                 let it = &mut items[cam * MAX_CANDS + k];
                 if ix == PT_UNUSED {
@@ -127,6 +164,17 @@ impl Tracker<'_> {
     fn cost(&self, dl: f64, acc: f64, angle: f64, quali: f64) -> f64 {
         (dl / self.volume.lmax + acc / self.tpar.dacc + angle / self.tpar.dangle) / quali
     }
+}
+
+/// A cheap pinhole projection (no refraction, no distortion), pixels: only to choose which
+/// box corners to project exactly.
+fn pinhole(x: Vec3, cal: &crate::camera::Calibration, cpar: &crate::params::ControlParams) -> (f64, f64) {
+    let dm = &cal.ext.dm;
+    let d = sub(x, cal.ext.position());
+    let deno = dm[0][2] * d[0] + dm[1][2] * d[1] + dm[2][2] * d[2];
+    let xm = -cal.int.cc * (dm[0][0] * d[0] + dm[1][0] * d[1] + dm[2][0] * d[2]) / deno;
+    let ym = -cal.int.cc * (dm[0][1] * d[0] + dm[1][1] * d[1] + dm[2][1] * d[2]) / deno;
+    crate::transforms::metric_to_pixel(xm, ym, cpar)
 }
 
 fn dist(a: Vec3, b: Vec3) -> f64 {
@@ -247,6 +295,7 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
             let s = ring.buf_mut(TR_BUFSPACE - 1);
             s.num_parts = 0;
             s.targets.iter_mut().for_each(Vec::clear);
+            s.refresh_sorted();
         }
     }
     ring.next();
