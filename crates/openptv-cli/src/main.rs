@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod detect;
 mod info;
 mod sequence;
+mod track;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -25,6 +26,8 @@ enum Command {
     Detect(detect::Args),
     /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
     Sequence(sequence::Args),
+    /// Track particles forward (or backward) through the sequence step's results.
+    Track(track::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +36,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Sequence(a) => sequence::run(a),
+        Command::Track(a) => track::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -33,6 +33,7 @@ pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
+pub mod tracking;
 pub mod transforms;
 pub mod vec3;
 
