@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod detect;
 mod info;
+mod run;
 mod sequence;
 mod track;
 
@@ -26,6 +27,8 @@ enum Command {
     Detect(detect::Args),
     /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
     Sequence(sequence::Args),
+    /// The whole pipeline: detection, correspondences, 3D, tracking forward and backward.
+    Run(run::Args),
     /// Track particles forward (or backward) through the sequence step's results.
     Track(track::Args),
 }
@@ -37,6 +40,7 @@ fn main() -> ExitCode {
         Command::Detect(a) => detect::run(a),
         Command::Sequence(a) => sequence::run(a),
         Command::Track(a) => track::run(a),
+        Command::Run(a) => run::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

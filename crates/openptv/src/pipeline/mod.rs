@@ -5,3 +5,4 @@
 pub mod detect;
 pub mod sequence;
 pub mod track;
+pub mod run;

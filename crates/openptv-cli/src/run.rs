@@ -1,0 +1,98 @@
+//! `openptv run EXP_DIR [--first N] [--last N] [--out DIR]`: the whole pipeline (detection,
+//! correspondences, 3D positions, tracking forward and backward), writing the files liboptv's
+//! pipeline writes, then a per-stage timing and count summary.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use openptv::correspondences::Limits;
+use openptv::formats::experiment::Experiment;
+use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
+
+/// Arguments of `openptv run`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Experiment folder (holds `parameters/`, `cal/`, images).
+    pub exp_dir: PathBuf,
+    /// First frame (default: sequence.par's).
+    #[arg(long)]
+    pub first: Option<i32>,
+    /// Last frame (default: sequence.par's).
+    #[arg(long)]
+    pub last: Option<i32>,
+    /// Write all results (`_targets`, `res/`) under this folder, with the same relative
+    /// paths liboptv uses under the experiment folder. Default: the experiment folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parameter folder (default: EXP_DIR/parameters).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Lift liboptv's truncations in the correspondence search (dense scenes).
+    #[arg(long)]
+    pub no_limits: bool,
+    /// Skip the backward tracking pass.
+    #[arg(long)]
+    pub no_backward: bool,
+    /// Print nothing on success.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs `openptv run`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let exp = match &args.params {
+        Some(p) => Experiment::load_with_params(&args.exp_dir, p),
+        None => Experiment::load(&args.exp_dir),
+    }
+    .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
+    let mut opts = PipelineOptions::default();
+    if args.no_limits {
+        opts.sequence.corresp.limits = Limits::NONE;
+    }
+    opts.skip_backward = args.no_backward;
+    let quiet = args.quiet;
+    let report = move |p: Progress| {
+        if !quiet && p.done == p.total {
+            eprintln!("{}: {} frames done", p.stage, p.total);
+        }
+    };
+    let s = run_pipeline(&exp, args.first, args.last, &out_root, &opts, &report)?;
+    if quiet {
+        return Ok(());
+    }
+    println!("frames {}..{}, results under {}", s.frames.0, s.frames.1, s.out_root.display());
+    println!("{:>6}  {:>24}  {:>20}  {:>6}", "frame", "targets per camera", "cliques", "points");
+    for f in &s.sequence {
+        println!(
+            "{:>6}  {:>24}  {:>20}  {:>6}",
+            f.frame,
+            format!("{:?}", f.targets),
+            format!("{:?}", f.counts),
+            f.points
+        );
+    }
+    let fw = &s.forward;
+    println!(
+        "tracking forward : {} steps, avg particles {:.1}, avg links {:.1}, added {}",
+        fw.steps.len(),
+        fw.avg_particles(),
+        fw.avg_links(),
+        fw.steps.iter().map(|st| st.added).sum::<i32>()
+    );
+    if let Some(bw) = &s.backward {
+        println!(
+            "tracking backward: {} steps, avg particles {:.1}, avg links {:.1}, added {}",
+            bw.steps.len(),
+            bw.avg_particles(),
+            bw.avg_links(),
+            bw.steps.iter().map(|st| st.added).sum::<i32>()
+        );
+    }
+    let total: f64 = s.timings.iter().map(|t| t.seconds).sum();
+    for t in &s.timings {
+        println!("{:>20}: {:8.3} s", t.stage, t.seconds);
+    }
+    println!("{:>20}: {:8.3} s", "total", total);
+    Ok(())
+}
