@@ -61,8 +61,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if quiet {
         return Ok(());
     }
-    println!("frames {}..{}, results under {}", s.frames.0, s.frames.1, s.out_root.display());
-    println!("{:>6}  {:>24}  {:>20}  {:>6}", "frame", "targets per camera", "cliques", "points");
+    println!(
+        "frames {}..{}, results under {}",
+        s.frames.0,
+        s.frames.1,
+        s.out_root.display()
+    );
+    println!(
+        "{:>6}  {:>24}  {:>20}  {:>6}",
+        "frame", "targets per camera", "cliques", "points"
+    );
     for f in &s.sequence {
         println!(
             "{:>6}  {:>24}  {:>20}  {:>6}",

@@ -28,17 +28,34 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn run_reproduces_liboptv_and_leaves_inputs_alone() {
-    let before = snapshot(&data().join("parameters"));
+    let before = (
+        snapshot(&data().join("parameters")),
+        snapshot(&data().join("img")),
+    );
     let out = tempfile::tempdir().unwrap();
     let st = Command::new(env!("CARGO_BIN_EXE_openptv"))
-        .args(["run", data().to_str().unwrap(), "--first", "10000", "--last", "10004"])
+        .args([
+            "run",
+            data().to_str().unwrap(),
+            "--first",
+            "10000",
+            "--last",
+            "10004",
+        ])
         .arg("--out")
         .arg(out.path())
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let stdout = String::from_utf8_lossy(&st.stdout);
-    assert!(stdout.contains("track_backward"), "summary missing: {stdout}");
+    assert!(
+        stdout.contains("track_backward"),
+        "summary missing: {stdout}"
+    );
     let reference = data().join("reference_liboptv/backward");
     let mut compared = 0;
     for e in std::fs::read_dir(&reference).unwrap() {
@@ -53,6 +70,16 @@ fn run_reproduces_liboptv_and_leaves_inputs_alone() {
         compared += 1;
     }
     assert_eq!(compared, 15, "rt_is, ptv_is, added for 5 frames");
-    assert_eq!(before, snapshot(&data().join("parameters")));
-    assert!(!data().join("res").exists(), "run --out must not write into the input");
+    assert!(
+        before
+            == (
+                snapshot(&data().join("parameters")),
+                snapshot(&data().join("img"))
+            ),
+        "inputs modified"
+    );
+    assert!(
+        !data().join("res").exists(),
+        "run --out must not write into the input"
+    );
 }

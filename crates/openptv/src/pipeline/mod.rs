@@ -3,6 +3,6 @@
 //! parallel where they allow it) and returns its results; writing them is the caller's job.
 
 pub mod detect;
+pub mod run;
 pub mod sequence;
 pub mod track;
-pub mod run;

@@ -166,8 +166,7 @@ pub fn volumedimension(
         for &px in &xc {
             for &py in &yc {
                 let (xm, ym) = pixel_to_metric(px, py, cpar);
-                let (xf, yf) =
-                    correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
+                let (xf, yf) = correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
                 let ray = ray_tracing(xf, yf, cal, &cpar.mm);
                 for z in [zmin, zmax] {
                     let xx = ray.vertex[0] + (z - ray.vertex[2]) * ray.dir[0] / ray.dir[2];
