@@ -10,6 +10,8 @@ mod info;
 mod run;
 mod sequence;
 mod track;
+mod score;
+mod synth;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -31,6 +33,10 @@ enum Command {
     Run(run::Args),
     /// Track particles forward (or backward) through the sequence step's results.
     Track(track::Args),
+    /// Write a synthetic experiment (images, calibration, parameters, ground truth).
+    Synth(synth::Args),
+    /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
+    Score(score::Args),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +47,8 @@ fn main() -> ExitCode {
         Command::Sequence(a) => sequence::run(a),
         Command::Track(a) => track::run(a),
         Command::Run(a) => run::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Score(a) => score::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
