@@ -91,39 +91,44 @@ impl Selection {
     /// Candidate cliques of exactly `k >= 3` cameras with score `> corrmin` (NaN passes),
     /// using only targets not yet used.
     fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) -> Tuples {
+        /// Base targets searched in parallel between checks of the clique limit: liboptv
+        /// stops enumerating when its scratch array is full, so we stop at the first chunk
+        /// that reaches the limit instead of enumerating everything and truncating.
+        const CHUNK: usize = 512;
         let n = self.n;
-        let mut parts: Vec<Tuples> = Vec::new();
-        for c0 in 0..=(n - k) {
-            let chunk: Vec<Tuples> = (0..self.num_targets[c0])
-                .into_par_iter()
-                .map(|i| {
-                    let mut out = Tuples::default();
-                    if !self.used[c0][i] {
-                        let mut s = Search {
-                            n,
-                            k,
-                            lists,
-                            used: &self.used,
-                            corrmin,
-                            cams: vec![c0],
-                            pts: vec![i],
-                            terms: vec![(0.0, 0.0); k * k],
-                            out: &mut out,
-                        };
-                        s.extend(c0);
-                    }
-                    out
-                })
-                .collect();
-            parts.extend(chunk);
-        }
         let mut all = Tuples::default();
-        for t in parts {
-            all.p.extend(t.p);
-            all.corr.extend(t.corr);
-            if let Some(max) = self.max_cliques {
-                if all.corr.len() >= max {
-                    break;
+        'cams: for c0 in 0..=(n - k) {
+            let nt = self.num_targets[c0];
+            for start in (0..nt).step_by(CHUNK) {
+                let chunk: Vec<Tuples> = (start..(start + CHUNK).min(nt))
+                    .into_par_iter()
+                    .map(|i| {
+                        let mut out = Tuples::default();
+                        if !self.used[c0][i] {
+                            let mut s = Search {
+                                n,
+                                k,
+                                lists,
+                                used: &self.used,
+                                corrmin,
+                                cams: vec![c0],
+                                pts: vec![i],
+                                terms: vec![(0.0, 0.0); k * k],
+                                out: &mut out,
+                            };
+                            s.extend(c0);
+                        }
+                        out
+                    })
+                    .collect();
+                for t in chunk {
+                    all.p.extend(t.p);
+                    all.corr.extend(t.corr);
+                }
+                if let Some(max) = self.max_cliques {
+                    if all.corr.len() >= max {
+                        break 'cams;
+                    }
                 }
             }
         }
