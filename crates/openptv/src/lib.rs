@@ -20,6 +20,7 @@
 //! (refraction, ray tracing) -> [`projection`] (3D to image) -> [`epipolar`] ->
 //! [`reconstruction`] (ray intersection).
 
+pub mod calibration;
 pub mod camera;
 pub mod epipolar;
 pub mod error;

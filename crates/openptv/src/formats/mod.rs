@@ -2,6 +2,7 @@
 //!
 //! All I/O of the library lives here; algorithms never touch the filesystem.
 
+pub mod calblock;
 pub mod experiment;
 pub mod ori;
 pub mod par;

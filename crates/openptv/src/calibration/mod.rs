@@ -1,0 +1,45 @@
+//! Calibration of cameras from known 3D points: liboptv's `orient` (full Gauss-Markov
+//! orientation), `raw_orient` (exterior orientation from a few clicked points) and
+//! `sortgrid` (matching detections to the projected calibration body), plus a robust
+//! target-plate pipeline ([`robust`]) and residual reports ([`report`]).
+//!
+//! Frames: calibration body points in world mm; detections in pixels; residuals of the
+//! adjustment in metric sensor mm (converted to pixels by the reports).
+//! Everything here is pure computation over in-memory data.
+
+pub mod lsq;
+pub mod orient;
+pub mod raw_orient;
+pub mod sortgrid;
+
+pub use orient::{orient, OrientResult};
+pub use raw_orient::{raw_orient, RawOrient};
+pub use sortgrid::{nearest_neighbour_pix, sortgrid};
+
+/// liboptv's `PT_UNUSED`: a calibration point without a matched detection.
+pub const PT_UNUSED: i32 = -999;
+
+/// Why a calibration could not be computed. The input calibration is never modified.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CalibError {
+    /// Fewer usable point correspondences than the adjustment needs.
+    #[error("too few calibration points: {got} usable, at least {needed} needed")]
+    TooFewPoints {
+        /// Usable correspondences found.
+        got: usize,
+        /// Minimum required.
+        needed: usize,
+    },
+    /// The normal equations are singular or produced non-finite numbers (all points on a
+    /// line, points behind the camera, a parameter without influence, ...).
+    #[error("degenerate configuration: {0}")]
+    Degenerate(String),
+    /// The iteration did not reach its convergence threshold.
+    #[error("orientation did not converge in {iterations} iterations (last largest step {last_step:.3e})")]
+    NotConverged {
+        /// Iterations performed.
+        iterations: usize,
+        /// Largest absolute parameter update of the last iteration.
+        last_step: f64,
+    },
+}
