@@ -1,7 +1,7 @@
 //! Calibration of cameras from known 3D points: liboptv's `orient` (full Gauss-Markov
 //! orientation), `raw_orient` (exterior orientation from a few clicked points) and
 //! `sortgrid` (matching detections to the projected calibration body), plus a robust
-//! target-plate pipeline ([`robust`]) and residual reports ([`report`]).
+//! target-plate pipeline ([`plate`]) and residual plots ([`report`]).
 //!
 //! Frames: calibration body points in world mm; detections in pixels; residuals of the
 //! adjustment in metric sensor mm (converted to pixels by the reports).
@@ -9,10 +9,12 @@
 
 pub mod lsq;
 pub mod orient;
+pub mod plate;
 pub mod raw_orient;
 pub mod sortgrid;
 
-pub use orient::{orient, OrientResult};
+pub use orient::{orient, orient_weighted, OrientResult};
+pub use plate::{calibrate_plate, calibrate_plate_robust, PlateResult, RobustOptions};
 pub use raw_orient::{raw_orient, RawOrient};
 pub use sortgrid::{nearest_neighbour_pix, sortgrid};
 

@@ -178,6 +178,21 @@ pub fn orient(
     pix: &[Target],
     flags: &OrientParams,
 ) -> Result<OrientResult, CalibError> {
+    orient_weighted(cal_in, cpar, fix, pix, flags, None)
+}
+
+/// [`orient`] with a weight per calibration point (indexed like `fix`; both coordinates of
+/// a point get its weight). `None`, or all weights 1, is exactly liboptv's `orient`; the
+/// robust pipeline uses this for iteratively reweighted least squares. A weight of 0
+/// removes the point from the fit (it still counts as used).
+pub fn orient_weighted(
+    cal_in: &Calibration,
+    cpar: &ControlParams,
+    fix: &[Vec3],
+    pix: &[Target],
+    flags: &OrientParams,
+    weights: Option<&[f64]>,
+) -> Result<OrientResult, CalibError> {
     let mut cal = *cal_in;
     let free = flags_of(flags);
     let numbers = if flags.interfflag { 18 } else { 16 };
@@ -202,6 +217,13 @@ pub fn orient(
     let mut x = vec![0.0; n_obs * NPAR];
     let mut y = vec![0.0; n_obs];
     let mut p = vec![1.0; n_obs];
+    if let Some(w) = weights {
+        for (k, &i) in used.iter().enumerate() {
+            let wi = w.get(i).copied().unwrap_or(1.0);
+            p[2 * k] = wi;
+            p[2 * k + 1] = wi;
+        }
+    }
     let mut xpx = [0.0; NPAR * NPAR];
     let mut beta = [0.0; NPAR];
     let mut itnum = 0;
