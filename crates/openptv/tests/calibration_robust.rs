@@ -19,7 +19,9 @@ const POS_RECOVERY_MM: f64 = 0.5;
 const ANG_RECOVERY_RAD: f64 = 1e-3;
 
 fn cavity(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity").join(p)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/test_cavity")
+        .join(p)
 }
 fn fixture(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -83,7 +85,9 @@ fn robust_recovers_from_perturbed_ori_on_test_cavity() {
         let dpos = (0..3).map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
         let dang = (3..6).map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
         let lib_dpos = if bad["converged"][0] == 1.0 {
-            (0..3).map(|i| (bad["ext"][i] - want[i]).abs()).fold(0.0, f64::max)
+            (0..3)
+                .map(|i| (bad["ext"][i] - want[i]).abs())
+                .fold(0.0, f64::max)
         } else {
             f64::NAN
         };
@@ -96,4 +100,193 @@ fn robust_recovers_from_perturbed_ori_on_test_cavity() {
         assert!(dpos < POS_RECOVERY_MM, "cam{k}: position off by {dpos} mm");
         assert!(dang < ANG_RECOVERY_RAD, "cam{k}: angle off by {dang} rad");
     }
+}
+
+/// With outlier rejection on, the perturbed start and the shipped start land at the same
+/// place (self-consistency; the reference is our own result from the shipped `.ori`).
+#[test]
+fn robust_with_rejection_is_start_independent_on_test_cavity() {
+    let cpar = read_control_par(&cavity("parameters/ptv.par")).unwrap();
+    let fix: Vec<_> = read_calblock(&cavity("cal/target_on_a_side.txt"))
+        .unwrap()
+        .iter()
+        .map(|p| p.pos)
+        .collect();
+    let opts = RobustOptions {
+        eps: read_sortgrid_par(&cavity("parameters/sortgrid.par")).unwrap(),
+        final_reject_k: Some(3.0),
+        ..RobustOptions::default()
+    };
+    for cam in 0..4 {
+        let k = cam + 1;
+        let shipped = read_calibration(
+            &cavity(&format!("cal/cam{k}.tif.ori")),
+            Some(&cavity(&format!("cal/cam{k}.tif.addpar"))),
+        )
+        .unwrap();
+        let det = read_targets(&fixture(&format!("cam{k}.tif_targets"))).unwrap();
+        let f = OrientParams::default();
+        let a = calibrate_plate_robust(&shipped, &cpar, &fix, &det, &f, &opts).unwrap();
+        let b =
+            calibrate_plate_robust(&perturb(&shipped, cam), &cpar, &fix, &det, &f, &opts).unwrap();
+        let (ea, eb) = (&a.orient.cal.ext, &b.orient.cal.ext);
+        let dpos = (ea.x0 - eb.x0)
+            .abs()
+            .max((ea.y0 - eb.y0).abs())
+            .max((ea.z0 - eb.z0).abs());
+        let dang = (ea.omega - eb.omega)
+            .abs()
+            .max((ea.phi - eb.phi).abs())
+            .max((ea.kappa - eb.kappa).abs());
+        eprintln!(
+            "cam{k}: {} rejected, start-to-start |dpos| {dpos:.2e} mm",
+            a.rejected.len()
+        );
+        assert!(
+            !a.rejected.is_empty() || k > 2,
+            "cam{k}: the 6 px outlier should go"
+        );
+        assert!(dpos < POS_RECOVERY_MM && dang < ANG_RECOVERY_RAD, "cam{k}");
+    }
+}
+
+/// Deterministic pseudo-random numbers in [0, 1) (a 64-bit LCG), for generated data.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Generated ground truth: test_cavity's cam1 calibration projects the calibration body;
+/// detections get 0.05 px noise, every 7th point is missing, 3 points are displaced by
+/// 8 px, 15 spurious detections are scattered over the image. From the perturbed start the
+/// robust pipeline recovers the true pose.
+#[test]
+fn robust_recovers_generated_truth_with_outliers() {
+    use openptv::projection::point_to_pixel;
+    use openptv::target::Target;
+    const NOISE_PX: f64 = 0.05;
+    let cpar = read_control_par(&cavity("parameters/ptv.par")).unwrap();
+    let fix: Vec<_> = read_calblock(&cavity("cal/target_on_a_side.txt"))
+        .unwrap()
+        .iter()
+        .map(|p| p.pos)
+        .collect();
+    let truth = read_calibration(
+        &cavity("cal/cam1.tif.ori"),
+        Some(&cavity("cal/cam1.tif.addpar")),
+    )
+    .unwrap();
+    let mut rng = Lcg(7);
+    let mut det = Vec::new();
+    let mk = |x: f64, y: f64| Target {
+        pnr: 0,
+        x,
+        y,
+        n: 20,
+        nx: 5,
+        ny: 5,
+        sumg: 2000,
+        tnr: -1,
+    };
+    for (i, &p) in fix.iter().enumerate() {
+        let (x, y) = point_to_pixel(p, &truth, &cpar);
+        if i % 7 == 3 || !(0.0..1280.0).contains(&x) || !(0.0..1024.0).contains(&y) {
+            continue;
+        }
+        let (mut x, mut y) = (
+            x + NOISE_PX * (rng.next() - 0.5),
+            y + NOISE_PX * (rng.next() - 0.5),
+        );
+        if i % 11 == 5 {
+            x += 8.0;
+            y -= 2.0;
+        }
+        det.push(mk(x, y));
+    }
+    for _ in 0..15 {
+        det.push(mk(1280.0 * rng.next(), 1024.0 * rng.next()));
+    }
+    let opts = RobustOptions {
+        eps: 20.0,
+        final_reject_k: Some(3.0),
+        ..RobustOptions::default()
+    };
+    let r = calibrate_plate_robust(
+        &perturb(&truth, 0),
+        &cpar,
+        &fix,
+        &det,
+        &OrientParams::default(),
+        &opts,
+    )
+    .unwrap();
+    let (e, t) = (&r.orient.cal.ext, &truth.ext);
+    let dpos = (e.x0 - t.x0)
+        .abs()
+        .max((e.y0 - t.y0).abs())
+        .max((e.z0 - t.z0).abs());
+    let dang = (e.omega - t.omega)
+        .abs()
+        .max((e.phi - t.phi).abs())
+        .max((e.kappa - t.kappa).abs());
+    eprintln!(
+        "generated: |dpos| {dpos:.3e} mm |dang| {dang:.2e} rad, {} used, rejected {:?}",
+        r.orient.used.len(),
+        r.rejected
+    );
+    assert!(dpos < POS_RECOVERY_MM && dang < ANG_RECOVERY_RAD);
+}
+
+/// Clear errors: no detections, collinear calibration points.
+#[test]
+fn robust_errors() {
+    use openptv::calibration::{orient, CalibError};
+    use openptv::target::Target;
+    let cpar = read_control_par(&cavity("parameters/ptv.par")).unwrap();
+    let fix: Vec<_> = read_calblock(&cavity("cal/target_on_a_side.txt"))
+        .unwrap()
+        .iter()
+        .map(|p| p.pos)
+        .collect();
+    let cal = read_calibration(&cavity("cal/cam1.tif.ori"), None).unwrap();
+    let e = calibrate_plate_robust(
+        &cal,
+        &cpar,
+        &fix,
+        &[],
+        &OrientParams::default(),
+        &RobustOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, CalibError::TooFewPoints { got: 0, .. }), "{e}");
+    let line: Vec<_> = (0..10).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
+    let pix: Vec<Target> = line
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let (x, y) = openptv::projection::point_to_pixel(p, &cal, &cpar);
+            Target {
+                pnr: i as i32,
+                x,
+                y,
+                n: 1,
+                nx: 1,
+                ny: 1,
+                sumg: 1,
+                tnr: -1,
+            }
+        })
+        .collect();
+    let e = orient(&cal, &cpar, &line, &pix, &OrientParams::default()).unwrap_err();
+    assert!(matches!(e, CalibError::Degenerate(_)), "{e}");
+    assert_eq!(
+        e.to_string(),
+        "degenerate configuration: all calibration points lie on one line"
+    );
 }

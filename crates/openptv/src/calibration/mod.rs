@@ -11,6 +11,7 @@ pub mod lsq;
 pub mod orient;
 pub mod plate;
 pub mod raw_orient;
+pub mod report;
 pub mod sortgrid;
 
 pub use orient::{orient, orient_weighted, OrientResult};

@@ -22,7 +22,7 @@ use crate::params::{ControlParams, OrientParams};
 use crate::projection::img_coord;
 use crate::target::Target;
 use crate::transforms::{correct_brown_affine, correct_brown_affine_newton, pixel_to_metric};
-use crate::vec3::{norm, unit, Vec3};
+use crate::vec3::{cross, norm, sub, unit, Vec3};
 
 /// Maximum number of iterations (liboptv's `NUM_ITER`).
 pub const NUM_ITER: usize = 80;
@@ -154,6 +154,34 @@ fn interior_values(c: &Calibration) -> [f64; IDT] {
     ]
 }
 
+/// Relative tolerance below which the used points count as coincident or collinear.
+const COLLINEAR_REL: f64 = 1e-6;
+
+/// A message when the points cannot determine a camera pose: all (nearly) coincident or on
+/// one line (max distance from the line through the two farthest-apart points below
+/// [`COLLINEAR_REL`] times their distance). Coplanar points are fine.
+pub fn degenerate_points(pts: &[Vec3]) -> Option<String> {
+    let first = *pts.first()?;
+    let far = |from: Vec3| {
+        pts.iter()
+            .copied()
+            .max_by(|a, b| norm(sub(*a, from)).total_cmp(&norm(sub(*b, from))))
+            .unwrap_or(from)
+    };
+    let a = far(first);
+    let b = far(a);
+    let len = norm(sub(b, a));
+    if len == 0.0 || !len.is_finite() {
+        return Some("all calibration points coincide".into());
+    }
+    let d = unit(sub(b, a));
+    let off = pts
+        .iter()
+        .map(|&p| norm(cross(sub(p, a), d)))
+        .fold(0.0, f64::max);
+    (off <= COLLINEAR_REL * len).then(|| "all calibration points lie on one line".into())
+}
+
 /// Whether calibration point `i` takes part, by `orient.par`'s `useflag`.
 pub fn use_point(i: usize, useflag: i32) -> bool {
     match useflag {
@@ -206,6 +234,10 @@ pub fn orient_weighted(
             got: used.len(),
             needed,
         });
+    }
+
+    if let Some(msg) = degenerate_points(&used.iter().map(|&i| fix[i]).collect::<Vec<_>>()) {
+        return Err(CalibError::Degenerate(msg));
     }
 
     let g0 = cal.glass;

@@ -158,7 +158,12 @@ fn projections(
 /// The image shift (pixels) that brings most projections within `eps / 2` of a detection:
 /// a vote over all projection-detection offsets shorter than `radius`, refined by the mean
 /// of the winning offsets. `None` without any pair.
-fn shift_vote(proj: &[Option<(f64, f64)>], det: &[Target], radius: f64, eps: f64) -> Option<(f64, f64)> {
+fn shift_vote(
+    proj: &[Option<(f64, f64)>],
+    det: &[Target],
+    radius: f64,
+    eps: f64,
+) -> Option<(f64, f64)> {
     let cell = (eps / 2.0).max(1.0);
     let mut votes: std::collections::HashMap<(i64, i64), Vec<(f64, f64)>> = Default::default();
     for &(px, py) in proj.iter().flatten() {
@@ -180,7 +185,9 @@ fn shift_vote(proj: &[Option<(f64, f64)>], det: &[Target], radius: f64, eps: f64
         }
         s
     };
-    let best = votes.keys().max_by_key(|k| (score(k), -(k.0.abs() + k.1.abs())))?;
+    let best = votes
+        .keys()
+        .max_by_key(|k| (score(k), -(k.0.abs() + k.1.abs())))?;
     let mut n = 0.0;
     let (mut sx, mut sy) = (0.0, 0.0);
     for a in -1..=1 {
@@ -197,7 +204,12 @@ fn shift_vote(proj: &[Option<(f64, f64)>], det: &[Target], radius: f64, eps: f64
 
 /// Mutual nearest neighbours within `eps` (box and distance) between shifted projections
 /// and detections: each detection serves at most one point.
-fn mutual_matches(proj: &[Option<(f64, f64)>], shift: (f64, f64), det: &[Target], eps: f64) -> Vec<Target> {
+fn mutual_matches(
+    proj: &[Option<(f64, f64)>],
+    shift: (f64, f64),
+    det: &[Target],
+    eps: f64,
+) -> Vec<Target> {
     let nearest_det = |x: f64, y: f64| -> Option<usize> {
         let mut best = None;
         let mut dmin = eps;
@@ -253,7 +265,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Residual lengths (pixels) of the matched points under `cal`.
-fn residual_lengths(cal: &Calibration, cpar: &ControlParams, fix: &[Vec3], m: &[Target]) -> Vec<(usize, f64)> {
+fn residual_lengths(
+    cal: &Calibration,
+    cpar: &ControlParams,
+    fix: &[Vec3],
+    m: &[Target],
+) -> Vec<(usize, f64)> {
     m.iter()
         .enumerate()
         .filter(|(i, t)| t.pnr == *i as i32)
@@ -265,7 +282,10 @@ fn residual_lengths(cal: &Calibration, cpar: &ControlParams, fix: &[Vec3], m: &[
 }
 
 fn count(m: &[Target]) -> usize {
-    m.iter().enumerate().filter(|(i, t)| t.pnr == *i as i32).count()
+    m.iter()
+        .enumerate()
+        .filter(|(i, t)| t.pnr == *i as i32)
+        .count()
 }
 
 /// Robust target-plate calibration. Each round: match detections to the projections by
@@ -310,7 +330,11 @@ pub fn calibrate_plate_robust(
             let res = residual_lengths(&cal, cpar, fix, &matched);
             let sigma = (1.4826 * median(res.iter().map(|r| r.1).collect())).max(opts.min_sigma_px);
             for &(i, e) in &res {
-                w[i] = if e <= opts.huber_k * sigma { 1.0 } else { opts.huber_k * sigma / e };
+                w[i] = if e <= opts.huber_k * sigma {
+                    1.0
+                } else {
+                    opts.huber_k * sigma / e
+                };
             }
         }
         let res = residual_lengths(&cal, cpar, fix, &matched);
@@ -323,7 +347,10 @@ pub fn calibrate_plate_robust(
                 next[i] = unused_target();
             }
         }
-        let same = next.iter().zip(&matched).all(|(a, b)| a.pnr == b.pnr && a.x == b.x && a.y == b.y);
+        let same = next
+            .iter()
+            .zip(&matched)
+            .all(|(a, b)| a.pnr == b.pnr && a.x == b.x && a.y == b.y);
         matched = next;
         if same || rounds >= opts.max_rounds {
             break;
@@ -338,14 +365,19 @@ pub fn calibrate_plate_robust(
             needed: opts.min_points,
         });
     }
-    let polished: Vec<usize> = (0..fix.len()).filter(|&i| matched[i].pnr == i as i32).collect();
+    let polished: Vec<usize> = (0..fix.len())
+        .filter(|&i| matched[i].pnr == i as i32)
+        .collect();
     let mut orient = orient(&cal, cpar, fix, &matched, flags)?;
     if let Some(k) = opts.final_reject_k {
         for _ in 0..opts.max_rounds {
             let res = residual_lengths(&orient.cal, cpar, fix, &matched);
-            let sigma =
-                (1.4826 * median(res.iter().map(|r| r.1).collect())).max(opts.min_sigma_px);
-            let out: Vec<usize> = res.iter().filter(|r| r.1 > k * sigma).map(|r| r.0).collect();
+            let sigma = (1.4826 * median(res.iter().map(|r| r.1).collect())).max(opts.min_sigma_px);
+            let out: Vec<usize> = res
+                .iter()
+                .filter(|r| r.1 > k * sigma)
+                .map(|r| r.0)
+                .collect();
             if out.is_empty() {
                 break;
             }
