@@ -2,8 +2,11 @@
 //!
 //! All I/O of the library lives here; algorithms never touch the filesystem.
 
+pub mod atomic;
 pub mod calblock;
 pub mod experiment;
 pub mod ori;
 pub mod par;
+pub mod results;
+pub mod targets;
 pub mod tokens;
