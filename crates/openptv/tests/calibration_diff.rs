@@ -9,10 +9,10 @@ use openptv::calibration::{orient, raw_orient, sortgrid, CalibError, PT_UNUSED};
 use openptv::camera::Calibration;
 use openptv::formats::calblock::{
     man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_calblock, read_sortgrid_par,
-    read_targets,
 };
 use openptv::formats::ori::read_calibration;
 use openptv::formats::par::read_control_par;
+use openptv::formats::targets::read_targets;
 use openptv::params::{ControlParams, OrientParams};
 use openptv::vec3::Vec3;
 

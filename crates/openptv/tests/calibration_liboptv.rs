@@ -11,10 +11,11 @@ use openptv::calibration::{
 };
 use openptv::camera::Calibration;
 use openptv::formats::calblock::{
-    man_ori_fix, parse_man_ori_par, read_calblock, read_sortgrid_par, read_targets,
+    man_ori_fix, parse_man_ori_par, read_calblock, read_sortgrid_par,
 };
 use openptv::formats::ori::read_calibration;
 use openptv::formats::par::{read_control_par, read_orient_par};
+use openptv::formats::targets::read_targets;
 use openptv::params::ControlParams;
 use openptv::projection::point_to_pixel;
 use openptv::target::Target;

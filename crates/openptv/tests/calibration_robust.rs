@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 
 use openptv::calibration::{calibrate_plate_robust, RobustOptions};
 use openptv::camera::Calibration;
-use openptv::formats::calblock::{read_calblock, read_sortgrid_par, read_targets};
+use openptv::formats::calblock::{read_calblock, read_sortgrid_par};
 use openptv::formats::ori::read_calibration;
 use openptv::formats::par::read_control_par;
+use openptv::formats::targets::read_targets;
 use openptv::params::OrientParams;
 
 /// Required recovery of the camera position, mm (issue 7).

@@ -1,15 +1,14 @@
 //! Calibration input files and calibration output: the calibration body ("calblock",
 //! spec section 4.3), `cal_ori.par`, `man_ori.par`, `man_ori.dat`, `sortgrid.par`
-//! (sections 2.6-2.10), `_targets` detections (4.4), and writing `.ori`/`.addpar`
+//! (sections 2.6-2.10), and writing `.ori`/`.addpar`
 //! (4.1, 4.2) atomically with a backup of the previous files.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use super::atomic::write_atomic_with_backup;
 use super::tokens::{read_text, Tokens};
 use crate::camera::{AddedPar, Calibration};
 use crate::error::{Error, Result};
-use crate::target::Target;
 use crate::vec3::Vec3;
 
 /// One point of the calibration body.
@@ -213,32 +212,6 @@ pub fn read_sortgrid_par(path: &Path) -> Result<f64> {
     Ok(r as f64)
 }
 
-/// Parses a `_targets` file: a count, then `pnr x y n nx ny sumg tnr` per target.
-pub fn parse_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
-    let mut t = Tokens::new(path, text);
-    let n = t.next_usize("number of targets")?;
-    let mut out = Vec::with_capacity(n.min(1 << 20));
-    for k in 0..n {
-        let what = |f: &str| format!("{f} of target {k}");
-        out.push(Target {
-            pnr: t.next_i32(&what("pnr"))?,
-            x: t.next_f64(&what("x (pixels)"))?,
-            y: t.next_f64(&what("y (pixels)"))?,
-            n: t.next_i32(&what("n (pixel count)"))?,
-            nx: t.next_i32(&what("nx"))?,
-            ny: t.next_i32(&what("ny"))?,
-            sumg: t.next_i32(&what("sumg"))?,
-            tnr: t.next_i32(&what("tnr"))?,
-        });
-    }
-    Ok(out)
-}
-
-/// Reads a `_targets` file.
-pub fn read_targets(path: &Path) -> Result<Vec<Target>> {
-    parse_targets(path, &read_text(path)?)
-}
-
 /// The `.ori` text exactly as liboptv's `write_ori` formats it.
 pub fn format_ori(cal: &Calibration) -> String {
     let e = &cal.ext;
@@ -268,31 +241,8 @@ pub fn format_addpar(a: &AddedPar) -> String {
     )
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, synced, then
-/// renamed over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let res = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    res.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
-}
-
-/// The backup name of `path`: `path` + `.bck` (PyPTV's convention).
+/// The backup name of `path`: `path` + `.bck` (PyPTV's convention, as
+/// [`super::atomic::write_atomic_with_backup`] makes it).
 pub fn backup_path(path: &Path) -> PathBuf {
     let mut s = path.as_os_str().to_owned();
     s.push(".bck");
@@ -302,17 +252,13 @@ pub fn backup_path(path: &Path) -> PathBuf {
 /// Writes a calibration's `.ori` and `.addpar`. Existing files are first copied to their
 /// [`backup_path`]; each file is written atomically. Returns the backups made.
 pub fn write_calibration(cal: &Calibration, ori: &Path, addpar: &Path) -> Result<Vec<PathBuf>> {
-    let mut backups = Vec::new();
-    for p in [ori, addpar] {
-        if p.exists() {
-            let b = backup_path(p);
-            let old = std::fs::read(p).map_err(|e| Error::io(p, e))?;
-            write_atomic(&b, &old)?;
-            backups.push(b);
-        }
-    }
-    write_atomic(ori, format_ori(cal).as_bytes())?;
-    write_atomic(addpar, format_addpar(&cal.added).as_bytes())?;
+    let backups = [ori, addpar]
+        .iter()
+        .filter(|p| p.exists())
+        .map(|p| backup_path(p))
+        .collect();
+    write_atomic_with_backup(ori, format_ori(cal).as_bytes())?;
+    write_atomic_with_backup(addpar, format_addpar(&cal.added).as_bytes())?;
     Ok(backups)
 }
 
