@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod calibrate;
 mod info;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
@@ -19,12 +20,15 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Calibrate cameras from a target plate (liboptv's sortgrid + orient, or --robust).
+    Calibrate(calibrate::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -213,6 +213,8 @@ pub fn orient(
 /// a point get its weight). `None`, or all weights 1, is exactly liboptv's `orient`; the
 /// robust pipeline uses this for iteratively reweighted least squares. A weight of 0
 /// removes the point from the fit (it still counts as used).
+// Indexed loops mirror liboptv's component-wise updates (their order matters for equality).
+#[allow(clippy::needless_range_loop)]
 pub fn orient_weighted(
     cal_in: &Calibration,
     cpar: &ControlParams,

@@ -23,8 +23,9 @@ pub struct PlateResult {
     /// `PT_UNUSED` otherwise), the input of the final [`orient`].
     pub matched: Vec<Target>,
     /// Calibration points matched by the final sortgrid but rejected as outliers (robust
-    /// mode with [`RobustOptions::final_reject_k`] only).
-    pub rejected: Vec<usize>,
+    /// mode with [`RobustOptions::final_reject_k`] only): point index and the rejected
+    /// detection's position (pixels).
+    pub rejected: Vec<(usize, f64, f64)>,
     /// Matching rounds performed (1 for the liboptv pipeline).
     pub rounds: usize,
 }
@@ -365,8 +366,9 @@ pub fn calibrate_plate_robust(
             needed: opts.min_points,
         });
     }
-    let polished: Vec<usize> = (0..fix.len())
+    let polished: Vec<(usize, f64, f64)> = (0..fix.len())
         .filter(|&i| matched[i].pnr == i as i32)
+        .map(|i| (i, matched[i].x, matched[i].y))
         .collect();
     let mut orient = orient(&cal, cpar, fix, &matched, flags)?;
     if let Some(k) = opts.final_reject_k {
@@ -395,7 +397,7 @@ pub fn calibrate_plate_robust(
     }
     let rejected = polished
         .into_iter()
-        .filter(|&i| matched[i].pnr != i as i32)
+        .filter(|&(i, _, _)| matched[i].pnr != i as i32)
         .collect();
     Ok(PlateResult {
         orient,

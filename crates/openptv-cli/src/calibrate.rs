@@ -1,0 +1,270 @@
+//! `openptv calibrate EXP_DIR [--cam K]`: target-plate calibration of the cameras from the
+//! detections on their calibration images (`cal_ori.par`), the calibration body, and the
+//! current `.ori` (or a raw orientation from `man_ori.par`/`man_ori.dat`); writes the
+//! `.ori`/`.addpar` (old ones kept as `.bck`), reports RMS residuals and standard errors,
+//! and writes a residual-vector SVG per camera. Nothing is written unless every selected
+//! camera calibrates.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use openptv::calibration::plate::rms;
+use openptv::calibration::report::residual_svg;
+use openptv::calibration::{
+    calibrate_plate, calibrate_plate_robust, raw_orient, PlateResult, RobustOptions,
+};
+use openptv::camera::Calibration;
+use openptv::formats::calblock::{
+    man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
+    read_sortgrid_par, write_calibration,
+};
+use openptv::formats::ori::read_calibration;
+use openptv::formats::par::{read_control_par, read_orient_par};
+use openptv::formats::targets::read_targets;
+use openptv::formats::tokens::read_text;
+use openptv::params::OrientParams;
+
+/// How the start orientation is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Init {
+    /// The current `.ori`/`.addpar` files.
+    Ori,
+    /// liboptv's raw orientation from the 4 points of `man_ori.par` clicked at the pixel
+    /// positions of `man_ori.dat`, starting from the current `.ori`.
+    Man,
+}
+
+/// Arguments of `openptv calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Experiment folder (holds `parameters/`, `cal/`).
+    pub exp_dir: PathBuf,
+    /// Calibrate only camera K (1-based); default all.
+    #[arg(long, value_name = "K")]
+    pub cam: Option<usize>,
+    /// Parameter folder (default EXP_DIR/parameters).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Start orientation.
+    #[arg(long, value_enum, default_value_t = Init::Ori)]
+    pub init: Init,
+    /// Robust mode: image-shift vote, mutual matching, Huber-weighted fit with outlier
+    /// rejection, iterated with the refined orientation, then liboptv's sortgrid + orient.
+    /// Recovers from starts a few mm / ~0.01 rad off, where liboptv mismatches points.
+    #[arg(long)]
+    pub robust: bool,
+    /// With --robust: after the final fit drop points beyond K robust standard deviations
+    /// and refit (default: keep liboptv's final step unchanged).
+    #[arg(long, value_name = "K", requires = "robust")]
+    pub reject_outliers: Option<f64>,
+    /// Magnification of the residual vectors in the SVG plots.
+    #[arg(long, default_value_t = 20.0)]
+    pub plot_scale: f64,
+    /// Compute and report only; write no files.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// Detections on a calibration image: the liboptv/PyPTV `<image>_targets` file.
+fn detections(exp: &Path, img: &str) -> anyhow::Result<Vec<openptv::target::Target>> {
+    let p = exp.join(format!("{img}_targets"));
+    if !p.exists() {
+        bail!(
+            "{}: no detections for calibration image {img} (write them with `openptv detect` \
+             using detect_plate.par, or with PyPTV's calibration window)",
+            p.display()
+        );
+    }
+    Ok(read_targets(&p)?)
+}
+
+fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
+    let p = params.join(name);
+    if p.exists() {
+        p
+    } else {
+        exp.join(name)
+    }
+}
+
+const NAMES: [(&str, &str); 16] = [
+    ("x0", "mm"),
+    ("y0", "mm"),
+    ("z0", "mm"),
+    ("omega", "rad"),
+    ("phi", "rad"),
+    ("kappa", "rad"),
+    ("cc", "mm"),
+    ("xh", "mm"),
+    ("yh", "mm"),
+    ("k1", ""),
+    ("k2", ""),
+    ("k3", ""),
+    ("p1", ""),
+    ("p2", ""),
+    ("scx", ""),
+    ("she", "rad"),
+];
+
+fn values(c: &Calibration) -> [f64; 16] {
+    let (e, a) = (&c.ext, &c.added);
+    [
+        e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa, c.int.cc, c.int.xh, c.int.yh, a.k1, a.k2, a.k3,
+        a.p1, a.p2, a.scx, a.she,
+    ]
+}
+
+fn free(f: &OrientParams) -> [bool; 16] {
+    [
+        true, true, true, true, true, true, f.ccflag, f.xhflag, f.yhflag, f.k1flag, f.k2flag,
+        f.k3flag, f.p1flag, f.p2flag, f.scxflag, f.sheflag,
+    ]
+}
+
+/// Runs `openptv calibrate`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let exp = &args.exp_dir;
+    let params = args
+        .params
+        .clone()
+        .unwrap_or_else(|| exp.join("parameters"));
+    let cpar = read_control_par(&params.join("ptv.par"))?;
+    let n = cpar.num_cams;
+    let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;
+    let flags = read_orient_par(&params.join("orient.par"))?;
+    let eps = read_sortgrid_par(&params.join("sortgrid.par"))?;
+    let body = read_calblock(&exp.join(&calori.fixp_name))?;
+    let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
+    let cams: Vec<usize> = match args.cam {
+        Some(k) if (1..=n).contains(&k) => vec![k - 1],
+        Some(k) => bail!("--cam {k}: the experiment has cameras 1..{n}"),
+        None => (0..n).collect(),
+    };
+    let man = if args.init == Init::Man {
+        let pp = man_ori_file(exp, &params, "man_ori.par");
+        let dp = man_ori_file(exp, &params, "man_ori.dat");
+        Some((
+            parse_man_ori_par(&pp, &read_text(&pp)?, n)?,
+            parse_man_ori_dat(&dp, &read_text(&dp)?, n)?,
+        ))
+    } else {
+        None
+    };
+
+    let mut done: Vec<(usize, PlateResult, Calibration)> = Vec::new();
+    let mut failures = Vec::new();
+    for &cam in &cams {
+        let ori = exp.join(&calori.ori_names[cam]);
+        let add = exp.join(calori.addpar_name(cam));
+        let res = (|| -> anyhow::Result<(PlateResult, Calibration)> {
+            let old = read_calibration(&ori, Some(&add))?;
+            let mut start = old;
+            if let Some((rows, clicks)) = &man {
+                let fix4 = man_ori_fix(&body, &rows[cam])?;
+                let r = raw_orient(&start, &cpar, &fix4, &clicks[cam])
+                    .context("raw orientation from man_ori.par/man_ori.dat")?;
+                if !r.converged {
+                    bail!("raw orientation from man_ori.par/man_ori.dat did not converge in {} iterations", r.iterations);
+                }
+                start = r.cal;
+            }
+            let det = detections(exp, &calori.img_names[cam])?;
+            let r = if args.robust {
+                let opts = RobustOptions {
+                    eps,
+                    final_reject_k: args.reject_outliers,
+                    ..RobustOptions::default()
+                };
+                calibrate_plate_robust(&start, &cpar, &fix, &det, &flags, &opts)?
+            } else {
+                calibrate_plate(&start, &cpar, &fix, &det, eps, &flags)?
+            };
+            Ok((r, old))
+        })();
+        match res {
+            Ok((r, old)) => done.push((cam, r, old)),
+            Err(e) => failures.push(format!("cam{}: {e:#}", cam + 1)),
+        }
+    }
+
+    for (cam, r, old) in &done {
+        let c = &r.orient.cal;
+        let px = r.pixel_residuals(&cpar, &fix);
+        println!(
+            "cam{}: {} points used{}, RMS residual {:.3} px, sigma0 {:.3} px, {} iterations{}",
+            cam + 1,
+            r.orient.used.len(),
+            if r.rejected.is_empty() {
+                String::new()
+            } else {
+                format!(" ({} rejected as outliers)", r.rejected.len())
+            },
+            rms(&px),
+            r.orient.sigma0() / cpar.pix_x,
+            r.orient.iterations,
+            if args.robust {
+                format!(", {} matching rounds", r.rounds)
+            } else {
+                String::new()
+            }
+        );
+        let (v, v0, fr) = (values(c), values(old), free(&flags));
+        for i in 0..16 {
+            if fr[i] {
+                let (name, unit) = NAMES[i];
+                println!(
+                    "  {name:>5} = {:>14.8} +/- {:.2e} {unit:<3} (change {:+.3e})",
+                    v[i],
+                    r.orient.sigmabeta[i],
+                    v[i] - v0[i]
+                );
+            }
+        }
+    }
+    if !failures.is_empty() {
+        bail!(
+            "calibration failed, no .ori/.addpar written:\n  {}",
+            failures.join("\n  ")
+        );
+    }
+    if args.dry_run {
+        return Ok(());
+    }
+    for (cam, r, _) in &done {
+        let ori = exp.join(&calori.ori_names[*cam]);
+        let add = exp.join(calori.addpar_name(*cam));
+        let backups = write_calibration(&r.orient.cal, &ori, &add)?;
+        let svg_name = match calori.ori_names[*cam].strip_suffix(".ori") {
+            Some(stem) => format!("{stem}.residuals.svg"),
+            None => format!("{}.residuals.svg", calori.ori_names[*cam]),
+        };
+        let svg = exp.join(svg_name);
+        let rejected: Vec<(f64, f64)> = r.rejected.iter().map(|&(_, x, y)| (x, y)).collect();
+        let text = residual_svg(
+            cpar.imx,
+            cpar.imy,
+            &format!("cam{}", cam + 1),
+            &r.pixel_residuals(&cpar, &fix),
+            &rejected,
+            args.plot_scale,
+        );
+        openptv::formats::atomic::write_atomic(&svg, text.as_bytes())?;
+        println!(
+            "cam{}: wrote {}, {} (backups: {}), plot {}",
+            cam + 1,
+            ori.display(),
+            add.display(),
+            if backups.is_empty() {
+                "none".to_string()
+            } else {
+                backups
+                    .iter()
+                    .map(|b| b.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
+            svg.display()
+        );
+    }
+    Ok(())
+}
