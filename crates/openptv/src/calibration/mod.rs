@@ -7,14 +7,18 @@
 //! adjustment in metric sensor mm (converted to pixels by the reports).
 //! Everything here is pure computation over in-memory data.
 
+pub mod dumbbell;
 pub mod lsq;
+pub mod multi;
 pub mod orient;
 pub mod plate;
 pub mod raw_orient;
 pub mod report;
 pub mod sortgrid;
 
-pub use orient::{orient, orient_weighted, OrientResult};
+pub use dumbbell::{calibrate_dumbbell, DumbbellFrame, DumbbellOptions, DumbbellResult};
+pub use multi::{calibrate_multi_plane, shake, MultiPlaneResult, Plane, ShakeResult};
+pub use orient::{orient, orient_with, OrientOptions, OrientResult};
 pub use plate::{calibrate_plate, calibrate_plate_robust, PlateResult, RobustOptions};
 pub use raw_orient::{raw_orient, RawOrient};
 pub use sortgrid::{nearest_neighbour_pix, sortgrid};

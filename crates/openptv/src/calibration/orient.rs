@@ -206,23 +206,44 @@ pub fn orient(
     pix: &[Target],
     flags: &OrientParams,
 ) -> Result<OrientResult, CalibError> {
-    orient_weighted(cal_in, cpar, fix, pix, flags, None)
+    orient_with(cal_in, cpar, fix, pix, flags, &OrientOptions::default())
 }
 
-/// [`orient`] with a weight per calibration point (indexed like `fix`; both coordinates of
-/// a point get its weight). `None`, or all weights 1, is exactly liboptv's `orient`; the
-/// robust pipeline uses this for iteratively reweighted least squares. A weight of 0
-/// removes the point from the fit (it still counts as used).
+/// Extensions of [`orient`]; the default is exactly liboptv's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientOptions<'a> {
+    /// A weight per calibration point (indexed like `fix`; both coordinates get it), for
+    /// iteratively reweighted least squares. `None` = all 1 (liboptv). A weight of 0 removes
+    /// the point from the fit (it still counts as used).
+    pub weights: Option<&'a [f64]>,
+    /// Weight of the identity pseudo-observation that ties each *free* interior/distortion
+    /// parameter to its start value. liboptv uses 1 (per mm^2 of image residual), a strong
+    /// pull that keeps e.g. a freed `cc` near its start (its own test: cc started 5 mm off
+    /// ends 7e-4 mm from the start). 0 lets the data alone determine the free parameters.
+    pub free_prior_weight: f64,
+}
+
+impl Default for OrientOptions<'_> {
+    fn default() -> Self {
+        OrientOptions {
+            weights: None,
+            free_prior_weight: 1.0,
+        }
+    }
+}
+
+/// [`orient`] with [`OrientOptions`].
 // Indexed loops mirror liboptv's component-wise updates (their order matters for equality).
 #[allow(clippy::needless_range_loop)]
-pub fn orient_weighted(
+pub fn orient_with(
     cal_in: &Calibration,
     cpar: &ControlParams,
     fix: &[Vec3],
     pix: &[Target],
     flags: &OrientParams,
-    weights: Option<&[f64]>,
+    opts: &OrientOptions<'_>,
 ) -> Result<OrientResult, CalibError> {
+    let weights = opts.weights;
     let mut cal = *cal_in;
     let free = flags_of(flags);
     let numbers = if flags.interfflag { 18 } else { 16 };
@@ -338,7 +359,11 @@ pub fn orient_weighted(
         for k in 0..IDT {
             x[(n_pts + k) * NPAR + 6 + k] = 1.0;
             y[n_pts + k] = ident[k] - cur[k];
-            p[n_pts + k] = if free[k] { 1.0 } else { POS_INF };
+            p[n_pts + k] = if free[k] {
+                opts.free_prior_weight
+            } else {
+                POS_INF
+            };
         }
         let mut xh = vec![0.0; n_obs * NPAR];
         let mut yh = vec![0.0; n_obs];

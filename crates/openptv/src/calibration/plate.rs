@@ -5,7 +5,7 @@
 //!
 //! Inputs: calibration body points (world mm), detections (pixels), a start calibration.
 
-use super::orient::{orient, orient_weighted, OrientResult};
+use super::orient::{orient, orient_with, OrientOptions, OrientResult};
 use super::sortgrid::{sortgrid, unused_target};
 use super::CalibError;
 use crate::camera::Calibration;
@@ -326,7 +326,17 @@ pub fn calibrate_plate_robust(
         // IRLS with Huber weights on the residual length (pixels).
         let mut w = vec![1.0; fix.len()];
         for _ in 0..4 {
-            let r = orient_weighted(&cal, cpar, fix, &matched, &ext_only, Some(&w))?;
+            let r = orient_with(
+                &cal,
+                cpar,
+                fix,
+                &matched,
+                &ext_only,
+                &OrientOptions {
+                    weights: Some(&w),
+                    ..OrientOptions::default()
+                },
+            )?;
             cal = r.cal;
             let res = residual_lengths(&cal, cpar, fix, &matched);
             let sigma = (1.4826 * median(res.iter().map(|r| r.1).collect())).max(opts.min_sigma_px);
