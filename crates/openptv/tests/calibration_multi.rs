@@ -3,6 +3,8 @@
 //! through the tank window) starting from a perturbed one. Issue 7's targets: positions
 //! within 0.1 mm, angles within 1e-4 rad.
 
+#![allow(clippy::needless_range_loop)]
+
 use std::path::{Path, PathBuf};
 
 use openptv::calibration::{
@@ -197,7 +199,10 @@ fn dumbbell_recovers_cameras() {
             rng.range(-15.0, 15.0),
             rng.range(-15.0, 15.0),
         ];
-        let (th, ph) = (rng.range(0.0, std::f64::consts::PI), rng.range(0.0, 6.283));
+        let (th, ph) = (
+            rng.range(0.0, std::f64::consts::PI),
+            rng.range(0.0, std::f64::consts::TAU),
+        );
         let d = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
         let a = [c[0] + 12.5 * d[0], c[1] + 12.5 * d[1], c[2] + 12.5 * d[2]];
         let b = [c[0] - 12.5 * d[0], c[1] - 12.5 * d[1], c[2] - 12.5 * d[2]];
