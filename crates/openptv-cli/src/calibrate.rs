@@ -11,7 +11,7 @@ use anyhow::{bail, Context};
 use openptv::calibration::plate::rms;
 use openptv::calibration::report::residual_svg;
 use openptv::calibration::{
-    calibrate_plate, calibrate_plate_robust, raw_orient, PlateResult, RobustOptions,
+    calibrate_plate, calibrate_plate_robust, raw_orient, OrientOptions, PlateResult, RobustOptions,
 };
 use openptv::camera::Calibration;
 use openptv::formats::calblock::{
@@ -57,6 +57,11 @@ pub struct Args {
     /// and refit (default: keep liboptv's final step unchanged).
     #[arg(long, value_name = "K", requires = "robust")]
     pub reject_outliers: Option<f64>,
+    /// Weight of the pseudo-observation tying each parameter freed in orient.par to its
+    /// start value. 1 is liboptv's (a strong pull: a freed cc hardly moves); 0 lets the
+    /// points alone determine the freed parameters.
+    #[arg(long, value_name = "W", default_value_t = 1.0)]
+    pub free_prior_weight: f64,
     /// Magnification of the residual vectors in the SVG plots.
     #[arg(long, default_value_t = 20.0)]
     pub plot_scale: f64,
@@ -173,11 +178,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let opts = RobustOptions {
                     eps,
                     final_reject_k: args.reject_outliers,
+                    free_prior_weight: args.free_prior_weight,
                     ..RobustOptions::default()
                 };
                 calibrate_plate_robust(&start, &cpar, &fix, &det, &flags, &opts)?
             } else {
-                calibrate_plate(&start, &cpar, &fix, &det, eps, &flags)?
+                let o = OrientOptions {
+                    free_prior_weight: args.free_prior_weight,
+                    ..OrientOptions::default()
+                };
+                calibrate_plate(&start, &cpar, &fix, &det, eps, &flags, &o)?
             };
             Ok((r, old))
         })();

@@ -5,7 +5,7 @@
 //!
 //! Inputs: calibration body points (world mm), detections (pixels), a start calibration.
 
-use super::orient::{orient, orient_with, OrientOptions, OrientResult};
+use super::orient::{orient_with, OrientOptions, OrientResult};
 use super::sortgrid::{sortgrid, unused_target};
 use super::CalibError;
 use crate::camera::Calibration;
@@ -76,7 +76,7 @@ pub fn rms(res: &[PixelResidual]) -> f64 {
 
 /// liboptv's (PyPTV's) target-plate step: `sortgrid` with radius `eps` pixels around the
 /// projections by `start`, then `orient` with `flags`. Equals optv's
-/// `match_detection_to_ref` + `full_calibration`.
+/// `match_detection_to_ref` + `full_calibration` with the default `opts`.
 pub fn calibrate_plate(
     start: &Calibration,
     cpar: &ControlParams,
@@ -84,9 +84,10 @@ pub fn calibrate_plate(
     detections: &[Target],
     eps: f64,
     flags: &OrientParams,
+    opts: &OrientOptions<'_>,
 ) -> Result<PlateResult, CalibError> {
     let matched = sortgrid(start, cpar, fix, detections, eps);
-    let orient = orient(start, cpar, fix, &matched, flags)?;
+    let orient = orient_with(start, cpar, fix, &matched, flags, opts)?;
     Ok(PlateResult {
         orient,
         matched,
@@ -117,6 +118,8 @@ pub struct RobustOptions {
     /// this many robust standard deviations are dropped and the fit repeated. `None` keeps
     /// liboptv's final step unchanged (sortgrid + orient from the recovered orientation).
     pub final_reject_k: Option<f64>,
+    /// [`OrientOptions::free_prior_weight`] of the final fits (1 = liboptv).
+    pub free_prior_weight: f64,
 }
 
 impl Default for RobustOptions {
@@ -130,6 +133,7 @@ impl Default for RobustOptions {
             max_rounds: 10,
             min_points: 6,
             final_reject_k: None,
+            free_prior_weight: 1.0,
         }
     }
 }
@@ -380,7 +384,11 @@ pub fn calibrate_plate_robust(
         .filter(|&i| matched[i].pnr == i as i32)
         .map(|i| (i, matched[i].x, matched[i].y))
         .collect();
-    let mut orient = orient(&cal, cpar, fix, &matched, flags)?;
+    let final_opts = OrientOptions {
+        free_prior_weight: opts.free_prior_weight,
+        ..OrientOptions::default()
+    };
+    let mut orient = orient_with(&cal, cpar, fix, &matched, flags, &final_opts)?;
     if let Some(k) = opts.final_reject_k {
         for _ in 0..opts.max_rounds {
             let res = residual_lengths(&orient.cal, cpar, fix, &matched);
@@ -402,7 +410,7 @@ pub fn calibrate_plate_robust(
                     needed: opts.min_points,
                 });
             }
-            orient = super::orient::orient(&orient.cal, cpar, fix, &matched, flags)?;
+            orient = orient_with(&orient.cal, cpar, fix, &matched, flags, &final_opts)?;
         }
     }
     let rejected = polished
