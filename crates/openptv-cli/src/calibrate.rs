@@ -16,9 +16,9 @@ use openptv::calibration::{
 use openptv::camera::Calibration;
 use openptv::formats::calblock::{
     man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
-    read_sortgrid_par, write_calibration,
+    read_sortgrid_par,
 };
-use openptv::formats::ori::read_calibration;
+use openptv::formats::ori::{read_calibration, write_calibration};
 use openptv::formats::par::{read_control_par, read_orient_par};
 use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;

@@ -1,13 +1,10 @@
-//! Calibration input files and calibration output: the calibration body ("calblock",
+//! Calibration input files: the calibration body ("calblock",
 //! spec section 4.3), `cal_ori.par`, `man_ori.par`, `man_ori.dat`, `sortgrid.par`
-//! (sections 2.6-2.10), and writing `.ori`/`.addpar`
-//! (4.1, 4.2) atomically with a backup of the previous files.
+//! (sections 2.6-2.10). Writing `.ori`/`.addpar` lives in [`super::ori`].
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use super::atomic::write_atomic_with_backup;
 use super::tokens::{read_text, Tokens};
-use crate::camera::{AddedPar, Calibration};
 use crate::error::{Error, Result};
 use crate::vec3::Vec3;
 
@@ -212,84 +209,9 @@ pub fn read_sortgrid_par(path: &Path) -> Result<f64> {
     Ok(r as f64)
 }
 
-/// The `.ori` text exactly as liboptv's `write_ori` formats it.
-pub fn format_ori(cal: &Calibration) -> String {
-    let e = &cal.ext;
-    let mut s = format!(
-        "{:11.8} {:11.8} {:11.8}\n    {:10.8}  {:10.8}  {:10.8}\n\n",
-        e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa
-    );
-    for row in &e.dm {
-        s += &format!("    {:10.7} {:10.7} {:10.7}\n", row[0], row[1], row[2]);
-    }
-    s += &format!(
-        "\n    {:8.4} {:8.4}\n    {:8.4}\n",
-        cal.int.xh, cal.int.yh, cal.int.cc
-    );
-    s += &format!(
-        "\n    {:20.15} {:20.15}  {:20.15}\n",
-        cal.glass[0], cal.glass[1], cal.glass[2]
-    );
-    s
-}
-
-/// The `.addpar` text as liboptv writes it (7 values `%.8f`, no trailing newline).
-pub fn format_addpar(a: &AddedPar) -> String {
-    format!(
-        "{:.8} {:.8} {:.8} {:.8} {:.8} {:.8} {:.8}",
-        a.k1, a.k2, a.k3, a.p1, a.p2, a.scx, a.she
-    )
-}
-
-/// The backup name of `path`: `path` + `.bck` (PyPTV's convention, as
-/// [`super::atomic::write_atomic_with_backup`] makes it).
-pub fn backup_path(path: &Path) -> PathBuf {
-    let mut s = path.as_os_str().to_owned();
-    s.push(".bck");
-    PathBuf::from(s)
-}
-
-/// Writes a calibration's `.ori` and `.addpar`. Existing files are first copied to their
-/// [`backup_path`]; each file is written atomically. Returns the backups made.
-pub fn write_calibration(cal: &Calibration, ori: &Path, addpar: &Path) -> Result<Vec<PathBuf>> {
-    let backups = [ori, addpar]
-        .iter()
-        .filter(|p| p.exists())
-        .map(|p| backup_path(p))
-        .collect();
-    write_atomic_with_backup(ori, format_ori(cal).as_bytes())?;
-    write_atomic_with_backup(addpar, format_addpar(&cal.added).as_bytes())?;
-    Ok(backups)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::{Exterior, Interior};
-    use crate::formats::ori::{parse_addpar, parse_ori};
-
-    /// The example of spec section 4.1 (py_bind/test/testing_fodder/calibration/cam1.tif.ori),
-    /// byte for byte as liboptv writes it.
-    const ORI_EXAMPLE: &str = "105.26320000 102.74580000 403.88220000\n    -0.23832910  0.24428100  0.05525770\n\n     0.9688305 -0.0535899  0.2418587\n    -0.0033422  0.9734041  0.2290704\n    -0.2477021 -0.2227388  0.9428845\n\n     -2.4742   3.2567\n    100.0000\n\n       0.000100000000000    0.000010000000000   150.000000000000000\n";
-
-    #[test]
-    fn ori_round_trip_is_byte_exact() {
-        let (ext, int, glass) = parse_ori(Path::new("cam1.tif.ori"), ORI_EXAMPLE).unwrap();
-        let cal = Calibration::new(ext, int, glass, AddedPar::default()).unwrap();
-        assert_eq!(format_ori(&cal), ORI_EXAMPLE);
-        let a = AddedPar {
-            k1: 1e-3,
-            scx: 1.0016,
-            she: -0.0008,
-            ..AddedPar::default()
-        };
-        let t = format_addpar(&a);
-        assert_eq!(
-            t,
-            "0.00100000 0.00000000 0.00000000 0.00000000 0.00000000 1.00160000 -0.00080000"
-        );
-        assert_eq!(parse_addpar(Path::new("a"), &t).unwrap(), a);
-    }
 
     #[test]
     fn calblock_errors_name_line() {
@@ -324,30 +246,5 @@ mod tests {
         assert!(e
             .to_string()
             .starts_with("m:2: expected row number of manual point 4"));
-    }
-
-    #[test]
-    fn atomic_write_with_backup() {
-        let d = tempfile::tempdir().unwrap();
-        let ori = d.path().join("cam1.tif.ori");
-        let add = d.path().join("cam1.tif.addpar");
-        std::fs::write(&ori, "old").unwrap();
-        let cal = Calibration::new(
-            Exterior::new([1.0, 2.0, 3.0], 0.1, 0.2, 0.3),
-            Interior {
-                xh: 0.0,
-                yh: 0.0,
-                cc: 50.0,
-            },
-            [0.0, 0.0, 10.0],
-            AddedPar::default(),
-        )
-        .unwrap();
-        let b = write_calibration(&cal, &ori, &add).unwrap();
-        assert_eq!(b, vec![backup_path(&ori)]);
-        assert_eq!(std::fs::read_to_string(backup_path(&ori)).unwrap(), "old");
-        let (ext, _, _) = parse_ori(&ori, &std::fs::read_to_string(&ori).unwrap()).unwrap();
-        assert_eq!(ext.x0, 1.0);
-        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 3);
     }
 }

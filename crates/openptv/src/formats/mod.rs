@@ -10,3 +10,5 @@ pub mod par;
 pub mod results;
 pub mod targets;
 pub mod tokens;
+
+pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
