@@ -1,5 +1,6 @@
 //! `openptv calibrate EXP_DIR [--cam K]`: target-plate calibration of the cameras from the
-//! detections on their calibration images (`cal_ori.par`), the calibration body, and the
+//! targets detected on their calibration images (`cal_ori.par`, `detect_plate.par`; or the
+//! `<image>_targets` files with `--use-targets`), the calibration body, and the
 //! current `.ori` (or a raw orientation from `man_ori.par`/`man_ori.dat`); writes the
 //! `.ori`/`.addpar` (old ones kept as `.bck`), reports RMS residuals and standard errors,
 //! and writes a residual-vector SVG per camera. Nothing is written unless every selected
@@ -18,11 +19,14 @@ use openptv::formats::calblock::{
     man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
     read_sortgrid_par,
 };
+use openptv::formats::image::read_image_sized;
 use openptv::formats::ori::{read_calibration, write_calibration};
-use openptv::formats::par::{read_control_par, read_orient_par};
+use openptv::formats::par::{read_control_par, read_orient_par, read_target_par};
 use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;
-use openptv::params::OrientParams;
+use openptv::params::{ControlParams, OrientParams, TargetParams};
+use openptv::pipeline::detect::{detect_in_image, DetectOptions};
+use openptv::target::Target;
 
 /// How the start orientation is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -65,22 +69,43 @@ pub struct Args {
     /// Magnification of the residual vectors in the SVG plots.
     #[arg(long, default_value_t = 20.0)]
     pub plot_scale: f64,
+    /// Read the detections from `<calibration image>_targets` files instead of detecting
+    /// them on the images.
+    #[arg(long)]
+    pub use_targets: bool,
     /// Compute and report only; write no files.
     #[arg(long)]
     pub dry_run: bool,
 }
 
-/// Detections on a calibration image: the liboptv/PyPTV `<image>_targets` file.
-fn detections(exp: &Path, img: &str) -> anyhow::Result<Vec<openptv::target::Target>> {
-    let p = exp.join(format!("{img}_targets"));
-    if !p.exists() {
-        bail!(
-            "{}: no detections for calibration image {img} (write them with `openptv detect` \
-             using detect_plate.par, or with PyPTV's calibration window)",
-            p.display()
-        );
+/// Detections on calibration image `img` of camera `cam`: the `<image>_targets` file with
+/// `use_targets`, else PyPTV's detection (highpass when ptv.par's hp_flag, then targ_rec
+/// with detect_plate.par) on the image.
+fn detections(
+    exp: &Path,
+    img: &str,
+    cam: usize,
+    cpar: &ControlParams,
+    tpar: &TargetParams,
+    use_targets: bool,
+) -> anyhow::Result<Vec<Target>> {
+    if use_targets {
+        let p = exp.join(format!("{img}_targets"));
+        if !p.exists() {
+            bail!(
+                "{}: no detections for calibration image {img} (drop --use-targets to detect \
+                 on the image with detect_plate.par)",
+                p.display()
+            );
+        }
+        return Ok(read_targets(&p)?);
     }
-    Ok(read_targets(&p)?)
+    let path = exp.join(img);
+    let image = read_image_sized(&path, cpar.imx, cpar.imy)?.into_u8_pyptv();
+    Ok(
+        detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default())
+            .with_context(|| format!("detecting targets on {}", path.display()))?,
+    )
 }
 
 fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
@@ -138,6 +163,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;
     let flags = read_orient_par(&params.join("orient.par"))?;
     let eps = read_sortgrid_par(&params.join("sortgrid.par"))?;
+    let tpar = read_target_par(&params.join("detect_plate.par"))?;
     let body = read_calblock(&exp.join(&calori.fixp_name))?;
     let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
     let cams: Vec<usize> = match args.cam {
@@ -173,7 +199,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 }
                 start = r.cal;
             }
-            let det = detections(exp, &calori.img_names[cam])?;
+            let det = detections(
+                exp,
+                &calori.img_names[cam],
+                cam,
+                &cpar,
+                &tpar,
+                args.use_targets,
+            )?;
             let r = if args.robust {
                 let opts = RobustOptions {
                     eps,

@@ -9,7 +9,7 @@ use anyhow::Context;
 use openptv::formats::experiment::{short_base, Experiment};
 use openptv::formats::targets::{targets_path, write_targets};
 use openptv::image_processing::BackgroundMode;
-use openptv::pipeline::detect::{detect_frames, DetectOptions, Depth};
+use openptv::pipeline::detect::{detect_frames, Depth, DetectOptions};
 use rayon::prelude::*;
 
 /// Arguments of `openptv detect`.
@@ -91,12 +91,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     writes.par_iter().try_for_each(|&(frame, cam, t)| {
         let path = targets_path(&out_root, &bases[cam], frame);
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("creating {}", dir.display()))?;
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         write_targets(&path, t).map_err(anyhow::Error::from)
     })?;
-    let total: usize = frames.iter().flat_map(|f| f.cams.iter().map(Vec::len)).sum();
+    let total: usize = frames
+        .iter()
+        .flat_map(|f| f.cams.iter().map(Vec::len))
+        .sum();
     eprintln!(
         "detect: {} frames x {} cameras, {} targets, {:.3} s; _targets under {}",
         frames.len(),

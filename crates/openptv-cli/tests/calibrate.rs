@@ -82,13 +82,44 @@ fn deviation(a: &[f64; 6], b: &[f64; 6]) -> (f64, f64) {
     (p, r)
 }
 
+/// `openptv calibrate DIR --use-targets EXTRA...` (the liboptv detections of the fixtures).
 fn run(dir: &Path, extra: &[&str]) -> std::process::Output {
+    run_raw(dir, &[&["--use-targets"], extra].concat())
+}
+
+fn run_raw(dir: &Path, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_openptv"))
         .arg("calibrate")
         .arg(dir)
-        .args(extra)
+        .args(args)
         .output()
         .unwrap()
+}
+
+/// Without `--use-targets` the targets are detected on the calibration images (PyPTV's
+/// highpass + targ_rec with detect_plate.par): same landing as liboptv's.
+#[test]
+fn calibrate_with_detection_on_images_equals_liboptv() {
+    let d = experiment();
+    for k in 1..=4 {
+        std::fs::remove_file(d.path().join(format!("cal/cam{k}.tif_targets"))).unwrap();
+    }
+    let out = run_raw(d.path(), &[]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("cam1: 43 points used"), "{stdout}");
+    for k in 1..=4 {
+        let got = ori_ext(&d.path().join(format!("cal/cam{k}.tif.ori")));
+        let (p, r) = deviation(&got, &liboptv_ext(k));
+        assert!(
+            p < SAME_START_POS_MM && r < SAME_START_ANG_RAD,
+            "cam{k}: {p} mm {r} rad"
+        );
+    }
 }
 
 #[test]
@@ -178,7 +209,10 @@ fn failures_leave_old_ori_in_place() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no .ori/.addpar written"), "{err}");
     assert!(err.contains("cam2: too few calibration points"), "{err}");
-    assert!(err.contains("cam3.tif_targets: no detections"), "{err}");
+    assert!(
+        err.contains("cam3.tif_targets: no detections for calibration image"),
+        "{err}"
+    );
     for k in 1..=4 {
         assert_eq!(
             std::fs::read(cal.join(format!("cam{k}.tif.ori"))).unwrap(),

@@ -319,8 +319,13 @@ mod tests {
                 px.push((x, y, 255));
             }
         }
-        let t = targ_rec(&img5(&px), &tpar(250, 5, 10, 12), 0, &TargRecOptions::default())
-            .unwrap();
+        let t = targ_rec(
+            &img5(&px),
+            &tpar(250, 5, 10, 12),
+            0,
+            &TargRecOptions::default(),
+        )
+        .unwrap();
         assert_eq!(t.len(), 1);
         assert_eq!((t[0].n, t[0].nx, t[0].ny, t[0].tnr), (9, 3, 3, -1));
         assert_eq!((t[0].x, t[0].y), (2.5, 2.5));

@@ -253,9 +253,7 @@ pub fn detect_frames(
         .collect();
     let results: Vec<Result<Vec<Target>>> = jobs
         .par_iter()
-        .map(|&(frame, cam)| {
-            detect_one(exp, cam, frame, existing, backgrounds[cam].as_ref(), opts)
-        })
+        .map(|&(frame, cam)| detect_one(exp, cam, frame, existing, backgrounds[cam].as_ref(), opts))
         .collect();
     let mut out = Vec::with_capacity((last - first + 1) as usize);
     let mut it = results.into_iter();
