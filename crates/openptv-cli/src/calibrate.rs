@@ -102,10 +102,8 @@ fn detections(
     }
     let path = exp.join(img);
     let image = read_image_sized(&path, cpar.imx, cpar.imy)?.into_u8_pyptv();
-    Ok(
-        detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default())
-            .with_context(|| format!("detecting targets on {}", path.display()))?,
-    )
+    detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default())
+        .with_context(|| format!("detecting targets on {}", path.display()))
 }
 
 fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
