@@ -41,18 +41,83 @@ fn kv(path: &Path) -> HashMap<String, Vec<f64>> {
         .collect()
 }
 
-/// The perturbation of `tools/calibration_reference.py`.
+/// The perturbation of `tools/calibration_reference.py` (3 mm, 0.01 rad).
 fn perturb(c: &Calibration, cam: usize) -> Calibration {
+    perturb_by(c, cam, 3.0, 0.01)
+}
+
+/// The same sign pattern with other amplitudes (mm, rad).
+fn perturb_by(c: &Calibration, cam: usize, dp: f64, da: f64) -> Calibration {
     let s = if cam % 2 == 0 { 1.0 } else { -1.0 };
     let mut c = *c;
-    c.ext.x0 += 3.0 * s;
-    c.ext.y0 -= 3.0 * s;
-    c.ext.z0 += 3.0 * s;
-    c.ext.omega += 0.01 * s;
-    c.ext.phi -= 0.01 * s;
-    c.ext.kappa += 0.01 * s;
+    c.ext.x0 += dp * s;
+    c.ext.y0 -= dp * s;
+    c.ext.z0 += dp * s;
+    c.ext.omega += da * s;
+    c.ext.phi -= da * s;
+    c.ext.kappa += da * s;
     c.ext.update_rotation();
     c
+}
+
+/// Beyond the target: from 10 mm / 0.03 rad off all four cameras still land on
+/// liboptv's solution from the shipped start; from 20 mm / 0.05 rad cameras 1 and 4 are
+/// reported unreliable instead of being silently wrong.
+#[test]
+fn robust_range_and_unreliable_report() {
+    use openptv::calibration::CalibError;
+    let cpar = read_control_par(&cavity("parameters/ptv.par")).unwrap();
+    let fix: Vec<_> = read_calblock(&cavity("cal/target_on_a_side.txt"))
+        .unwrap()
+        .iter()
+        .map(|p| p.pos)
+        .collect();
+    let opts = RobustOptions {
+        eps: read_sortgrid_par(&cavity("parameters/sortgrid.par")).unwrap(),
+        ..RobustOptions::default()
+    };
+    for cam in 0..4 {
+        let k = cam + 1;
+        let shipped = read_calibration(
+            &cavity(&format!("cal/cam{k}.tif.ori")),
+            Some(&cavity(&format!("cal/cam{k}.tif.addpar"))),
+        )
+        .unwrap();
+        let det = read_targets(&fixture(&format!("cam{k}.tif_targets"))).unwrap();
+        let want = kv(&fixture(&format!("full_cam{k}_ext.txt")))["ext"].clone();
+        let f = OrientParams::default();
+        let r = calibrate_plate_robust(
+            &perturb_by(&shipped, cam, 10.0, 0.03),
+            &cpar,
+            &fix,
+            &det,
+            &f,
+            &opts,
+        )
+        .unwrap();
+        let e = &r.orient.cal.ext;
+        let got = [e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa];
+        let dpos = (0..3).map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
+        let dang = (3..6).map(|i| (got[i] - want[i]).abs()).fold(0.0, f64::max);
+        assert!(
+            dpos < POS_RECOVERY_MM && dang < ANG_RECOVERY_RAD,
+            "cam{k} from 10 mm: {dpos} mm"
+        );
+        let far = calibrate_plate_robust(
+            &perturb_by(&shipped, cam, 20.0, 0.05),
+            &cpar,
+            &fix,
+            &det,
+            &f,
+            &opts,
+        );
+        if k == 1 || k == 4 {
+            assert!(
+                matches!(far, Err(CalibError::Unreliable(_))),
+                "cam{k}: {far:?}"
+            );
+        }
+    }
 }
 
 #[test]

@@ -41,6 +41,9 @@ pub enum CalibError {
     /// line, points behind the camera, a parameter without influence, ...).
     #[error("degenerate configuration: {0}")]
     Degenerate(String),
+    /// The fit converged but does not explain the data (robust mode's quality check).
+    #[error("unreliable calibration: {0}")]
+    Unreliable(String),
     /// The iteration did not reach its convergence threshold.
     #[error("orientation did not converge in {iterations} iterations (last largest step {last_step:.3e})")]
     NotConverged {

@@ -114,6 +114,13 @@ pub struct RobustOptions {
     pub max_rounds: usize,
     /// Minimum number of inlier points.
     pub min_points: usize,
+    /// Number of candidate image shifts tried (best vote peaks); each is recovered and
+    /// polished, and among the results using the most points the lowest reprojection RMS
+    /// is kept.
+    pub hypotheses: usize,
+    /// Largest acceptable reprojection RMS of the result, pixels; beyond it the robust
+    /// pipeline reports [`CalibError::Unreliable`] instead of a calibration.
+    pub max_rms_px: f64,
     /// Outlier rejection after the final fit: points whose reprojection residual exceeds
     /// this many robust standard deviations are dropped and the fit repeated. `None` keeps
     /// liboptv's final step unchanged (sortgrid + orient from the recovered orientation).
@@ -126,12 +133,14 @@ impl Default for RobustOptions {
     fn default() -> Self {
         RobustOptions {
             eps: 20.0,
-            search_factor: 8.0,
+            search_factor: 25.0,
             huber_k: 1.345,
             reject_k: 3.0,
             min_sigma_px: 0.1,
             max_rounds: 10,
             min_points: 6,
+            hypotheses: 4,
+            max_rms_px: 5.0,
             final_reject_k: None,
             free_prior_weight: 1.0,
         }
@@ -160,15 +169,16 @@ fn projections(
         .collect()
 }
 
-/// The image shift (pixels) that brings most projections within `eps / 2` of a detection:
-/// a vote over all projection-detection offsets shorter than `radius`, refined by the mean
-/// of the winning offsets. `None` without any pair.
-fn shift_vote(
+/// Candidate image shifts (pixels) that bring many projections within `eps / 2` of a
+/// detection: a vote over all projection-detection offsets shorter than `radius`; the `k`
+/// best-scoring, mutually separated peaks, each refined by the mean of its offsets.
+fn shift_votes(
     proj: &[Option<(f64, f64)>],
     det: &[Target],
     radius: f64,
     eps: f64,
-) -> Option<(f64, f64)> {
+    k: usize,
+) -> Vec<(f64, f64)> {
     let cell = (eps / 2.0).max(1.0);
     let mut votes: std::collections::HashMap<(i64, i64), Vec<(f64, f64)>> = Default::default();
     for &(px, py) in proj.iter().flatten() {
@@ -181,30 +191,46 @@ fn shift_vote(
         }
     }
     // Score each cell with its 3x3 neighbourhood, so a peak on a cell border is not split.
-    let score = |k: &(i64, i64)| -> usize {
+    let score = |c: &(i64, i64)| -> usize {
         let mut s = 0;
         for a in -1..=1 {
             for b in -1..=1 {
-                s += votes.get(&(k.0 + a, k.1 + b)).map_or(0, |v| v.len());
+                s += votes.get(&(c.0 + a, c.1 + b)).map_or(0, |v| v.len());
             }
         }
         s
     };
-    let best = votes
-        .keys()
-        .max_by_key(|k| (score(k), -(k.0.abs() + k.1.abs())))?;
-    let mut n = 0.0;
-    let (mut sx, mut sy) = (0.0, 0.0);
-    for a in -1..=1 {
-        for b in -1..=1 {
-            for &(dx, dy) in votes.get(&(best.0 + a, best.1 + b)).into_iter().flatten() {
-                sx += dx;
-                sy += dy;
-                n += 1.0;
-            }
+    let mut cells: Vec<((i64, i64), usize)> = votes.keys().map(|c| (*c, score(c))).collect();
+    cells.sort_by_key(|&(c, sc)| (std::cmp::Reverse(sc), c.0.abs() + c.1.abs(), c));
+    let mut peaks: Vec<(i64, i64)> = Vec::new();
+    for (c, _) in cells {
+        if peaks.len() >= k {
+            break;
+        }
+        if peaks
+            .iter()
+            .all(|p| (p.0 - c.0).abs() > 2 || (p.1 - c.1).abs() > 2)
+        {
+            peaks.push(c);
         }
     }
-    Some((sx / n, sy / n))
+    peaks
+        .iter()
+        .map(|best| {
+            let mut n = 0.0;
+            let (mut sx, mut sy) = (0.0, 0.0);
+            for a in -1..=1 {
+                for b in -1..=1 {
+                    for &(dx, dy) in votes.get(&(best.0 + a, best.1 + b)).into_iter().flatten() {
+                        sx += dx;
+                        sy += dy;
+                        n += 1.0;
+                    }
+                }
+            }
+            (sx / n, sy / n)
+        })
+        .collect()
 }
 
 /// Mutual nearest neighbours within `eps` (box and distance) between shifted projections
@@ -309,14 +335,75 @@ pub fn calibrate_plate_robust(
     flags: &OrientParams,
     opts: &RobustOptions,
 ) -> Result<PlateResult, CalibError> {
-    let mut cal = *start;
     let ext_only = OrientParams {
         useflag: flags.useflag,
         ..OrientParams::default()
     };
     let radius = opts.search_factor * opts.eps;
-    let proj = projections(&cal, cpar, fix, radius);
-    let shift = shift_vote(&proj, detections, radius, opts.eps).unwrap_or((0.0, 0.0));
+    let proj = projections(start, cpar, fix, radius);
+    let mut shifts = shift_votes(&proj, detections, radius, opts.eps, opts.hypotheses.max(1));
+    if shifts.is_empty() {
+        shifts.push((0.0, 0.0));
+    }
+    // Recover and polish from each candidate shift; among the results using the most
+    // points (HYPOTHESIS_KEEP of the largest count), keep the lowest reprojection RMS.
+    let mut results = Vec::new();
+    let mut first_err = None;
+    for shift in shifts {
+        let r = recover(start, cpar, fix, detections, shift, &ext_only, opts)
+            .and_then(|(cal, rounds)| polish(cal, rounds, cpar, fix, detections, flags, opts));
+        match r {
+            Ok(r) => {
+                let rms = rms(&r.pixel_residuals(cpar, fix));
+                results.push((r, rms));
+            }
+            Err(e) => {
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    let most = results
+        .iter()
+        .map(|(r, _)| r.orient.used.len())
+        .max()
+        .unwrap_or(0);
+    let (best, rms_px) = results
+        .into_iter()
+        .filter(|(r, _)| r.orient.used.len() as f64 >= HYPOTHESIS_KEEP * most as f64)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .ok_or_else(|| {
+            first_err.unwrap_or(CalibError::TooFewPoints {
+                got: 0,
+                needed: opts.min_points,
+            })
+        })?;
+    if rms_px > opts.max_rms_px {
+        return Err(CalibError::Unreliable(format!(
+            "the best match leaves an RMS residual of {rms_px:.2} px over {} points (limit \
+             {} px): the start orientation is probably too far off",
+            best.orient.used.len(),
+            opts.max_rms_px
+        )));
+    }
+    Ok(best)
+}
+
+/// Fraction of the largest used-point count a hypothesis needs to compete on RMS (1: only
+/// the hypotheses with the most points; fewer points easily mean a lower RMS).
+const HYPOTHESIS_KEEP: f64 = 1.0;
+
+/// The robust rounds from one candidate image shift (see [`calibrate_plate_robust`]).
+fn recover(
+    start: &Calibration,
+    cpar: &ControlParams,
+    fix: &[Vec3],
+    detections: &[Target],
+    shift: (f64, f64),
+    ext_only: &OrientParams,
+    opts: &RobustOptions,
+) -> Result<(Calibration, usize), CalibError> {
+    let mut cal = *start;
+    let proj = projections(&cal, cpar, fix, opts.search_factor * opts.eps);
     let mut matched = mutual_matches(&proj, shift, detections, opts.eps);
     let mut rounds = 0;
     loop {
@@ -335,7 +422,7 @@ pub fn calibrate_plate_robust(
                 cpar,
                 fix,
                 &matched,
-                &ext_only,
+                ext_only,
                 &OrientOptions {
                     weights: Some(&w),
                     ..OrientOptions::default()
@@ -371,8 +458,22 @@ pub fn calibrate_plate_robust(
             break;
         }
     }
+    Ok((cal, rounds))
+}
+
+/// liboptv's sortgrid + orient from the recovered orientation, re-matched until stable,
+/// then the optional outlier rejection.
+fn polish(
+    cal: Calibration,
+    rounds: usize,
+    cpar: &ControlParams,
+    fix: &[Vec3],
+    detections: &[Target],
+    flags: &OrientParams,
+    opts: &RobustOptions,
+) -> Result<PlateResult, CalibError> {
     // Polish: liboptv's sortgrid + orient from the recovered orientation, so that the
-    // result equals liboptv's from a good start.
+    // result equals liboptv's from a good start (where re-matching changes nothing).
     let mut matched = sortgrid(&cal, cpar, fix, detections, opts.eps);
     if count(&matched) < opts.min_points {
         return Err(CalibError::TooFewPoints {
@@ -380,15 +481,24 @@ pub fn calibrate_plate_robust(
             needed: opts.min_points,
         });
     }
-    let polished: Vec<(usize, f64, f64)> = (0..fix.len())
-        .filter(|&i| matched[i].pnr == i as i32)
-        .map(|i| (i, matched[i].x, matched[i].y))
-        .collect();
     let final_opts = OrientOptions {
         free_prior_weight: opts.free_prior_weight,
         ..OrientOptions::default()
     };
     let mut orient = orient_with(&cal, cpar, fix, &matched, flags, &final_opts)?;
+    // Iterate sortgrid with the refined orientation until the matches settle.
+    for _ in 1..opts.max_rounds {
+        let next = sortgrid(&orient.cal, cpar, fix, detections, opts.eps);
+        if next == matched {
+            break;
+        }
+        matched = next;
+        orient = orient_with(&cal, cpar, fix, &matched, flags, &final_opts)?;
+    }
+    let polished: Vec<(usize, f64, f64)> = (0..fix.len())
+        .filter(|&i| matched[i].pnr == i as i32)
+        .map(|i| (i, matched[i].x, matched[i].y))
+        .collect();
     if let Some(k) = opts.final_reject_k {
         for _ in 0..opts.max_rounds {
             let res = residual_lengths(&orient.cal, cpar, fix, &matched);
