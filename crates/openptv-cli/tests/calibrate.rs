@@ -244,3 +244,32 @@ fn failures_leave_old_ori_in_place() {
     let out = run(d.path(), &["--cam", "5"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("cameras 1..4"));
 }
+
+/// `--init man`: liboptv's raw orientation from man_ori.par / man_ori.dat first; on
+/// test_cavity it leads to the same solution (same sortgrid matches), nothing written with
+/// `--dry-run`.
+#[test]
+fn init_from_manual_points() {
+    let d = experiment();
+    let before = std::fs::read(d.path().join("cal/cam1.tif.ori")).unwrap();
+    let out = run(d.path(), &["--init", "man", "--dry-run"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("cam1: 43 points used, RMS residual 1.043 px"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("cam4: 70 points used, RMS residual 1.321 px"),
+        "{stdout}"
+    );
+    assert_eq!(
+        std::fs::read(d.path().join("cal/cam1.tif.ori")).unwrap(),
+        before
+    );
+    assert!(!d.path().join("cal/cam1.tif.ori.bck").exists());
+}

@@ -195,3 +195,41 @@ fn check_sortgrid() {
     assert_eq!(s[1].pnr, 1);
     assert_eq!(s[1].x, 796.0);
 }
+
+/// `useflag` (orient.par's first value) selects the points by index as liboptv does
+/// (1: odd, 2: even, 3: not divisible by 3); `interfflag` adds the two glass-tilt columns
+/// (no liboptv figure exists for it: optv's full_calibration always passes 0) and, from
+/// the exact calibration, stays there.
+#[test]
+fn useflag_and_interfflag() {
+    let org = cal("sym_cam1.tif.ori");
+    let cpar = cpar();
+    let fix = grid64();
+    let pix: Vec<Target> = fix
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let (x, y) = point_to_pixel(p, &org, &cpar);
+            target(i as i32, x, y)
+        })
+        .collect();
+    let mut opar = read_orient_par(&fodder("orient.par")).unwrap();
+    for (flag, want) in [(1, 32), (2, 32), (3, 42)] {
+        opar.useflag = flag;
+        let r = orient(&org, &cpar, &fix, &pix, &opar).unwrap();
+        assert_eq!(r.used.len(), want);
+        assert!(r.used.iter().all(|&i| match flag {
+            1 => i % 2 == 1,
+            2 => i % 2 == 0,
+            _ => i % 3 != 0,
+        }));
+    }
+    opar.useflag = 0;
+    opar.interfflag = true;
+    let r = orient(&org, &cpar, &fix, &pix, &opar).unwrap();
+    assert!(ext_diff(&r.cal, &org, 1.0) < 1e-6);
+    for c in 0..3 {
+        assert!((r.cal.glass[c] - org.glass[c]).abs() < 1e-6);
+    }
+    assert!(r.sigmabeta[16] > 0.0 && r.sigmabeta[17] > 0.0 && r.sigmabeta[18] == 0.0);
+}
