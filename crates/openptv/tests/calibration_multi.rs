@@ -8,8 +8,8 @@
 use std::path::{Path, PathBuf};
 
 use openptv::calibration::{
-    calibrate_dumbbell, calibrate_multi_plane, shake, DumbbellFrame, DumbbellOptions,
-    OrientOptions, Plane,
+    calibrate_dumbbell, calibrate_multi_plane, pair_dumbbell_ends, shake, DumbbellFrame,
+    DumbbellOptions, OrientOptions, Plane,
 };
 use openptv::camera::Calibration;
 use openptv::formats::ori::read_calibration;
@@ -223,6 +223,22 @@ fn dumbbell_recovers_cameras() {
             }
         })
         .collect();
+    // The end pairing recovers A/B per camera from unordered target pairs (with the true
+    // calibration; with a poor one, frames whose ends nearly share an epipolar line are
+    // ambiguous).
+    for f in &frames {
+        let swapped: Vec<Vec<(f64, f64)>> = (0..4)
+            .map(|c| {
+                let (p, q) = (f.a[c].unwrap(), f.b[c].unwrap());
+                if c % 2 == 1 {
+                    vec![q, p]
+                } else {
+                    vec![p, q]
+                }
+            })
+            .collect();
+        assert_eq!(pair_dumbbell_ends(&cals, &cpar, &swapped).as_ref(), Some(f));
+    }
     let r = calibrate_dumbbell(&start, &cpar, &frames, &DumbbellOptions::default()).unwrap();
     for k in 0..4 {
         let (dp, da) = deviation(&r.cals[k], &cals[k]);

@@ -60,6 +60,55 @@ pub struct DumbbellResult {
     pub iterations: usize,
 }
 
+/// Pairs the two targets (pixels) each camera sees of a dumbbell into ends A and B: the
+/// first camera's order defines A; of the `2^(n-1)` orders of the other cameras the one
+/// whose rays meet best (smallest sum of the two ends' mean ray skew, mm) is taken.
+/// `None` unless every camera (at most 16) has exactly two targets, or when no order
+/// triangulates.
+pub fn pair_dumbbell_ends(
+    cals: &[Calibration],
+    cpar: &ControlParams,
+    targets: &[Vec<(f64, f64)>],
+) -> Option<DumbbellFrame> {
+    let n = cals.len();
+    if targets.len() != n || !(2..=16).contains(&n) || targets.iter().any(|t| t.len() != 2) {
+        return None;
+    }
+    let flat: Vec<[(f64, f64); 2]> = (0..n)
+        .map(|c| {
+            let f = |p: (f64, f64)| pixel_to_flat(p.0, p.1, cpar, &cals[c], 1e-5);
+            [f(targets[c][0]), f(targets[c][1])]
+        })
+        .collect();
+    let order = |mask: usize, c: usize| -> (usize, usize) {
+        if c > 0 && mask & (1 << (c - 1)) != 0 {
+            (1, 0)
+        } else {
+            (0, 1)
+        }
+    };
+    let mut best: Option<(f64, usize)> = None;
+    for mask in 0..(1usize << (n - 1)) {
+        let fa: Vec<_> = (0..n).map(|c| Some(flat[c][order(mask, c).0])).collect();
+        let fb: Vec<_> = (0..n).map(|c| Some(flat[c][order(mask, c).1])).collect();
+        let (Some((_, sa)), Some((_, sb))) = (
+            point_position(&fa, cals, &cpar.mm),
+            point_position(&fb, cals, &cpar.mm),
+        ) else {
+            continue;
+        };
+        let sum = sa + sb;
+        if sum.is_finite() && best.is_none_or(|(s, _)| sum < s) {
+            best = Some((sum, mask));
+        }
+    }
+    let (_, mask) = best?;
+    Some(DumbbellFrame {
+        a: (0..n).map(|c| Some(targets[c][order(mask, c).0])).collect(),
+        b: (0..n).map(|c| Some(targets[c][order(mask, c).1])).collect(),
+    })
+}
+
 /// Step of the forward differences: positions (mm).
 const H_POS: f64 = 1e-5;
 /// Step of the forward differences: angles (rad).

@@ -16,7 +16,9 @@ pub mod raw_orient;
 pub mod report;
 pub mod sortgrid;
 
-pub use dumbbell::{calibrate_dumbbell, DumbbellFrame, DumbbellOptions, DumbbellResult};
+pub use dumbbell::{
+    calibrate_dumbbell, pair_dumbbell_ends, DumbbellFrame, DumbbellOptions, DumbbellResult,
+};
 pub use multi::{calibrate_multi_plane, shake, MultiPlaneResult, Plane, ShakeResult};
 pub use orient::{orient, orient_with, OrientOptions, OrientResult};
 pub use plate::{calibrate_plate, calibrate_plate_robust, PlateResult, RobustOptions};
