@@ -73,6 +73,14 @@ pub struct Args {
     /// them on the images.
     #[arg(long)]
     pub use_targets: bool,
+    /// Dumbbell calibration instead of the target plate: the frames of sequence.par whose
+    /// `_targets` files hold exactly 2 targets in every camera, dumbbell.par's length and
+    /// accepted deviation; refines all cameras but --fixed-cam.
+    #[arg(long, conflicts_with_all = ["robust", "init"])]
+    pub dumbbell: bool,
+    /// With --dumbbell: the camera (1-based) whose orientation stays fixed.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub fixed_cam: usize,
     /// Compute and report only; write no files.
     #[arg(long)]
     pub dry_run: bool,
@@ -164,6 +172,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let tpar = read_target_par(&params.join("detect_plate.par"))?;
     let body = read_calblock(&exp.join(&calori.fixp_name))?;
     let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
+    if args.dumbbell {
+        return run_dumbbell(&args, exp, &params, &cpar, &calori);
+    }
     let cams: Vec<usize> = match args.cam {
         Some(k) if (1..=n).contains(&k) => vec![k - 1],
         Some(k) => bail!("--cam {k}: the experiment has cameras 1..{n}"),
@@ -306,6 +317,125 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             },
             svg.display()
         );
+    }
+    Ok(())
+}
+
+/// `openptv calibrate --dumbbell`.
+fn run_dumbbell(
+    args: &Args,
+    exp: &Path,
+    params: &Path,
+    cpar: &ControlParams,
+    calori: &openptv::formats::calblock::CalOriParams,
+) -> anyhow::Result<()> {
+    use openptv::calibration::{calibrate_dumbbell, pair_dumbbell_ends, DumbbellOptions};
+    use openptv::formats::experiment::short_base;
+    use openptv::formats::targets::targets_path;
+    use openptv::reconstruction::point_position;
+    use openptv::transforms::pixel_to_flat;
+
+    let n = cpar.num_cams;
+    if !(1..=n).contains(&args.fixed_cam) {
+        bail!(
+            "--fixed-cam {}: the experiment has cameras 1..{n}",
+            args.fixed_cam
+        );
+    }
+    let seq = openptv::formats::par::read_sequence_par(&params.join("sequence.par"), n)?;
+    let dp = params.join("dumbbell.par");
+    let db = openptv::formats::calblock::parse_dumbbell_par(&dp, &read_text(&dp)?)?;
+    let mut cals = Vec::with_capacity(n);
+    for cam in 0..n {
+        let ori = exp.join(&calori.ori_names[cam]);
+        let add = exp.join(calori.addpar_name(cam));
+        cals.push(read_calibration(&ori, Some(&add))?);
+    }
+    let mut frames = Vec::new();
+    let (mut two, mut dropped) = (0usize, 0usize);
+    let mut frame = seq.first;
+    while frame <= seq.last {
+        let mut per_cam = Vec::with_capacity(n);
+        for cam in 0..n {
+            let p = targets_path(exp, &short_base(&seq.img_base_names[cam]), frame);
+            if !p.exists() {
+                bail!(
+                    "{}: missing targets of frame {frame} (run `openptv detect` first)",
+                    p.display()
+                );
+            }
+            per_cam.push(
+                read_targets(&p)?
+                    .iter()
+                    .map(|t| (t.x, t.y))
+                    .collect::<Vec<_>>(),
+            );
+        }
+        if per_cam.iter().all(|t| t.len() == 2) {
+            two += 1;
+            if let Some(f) = pair_dumbbell_ends(&cals, cpar, &per_cam) {
+                let tri = |end: &[Option<(f64, f64)>]| {
+                    let flat: Vec<_> = end
+                        .iter()
+                        .zip(&cals)
+                        .map(|(p, c)| p.map(|(x, y)| pixel_to_flat(x, y, cpar, c, 1e-5)))
+                        .collect();
+                    point_position(&flat, &cals, &cpar.mm).map(|r| r.0)
+                };
+                match (tri(&f.a), tri(&f.b)) {
+                    (Some(a), Some(b))
+                        if (openptv::vec3::norm(openptv::vec3::sub(a, b)) - db.scale).abs()
+                            <= db.eps =>
+                    {
+                        frames.push(f)
+                    }
+                    _ => dropped += 1,
+                }
+            }
+        }
+        frame += db.step as i32;
+    }
+    println!(
+        "dumbbell: {two} frames with 2 targets in every camera, {} used, {dropped} dropped (length off by more than {} mm)",
+        frames.len(),
+        db.eps
+    );
+    let opts = DumbbellOptions {
+        length: db.scale,
+        fixed_cam: args.fixed_cam - 1,
+        max_iter: db.niter.max(1),
+        ..DumbbellOptions::default()
+    };
+    let r = calibrate_dumbbell(&cals, cpar, &frames, &opts)
+        .context("dumbbell calibration failed, no .ori/.addpar written")?;
+    println!(
+        "dumbbell: {} iterations, length RMS {:.4} mm",
+        r.iterations, r.length_rms_mm
+    );
+    for cam in 0..n {
+        let (c, o) = (&r.cals[cam].ext, &cals[cam].ext);
+        println!(
+            "cam{}: RMS residual {:.3} px{}, position change ({:+.4}, {:+.4}, {:+.4}) mm",
+            cam + 1,
+            r.rms_px[cam],
+            if cam + 1 == args.fixed_cam {
+                " (fixed)"
+            } else {
+                ""
+            },
+            c.x0 - o.x0,
+            c.y0 - o.y0,
+            c.z0 - o.z0
+        );
+    }
+    if args.dry_run {
+        return Ok(());
+    }
+    for cam in (0..n).filter(|&c| c + 1 != args.fixed_cam) {
+        let ori = exp.join(&calori.ori_names[cam]);
+        let add = exp.join(calori.addpar_name(cam));
+        write_calibration(&r.cals[cam], &ori, &add)?;
+        println!("cam{}: wrote {}", cam + 1, ori.display());
     }
     Ok(())
 }

@@ -273,3 +273,113 @@ fn init_from_manual_points() {
     );
     assert!(!d.path().join("cal/cam1.tif.ori.bck").exists());
 }
+
+/// `--dumbbell` on generated data: test_cavity's cameras see a 25 mm dumbbell in 30 frames
+/// (`_targets` files with the two ends in varying order); cameras 2-4 start 1 mm / 3e-3 rad
+/// off; camera 1 is fixed. The cameras are recovered (issue 7: 0.1 mm, 1e-4 rad).
+#[test]
+fn dumbbell_from_sequence_targets() {
+    use openptv::formats::ori::{format_ori, read_calibration};
+    use openptv::formats::targets::format_targets;
+    use openptv::projection::point_to_pixel;
+    use openptv::target::Target;
+    let d = experiment();
+    let cal = |k: usize| {
+        read_calibration(
+            &d.path().join(format!("cal/cam{k}.tif.ori")),
+            Some(&d.path().join(format!("cal/cam{k}.tif.addpar"))),
+        )
+        .unwrap()
+    };
+    let truth: Vec<_> = (1..=4).map(cal).collect();
+    let cpar =
+        openptv::formats::par::read_control_par(&d.path().join("parameters/ptv.par")).unwrap();
+    std::fs::create_dir_all(d.path().join("img")).unwrap();
+    std::fs::write(
+        d.path().join("parameters/sequence.par"),
+        "img/cam1.%d\nimg/cam2.%d\nimg/cam3.%d\nimg/cam4.%d\n20001\n20030\n",
+    )
+    .unwrap();
+    for (i, frame) in (20001..=20030).enumerate() {
+        let t = i as f64;
+        let c = [
+            15.0 * (0.7 * t).sin(),
+            10.0 * (0.4 * t).cos(),
+            10.0 * (0.9 * t).sin(),
+        ];
+        let dir = [
+            (0.5 * t).cos(),
+            (0.5 * t).sin() * (0.3 * t).cos(),
+            (0.3 * t).sin(),
+        ];
+        let nd = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+        let end = |s: f64| {
+            [
+                c[0] + s * 12.5 * dir[0] / nd,
+                c[1] + s * 12.5 * dir[1] / nd,
+                c[2] + s * 12.5 * dir[2] / nd,
+            ]
+        };
+        for (k, cal) in truth.iter().enumerate() {
+            let mut ts: Vec<Target> = [end(1.0), end(-1.0)]
+                .iter()
+                .map(|&p| {
+                    let (x, y) = point_to_pixel(p, cal, &cpar);
+                    Target {
+                        pnr: 0,
+                        x,
+                        y,
+                        n: 20,
+                        nx: 5,
+                        ny: 5,
+                        sumg: 2000,
+                        tnr: -1,
+                    }
+                })
+                .collect();
+            if (i + k) % 2 == 1 {
+                ts.reverse();
+            }
+            for (j, t) in ts.iter_mut().enumerate() {
+                t.pnr = j as i32;
+            }
+            std::fs::write(
+                d.path().join(format!("img/cam{}.{frame}_targets", k + 1)),
+                format_targets(&ts),
+            )
+            .unwrap();
+        }
+    }
+    for k in 1..4 {
+        let mut c = truth[k];
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        c.ext.x0 += s;
+        c.ext.y0 -= s;
+        c.ext.omega += 3e-3 * s;
+        c.ext.phi -= 3e-3 * s;
+        c.ext.update_rotation();
+        std::fs::write(
+            d.path().join(format!("cal/cam{}.tif.ori", k + 1)),
+            format_ori(&c),
+        )
+        .unwrap();
+    }
+    let out = run_raw(d.path(), &["--dumbbell"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("30 frames with 2 targets in every camera, 30 used"),
+        "{stdout}"
+    );
+    for k in 1..=4 {
+        let got = ori_ext(&d.path().join(format!("cal/cam{k}.tif.ori")));
+        let e = &truth[k - 1].ext;
+        let want = [e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa];
+        let (p, r) = deviation(&got, &want);
+        assert!(p < 0.1 && r < 1e-4, "cam{k}: {p} mm {r} rad\n{stdout}");
+    }
+}

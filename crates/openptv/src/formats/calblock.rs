@@ -209,9 +209,66 @@ pub fn read_sortgrid_par(path: &Path) -> Result<f64> {
     Ok(r as f64)
 }
 
+/// `dumbbell.par` (PyPTV): accepted length deviation (mm), dumbbell length (mm), gradient
+/// step factor, penalty weight, frame stride, iterations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DumbbellPar {
+    /// Frames whose reconstructed length deviates more than this (mm) are dropped.
+    pub eps: f64,
+    /// Dumbbell length, mm.
+    pub scale: f64,
+    /// Gradient-descent step factor (PyPTV legacy; unused here).
+    pub gradient_descent: f64,
+    /// Weight of the length term (PyPTV legacy; unused here).
+    pub penalty_weight: f64,
+    /// Frame stride.
+    pub step: usize,
+    /// Iterations.
+    pub niter: usize,
+}
+
+/// Parses `dumbbell.par` (6 values).
+pub fn parse_dumbbell_par(path: &Path, text: &str) -> Result<DumbbellPar> {
+    let mut t = Tokens::new(path, text);
+    let eps = t.next_f64("dumbbell_eps (accepted length deviation, mm)")?;
+    let scale = t.next_f64("dumbbell_scale (dumbbell length, mm)")?;
+    let gradient_descent = t.next_f64("dumbbell_gradient_descent")?;
+    let penalty_weight = t.next_f64("dumbbell_penalty_weight")?;
+    let line = t.line();
+    let step = t.next_usize("dumbbell_step (frame stride, >= 1)")?;
+    let niter = t.next_usize("dumbbell_niter (iterations)")?;
+    if step == 0 || scale <= 0.0 {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            line,
+            expected: "a positive dumbbell length and frame stride".into(),
+            found: format!("length {scale}, stride {step}"),
+        });
+    }
+    Ok(DumbbellPar {
+        eps,
+        scale,
+        gradient_descent,
+        penalty_weight,
+        step,
+        niter,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dumbbell_par_of_test_cavity() {
+        let d = parse_dumbbell_par(
+            Path::new("dumbbell.par"),
+            "3.000000\n25.000000\n0.050000\n1.000000\n1\n500\n",
+        )
+        .unwrap();
+        assert_eq!((d.eps, d.scale, d.step, d.niter), (3.0, 25.0, 1, 500));
+        assert!(parse_dumbbell_par(Path::new("d"), "3\n25\n0.05\n1\n0\n5\n").is_err());
+    }
 
     #[test]
     fn calblock_errors_name_line() {
