@@ -412,8 +412,8 @@ fn run_dumbbell(
         "dumbbell: {} iterations, length RMS {:.4} mm",
         r.iterations, r.length_rms_mm
     );
-    for cam in 0..n {
-        let (c, o) = (&r.cals[cam].ext, &cals[cam].ext);
+    for (cam, old) in cals.iter().enumerate() {
+        let (c, o) = (&r.cals[cam].ext, &old.ext);
         println!(
             "cam{}: RMS residual {:.3} px{}, position change ({:+.4}, {:+.4}, {:+.4}) mm",
             cam + 1,
