@@ -350,8 +350,8 @@ fn dumbbell_from_sequence_targets() {
             .unwrap();
         }
     }
-    for k in 1..4 {
-        let mut c = truth[k];
+    for (k, t) in truth.iter().enumerate().skip(1) {
+        let mut c = *t;
         let s = if k % 2 == 0 { 1.0 } else { -1.0 };
         c.ext.x0 += s;
         c.ext.y0 -= s;
