@@ -22,6 +22,7 @@
 
 pub mod calibration;
 pub mod camera;
+pub mod correspondences;
 pub mod detection;
 pub mod epipolar;
 pub mod error;
@@ -33,7 +34,10 @@ pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
+pub mod tracking;
 pub mod transforms;
 pub mod vec3;
 
 pub use error::{Error, Result};
+pub mod score;
+pub mod synth;

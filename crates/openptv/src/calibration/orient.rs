@@ -21,7 +21,10 @@ use crate::camera::{Calibration, DistortionModel};
 use crate::params::{ControlParams, OrientParams};
 use crate::projection::img_coord;
 use crate::target::Target;
-use crate::transforms::{correct_brown_affine, correct_brown_affine_newton, pixel_to_metric};
+use crate::transforms::{
+    correct_brown_affine, correct_brown_affine_exact_classic, correct_brown_affine_newton,
+    pixel_to_metric,
+};
 use crate::vec3::{cross, norm, sub, unit, Vec3};
 
 /// Maximum number of iterations (liboptv's `NUM_ITER`).
@@ -122,6 +125,8 @@ fn correct_observation(x: f64, y: f64, cal: &Calibration) -> (f64, f64) {
     match cal.model {
         DistortionModel::Optv032 => correct_brown_affine(x, y, &cal.added),
         DistortionModel::Optv032Consistent => correct_brown_affine_newton(x, y, &cal.added),
+        // The classic `correct_brown_affin`: one pass of the exact iteration (tol 1e5).
+        DistortionModel::Classic => correct_brown_affine_exact_classic(x, y, &cal.added, 1e5),
     }
 }
 
