@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod calibrate;
 mod detect;
 mod info;
 mod run;
@@ -25,6 +26,8 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Calibrate cameras from a target plate (liboptv's sortgrid + orient, or --robust).
+    Calibrate(calibrate::Args),
     /// Highpass + particle detection; writes liboptv `_targets` files.
     Detect(detect::Args),
     /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
@@ -43,6 +46,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Calibrate(a) => calibrate::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Sequence(a) => sequence::run(a),
         Command::Track(a) => track::run(a),
