@@ -353,6 +353,18 @@ fn box_row<T: Pixel, A: Acc>(srow: &[T], arow: &mut [A], fs: usize) {
     }
 }
 
+/// `col += r1 + r2` (or `-=` with `sub`).
+#[inline]
+fn add_rows<A: Acc>(col: &mut [A], r1: &[A], r2: &[A], sub: bool) {
+    for ((c, &a), &b) in col.iter_mut().zip(r1).zip(r2) {
+        if sub {
+            *c -= a + b;
+        } else {
+            *c += a + b;
+        }
+    }
+}
+
 /// One output value: the lowpass, or with `HIGHPASS` `max(src - lowpass, 0)`.
 #[inline(always)]
 fn value<T: Pixel, A: Acc, const HIGHPASS: bool>(s: T, lp: A) -> T {
@@ -378,24 +390,24 @@ fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyIm
         box_row(src.row(r), &mut ring[r * imx..(r + 1) * imx], fs);
     }
     let mut dest = vec![T::default(); imx * imy];
-    let put = |d: &mut [T], s: &[T], x: usize, lp: A| {
-        d[x] = value::<T, A, HIGHPASS>(s[x], lp);
-    };
     let mut col: Vec<A> = ring[..imx].to_vec();
-    for x in 0..imx {
-        put(&mut dest[..imx], src.row(0), x, col[x] / ni);
+    for ((d, &s), &c) in dest[..imx].iter_mut().zip(src.row(0)).zip(&col) {
+        *d = value::<T, A, HIGHPASS>(s, c / ni);
     }
     let edge = |col: &[A], i: usize, d: &mut [T], s: &[T]| {
         let den = A::of(2 * i as i64 + 1);
-        for x in 0..imx {
-            put(d, s, x, ni * col[x] / nq / den);
+        for ((d, &s), &c) in d.iter_mut().zip(s).zip(col) {
+            *d = value::<T, A, HIGHPASS>(s, ni * c / nq / den);
         }
     };
     for i in 1..=fs {
         let (r1, r2) = ((2 * i - 1) % slots, (2 * i) % slots);
-        for x in 0..imx {
-            col[x] += ring[r1 * imx + x] + ring[r2 * imx + x];
-        }
+        add_rows(
+            &mut col,
+            &ring[r1 * imx..(r1 + 1) * imx],
+            &ring[r2 * imx..(r2 + 1) * imx],
+            false,
+        );
         edge(&col, i, &mut dest[i * imx..(i + 1) * imx], src.row(i));
     }
     for i in fs + 1..imy - fs {
@@ -419,9 +431,12 @@ fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyIm
     }
     for i in (1..=fs).rev() {
         let (r1, r2) = ((imy - 2 * i - 1) % slots, (imy - 2 * i) % slots);
-        for x in 0..imx {
-            col[x] -= ring[r1 * imx + x] + ring[r2 * imx + x];
-        }
+        add_rows(
+            &mut col,
+            &ring[r1 * imx..(r1 + 1) * imx],
+            &ring[r2 * imx..(r2 + 1) * imx],
+            true,
+        );
         edge(
             &col,
             i,

@@ -209,7 +209,7 @@ pub fn decode_raw_u8(
     width: usize,
     height: usize,
 ) -> Result<GreyImage<u8>> {
-    let expected = width.checked_mul(height).unwrap_or(usize::MAX);
+    let expected = width.saturating_mul(height);
     if width == 0 || height == 0 {
         return Err(image_error(path, "raw image size must be positive"));
     }

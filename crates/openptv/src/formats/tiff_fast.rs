@@ -110,11 +110,7 @@ pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
             279 => counts = Some(f.values(e)?),
             317 => predictor = first()?,
             // FillOrder, PlanarConfiguration, SampleFormat: only the defaults.
-            266 | 284 | 339 => {
-                if first()? != 1 {
-                    return None;
-                }
-            }
+            266 | 284 | 339 if first()? != 1 => return None,
             // Tiles, colour maps, extra samples, JPEG tables ...: not for this path.
             320 | 322 | 323 | 324 | 325 | 338 | 347 => return None,
             _ => {}
