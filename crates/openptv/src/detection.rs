@@ -104,6 +104,18 @@ pub fn targ_rec_window<T: Pixel>(
     window: SearchWindow,
     opts: &TargRecOptions,
 ) -> Result<Vec<Target>> {
+    targ_rec_reusing(img, tpar, cam, window, opts, &mut Vec::new())
+}
+
+/// [`targ_rec_window`] with a reusable buffer for liboptv's working copy of the image.
+pub fn targ_rec_reusing<T: Pixel>(
+    img: &GreyImage<T>,
+    tpar: &TargetParams,
+    cam: usize,
+    window: SearchWindow,
+    opts: &TargRecOptions,
+    mask: &mut Vec<T>,
+) -> Result<Vec<Target>> {
     let thres = *tpar.gvthres.get(cam).ok_or_else(|| {
         Error::invalid(
             "camera index",
@@ -142,7 +154,8 @@ pub fn targ_rec_window<T: Pixel>(
     }
 
     let orig = img.data();
-    let mut mask: Vec<T> = orig.to_vec();
+    mask.clear();
+    mask.extend_from_slice(orig);
     let w = imx as usize;
     let mut targets = Vec::new();
     let mut queue: Vec<(u32, u32)> = Vec::new();

@@ -378,18 +378,25 @@ fn value<T: Pixel, A: Acc, const HIGHPASS: bool>(s: T, lp: A) -> T {
 
 /// The box blur (or, with `HIGHPASS`, `max(src - blur, 0)`) with row accumulations kept in
 /// a ring of `n + 1` rows instead of a full image (same values, much less memory traffic).
-fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyImage<T>) -> Vec<T> {
+fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(
+    fs: usize,
+    src: &GreyImage<T>,
+    ring: &mut Vec<A>,
+    mut dest: Vec<T>,
+) -> Vec<T> {
     let (imx, imy) = (src.width, src.height);
     let n = 2 * fs + 1;
     let ni = A::of(n as i64);
     let nq = ni * ni;
     let nqf = (n * n) as f64;
     let slots = n + 1;
-    let mut ring = vec![A::default(); slots * imx];
+    ring.clear();
+    ring.resize(slots * imx, A::default());
     for r in 0..n {
         box_row(src.row(r), &mut ring[r * imx..(r + 1) * imx], fs);
     }
-    let mut dest = vec![T::default(); imx * imy];
+    dest.clear();
+    dest.resize(imx * imy, T::default());
     let mut col: Vec<A> = ring[..imx].to_vec();
     for ((d, &s), &c) in dest[..imx].iter_mut().zip(src.row(0)).zip(&col) {
         *d = value::<T, A, HIGHPASS>(s, c / ni);
@@ -447,10 +454,33 @@ fn box_blur_core<T: Pixel, A: Acc, const HIGHPASS: bool>(fs: usize, src: &GreyIm
     dest
 }
 
+/// Reusable buffers of the box blur (row sums), for repeated calls on many images.
+#[derive(Debug, Default, Clone)]
+pub struct BlurScratch {
+    ring32: Vec<i32>,
+    ring64: Vec<i64>,
+}
+
 fn box_blur_checked<T: Pixel>(
     filt_span: usize,
     src: &GreyImage<T>,
     highpass: bool,
+) -> Result<GreyImage<T>> {
+    box_blur_reusing(
+        filt_span,
+        src,
+        highpass,
+        &mut BlurScratch::default(),
+        Vec::new(),
+    )
+}
+
+fn box_blur_reusing<T: Pixel>(
+    filt_span: usize,
+    src: &GreyImage<T>,
+    highpass: bool,
+    scratch: &mut BlurScratch,
+    out: Vec<T>,
 ) -> Result<GreyImage<T>> {
     let (imx, imy) = (src.width, src.height);
     let n = filt_span
@@ -466,10 +496,10 @@ fn box_blur_checked<T: Pixel>(
     // i32 (liboptv's int) while 255 * n^3 fits and the f32 division is exact (n^2 <= 60000).
     let small = T::MAX == 255 && (n as u64).pow(3) * 255 < (1u64 << 31) && n * n <= 60000;
     let data = match (small, highpass) {
-        (true, true) => box_blur_core::<T, i32, true>(filt_span, src),
-        (true, false) => box_blur_core::<T, i32, false>(filt_span, src),
-        (false, true) => box_blur_core::<T, i64, true>(filt_span, src),
-        (false, false) => box_blur_core::<T, i64, false>(filt_span, src),
+        (true, true) => box_blur_core::<T, i32, true>(filt_span, src, &mut scratch.ring32, out),
+        (true, false) => box_blur_core::<T, i32, false>(filt_span, src, &mut scratch.ring32, out),
+        (false, true) => box_blur_core::<T, i64, true>(filt_span, src, &mut scratch.ring64, out),
+        (false, false) => box_blur_core::<T, i64, false>(filt_span, src, &mut scratch.ring64, out),
     };
     GreyImage::new(imx, imy, data)
 }
@@ -691,6 +721,17 @@ pub fn prepare_image<T: Pixel>(
         }
     }
     Ok(hp)
+}
+
+/// [`subtract_box_blur`] reusing `scratch` and the recycled vector `out` (contents
+/// ignored) for the result.
+pub fn subtract_box_blur_reusing<T: Pixel>(
+    filt_span: usize,
+    src: &GreyImage<T>,
+    scratch: &mut BlurScratch,
+    out: Vec<T>,
+) -> Result<GreyImage<T>> {
+    box_blur_reusing(filt_span, src, true, scratch, out)
 }
 
 /// The lowpass half-size PyPTV's batch and GUI use: `preprocess_image(img, 0, cpar, 25)`.

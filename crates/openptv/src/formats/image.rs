@@ -185,6 +185,35 @@ pub fn read_image_sized(path: &Path, width: usize, height: usize) -> Result<Imag
     Ok(img)
 }
 
+/// [`read_image_sized`] reusing buffers: the file is read into `bytes` (its capacity kept
+/// for the next call) and a TIFF on the fast path is decoded into `pixels` (a recycled
+/// vector, contents ignored). Same results and errors.
+pub fn read_image_sized_reusing(
+    path: &Path,
+    width: usize,
+    height: usize,
+    bytes: &mut Vec<u8>,
+    pixels: Vec<u8>,
+) -> Result<Image> {
+    let is_raw = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("raw"));
+    if is_raw {
+        return read_image_sized(path, width, height);
+    }
+    bytes.clear();
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_to_end(&mut f, bytes))
+        .map_err(|e| Error::io(path, e))?;
+    let img = match super::tiff_fast::decode_with(bytes, pixels) {
+        Some(super::tiff_fast::FastTiff::U8(g)) => Image::U8(g),
+        Some(super::tiff_fast::FastTiff::U16(g)) => Image::U16(g),
+        None => decode_image_with_crate(path, bytes)?,
+    };
+    check_size(path, &img, width, height)?;
+    Ok(img)
+}
+
 /// Error unless `img` is `width × height` pixels (ptv.par's `imx × imy`).
 pub fn check_size(path: &Path, img: &Image, width: usize, height: usize) -> Result<()> {
     if img.width() != width || img.height() != height {

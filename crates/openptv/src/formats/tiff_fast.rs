@@ -77,6 +77,11 @@ impl Ifd<'_> {
 /// Decodes `bytes` if it is a TIFF this fast path handles; `None` otherwise (also for
 /// damaged files: the caller then decodes with the `image` crate and reports its error).
 pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
+    decode_with(bytes, Vec::new())
+}
+
+/// [`decode`] into a recycled pixel buffer (its capacity is reused; contents ignored).
+pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
     let le = match bytes.get(..4)? {
         [b'I', b'I', 42, 0] => true,
         [b'M', b'M', 0, 42] => false,
@@ -133,7 +138,9 @@ pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
     }
     let total = row_bytes.checked_mul(h)?;
     // SLACK spare bytes after the image let the LZW decoder copy in 16-byte blocks.
-    let mut out = vec![0u8; total + SLACK];
+    let mut out = buf;
+    out.clear();
+    out.resize(total + SLACK, 0);
     let mut lzw = Lzw::new();
     for s in 0..nstrips {
         let (off, cnt) = (offsets[s] as usize, counts[s] as usize);

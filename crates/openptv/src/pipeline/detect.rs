@@ -8,16 +8,19 @@
 //! `sort_y`. With `pft_version.par`'s `Existing_Target = 1` the existing `_targets` files
 //! are read (and y-sorted) instead. Camera-frames run in parallel (rayon). Nothing is written.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
-use crate::detection::{sort_targets_y, targ_rec, TargRecOptions};
+use crate::detection::{sort_targets_y, targ_rec, targ_rec_reusing, SearchWindow, TargRecOptions};
 use crate::error::{Error, Result};
 use crate::formats::experiment::{format_frame_name, short_base, Experiment};
-use crate::formats::image::{read_image_sized, Image};
+use crate::formats::image::{read_image_sized, read_image_sized_reusing, Image};
 use crate::formats::par::read_single_int;
 use crate::formats::targets::{read_targets, targets_read_name};
 use crate::image_processing::{
-    highpass_pyptv, negative, subtract_background, BackgroundMode, GreyImage, Pixel,
+    highpass_pyptv, negative, split, subtract_background, subtract_box_blur_reusing,
+    BackgroundMode, BlurScratch, GreyImage, Pixel, PYPTV_HIGHPASS_SIZE,
 };
 use crate::params::{ControlParams, TargetParams};
 use crate::target::Target;
@@ -146,10 +149,40 @@ fn to_u8<T: Pixel>(img: &GreyImage<T>) -> Result<GreyImage<u8>> {
     )
 }
 
-/// Image file of camera `cam` at `frame` (relative names are relative to the experiment).
-fn read_frame_image(exp: &Experiment, cam: usize, frame: i32) -> Result<Image> {
-    let path = exp.image_path(cam, frame);
-    read_image_sized(&path, exp.control.imx, exp.control.imy)
+/// Buffers one worker reuses from image to image (fresh multi-megabyte allocations cost
+/// page faults that are a sizeable part of the stage's time).
+#[derive(Debug, Default)]
+struct Scratch {
+    bytes: Vec<u8>,
+    pool: Vec<Vec<u8>>,
+    blur: BlurScratch,
+    mask: Vec<u8>,
+}
+
+/// [`detect_in_image`] for an 8-bit image without negative or background, with the
+/// worker's buffers (same result).
+fn detect_u8_reusing(
+    g: GreyImage<u8>,
+    control: &ControlParams,
+    tpar: &TargetParams,
+    cam: usize,
+    opts: &DetectOptions,
+    s: &mut Scratch,
+) -> Result<Vec<Target>> {
+    let hp = if control.hp_flag {
+        let out = s.pool.pop().unwrap_or_default();
+        let mut hp = subtract_box_blur_reusing(PYPTV_HIGHPASS_SIZE, &g, &mut s.blur, out)?;
+        split(&mut hp, control.chfield);
+        s.pool.push(g.into_data());
+        hp
+    } else {
+        g
+    };
+    let window = SearchWindow::full(hp.width(), hp.height());
+    let mut t = targ_rec_reusing(&hp, tpar, cam, window, &opts.targ_rec, &mut s.mask)?;
+    s.pool.push(hp.into_data());
+    sort_targets_y(&mut t);
+    Ok(t)
 }
 
 /// The `_targets` file liboptv and the tracker read for camera `cam` at `frame`, under
@@ -185,14 +218,17 @@ fn detect_one(
     existing: bool,
     background: Option<&Image>,
     opts: &DetectOptions,
+    scratch: &mut Scratch,
 ) -> Result<Vec<Target>> {
     if existing {
         let mut t = read_targets(&targets_file(exp, &exp.dir, cam, frame))?;
         sort_targets_y(&mut t);
         return Ok(t);
     }
-    let img = read_frame_image(exp, cam, frame)?;
+    let path = exp.image_path(cam, frame);
+    let pixels = scratch.pool.pop().unwrap_or_default();
     let (c, tp) = (&exp.control, &exp.targets);
+    let img = read_image_sized_reusing(&path, c.imx, c.imy, &mut scratch.bytes, pixels)?;
     match (img, opts.depth) {
         (Image::U16(g), Depth::Native) => {
             let bg = match background {
@@ -208,6 +244,9 @@ fn detect_one(
         }
         (img, _) => {
             let g = img.into_u8_pyptv();
+            if !opts.negative && background.is_none() {
+                return detect_u8_reusing(g, c, tp, cam, opts, scratch);
+            }
             let bg = background.map(|b| b.clone().into_u8_pyptv());
             detect_in_image(&g, bg.as_ref(), c, tp, cam, opts)
         }
@@ -251,16 +290,38 @@ pub fn detect_frames(
     let jobs: Vec<(i32, usize)> = (first..=last)
         .flat_map(|f| (0..n).map(move |c| (f, c)))
         .collect();
-    let results: Vec<Result<Vec<Target>>> = jobs
-        .par_iter()
-        .map(|&(frame, cam)| detect_one(exp, cam, frame, existing, backgrounds[cam].as_ref(), opts))
+    // One worker per thread pulls jobs from a shared counter and keeps its buffers.
+    let next = AtomicUsize::new(0);
+    let workers = rayon::current_num_threads().clamp(1, jobs.len().max(1));
+    let done: Vec<Vec<(usize, Result<Vec<Target>>)>> = (0..workers)
+        .into_par_iter()
+        .map(|_| {
+            let mut scratch = Scratch::default();
+            let mut out = Vec::new();
+            loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&(frame, cam)) = jobs.get(i) else {
+                    break;
+                };
+                let bg = backgrounds[cam].as_ref();
+                out.push((
+                    i,
+                    detect_one(exp, cam, frame, existing, bg, opts, &mut scratch),
+                ));
+            }
+            out
+        })
         .collect();
+    let mut results: Vec<Option<Result<Vec<Target>>>> = (0..jobs.len()).map(|_| None).collect();
+    for (i, r) in done.into_iter().flatten() {
+        results[i] = Some(r);
+    }
     let mut out = Vec::with_capacity((last - first + 1) as usize);
     let mut it = results.into_iter();
     for frame in first..=last {
         let mut cams = Vec::with_capacity(n);
         for _ in 0..n {
-            cams.push(it.next().expect("one result per job")?);
+            cams.push(it.next().flatten().expect("one result per job")?);
         }
         out.push(FrameTargets { frame, cams });
     }
