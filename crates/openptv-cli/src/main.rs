@@ -7,6 +7,9 @@ use clap::{Parser, Subcommand};
 
 mod detect;
 mod info;
+mod run;
+mod sequence;
+mod track;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -22,6 +25,12 @@ enum Command {
     Info(info::Args),
     /// Highpass + particle detection; writes liboptv `_targets` files.
     Detect(detect::Args),
+    /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
+    Sequence(sequence::Args),
+    /// The whole pipeline: detection, correspondences, 3D, tracking forward and backward.
+    Run(run::Args),
+    /// Track particles forward (or backward) through the sequence step's results.
+    Track(track::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +38,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(a) => info::run(a),
         Command::Detect(a) => detect::run(a),
+        Command::Sequence(a) => sequence::run(a),
+        Command::Track(a) => track::run(a),
+        Command::Run(a) => run::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

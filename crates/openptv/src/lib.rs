@@ -21,6 +21,7 @@
 //! [`reconstruction`] (ray intersection).
 
 pub mod camera;
+pub mod correspondences;
 pub mod detection;
 pub mod epipolar;
 pub mod error;
@@ -32,6 +33,7 @@ pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
+pub mod tracking;
 pub mod transforms;
 pub mod vec3;
 

@@ -11,3 +11,5 @@ pub mod results;
 pub mod targets;
 pub mod tiff_fast;
 pub mod tokens;
+
+pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
