@@ -189,7 +189,6 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
 }
 
 const CLEAR: u32 = 256;
-const EOI: u32 = 257;
 const MAX_CODES: usize = 4096;
 /// Spare bytes after the decoded data (block copies may write past a string's end).
 const SLACK: usize = 16;
@@ -226,15 +225,16 @@ impl Lzw {
         if dst.len() < out_len + SLACK {
             return None;
         }
+        let table = &mut self.table[..MAX_CODES];
         let mut bitbuf: u64 = 0;
         let mut nbits: u32 = 0;
         let mut inpos = 0usize;
         let mut width: u32 = 9;
         let mut next: usize = 258;
         let mut pos = 0usize;
-        // The previous code's string in the output: start, length (None after a clear).
-        let mut prev: Option<(usize, usize)> = None;
-        loop {
+        // The previous code's string in the output (plen == 0: none, after a clear).
+        let (mut pstart, mut plen) = (0usize, 0usize);
+        while pos < out_len {
             if nbits < width {
                 if inpos + 8 <= src.len() {
                     while nbits <= 56 {
@@ -245,8 +245,8 @@ impl Lzw {
                 } else {
                     while nbits < width {
                         if inpos >= src.len() {
-                            // Out of data without an EOI code: accept a complete strip.
-                            return (pos == out_len).then_some(());
+                            // Out of data without an EOI code: the strip is short.
+                            return None;
                         }
                         bitbuf |= (src[inpos] as u64) << (56 - nbits);
                         inpos += 1;
@@ -254,78 +254,61 @@ impl Lzw {
                     }
                 }
             }
-            let code = (bitbuf >> (64 - width)) as u32;
+            let code = (bitbuf >> (64 - width)) as usize;
             bitbuf <<= width;
             nbits -= width;
-            if code == CLEAR {
+            let len;
+            if code < 256 {
+                dst[pos] = code as u8;
+                len = 1;
+            } else if code >= 258 {
+                if plen == 0 {
+                    return None;
+                }
+                if code < next {
+                    let (s, l) = table[code];
+                    let (s, l) = (s as usize, l as usize);
+                    if pos + l > out_len {
+                        // More data than the strip holds: keep what fits.
+                        dst.copy_within(s..s + (out_len - pos), pos);
+                        return Some(());
+                    }
+                    copy_string(dst, s, pos, l);
+                    len = l;
+                } else if code == next {
+                    // The KwKwK case: previous string + its first byte.
+                    if pos + plen + 1 > out_len {
+                        dst.copy_within(pstart..pstart + (out_len - pos), pos);
+                        return Some(());
+                    }
+                    copy_string(dst, pstart, pos, plen);
+                    dst[pos + plen] = dst[pstart];
+                    len = plen + 1;
+                } else {
+                    return None;
+                }
+            } else if code == CLEAR as usize {
                 width = 9;
                 next = 258;
-                prev = None;
+                plen = 0;
                 continue;
+            } else {
+                // EOI before the strip is full.
+                return None;
             }
-            if code == EOI {
-                break;
-            }
-            let code = code as usize;
-            let cur_start = pos;
-            match prev {
-                None => {
-                    if code >= 256 || pos >= out_len {
-                        return if pos >= out_len { Some(()) } else { None };
-                    }
-                    dst[pos] = code as u8;
-                    pos += 1;
-                    prev = Some((cur_start, 1));
-                    continue;
-                }
-                Some((pstart, plen)) => {
-                    let clen;
-                    if code < 256 {
-                        if pos >= out_len {
-                            break;
-                        }
-                        dst[pos] = code as u8;
-                        clen = 1;
-                    } else if code < next {
-                        let (s, l) = self.table[code];
-                        let (s, l) = (s as usize, l as usize);
-                        if pos + l > out_len {
-                            let room = out_len - pos;
-                            dst.copy_within(s..s + room, pos);
-                            pos = out_len;
-                            break;
-                        }
-                        copy_string(dst, s, pos, l);
-                        clen = l;
-                    } else if code == next {
-                        // The KwKwK case: previous string + its first byte.
-                        let l = plen + 1;
-                        if pos + l > out_len {
-                            break;
-                        }
-                        copy_string(dst, pstart, pos, plen);
-                        dst[pos + plen] = dst[pstart];
-                        clen = l;
-                    } else {
-                        return None;
-                    }
-                    pos += clen;
-                    if next < MAX_CODES {
-                        // New entry: previous string + first byte of this one, which lies
-                        // contiguous in the output.
-                        self.table[next] = (pstart as u32, (plen + 1) as u32);
-                        next += 1;
-                        if next + 1 == (1 << width) && width < 12 {
-                            width += 1;
-                        }
-                    }
-                    prev = Some((cur_start, clen));
+            if plen != 0 && next < MAX_CODES {
+                // New entry: previous string + first byte of this one, contiguous in the
+                // output.
+                table[next] = (pstart as u32, (plen + 1) as u32);
+                next += 1;
+                if next + 1 == (1 << width) && width < 12 {
+                    width += 1;
                 }
             }
-            if pos >= out_len {
-                break;
-            }
+            pstart = pos;
+            plen = len;
+            pos += len;
         }
-        (pos == out_len).then_some(())
+        Some(())
     }
 }
