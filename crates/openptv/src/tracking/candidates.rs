@@ -241,45 +241,74 @@ pub fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
     cx >= 0.0 && cx <= cpar.imx as f64 && cy >= 0.0 && cy <= cpar.imy as f64
 }
 
-/// The targets of one camera that belong to a particle (`tnr != -1`), in index order, as
-/// contiguous coordinates: what [`candsearch_in_pix`] scans, without the unused ones.
+/// Cell size (pixels) of [`UsedTargets`]' grid.
+const GRID_CELL_PX: f64 = 32.0;
+
+/// The targets of one camera that belong to a particle (`tnr != -1`), bucketed in a grid of
+/// [`GRID_CELL_PX`] cells (each cell's target indices ascending), for
+/// [`candsearch_in_pix_used`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct UsedTargets {
-    /// x, pixels.
-    pub xs: Vec<f64>,
-    /// y, pixels.
-    pub ys: Vec<f64>,
-    /// Index in the camera's target list.
-    pub idx: Vec<u32>,
+    gw: usize,
+    gh: usize,
+    cells: Vec<Vec<u32>>,
 }
 
 impl UsedTargets {
-    /// The used targets of `next`.
-    pub fn new(next: &[Target]) -> Self {
-        let mut u = UsedTargets::default();
+    /// The used targets of `next` (pixel coordinates; image `imx` x `imy` pixels).
+    pub fn new(next: &[Target], imx: usize, imy: usize) -> Self {
+        let gw = (imx as f64 / GRID_CELL_PX).ceil().max(1.0) as usize;
+        let gh = (imy as f64 / GRID_CELL_PX).ceil().max(1.0) as usize;
+        let mut u = UsedTargets {
+            gw,
+            gh,
+            cells: vec![Vec::new(); gw * gh],
+        };
         for (j, t) in next.iter().enumerate() {
             if t.tnr != TR_UNUSED {
-                u.xs.push(t.x);
-                u.ys.push(t.y);
-                u.idx.push(j as u32);
+                let c = u.cell_of(t.x, t.y);
+                u.cells[c].push(j as u32);
             }
         }
         u
     }
 
+    #[inline]
+    fn col(&self, x: f64) -> usize {
+        // NaN and negative values go to column 0 (`as` saturates), large ones to the last.
+        ((x / GRID_CELL_PX).floor().max(0.0) as usize).min(self.gw - 1)
+    }
+
+    #[inline]
+    fn row(&self, y: f64) -> usize {
+        ((y / GRID_CELL_PX).floor().max(0.0) as usize).min(self.gh - 1)
+    }
+
+    #[inline]
+    fn cell_of(&self, x: f64, y: f64) -> usize {
+        self.row(y) * self.gw + self.col(x)
+    }
+
     /// Target `j` (at `(x, y)`) became used.
     pub fn insert(&mut self, j: usize, x: f64, y: f64) {
-        let k = self.idx.partition_point(|&i| (i as usize) < j);
-        if self.idx.get(k) != Some(&(j as u32)) {
-            self.idx.insert(k, j as u32);
-            self.xs.insert(k, x);
-            self.ys.insert(k, y);
+        if self.cells.is_empty() {
+            return;
+        }
+        let c = self.cell_of(x, y);
+        let cell = &mut self.cells[c];
+        let k = cell.partition_point(|&i| (i as usize) < j);
+        if cell.get(k) != Some(&(j as u32)) {
+            cell.insert(k, j as u32);
         }
     }
 }
 
-/// [`candsearch_in_pix`] scanning only the used targets `used` of `next` (same targets in
-/// the same order, hence the same result).
+/// [`candsearch_in_pix`] for **y-sorted** `next`, with the used targets `used` of `next`:
+/// visits grid cells in rings around the centre until every unvisited target is farther
+/// than the 4th kept one, then runs liboptv's insertion chain over the visited candidates
+/// in index order. Targets farther than the final 4th one never change the chain, and
+/// with sorted targets liboptv's `break` only skips targets outside the window, so the
+/// result equals liboptv's scan.
 pub fn candsearch_in_pix_used(
     next: &[Target],
     used: &UsedTargets,
@@ -288,25 +317,92 @@ pub fn candsearch_in_pix_used(
     q: &Quader,
     cpar: &ControlParams,
 ) -> ([i32; MAX_CANDS], usize) {
-    let mut p = [PT_UNUSED; MAX_CANDS];
-    if !centre_in_image(cx, cy, cpar) {
-        return (p, 0);
+    if !centre_in_image(cx, cy, cpar) || used.cells.is_empty() {
+        return candsearch_in_pix(next, cx, cy, q, cpar);
     }
     let [xmin, xmax, ymin, ymax] = window(cx, cy, q, cpar);
-    let s = scan_start(next, ymin);
-    let k0 = used.idx.partition_point(|&i| (i as usize) < s);
-    let mut d = [1e20f64; MAX_CANDS];
-    for k in k0..used.idx.len() {
-        let y = used.ys[k];
-        if y > ymax {
-            break;
+    let s = scan_start(next, ymin) as u32;
+    let (c0, c1) = (used.col(xmin), used.col(xmax));
+    let (r0, r1) = (used.row(ymin), used.row(ymax));
+    let (ci, cj) = (used.col(cx), used.row(cy));
+    let mut cand: Vec<(u32, f64)> = Vec::with_capacity(32);
+    let mut r = 0usize;
+    let p = loop {
+        // Cells at Chebyshev distance r from (ci, cj), within the window's cell range.
+        let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
+        let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
+        let mut visit = |col: usize, row: usize| {
+            for &j in &used.cells[row * used.gw + col] {
+                if j < s {
+                    continue;
+                }
+                let t = &next[j as usize];
+                if t.x > xmin && t.x < xmax && t.y > ymin && t.y < ymax {
+                    let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
+                    cand.push((j, dd));
+                }
+            }
+        };
+        let cols = lo_c.max(c0)..=hi_c.min(c1);
+        let inner_rows = (cj + 1).saturating_sub(r).max(r0)..=(cj + r).saturating_sub(1).min(r1);
+        let mut ring_rows = vec![];
+        if cj >= r {
+            ring_rows.push(cj - r);
         }
-        let x = used.xs[k];
-        if x > xmin && x < xmax && y > ymin && y < ymax {
-            let dd = ((cx - x) * (cx - x) + (cy - y) * (cy - y)).sqrt();
-            chain(&mut p, &mut d, used.idx[k] as i32, dd);
+        if r > 0 {
+            ring_rows.push(cj + r);
         }
-    }
+        for &row in ring_rows.iter().filter(|&&row| row >= r0 && row <= r1) {
+            for col in cols.clone() {
+                visit(col, row);
+            }
+        }
+        if r > 0 {
+            let mut ring_cols = vec![];
+            if ci >= r {
+                ring_cols.push(ci - r);
+            }
+            ring_cols.push(ci + r);
+            for &col in ring_cols.iter().filter(|&&col| col >= c0 && col <= c1) {
+                for row in inner_rows.clone() {
+                    visit(col, row);
+                }
+            }
+        }
+        let covered = lo_c <= c0 && hi_c >= c1 && lo_r <= r0 && hi_r >= r1;
+        // Chain over what was found so far, in index order.
+        cand.sort_unstable_by_key(|c| c.0);
+        let mut p = [PT_UNUSED; MAX_CANDS];
+        let mut d = [1e20f64; MAX_CANDS];
+        for &(j, dd) in &cand {
+            chain(&mut p, &mut d, j as i32, dd);
+        }
+        if covered {
+            break p;
+        }
+        if p[3] != PT_UNUSED {
+            // Distance from the centre to the sides of the visited square (a side beyond
+            // the window's cells bounds nothing).
+            let cell = GRID_CELL_PX;
+            let mut reach = f64::INFINITY;
+            if lo_c > c0 {
+                reach = reach.min(cx - lo_c as f64 * cell);
+            }
+            if hi_c < c1 {
+                reach = reach.min((hi_c + 1) as f64 * cell - cx);
+            }
+            if lo_r > r0 {
+                reach = reach.min(cy - lo_r as f64 * cell);
+            }
+            if hi_r < r1 {
+                reach = reach.min((hi_r + 1) as f64 * cell - cy);
+            }
+            if d[3] + INNER_MARGIN_PX < reach {
+                break p;
+            }
+        }
+        r += 1;
+    };
     let n = p.iter().filter(|&&x| x != PT_UNUSED).count();
     (p, n)
 }
@@ -664,7 +760,7 @@ mod equivalence {
                 })
                 .collect();
             t.sort_by(|a, b| a.y.total_cmp(&b.y));
-            let used = UsedTargets::new(&t);
+            let used = UsedTargets::new(&t, 1280, 1024);
             for _ in 0..50 {
                 let (cx, cy) = (rng.next() * 1400.0 - 60.0, rng.next() * 1100.0 - 40.0);
                 let q = Quader {

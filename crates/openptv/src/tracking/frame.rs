@@ -127,7 +127,7 @@ pub(crate) struct Slot {
 
 impl Slot {
     /// Recomputes [`Slot::sorted`].
-    pub(crate) fn refresh_sorted(&mut self) {
+    pub(crate) fn refresh_sorted(&mut self, imx: usize, imy: usize) {
         self.sorted = self
             .targets
             .iter()
@@ -136,7 +136,7 @@ impl Slot {
         self.used = self
             .targets
             .iter()
-            .map(|t| super::candidates::UsedTargets::new(t))
+            .map(|t| super::candidates::UsedTargets::new(t, imx, imy))
             .collect();
     }
 
@@ -198,7 +198,13 @@ impl Slot {
     /// liboptv's `read_frame` from memory. `read_links`: take prev/next/prio from the data
     /// (`ptv_is`/`added`), else -1/-2/4. `empty_as_unreadable`: liboptv's quirk for frames
     /// without records (returns before reading the targets, `num_parts = -1`).
-    pub(crate) fn load(&mut self, data: &FrameData, read_links: bool, empty_as_unreadable: bool) {
+    pub(crate) fn load(
+        &mut self,
+        data: &FrameData,
+        read_links: bool,
+        empty_as_unreadable: bool,
+        (imx, imy): (usize, usize),
+    ) {
         let unreadable = data.unreadable || (empty_as_unreadable && data.particles.is_empty());
         if unreadable && empty_as_unreadable {
             // read_path_frame initialised row 0's transient fields before failing.
@@ -234,7 +240,7 @@ impl Slot {
                 t.extend_from_slice(src);
             }
         }
-        self.refresh_sorted();
+        self.refresh_sorted(imx, imy);
     }
 
     /// liboptv's `write_frame` into memory.

@@ -185,11 +185,12 @@ fn dist(a: Vec3, b: Vec3) -> f64 {
 fn read_at_end(tr: &Tracker, ring: &mut Ring, frames: &[FrameData], f: i32, links: bool) {
     let first = frames[0].frame;
     let compat = !tr.options.fix_empty_frames;
+    let dims = (tr.cpar.imx, tr.cpar.imy);
     let slot = ring.buf_mut(TR_BUFSPACE - 1);
     match usize::try_from(f - first).ok().and_then(|i| frames.get(i)) {
-        Some(d) => slot.load(d, links, compat),
+        Some(d) => slot.load(d, links, compat, dims),
         // liboptv: the file does not exist -> read fails like an empty rt_is.
-        None => slot.load(&FrameData::default(), links, compat),
+        None => slot.load(&FrameData::default(), links, compat, dims),
     }
 }
 
@@ -295,7 +296,7 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
             let s = ring.buf_mut(TR_BUFSPACE - 1);
             s.num_parts = 0;
             s.targets.iter_mut().for_each(Vec::clear);
-            s.refresh_sorted();
+            s.refresh_sorted(tr.cpar.imx, tr.cpar.imy);
         }
     }
     ring.next();
