@@ -52,7 +52,10 @@ pub struct Args {
 
 /// Runs `openptv track`.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let params = a.params.clone().unwrap_or_else(|| a.exp_dir.join("parameters"));
+    let params = a
+        .params
+        .clone()
+        .unwrap_or_else(|| a.exp_dir.join("parameters"));
     let exp = Experiment::load_with_params(&a.exp_dir, &params)?;
     let bases: Vec<String> = exp
         .sequence

@@ -134,7 +134,10 @@ fn cavity_scratch() -> (tempfile::TempDir, Experiment) {
         &cav.join("reference_liboptv/sequence"),
         &dir.path().join("res"),
     );
-    copy_tree(&cav.join("reference_liboptv/detect"), &dir.path().join("img"));
+    copy_tree(
+        &cav.join("reference_liboptv/detect"),
+        &dir.path().join("img"),
+    );
     let exp = Experiment::load(dir.path()).unwrap();
     (dir, exp)
 }
@@ -143,10 +146,9 @@ fn cavity_scratch() -> (tempfile::TempDir, Experiment) {
 fn cavity_unreadable_frame_keeps_stale_targets_like_optv() {
     let (dir, exp) = cavity_scratch();
     std::fs::write(dir.path().join("res/rt_is.10004"), "0\n").unwrap();
-    let fixture = std::fs::read_to_string(
-        manifest().join("tests/fixtures/track/cavity_empty_10004.txt"),
-    )
-    .unwrap();
+    let fixture =
+        std::fs::read_to_string(manifest().join("tests/fixtures/track/cavity_empty_10004.txt"))
+            .unwrap();
     let mut want: BTreeMap<&str, Vec<(&str, usize, u64)>> = BTreeMap::new();
     for line in fixture.lines().filter(|l| !l.starts_with('#')) {
         let f: Vec<&str> = line.split_whitespace().collect();
@@ -169,11 +171,7 @@ fn cavity_unreadable_frame_keeps_stale_targets_like_optv() {
         );
         for &(name, size, digest) in &want[stage] {
             let got = std::fs::read(ours(dir.path(), name)).unwrap();
-            assert_eq!(
-                (got.len(), fnv1a64(&got)),
-                (size, digest),
-                "{stage}/{name}"
-            );
+            assert_eq!((got.len(), fnv1a64(&got)), (size, digest), "{stage}/{name}");
         }
     }
     // The quirk itself: frame 10004 was written with frame 10000's targets.
@@ -211,7 +209,14 @@ fn fix_empty_frames_uses_the_frames_own_targets() {
 fn fix_backward_add_creates_particles_liboptv_never_creates() {
     let (dir, exp) = cavity_scratch();
     let range = (10000, 10004);
-    track(dir.path(), &exp, &exp.track, range, false, TrackOptions::default());
+    track(
+        dir.path(),
+        &exp,
+        &exp.track,
+        range,
+        false,
+        TrackOptions::default(),
+    );
     let counts = |d: &Path| -> Vec<usize> {
         (10000..=10004)
             .map(|f| read_rt_is(&d.join(format!("res/rt_is.{f}"))).unwrap().len())
@@ -221,7 +226,14 @@ fn fix_backward_add_creates_particles_liboptv_never_creates() {
     // Default: the backward pass only links (liboptv's `0 < y < 0` volume check).
     let work = tempfile::tempdir().unwrap();
     copy_tree(dir.path(), work.path());
-    track(work.path(), &exp, &exp.track, range, true, TrackOptions::default());
+    track(
+        work.path(),
+        &exp,
+        &exp.track,
+        range,
+        true,
+        TrackOptions::default(),
+    );
     assert_eq!(counts(work.path()), fw);
     // Fixed: it also creates particles (prio 2) in the earlier frames.
     let fix = TrackOptions {
@@ -243,7 +255,14 @@ fn fix_stale_lookahead_changes_only_the_last_step() {
     let b = tempfile::tempdir().unwrap();
     copy_tree(a.path(), b.path());
     let range = (10000, 10004);
-    let compat = track(a.path(), &exp, &exp.track, range, false, TrackOptions::default());
+    let compat = track(
+        a.path(),
+        &exp,
+        &exp.track,
+        range,
+        false,
+        TrackOptions::default(),
+    );
     let fix = TrackOptions {
         fix_stale_lookahead: true,
         ..TrackOptions::default()

@@ -31,10 +31,18 @@ fn scratch(exp: &Experiment) -> (tempfile::TempDir, TrackFiles) {
     std::fs::create_dir_all(dir.path().join("img")).unwrap();
     for f in FIRST..=LAST {
         let n = format!("rt_is.{f}");
-        std::fs::copy(refd.join("sequence").join(&n), dir.path().join("res").join(&n)).unwrap();
+        std::fs::copy(
+            refd.join("sequence").join(&n),
+            dir.path().join("res").join(&n),
+        )
+        .unwrap();
         for cam in 1..=exp.control.num_cams {
             let n = format!("cam{cam}.{f}_targets");
-            std::fs::copy(refd.join("detect").join(&n), dir.path().join("img").join(&n)).unwrap();
+            std::fs::copy(
+                refd.join("detect").join(&n),
+                dir.path().join("img").join(&n),
+            )
+            .unwrap();
         }
     }
     let bases: Vec<String> = exp
@@ -54,11 +62,7 @@ fn compare(ours: &Path, reference: &Path, kind: &str, frame: i32) -> bool {
     let b_path = reference.join(format!("{kind}.{frame}"));
     let a = std::fs::read_to_string(&a_path).unwrap();
     let b = std::fs::read_to_string(&b_path).unwrap();
-    assert_eq!(
-        a.lines().next(),
-        b.lines().next(),
-        "{kind}.{frame}: header"
-    );
+    assert_eq!(a.lines().next(), b.lines().next(), "{kind}.{frame}: header");
     if kind == "rt_is" {
         let ra = parse_rt_is(&a_path, &a).unwrap();
         let rb = parse_rt_is(&b_path, &b).unwrap();

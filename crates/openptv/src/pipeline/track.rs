@@ -126,7 +126,11 @@ fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> R
                 return Err(Error::Parse {
                     path: path.clone(),
                     line: 1,
-                    expected: format!("{} records, as {} holds", particles.len(), rt_path.display()),
+                    expected: format!(
+                        "{} records, as {} holds",
+                        particles.len(),
+                        rt_path.display()
+                    ),
                     found: format!("{n} records"),
                 });
             }
@@ -194,7 +198,10 @@ fn write_frame(files: &TrackFiles, f: &FrameData, num_cams: usize) -> Result<()>
     )?;
     for (cam, base) in files.targets_out.iter().take(num_cams).enumerate() {
         let t = f.targets.get(cam).map_or(&[][..], |v| &v[..]);
-        write_atomic(&targets_out_path(base, f.frame), format_targets(t).as_bytes())?;
+        write_atomic(
+            &targets_out_path(base, f.frame),
+            format_targets(t).as_bytes(),
+        )?;
     }
     Ok(())
 }
@@ -206,7 +213,10 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
     if run.last < run.first {
         return Err(Error::invalid(
             "frame range",
-            format!("last frame {} is before first frame {}", run.last, run.first),
+            format!(
+                "last frame {} is before first frame {}",
+                run.last, run.first
+            ),
         ));
     }
     let nc = run.cpar.num_cams;

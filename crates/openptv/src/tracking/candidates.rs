@@ -784,7 +784,10 @@ mod equivalence {
                 }
             }
         }
-        assert!(inner_used > 100, "the inner search was conclusive {inner_used} times");
+        assert!(
+            inner_used > 100,
+            "the inner search was conclusive {inner_used} times"
+        );
     }
 
     fn tests_cpar() -> ControlParams {

@@ -44,8 +44,8 @@ pub struct TrackOptions {
     /// frame is written with a `-1` header. With this fix such a frame is an ordinary empty
     /// frame: its own targets are used and it is written with a `0` header.
     pub fix_empty_frames: bool,
-    /// In the last two forward steps liboptv has no frame `step + 2` and uses the stale
-    /// ring slot (frame `step - 1`) as if it were. With this fix that slot is treated as an
+    /// In the last forward step liboptv has no frame `step + 2` and uses the stale ring
+    /// slot (frame `step - 2`) as if it were. With this fix that slot is treated as an
     /// empty frame.
     pub fix_stale_lookahead: bool,
     /// liboptv's backward pass checks new particles against `0 < y < 0` (local `Ymin =
@@ -166,8 +166,7 @@ pub fn volumedimension(
         for &px in &xc {
             for &py in &yc {
                 let (xm, ym) = pixel_to_metric(px, py, cpar);
-                let (xf, yf) =
-                    correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
+                let (xf, yf) = correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
                 let ray = ray_tracing(xf, yf, cal, &cpar.mm);
                 for z in [zmin, zmax] {
                     let xx = ray.vertex[0] + (z - ray.vertex[2]) * ray.dir[0] / ray.dir[2];
