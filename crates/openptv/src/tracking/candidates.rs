@@ -345,27 +345,21 @@ pub fn candsearch_in_pix_used(
         };
         let cols = lo_c.max(c0)..=hi_c.min(c1);
         let inner_rows = (cj + 1).saturating_sub(r).max(r0)..=(cj + r).saturating_sub(1).min(r1);
-        let mut ring_rows = vec![];
-        if cj >= r {
-            ring_rows.push(cj - r);
-        }
-        if r > 0 {
-            ring_rows.push(cj + r);
-        }
-        for &row in ring_rows.iter().filter(|&&row| row >= r0 && row <= r1) {
-            for col in cols.clone() {
-                visit(col, row);
-            }
-        }
-        if r > 0 {
-            let mut ring_cols = vec![];
-            if ci >= r {
-                ring_cols.push(ci - r);
-            }
-            ring_cols.push(ci + r);
-            for &col in ring_cols.iter().filter(|&&col| col >= c0 && col <= c1) {
-                for row in inner_rows.clone() {
+        let ring_rows = [(cj >= r).then(|| cj - r), (r > 0).then_some(cj + r)];
+        for row in ring_rows.into_iter().flatten() {
+            if row >= r0 && row <= r1 {
+                for col in cols.clone() {
                     visit(col, row);
+                }
+            }
+        }
+        if r > 0 {
+            let ring_cols = [(ci >= r).then(|| ci - r), Some(ci + r)];
+            for col in ring_cols.into_iter().flatten() {
+                if col >= c0 && col <= c1 {
+                    for row in inner_rows.clone() {
+                        visit(col, row);
+                    }
                 }
             }
         }
