@@ -5,7 +5,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod detect;
 mod info;
+mod sequence;
 mod track;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
@@ -20,6 +22,10 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Highpass + particle detection; writes liboptv `_targets` files.
+    Detect(detect::Args),
+    /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
+    Sequence(sequence::Args),
     /// Track particles forward (or backward) through the sequence step's results.
     Track(track::Args),
 }
@@ -28,6 +34,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Detect(a) => detect::run(a),
+        Command::Sequence(a) => sequence::run(a),
         Command::Track(a) => track::run(a),
     };
     match result {

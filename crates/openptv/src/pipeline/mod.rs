@@ -1,4 +1,7 @@
-//! Pipeline steps on an experiment folder: read the legacy files once, run the in-memory
-//! algorithms, write the results atomically.
+//! Pipeline stages over an [`Experiment`](crate::formats::experiment::Experiment): each
+//! stage reads its inputs through [`formats`](crate::formats), runs the algorithms (in
+//! parallel where they allow it) and returns its results; writing them is the caller's job.
 
+pub mod detect;
+pub mod sequence;
 pub mod track;
