@@ -268,7 +268,10 @@ fn check_frames(tr: &Tracker, frames: &[FrameData]) -> Result<()> {
         }
         for (cam, ts) in f.targets.iter().enumerate() {
             for t in ts {
-                if t.tnr < -1 || (!f.unreadable && t.tnr >= f.particles.len() as i32) {
+                // liboptv never reads the targets of an unreadable frame (they may be stale);
+                // with the fix they are used and must refer to this frame's particles.
+                let checked = !f.unreadable || tr.options.fix_empty_frames;
+                if t.tnr < -1 || (checked && t.tnr >= f.particles.len() as i32) {
                     return Err(Error::invalid(
                         "tracking input",
                         format!(
