@@ -12,9 +12,10 @@ reference_liboptv/detect/*_targets as img/. liboptv: `Tracker(...).full_forward(
 new `Tracker(...).full_backward()`, timed inside Python (imports and parameter reading
 excluded: favourable to liboptv). openptv-rs: two whole processes `openptv track` and
 `openptv track --backward` (start-up, parameter reading, file I/O included). Repetitions
-alternate between the two. Prints the medians and the ratio.
+alternate between the two. Prints the medians of wall time and of CPU time (user + system,
+all threads) and their ratios; on a loaded machine the CPU-time ratio is the steadier one.
 """
-import argparse, os, shutil, statistics, subprocess, tempfile, time
+import argparse, os, resource, shutil, statistics, subprocess, tempfile, time
 from pathlib import Path
 from optv.calibration import Calibration
 from optv.parameters import ControlParams, VolumeParams, TrackingParams, SequenceParams
@@ -53,32 +54,38 @@ def liboptv(work):
         base = cpar.get_cal_img_base_name(i); c = Calibration()
         c.from_file((base + ".ori").encode(), (base + ".addpar").encode()); cals.append(c)
     devnull = os.open(os.devnull, os.O_WRONLY); saved = os.dup(1); os.dup2(devnull, 1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Tracker(cpar, vpar, tpar, spar, cals, default_naming).full_forward()
     Tracker(cpar, vpar, tpar, spar, cals, default_naming).full_backward()
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     os.dup2(saved, 1); os.close(devnull); os.close(saved)
     os.chdir(cwd)
-    return dt
+    return dt, dc
+
+
+def child_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def ours(work):
     rng = ["--first", str(a.first), "--last", str(a.last), "--quiet"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), child_cpu()
     subprocess.run([a.openptv, "track", str(work)] + rng, check=True)
     subprocess.run([a.openptv, "track", str(work), "--backward"] + rng, check=True)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, child_cpu() - c0
 
 
-lib, rs, same = [], [], True
+lib, rs, lib_cpu, rs_cpu, same = [], [], [], [], True
 for rep in range(a.reps):
     with tempfile.TemporaryDirectory() as tmp:
         wl, wr = Path(tmp) / "liboptv", Path(tmp) / "ours"
         prepare(wl); prepare(wr)
         if rep % 2:
-            rs.append(ours(wr)); lib.append(liboptv(wl))
+            r = ours(wr); l = liboptv(wl)
         else:
-            lib.append(liboptv(wl)); rs.append(ours(wr))
+            l = liboptv(wl); r = ours(wr)
+        lib.append(l[0]); lib_cpu.append(l[1]); rs.append(r[0]); rs_cpu.append(r[1])
         for f in range(a.first, a.last + 1):
             for k in ["rt_is", "ptv_is", "added"]:
                 same &= (wl / f"res/{k}.{f}").read_bytes() == (wr / f"res/{k}.{f}").read_bytes()
@@ -89,4 +96,6 @@ print(f"test_cavity frames {a.first}-{a.last}, forward + backward tracking, {a.r
 print(f"liboptv (optv 0.3.2 Tracker, in-process) : {med(lib) * 1000:9.1f} ms (median; min {min(lib) * 1000:.1f})")
 print(f"openptv-rs (2 x `openptv track` process) : {med(rs) * 1000:9.1f} ms (median; min {min(rs) * 1000:.1f})")
 print(f"ratio liboptv / openptv-rs               : {med(lib) / med(rs):9.1f}x (median)")
+print(f"CPU time liboptv / openptv-rs         : {med(lib_cpu) * 1000:7.1f} / {med(rs_cpu) * 1000:.1f} ms"
+      f" = {med(lib_cpu) / med(rs_cpu):.1f}x (medians; ours all threads)")
 print(f"result files identical                   : {same}")
