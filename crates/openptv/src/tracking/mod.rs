@@ -15,12 +15,14 @@
 //! Units: positions world mm; velocity bounds mm/frame; `dangle` gon; `dacc` mm/frame^2;
 //! search windows pixels.
 
+mod backward;
 pub mod candidates;
 pub mod frame;
 mod track;
 
+pub use backward::track_backward;
 pub use frame::{FrameData, Particle, NEXT_NONE, PREV_NONE};
-pub use track::{track_backward, track_forward};
+pub use track::track_forward;
 
 use crate::camera::Calibration;
 use crate::multimedia::ray_tracing;

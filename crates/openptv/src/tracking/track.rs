@@ -21,30 +21,30 @@ type Proj = [[f64; 2]; MAX_CAMS];
 /// Candidates of one search, sorted by camera count (liboptv's `foundpix` list without the
 /// terminator).
 #[derive(Clone, Copy)]
-struct Cands {
+pub(super) struct Cands {
     items: [FoundPix; MAX_CAMS * MAX_CANDS],
     n: usize,
 }
 
 impl Cands {
-    fn as_slice(&self) -> &[FoundPix] {
+    pub(super) fn as_slice(&self) -> &[FoundPix] {
         &self.items[..self.n]
     }
 }
 
 /// A created-particle proposal: liboptv's `assess_new_position` output.
-struct NewPos {
-    quali: usize,
+pub(super) struct NewPos {
+    pub(super) quali: usize,
     flat: [Option<(f64, f64)>; MAX_CAMS],
-    philf: [i32; MAX_CAMS],
+    pub(super) philf: [i32; MAX_CAMS],
 }
 
 impl Tracker<'_> {
-    fn ncams(&self) -> usize {
+    pub(super) fn ncams(&self) -> usize {
         self.cpar.num_cams.min(MAX_CAMS)
     }
 
-    fn project(&self, x: Vec3) -> Proj {
+    pub(super) fn project(&self, x: Vec3) -> Proj {
         let mut p = [[0.0; 2]; MAX_CAMS];
         for (cam, cal) in self.cals.iter().enumerate().take(self.ncams()) {
             let (u, v) = point_to_pixel(x, cal, self.cpar);
@@ -55,7 +55,7 @@ impl Tracker<'_> {
 
     /// liboptv's `sorted_candidates_in_volume`: `proj` = projections of `center`,
     /// `search` = the window centres (usually the same).
-    fn sorted_candidates(
+    pub(super) fn sorted_candidates(
         &self,
         center: Vec3,
         proj: &Proj,
@@ -126,7 +126,12 @@ impl Tracker<'_> {
     /// liboptv's `assess_new_position`: nearest unused target within ±3 px of the
     /// projection of `pos` in every camera, converted to flat mm.
     /// `proj` = `point_to_pixel(pos)` per camera.
-    fn assess_new_position(&self, proj: &Proj, frm: &Slot, rec: &mut Recorder) -> NewPos {
+    pub(super) fn assess_new_position(
+        &self,
+        proj: &Proj,
+        frm: &Slot,
+        rec: &mut Recorder,
+    ) -> NewPos {
         let nc = self.ncams();
         let q = Quader {
             left: ADD_PART,
@@ -154,7 +159,7 @@ impl Tracker<'_> {
         out
     }
 
-    fn triangulate(&self, np: &NewPos) -> Vec3 {
+    pub(super) fn triangulate(&self, np: &NewPos) -> Vec3 {
         point_position(&np.flat[..self.ncams()], self.cals, &self.cpar.mm)
             .map_or([f64::NAN; 3], |(p, _)| p)
     }
@@ -162,7 +167,7 @@ impl Tracker<'_> {
     /// `(dl/lmax + acc/dacc + angle/dangle) / quali`, liboptv's link cost (double; stored
     /// as f32 by [`super::frame::PathInfo::register`]).
     #[inline]
-    fn cost(&self, dl: f64, acc: f64, angle: f64, quali: f64) -> f64 {
+    pub(super) fn cost(&self, dl: f64, acc: f64, angle: f64, quali: f64) -> f64 {
         (dl / self.volume.lmax + acc / self.tpar.dacc + angle / self.tpar.dangle) / quali
     }
 }
@@ -182,12 +187,18 @@ fn pinhole(
     crate::transforms::metric_to_pixel(xm, ym, cpar)
 }
 
-fn dist(a: Vec3, b: Vec3) -> f64 {
+pub(super) fn dist(a: Vec3, b: Vec3) -> f64 {
     norm(sub(a, b))
 }
 
 /// Reads frame `f` (or an absent frame) into `buf[3]`: liboptv's `fb_read_frame_at_end`.
-fn read_at_end(tr: &Tracker, ring: &mut Ring, frames: &[FrameData], f: i32, links: bool) {
+pub(super) fn read_at_end(
+    tr: &Tracker,
+    ring: &mut Ring,
+    frames: &[FrameData],
+    f: i32,
+    links: bool,
+) {
     let first = frames[0].frame;
     let compat = !tr.options.fix_empty_frames;
     let dims = (tr.cpar.imx, tr.cpar.imy);
@@ -199,7 +210,7 @@ fn read_at_end(tr: &Tracker, ring: &mut Ring, frames: &[FrameData], f: i32, link
     }
 }
 
-fn write_from_start(ring: &Ring, frames: &mut [FrameData], f: i32) {
+pub(super) fn write_from_start(ring: &Ring, frames: &mut [FrameData], f: i32) {
     let first = frames[0].frame;
     if let Some(d) = usize::try_from(f - first)
         .ok()
@@ -209,7 +220,7 @@ fn write_from_start(ring: &Ring, frames: &mut [FrameData], f: i32) {
     }
 }
 
-fn check_frames(tr: &Tracker, frames: &[FrameData]) -> Result<()> {
+pub(super) fn check_frames(tr: &Tracker, frames: &[FrameData]) -> Result<()> {
     if frames.is_empty() {
         return Err(Error::invalid(
             "tracking frames",
@@ -331,14 +342,14 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
 }
 
 /// Takes the 4 slots out of the ring (for split borrows); [`put_back`] restores them.
-fn take4(ring: &mut Ring) -> [Slot; 4] {
+pub(super) fn take4(ring: &mut Ring) -> [Slot; 4] {
     std::array::from_fn(|k| {
         let i = ring.idx(k);
         std::mem::replace(&mut ring.slots[i], Slot::placeholder())
     })
 }
 
-fn put_back(ring: &mut Ring, slots: [Slot; 4]) {
+pub(super) fn put_back(ring: &mut Ring, slots: [Slot; 4]) {
     for (k, s) in slots.into_iter().enumerate() {
         let i = ring.idx(k);
         ring.slots[i] = s;
@@ -355,7 +366,7 @@ pub(crate) struct Recorder {
 }
 
 impl Recorder {
-    fn off() -> Self {
+    pub(super) fn off() -> Self {
         Recorder::default()
     }
 
@@ -732,158 +743,4 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     };
     put_back(ring, [b0, b1, b2, b3]);
     st
-}
-
-/// Backward tracking over forward results (`frames` = `first..=last` as
-/// [`track_forward`] left them), optv's `Tracker.full_backward()` / liboptv's
-/// `trackback_c`. Returns the summary and the frames rewritten (liboptv writes
-/// `first..last-1`, never `last`).
-pub fn track_backward(
-    tr: &Tracker,
-    frames: &mut [FrameData],
-) -> Result<(TrackSummary, std::ops::RangeInclusive<i32>)> {
-    check_frames(tr, frames)?;
-    let first = frames[0].frame;
-    let last = first + frames.len() as i32 - 1;
-    let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
-    for step in (last - TR_BUFSPACE as i32 + 1..=last).rev() {
-        read_at_end(tr, &mut ring, frames, step, true);
-        ring.next();
-    }
-    ring.prev();
-    let mut summary = TrackSummary {
-        steps: Vec::new(),
-        npart: 0,
-        nlinks: 0,
-        range: last - first - 1,
-    };
-    let mut step = last - 1;
-    while step > first {
-        let st = backward_step(tr, &mut ring, step);
-        summary.npart += st.curr as i64;
-        summary.nlinks += st.links as i64;
-        summary.steps.push(st);
-        ring.next();
-        write_from_start(&ring, frames, step);
-        if step > first + 2 {
-            read_at_end(tr, &mut ring, frames, step - 3, true);
-        }
-        step -= 1;
-    }
-    ring.next();
-    write_from_start(&ring, frames, step);
-    Ok((summary, step.max(first)..=last - 1))
-}
-
-/// One step of `trackback_c`: `buf[0]` is the later frame, `buf[2]` the earlier one.
-fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
-    let [b0, mut b1, mut b2, b3] = take4(ring);
-    let tpar = tr.tpar;
-    let nc = tr.ncams();
-    let y_range = if tr.options.fix_backward_add {
-        tr.volume.y
-    } else {
-        [0.0, 0.0]
-    };
-    for h in 0..b1.len() {
-        let (x1, next) = {
-            let p = &b1.parts[h];
-            if p.next < 0 || p.prev != PREV_NONE {
-                continue;
-            }
-            (p.x, p.next)
-        };
-        b1.parts[h].decis.clear();
-        b1.parts[h].linkdecis.clear();
-        let x0 = b0.x(next);
-        let x2 = search_volume_center_moving(x0, x1);
-        let proj2 = tr.project(x2);
-        let w = tr.sorted_candidates(x2, &proj2, &proj2, &b2, &mut Recorder::off());
-        let mut links: Vec<(f64, i32)> = Vec::new();
-        for wi in w.as_slice() {
-            let x3 = b2.x(wi.ftnr);
-            if pos3d_in_bounds(sub(x1, x3), tpar) {
-                let (angle, acc) = angle_acc(x1, x2, x3);
-                if motion_ok(angle, acc, tpar) {
-                    let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
-                    links.push((tr.cost(dl, acc, angle, wi.freq as f64), wi.ftnr));
-                }
-            }
-        }
-        if tpar.add && links.is_empty() {
-            let np = tr.assess_new_position(&proj2, &b2, &mut Recorder::off());
-            if np.quali >= 2 {
-                let x3 = tr.triangulate(&np);
-                let in_volume = tr.volume.contains(x3, y_range);
-                if in_volume && pos3d_in_bounds(sub(x1, x3), tpar) {
-                    let (angle, acc) = angle_acc(x1, x2, x3);
-                    if motion_ok(angle, acc, tpar) {
-                        let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
-                        links.push((tr.cost(dl, acc, angle, np.quali as f64), b2.num_parts));
-                        b2.add_particle(x3, &np.philf, nc);
-                    }
-                }
-            }
-        }
-        let p = &mut b1.parts[h];
-        for (rr, c) in links {
-            p.register(rr, c);
-        }
-    }
-    let n1 = b1.len();
-    for p in b1.parts[..n1].iter_mut() {
-        if p.inlist() > 0 {
-            sort_links(&mut p.decis, &mut p.linkdecis);
-        }
-    }
-    let mut count1 = 0;
-    let mut num_added = 0;
-    for h in 0..n1 {
-        if b1.parts[h].inlist() > 0 {
-            let l0 = b1.parts[h].linkdecis[0];
-            let r = b2.part(l0);
-            if r.prev == PREV_NONE && r.next == NEXT_NONE {
-                link_back(&mut b1, &mut b2, h, l0);
-                num_added += 1;
-            }
-            let r = b2.part(l0);
-            if r.prev != PREV_NONE && r.next == NEXT_NONE {
-                let x0 = b0.x(b1.parts[h].next);
-                let x1 = b1.parts[h].x;
-                let x3 = r.x;
-                let x4 = b3.x(r.prev);
-                let x5 = [
-                    0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
-                    0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
-                    0.5 * (5.0 * x3[2] - 4.0 * x1[2] + x0[2]),
-                ];
-                let (angle, acc) = angle_acc(x3, x4, x5);
-                if motion_ok(angle, acc, tpar) {
-                    link_back(&mut b1, &mut b2, h, l0);
-                    num_added += 1;
-                }
-            }
-        }
-        if b1.parts[h].prev != PREV_NONE {
-            count1 += 1;
-        }
-    }
-    let st = StepStats {
-        step,
-        curr: b1.num_parts,
-        next: b2.num_parts,
-        links: count1,
-        added: num_added,
-    };
-    put_back(ring, [b0, b1, b2, b3]);
-    st
-}
-
-fn link_back(b1: &mut Slot, b2: &mut Slot, h: usize, l0: i32) {
-    let p = &mut b1.parts[h];
-    p.finaldecis = p.decis[0];
-    p.prev = l0;
-    if let Some(r) = b2.part_mut(l0) {
-        r.next = h as i32;
-    }
 }
