@@ -15,12 +15,14 @@
 //! Units: positions world mm; velocity bounds mm/frame; `dangle` gon; `dacc` mm/frame^2;
 //! search windows pixels.
 
+mod backward;
 pub mod candidates;
 pub mod frame;
 mod track;
 
+pub use backward::track_backward;
 pub use frame::{FrameData, Particle, NEXT_NONE, PREV_NONE};
-pub use track::{track_backward, track_forward};
+pub use track::track_forward;
 
 use crate::camera::Calibration;
 use crate::multimedia::ray_tracing;
@@ -44,8 +46,8 @@ pub struct TrackOptions {
     /// frame is written with a `-1` header. With this fix such a frame is an ordinary empty
     /// frame: its own targets are used and it is written with a `0` header.
     pub fix_empty_frames: bool,
-    /// In the last two forward steps liboptv has no frame `step + 2` and uses the stale
-    /// ring slot (frame `step - 1`) as if it were. With this fix that slot is treated as an
+    /// In the last forward step liboptv has no frame `step + 2` and uses the stale ring
+    /// slot (frame `step - 2`) as if it were. With this fix that slot is treated as an
     /// empty frame.
     pub fix_stale_lookahead: bool,
     /// liboptv's backward pass checks new particles against `0 < y < 0` (local `Ymin =
