@@ -1,11 +1,19 @@
-//! Readers for liboptv's `parameters/*.par` files.
+//! Readers and writers of liboptv's `parameters/*.par` files.
 //!
 //! Values are whitespace separated (one per line by convention); trailing extra values are
 //! ignored, as liboptv's `fscanf` readers ignore them. Unlike liboptv, a missing, malformed or
 //! non-finite value is an error naming the file, the line and the expected field.
+//!
+//! Writers (`format_*` give the text, `write_*` write it atomically) put one value a line,
+//! numbers in Rust's shortest round-trip form (`6`, `0.012`), so reading a written file gives
+//! back exactly the same values. The files only PyPTV reads (`cal_ori.par`, `man_ori.par`,
+//! `dumbbell.par`, ...) live in [`super::pyptv_par`] and are re-exported here.
 
 use std::path::Path;
 
+pub use super::pyptv_par::*;
+
+use super::atomic::write_atomic;
 use super::tokens::{read_text, Tokens};
 use crate::error::{Error, Result};
 use crate::params::{
@@ -228,6 +236,157 @@ pub fn read_single_int(path: &Path, expected: &str) -> Result<i64> {
     Tokens::new(path, &text).next_i64(expected)
 }
 
+/// One value a line, newline-terminated (the layout liboptv's and PyPTV's writers use).
+pub(crate) fn lines<I, T>(values: I) -> String
+where
+    I: IntoIterator<Item = T>,
+    T: std::fmt::Display,
+{
+    let mut s = String::new();
+    for v in values {
+        s.push_str(&v.to_string());
+        s.push('\n');
+    }
+    s
+}
+
+/// 0/1 of a flag, as liboptv writes it.
+pub(crate) fn flag(b: bool) -> i32 {
+    i32::from(b)
+}
+
+/// `ptv.par` text of `c`.
+pub fn format_control_par(c: &ControlParams) -> String {
+    let mut v: Vec<String> = vec![c.num_cams.to_string()];
+    for (img, cal) in c.img_base_names.iter().zip(&c.cal_img_base_names) {
+        v.push(img.clone());
+        v.push(cal.clone());
+    }
+    v.extend([
+        flag(c.hp_flag).to_string(),
+        flag(c.all_cam_flag).to_string(),
+        flag(c.tiff_flag).to_string(),
+        c.imx.to_string(),
+        c.imy.to_string(),
+        c.pix_x.to_string(),
+        c.pix_y.to_string(),
+        c.chfield.code().to_string(),
+        c.mm.n1.to_string(),
+        c.mm.n2.to_string(),
+        c.mm.n3.to_string(),
+        c.mm.d.to_string(),
+    ]);
+    lines(v)
+}
+
+/// Writes `ptv.par` atomically.
+pub fn write_control_par(path: &Path, c: &ControlParams) -> Result<()> {
+    write_atomic(path, format_control_par(c).as_bytes())
+}
+
+/// `sequence.par` text of `s`.
+pub fn format_sequence_par(s: &SequenceParams) -> String {
+    let mut v = s.img_base_names.clone();
+    v.push(s.first.to_string());
+    v.push(s.last.to_string());
+    lines(v)
+}
+
+/// Writes `sequence.par` atomically.
+pub fn write_sequence_par(path: &Path, s: &SequenceParams) -> Result<()> {
+    write_atomic(path, format_sequence_par(s).as_bytes())
+}
+
+/// `criteria.par` text of `v`.
+pub fn format_volume_par(v: &VolumeParams) -> String {
+    lines([
+        v.x_lay[0],
+        v.zmin_lay[0],
+        v.zmax_lay[0],
+        v.x_lay[1],
+        v.zmin_lay[1],
+        v.zmax_lay[1],
+        v.cnx,
+        v.cny,
+        v.cn,
+        v.csumg,
+        v.corrmin,
+        v.eps0,
+    ])
+}
+
+/// Writes `criteria.par` atomically.
+pub fn write_volume_par(path: &Path, v: &VolumeParams) -> Result<()> {
+    write_atomic(path, format_volume_par(v).as_bytes())
+}
+
+/// `track.par` text of `t`.
+pub fn format_track_par(t: &TrackParams) -> String {
+    let mut s = lines([
+        t.dvxmin, t.dvxmax, t.dvymin, t.dvymax, t.dvzmin, t.dvzmax, t.dangle, t.dacc,
+    ]);
+    s.push_str(&lines([flag(t.add)]));
+    s
+}
+
+/// Writes `track.par` atomically.
+pub fn write_track_par(path: &Path, t: &TrackParams) -> Result<()> {
+    write_atomic(path, format_track_par(t).as_bytes())
+}
+
+/// `targ_rec.par` / `detect_plate.par` text of `t` (13 integers). The file always holds 4
+/// grey thresholds; `gvthres` must have at most 4 (missing ones are written as 0).
+pub fn format_target_par(t: &TargetParams) -> Result<String> {
+    if t.gvthres.len() > 4 {
+        return Err(Error::invalid(
+            "gvthres",
+            format!(
+                "targ_rec.par / detect_plate.par hold 4 grey thresholds, got {}",
+                t.gvthres.len()
+            ),
+        ));
+    }
+    let mut v: Vec<i32> = (0..4)
+        .map(|i| t.gvthres.get(i).copied().unwrap_or(0))
+        .collect();
+    v.extend([
+        t.discont, t.nnmin, t.nnmax, t.nxmin, t.nxmax, t.nymin, t.nymax, t.sumg_min, t.cr_sz,
+    ]);
+    Ok(lines(v))
+}
+
+/// Writes `targ_rec.par` or `detect_plate.par` atomically.
+pub fn write_target_par(path: &Path, t: &TargetParams) -> Result<()> {
+    write_atomic(path, format_target_par(t)?.as_bytes())
+}
+
+/// `orient.par` text of `o`.
+pub fn format_orient_par(o: &OrientParams) -> String {
+    let mut v = vec![o.useflag];
+    v.extend(
+        [
+            o.ccflag,
+            o.xhflag,
+            o.yhflag,
+            o.k1flag,
+            o.k2flag,
+            o.k3flag,
+            o.p1flag,
+            o.p2flag,
+            o.scxflag,
+            o.sheflag,
+            o.interfflag,
+        ]
+        .map(flag),
+    );
+    lines(v)
+}
+
+/// Writes `orient.par` atomically.
+pub fn write_orient_par(path: &Path, o: &OrientParams) -> Result<()> {
+    write_atomic(path, format_orient_par(o).as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -297,5 +456,32 @@ mod tests {
     fn sequence_par_rejects_reversed_range() {
         let e = parse_sequence_par(Path::new("s"), "a\nb\n5\n4\n", 2).unwrap_err();
         assert!(e.to_string().starts_with("s:4: expected last frame"));
+    }
+
+    #[test]
+    fn writers_round_trip_exactly() {
+        let p = Path::new("x");
+        let c = parse_control_par(p, PTV).unwrap();
+        assert_eq!(parse_control_par(p, &format_control_par(&c)).unwrap(), c);
+        let s = parse_sequence_par(p, "img/cam1.%d\nb\n10001\n10004\n", 2).unwrap();
+        assert_eq!(parse_sequence_par(p, &format_sequence_par(&s), 2).unwrap(), s);
+        let v = parse_volume_par(p, "-40\n-20\n25\n40\n-20\n25\n0.1\n0.2\n0.3\n0.4\n33\n0.2").unwrap();
+        let text = format_volume_par(&v);
+        assert_eq!(parse_volume_par(p, &text).unwrap(), v);
+        assert!(text.starts_with("-40\n-20\n25\n40\n"), "{text}");
+        let t = parse_track_par(p, "-1.5\n1.5\n-2\n2\n-3\n3\n110\n0.1\n1\n").unwrap();
+        assert_eq!(parse_track_par(p, &format_track_par(&t)).unwrap(), t);
+        let fields = "1\n2\n3\n4\n5\n6\n7\n8\n9\n10\n11\n12\n13\n";
+        let g = parse_target_par(p, fields).unwrap();
+        assert_eq!(format_target_par(&g).unwrap(), fields);
+        let o = parse_orient_par(p, "3 1 0 1 0 1 0 1 0 1 0 1").unwrap();
+        assert_eq!(parse_orient_par(p, &format_orient_par(&o)).unwrap(), o);
+    }
+
+    #[test]
+    fn target_par_refuses_more_than_four_thresholds() {
+        let mut g = parse_target_par(Path::new("x"), "1 2 3 4 5 6 7 8 9 10 11 12 13").unwrap();
+        g.gvthres.push(5);
+        assert!(format_target_par(&g).is_err());
     }
 }
