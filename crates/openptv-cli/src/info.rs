@@ -2,8 +2,6 @@
 
 use std::path::PathBuf;
 
-use openptv::formats::experiment::Experiment;
-
 /// Arguments of `openptv info`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -13,7 +11,7 @@ pub struct Args {
 
 /// Runs `openptv info`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.exp_dir)?;
+    let exp = crate::ctx::load_experiment(&args.exp_dir)?;
     let c = &exp.control;
     println!("cameras: {}", c.num_cams);
     println!(

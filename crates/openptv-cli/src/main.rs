@@ -1,16 +1,26 @@
 //! `openptv`: the command line of openptv-rs. Thin: parses flags, reads files through the
 //! core library's `formats`, calls the core's pipeline functions, reports.
+//!
+//! Exit codes: 0 success, 1 runtime error, 2 usage error, 3 bad input files (see `exit.rs`
+//! and docs/cli.md).
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod check;
+mod convert;
+mod ctx;
+mod exit;
 mod info;
+mod progress;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
 #[command(name = "openptv", version, about, long_about = None)]
 struct Cli {
+    #[command(flatten)]
+    global: ctx::GlobalArgs,
     #[command(subcommand)]
     command: Command,
 }
@@ -19,18 +29,27 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Validate an experiment folder and list every problem found.
+    Check(check::Args),
+    /// Convert a parameter set between legacy .par files and PyPTV 0.4's YAML.
+    Convert(convert::Args),
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Info(a) => info::run(a),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { exit::USAGE } else { exit::OK });
         }
+    };
+    if let Err(e) = ctx::init(cli.global) {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(exit::USAGE);
     }
+    exit::report(match cli.command {
+        Command::Info(a) => info::run(a),
+        Command::Check(a) => check::run(a),
+        Command::Convert(a) => convert::run(a),
+    })
 }

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use super::parameter_set::ParameterSet;
 use super::{ori, par};
 use crate::camera::Calibration;
 use crate::error::Result;
@@ -13,7 +14,7 @@ use crate::params::{ControlParams, SequenceParams, TargetParams, TrackParams, Vo
 pub struct Experiment {
     /// The experiment folder; relative names in the parameter files are relative to it.
     pub dir: PathBuf,
-    /// The parameter folder (`parameters/` by default).
+    /// The parameter source: a folder (`parameters/` by default) or a PyPTV 0.4 YAML file.
     pub params_dir: PathBuf,
     /// `ptv.par`.
     pub control: ControlParams,
@@ -35,20 +36,21 @@ impl Experiment {
         Self::load_with_params(dir, &dir.join("parameters"))
     }
 
-    /// Loads `dir` with an explicit parameter folder (PyPTV's `parametersRun1`, ...).
+    /// Loads `dir` with an explicit parameter source: a folder (PyPTV's `parametersRun1`,
+    /// ...) or a PyPTV 0.4 YAML file (`parameters_Run1.yaml`). A folder is read as before
+    /// (only the five files a sequence needs); see [`Experiment::from_parameter_set`].
     pub fn load_with_params(dir: &Path, params_dir: &Path) -> Result<Experiment> {
+        if params_dir.is_file() {
+            let ps = ParameterSet::load(params_dir)?;
+            return Self::from_parameter_set(dir, params_dir, &ps);
+        }
         let control = par::read_control_par(&params_dir.join("ptv.par"))?;
         let n = control.num_cams;
         let sequence = par::read_sequence_par(&params_dir.join("sequence.par"), n)?;
         let volume = par::read_volume_par(&params_dir.join("criteria.par"))?;
         let targets = par::read_target_par(&params_dir.join("targ_rec.par"))?;
         let track = par::read_track_par(&params_dir.join("track.par"))?;
-        let mut cals = Vec::with_capacity(n);
-        for base in &control.cal_img_base_names {
-            let ori_path = dir.join(format!("{base}.ori"));
-            let add_path = dir.join(format!("{base}.addpar"));
-            cals.push(ori::read_calibration(&ori_path, Some(&add_path))?);
-        }
+        let cals = read_cals(dir, &control)?;
         Ok(Experiment {
             dir: dir.to_path_buf(),
             params_dir: params_dir.to_path_buf(),
@@ -61,12 +63,42 @@ impl Experiment {
         })
     }
 
+    /// An experiment in `dir` with the parameters `ps` (loaded from `params_source`, a folder
+    /// or a YAML file, kept as [`Experiment::params_dir`]); reads the calibrations.
+    pub fn from_parameter_set(
+        dir: &Path,
+        params_source: &Path,
+        ps: &ParameterSet,
+    ) -> Result<Experiment> {
+        Ok(Experiment {
+            dir: dir.to_path_buf(),
+            params_dir: params_source.to_path_buf(),
+            control: ps.control.clone(),
+            sequence: ps.sequence.clone(),
+            volume: ps.criteria,
+            targets: ps.targ_rec.clone(),
+            track: ps.track,
+            cals: read_cals(dir, &ps.control)?,
+        })
+    }
+
     /// Image file of camera `cam` (0-based) at `frame`: `sequence.par`'s base name formatted
     /// as PyPTV does (`%d`, `%05d`, ... patterns) or, for a plain prefix, prefix + frame.
     pub fn image_path(&self, cam: usize, frame: i32) -> PathBuf {
         self.dir
             .join(format_frame_name(&self.sequence.img_base_names[cam], frame))
     }
+}
+
+/// One calibration per camera: `dir/<cal base>.ori` and `.addpar`.
+fn read_cals(dir: &Path, control: &ControlParams) -> Result<Vec<Calibration>> {
+    let mut cals = Vec::with_capacity(control.num_cams);
+    for base in &control.cal_img_base_names {
+        let ori_path = dir.join(format!("{base}.ori"));
+        let add_path = dir.join(format!("{base}.addpar"));
+        cals.push(ori::read_calibration(&ori_path, Some(&add_path))?);
+    }
+    Ok(cals)
 }
 
 /// Formats an image base name with a frame number: a printf integer pattern (`%d`, `%5d`,
@@ -116,5 +148,18 @@ mod tests {
         );
         assert_eq!(format_frame_name("img/cam1.", 7), "img/cam1.7");
         assert_eq!(short_base("img/cam1.%d"), "img/cam1.");
+    }
+
+    #[test]
+    fn yaml_parameters_give_the_same_experiment() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        let a = Experiment::load(&dir).unwrap();
+        let b = Experiment::load_with_params(&dir, &dir.join("parameters_Run1.yaml")).unwrap();
+        assert_eq!(a.control, b.control);
+        assert_eq!(a.sequence, b.sequence);
+        assert_eq!(a.volume, b.volume);
+        assert_eq!(a.targets, b.targets);
+        assert_eq!(a.track, b.track);
+        assert_eq!(a.cals.len(), b.cals.len());
     }
 }

@@ -1,0 +1,74 @@
+//! The global flags (`--quiet`, `--progress`, `--jobs`, `--params`), set once by `main` and
+//! read by every subcommand, so subcommands keep a plain `run(args)` signature.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use openptv::formats::experiment::Experiment;
+
+use crate::progress::ProgressMode;
+
+/// Flags accepted by every subcommand.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct GlobalArgs {
+    /// Print only errors (no progress bars, no summaries).
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+    /// Progress report on stderr: bars (for steps longer than 1 s), JSON lines
+    /// {"stage":..,"done":..,"total":..}, or nothing.
+    #[arg(long, value_enum, global = true, default_value_t = ProgressMode::Bar)]
+    pub progress: ProgressMode,
+    /// Worker threads (0: one per core).
+    #[arg(long, short, global = true, default_value_t = 0, value_name = "N")]
+    pub jobs: usize,
+    /// Parameter set: a folder of .par files (PyPTV's parametersRun1, ...) or a PyPTV 0.4
+    /// YAML file [default: EXP_DIR/parameters]. A relative path is looked up in the current
+    /// folder, then in EXP_DIR.
+    #[arg(long, global = true, value_name = "DIR|FILE.yaml")]
+    pub params: Option<PathBuf>,
+}
+
+static GLOBAL: OnceLock<GlobalArgs> = OnceLock::new();
+
+/// Stores the global flags and sets up rayon's global thread pool (`--jobs`).
+pub fn init(g: GlobalArgs) -> anyhow::Result<()> {
+    if g.jobs > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(g.jobs)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("cannot start {} worker threads: {e}", g.jobs))?;
+    }
+    let _ = GLOBAL.set(g);
+    Ok(())
+}
+
+/// The global flags (defaults before [`init`]).
+pub fn global() -> &'static GlobalArgs {
+    GLOBAL.get_or_init(GlobalArgs::default)
+}
+
+/// Prints a line on stdout unless `--quiet`.
+pub fn say(msg: impl std::fmt::Display) {
+    if !global().quiet {
+        println!("{msg}");
+    }
+}
+
+/// The parameter source of `exp_dir`: `--params` (relative to the current folder, else to
+/// `exp_dir`) or `exp_dir/parameters`.
+pub fn params_source(exp_dir: &Path) -> PathBuf {
+    match &global().params {
+        Some(p) if p.is_absolute() || p.exists() => p.clone(),
+        Some(p) if exp_dir.join(p).exists() => exp_dir.join(p),
+        Some(p) => p.clone(),
+        None => exp_dir.join("parameters"),
+    }
+}
+
+/// Loads the experiment in `exp_dir` with the parameter source of the global flags.
+pub fn load_experiment(exp_dir: &Path) -> anyhow::Result<Experiment> {
+    Ok(Experiment::load_with_params(
+        exp_dir,
+        &params_source(exp_dir),
+    )?)
+}
