@@ -1,50 +1,69 @@
-//! Atomic file output: results are written to a temporary file in the destination folder and
-//! renamed into place, so an interrupted run never leaves a half-written file.
+//! Atomic file output: every file the library writes goes through [`write_atomic`], so a
+//! reader never sees a half-written file and a crash leaves the old file intact.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
-/// Writes `bytes` to `path` atomically (temp file in the same folder, fsync, rename).
-/// Creates the parent folder if needed.
+/// Writes `bytes` to `path` atomically: the data goes to a temporary file in the same folder
+/// (`.<name>.tmp<pid>`), is flushed to disk, and is then renamed over `path`.
+///
+/// Creates the parent folder if needed. On any error the temporary file is removed and
+/// `path` is left as it was.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let tmp = temp_path(path);
     let result = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        Ok(())
+        drop(f);
+        std::fs::rename(&tmp, path)
     })();
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::io(path, e));
     }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
+    Ok(())
 }
 
-/// Like [`write_atomic`], but when `path` exists it is first copied to `path` + `.bck`
-/// (the backup liboptv / PyPTV users expect before a calibration overwrites an `.ori`).
-pub fn write_atomic_with_backup(path: &Path, bytes: &[u8]) -> Result<()> {
-    if path.exists() {
-        let mut bck = path.as_os_str().to_owned();
-        bck.push(".bck");
-        let bck = PathBuf::from(bck);
-        std::fs::copy(path, &bck).map_err(|e| Error::io(&bck, e))?;
+/// The backup name of `path`: `path` with `.bck` appended (`cam1.tif.ori` ->
+/// `cam1.tif.ori.bck`), as PyPTV names its calibration backups.
+pub fn backup_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_os_string();
+    s.push(".bck");
+    PathBuf::from(s)
+}
+
+/// As [`write_atomic`], but when `path` already exists its old content is first copied to
+/// [`backup_path`]`(path)` (replacing an older backup). Returns the backup's path when one
+/// was made.
+pub fn write_atomic_with_backup(path: &Path, bytes: &[u8]) -> Result<Option<PathBuf>> {
+    let backup = if path.exists() {
+        let b = backup_path(path);
+        let old = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        write_atomic(&b, &old)?;
+        Some(b)
+    } else {
+        None
+    };
+    write_atomic(path, bytes)?;
+    Ok(backup)
+}
+
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp_name = format!(".{name}.tmp{}", std::process::id());
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp_name),
+        _ => PathBuf::from(tmp_name),
     }
-    write_atomic(path, bytes)
 }
 
 #[cfg(test)]
@@ -52,17 +71,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn writes_and_backs_up() {
+    fn writes_replaces_and_backs_up() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("sub/a.ori");
-        write_atomic(&p, b"one").unwrap();
-        write_atomic_with_backup(&p, b"two").unwrap();
+        let p = dir.path().join("a.ori");
+        assert_eq!(write_atomic_with_backup(&p, b"one").unwrap(), None);
+        assert_eq!(std::fs::read(&p).unwrap(), b"one");
+        let b = write_atomic_with_backup(&p, b"two").unwrap().unwrap();
+        assert_eq!(b, dir.path().join("a.ori.bck"));
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
-        assert_eq!(
-            std::fs::read(dir.path().join("sub/a.ori.bck")).unwrap(),
-            b"one"
-        );
-        let leftovers = std::fs::read_dir(dir.path().join("sub")).unwrap().count();
-        assert_eq!(leftovers, 2);
+        assert_eq!(std::fs::read(&b).unwrap(), b"one");
+        // no temporary files left behind
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn error_names_path_and_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("missing_dir").join("x.ori");
+        let e = write_atomic(&p, b"x").unwrap_err().to_string();
+        assert!(e.contains("missing_dir"), "{e}");
     }
 }

@@ -12,3 +12,5 @@ pub mod results;
 pub mod targets;
 pub mod tokens;
 pub mod yaml;
+
+pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};
