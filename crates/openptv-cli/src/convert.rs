@@ -45,7 +45,11 @@ fn run_name(source: &Path) -> Option<String> {
     let stem = source.file_stem()?.to_str()?;
     let rest = stem.strip_prefix("parameters")?;
     let rest = rest.strip_prefix('_').unwrap_or(rest);
-    Some(if rest.is_empty() { "Run1".into() } else { rest.into() })
+    Some(if rest.is_empty() {
+        "Run1".into()
+    } else {
+        rest.into()
+    })
 }
 
 fn default_source(exp_dir: &Path, to: Format) -> anyhow::Result<PathBuf> {
@@ -113,7 +117,8 @@ fn same_path(a: &Path, b: &Path) -> bool {
 }
 
 fn output_error(e: impl Into<anyhow::Error>, out: &Path) -> anyhow::Error {
-    e.into().context(OutputFailed(format!("cannot write {}", out.display())))
+    e.into()
+        .context(OutputFailed(format!("cannot write {}", out.display())))
 }
 
 /// Runs `openptv convert`.
@@ -166,7 +171,10 @@ fn write_yaml(ps: &ParameterSet, out: &Path) -> anyhow::Result<()> {
 fn write_par(ps: &ParameterSet, out: &Path) -> anyhow::Result<()> {
     if out.exists() {
         if !out.is_dir() {
-            return Err(output_error(anyhow::anyhow!("exists and is not a folder"), out));
+            return Err(output_error(
+                anyhow::anyhow!("exists and is not a folder"),
+                out,
+            ));
         }
         // --force into an existing folder: each file atomically, others left untouched.
         ps.save_dir(out).map_err(|e| output_error(e, out))?;

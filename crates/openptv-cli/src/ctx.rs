@@ -12,19 +12,30 @@ use crate::progress::ProgressMode;
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct GlobalArgs {
     /// Print only errors (no progress bars, no summaries).
-    #[arg(long, short, global = true)]
+    #[arg(long, short, global = true, help_heading = "Global options")]
     pub quiet: bool,
-    /// Progress report on stderr: bars (for steps longer than 1 s), JSON lines
-    /// {"stage":..,"done":..,"total":..}, or nothing.
-    #[arg(long, value_enum, global = true, default_value_t = ProgressMode::Bar)]
+    /// Progress report on stderr.
+    #[arg(long, value_enum, global = true, help_heading = "Global options", default_value_t = ProgressMode::Bar)]
     pub progress: ProgressMode,
     /// Worker threads (0: one per core).
-    #[arg(long, short, global = true, default_value_t = 0, value_name = "N")]
+    #[arg(
+        long,
+        short,
+        global = true,
+        help_heading = "Global options",
+        default_value_t = 0,
+        value_name = "N"
+    )]
     pub jobs: usize,
     /// Parameter set: a folder of .par files (PyPTV's parametersRun1, ...) or a PyPTV 0.4
     /// YAML file [default: EXP_DIR/parameters]. A relative path is looked up in the current
     /// folder, then in EXP_DIR.
-    #[arg(long, global = true, value_name = "DIR|FILE.yaml")]
+    #[arg(
+        long,
+        global = true,
+        help_heading = "Global options",
+        value_name = "DIR|FILE.yaml"
+    )]
     pub params: Option<PathBuf>,
 }
 

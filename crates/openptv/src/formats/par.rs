@@ -464,8 +464,12 @@ mod tests {
         let c = parse_control_par(p, PTV).unwrap();
         assert_eq!(parse_control_par(p, &format_control_par(&c)).unwrap(), c);
         let s = parse_sequence_par(p, "img/cam1.%d\nb\n10001\n10004\n", 2).unwrap();
-        assert_eq!(parse_sequence_par(p, &format_sequence_par(&s), 2).unwrap(), s);
-        let v = parse_volume_par(p, "-40\n-20\n25\n40\n-20\n25\n0.1\n0.2\n0.3\n0.4\n33\n0.2").unwrap();
+        assert_eq!(
+            parse_sequence_par(p, &format_sequence_par(&s), 2).unwrap(),
+            s
+        );
+        let v =
+            parse_volume_par(p, "-40\n-20\n25\n40\n-20\n25\n0.1\n0.2\n0.3\n0.4\n33\n0.2").unwrap();
         let text = format_volume_par(&v);
         assert_eq!(parse_volume_par(p, &text).unwrap(), v);
         assert!(text.starts_with("-40\n-20\n25\n40\n"), "{text}");

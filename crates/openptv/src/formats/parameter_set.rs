@@ -18,9 +18,8 @@ use std::path::{Path, PathBuf};
 
 use super::par;
 use super::pyptv_par::{
-    CalOriParams, DumbbellParams, ExamineParams, ManOriCoordinates, ManOriParams,
-    MaskingParams, MultiPlanesParams, PftVersionParams, ShakingParams, SortgridParams,
-    UnsharpMaskParams,
+    CalOriParams, DumbbellParams, ExamineParams, ManOriCoordinates, ManOriParams, MaskingParams,
+    MultiPlanesParams, PftVersionParams, ShakingParams, SortgridParams, UnsharpMaskParams,
 };
 use super::tokens::read_text;
 use super::yaml;
@@ -177,10 +176,7 @@ impl ParameterSet {
         if !dir.is_dir() {
             return Err(vec![Error::io(
                 dir,
-                std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    "parameter folder not found",
-                ),
+                std::io::Error::new(std::io::ErrorKind::NotFound, "parameter folder not found"),
             )]);
         }
         let control = required(dir, "ptv.par", &mut errs, par::read_control_par);
@@ -236,8 +232,7 @@ impl ParameterSet {
         };
         let extra = dir.join(EXTRA_FILE);
         if extra.exists() {
-            if let Err(e) = read_text(&extra).and_then(|t| yaml::apply_extra(&extra, &t, &mut ps))
-            {
+            if let Err(e) = read_text(&extra).and_then(|t| yaml::apply_extra(&extra, &t, &mut ps)) {
                 errs.push(e);
             }
         }
@@ -378,9 +373,15 @@ mod tests {
         let errs = ParameterSet::load_dir_collect(tmp.path()).unwrap_err();
         let msgs: Vec<String> = errs.iter().map(|e| e.to_string()).collect();
         assert_eq!(msgs.len(), 4, "{msgs:#?}");
-        assert!(msgs[0].contains("criteria.par:3: expected Zmax_lay[0]"), "{msgs:#?}");
+        assert!(
+            msgs[0].contains("criteria.par:3: expected Zmax_lay[0]"),
+            "{msgs:#?}"
+        );
         assert!(msgs[1].contains("targ_rec.par"), "{msgs:#?}");
         assert!(msgs[2].contains("track.par"), "{msgs:#?}");
-        assert!(msgs[3].contains("dumbbell.par:2: expected dumbbell_scale"), "{msgs:#?}");
+        assert!(
+            msgs[3].contains("dumbbell.par:2: expected dumbbell_scale"),
+            "{msgs:#?}"
+        );
     }
 }

@@ -63,7 +63,10 @@ pub fn parse_cal_ori_par(path: &Path, text: &str) -> Result<CalOriParams> {
             t.next_str(&format!("calibration image of camera {cam}"))?
                 .to_string(),
         );
-        img_ori.push(t.next_str(&format!(".ori name of camera {cam}"))?.to_string());
+        img_ori.push(
+            t.next_str(&format!(".ori name of camera {cam}"))?
+                .to_string(),
+        );
     }
     Ok(CalOriParams {
         fixp_name,
@@ -520,7 +523,9 @@ mod tests {
         assert_eq!(c.img_ori, ["cal/cam1.tif.ori", "cal/cam2.tif.ori"]);
         assert!(c.tiff_flag && !c.pair_flag);
         assert_eq!(format_cal_ori_par(&c), text);
-        let e = parse_cal_ori_par(p(), "a b c d 1 0 0\n").unwrap_err().to_string();
+        let e = parse_cal_ori_par(p(), "a b c d 1 0 0\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("one (image, .ori) name pair per camera"), "{e}");
     }
 
@@ -535,12 +540,16 @@ mod tests {
         assert_eq!(d.cameras[0][1], [979.5, 335.0]);
         assert_eq!(parse_man_ori_dat(p(), &format_man_ori_dat(&d)).unwrap(), d);
         let e = parse_man_ori_dat(p(), "1 2\n3 4\n5 6\n7 x\n").unwrap_err();
-        assert!(e.to_string().starts_with("x.par:4: expected y of point 4"), "{e}");
+        assert!(
+            e.to_string().starts_with("x.par:4: expected y of point 4"),
+            "{e}"
+        );
     }
 
     #[test]
     fn small_files_round_trip() {
-        let d = parse_dumbbell_par(p(), "3.000000\n25.000000\n0.050000\n1.000000\n1\n500\n").unwrap();
+        let d =
+            parse_dumbbell_par(p(), "3.000000\n25.000000\n0.050000\n1.000000\n1\n500\n").unwrap();
         assert_eq!((d.scale, d.niter), (25.0, 500));
         assert_eq!(format_dumbbell_par(&d), "3\n25\n0.05\n1\n1\n500\n");
         let s = parse_shaking_par(p(), "10000 10004 10 5").unwrap();
@@ -550,18 +559,27 @@ mod tests {
         assert_eq!(format_examine_par(&e), "0\n1\n");
         let m = parse_multi_planes_par(p(), "3\r\nimg/a\r\nimg/b\r\nimg/c").unwrap();
         assert_eq!(format_multi_planes_par(&m), "3\nimg/a\nimg/b\nimg/c\n");
-        let e = parse_multi_planes_par(p(), "3\nimg/a\n").unwrap_err().to_string();
+        let e = parse_multi_planes_par(p(), "3\nimg/a\n")
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "x.par:3: expected name of plane 2, found end of file");
         assert_eq!(parse_unsharp_mask_par(p(), "12").unwrap().size, 12);
         assert_eq!(parse_sortgrid_par(p(), "20").unwrap().radius, 20);
-        assert_eq!(parse_pft_version_par(p(), "1\n").unwrap().existing_target, 1);
+        assert_eq!(
+            parse_pft_version_par(p(), "1\n").unwrap().existing_target,
+            1
+        );
     }
 
     #[test]
     fn masking_json() {
-        let m = parse_masking_json(p(), r#"{"mask_flag": false, "mask_base_name": "---"}"#).unwrap();
+        let m =
+            parse_masking_json(p(), r#"{"mask_flag": false, "mask_base_name": "---"}"#).unwrap();
         assert_eq!(m.mask_base_name, "---");
-        assert_eq!(parse_masking_json(p(), &format_masking_json(&m)).unwrap(), m);
+        assert_eq!(
+            parse_masking_json(p(), &format_masking_json(&m)).unwrap(),
+            m
+        );
         let e = parse_masking_json(p(), r#"{"mask_flag": false, "mask": "x"}"#).unwrap_err();
         assert!(e.to_string().contains("unknown field `mask`"), "{e}");
     }

@@ -352,7 +352,9 @@ impl<'de> Deserialize<'de> for YManOriCoords {
             }
             cams[i] = Some(pts);
         }
-        Ok(YManOriCoords(cams.into_iter().map(|c| c.unwrap_or_default()).collect()))
+        Ok(YManOriCoords(
+            cams.into_iter().map(|c| c.unwrap_or_default()).collect(),
+        ))
     }
 }
 
@@ -519,7 +521,10 @@ pub fn parse_yaml(path: &Path, text: &str) -> Result<ParameterSet> {
             return Err(Error::Parse {
                 path: path.to_path_buf(),
                 line: key_line(text, "n_planes"),
-                expected: format!("n_planes equal to the number of plane_name entries ({})", m.plane_name.len()),
+                expected: format!(
+                    "n_planes equal to the number of plane_name entries ({})",
+                    m.plane_name.len()
+                ),
                 found: m.n_planes.to_string(),
             })
         }
@@ -885,14 +890,22 @@ pub(crate) fn apply_extra(path: &Path, text: &str, ps: &mut ParameterSet) -> Res
         ps.negative = p.negative;
     }
     if let Some(c) = x.cal_ori {
-        ps.cal_ori.as_mut().ok_or_else(|| missing("cal_ori"))?.cal_splitter = c.cal_splitter;
+        ps.cal_ori
+            .as_mut()
+            .ok_or_else(|| missing("cal_ori"))?
+            .cal_splitter = c.cal_splitter;
     }
     if let Some(d) = x.dumbbell {
-        ps.dumbbell.as_mut().ok_or_else(|| missing("dumbbell"))?.fixed_camera =
-            d.dumbbell_fixed_camera;
+        ps.dumbbell
+            .as_mut()
+            .ok_or_else(|| missing("dumbbell"))?
+            .fixed_camera = d.dumbbell_fixed_camera;
     }
     if let Some(u) = x.unsharp_mask {
-        let m = ps.unsharp_mask.as_mut().ok_or_else(|| missing("unsharp_mask"))?;
+        let m = ps
+            .unsharp_mask
+            .as_mut()
+            .ok_or_else(|| missing("unsharp_mask"))?;
         m.flag = u.flag;
         m.strength = u.strength;
     }
@@ -934,7 +947,10 @@ mod tests {
             assert_eq!(parse_yaml(Path::new("t.yaml"), &text).unwrap(), y);
             let tmp = tempfile::tempdir().unwrap();
             y.save_dir(tmp.path()).unwrap();
-            assert!(tmp.path().join(super::super::parameter_set::EXTRA_FILE).exists());
+            assert!(tmp
+                .path()
+                .join(super::super::parameter_set::EXTRA_FILE)
+                .exists());
             assert_eq!(ParameterSet::load_dir(tmp.path()).unwrap(), y);
         }
     }
@@ -943,15 +959,27 @@ mod tests {
     fn unknown_key_names_the_key_file_and_line() {
         let text = read_text(&cavity().join("parameters_Run1.yaml")).unwrap();
         let bad = text.replace("  hp_flag: true\n", "  hp_flag: true\n  hp_flagg: 1\n");
-        let e = parse_yaml(Path::new("run.yaml"), &bad).unwrap_err().to_string();
+        let e = parse_yaml(Path::new("run.yaml"), &bad)
+            .unwrap_err()
+            .to_string();
         let line = bad.lines().position(|l| l.contains("hp_flagg")).unwrap() + 1;
-        assert!(e.starts_with(&format!("run.yaml:{line}: expected only keys")), "{e}");
+        assert!(
+            e.starts_with(&format!("run.yaml:{line}: expected only keys")),
+            "{e}"
+        );
         assert!(e.contains("unknown field `hp_flagg`"), "{e}");
         let bad = text.replace("  eps0: 0.2\n", "");
-        let e = parse_yaml(Path::new("run.yaml"), &bad).unwrap_err().to_string();
+        let e = parse_yaml(Path::new("run.yaml"), &bad)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing field `eps0`"), "{e}");
         let bad = text.replace("  - img/cam4.%d\n", "");
-        let e = parse_yaml(Path::new("run.yaml"), &bad).unwrap_err().to_string();
-        assert!(e.contains("expected base_name with num_cams (4) entries, found 3"), "{e}");
+        let e = parse_yaml(Path::new("run.yaml"), &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("expected base_name with num_cams (4) entries, found 3"),
+            "{e}"
+        );
     }
 }

@@ -1,0 +1,461 @@
+//! Integration tests of the `openptv` binary: `--help` golden files, one test per error
+//! path (exit code and message), and YAML <-> .par round trips over every parameter set of
+//! the repository (test_cavity's folder and YAMLs, liboptv's fodder folders).
+//!
+//! Regenerate the golden files with `OPENPTV_UPDATE_GOLDEN=1 cargo test -p openptv-cli --test cli`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use openptv::formats::parameter_set::ParameterSet;
+use openptv::formats::yaml;
+
+/// Exit codes of docs/cli.md.
+const EXIT_RUNTIME: i32 = 1;
+const EXIT_USAGE: i32 = 2;
+const EXIT_BAD_INPUT: i32 = 3;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn cavity() -> PathBuf {
+    repo().join("data/test_cavity")
+}
+
+fn openptv(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_openptv"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("the openptv binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 test paths")
+}
+
+/// A copy of test_cavity's parameters, calibration and images in a temp folder.
+fn cavity_copy() -> tempfile::TempDir {
+    let tmp = tempfile::tempdir().unwrap();
+    for sub in ["parameters", "cal", "img"] {
+        let from = cavity().join(sub);
+        let to = tmp.path().join(sub);
+        std::fs::create_dir_all(&to).unwrap();
+        for e in std::fs::read_dir(&from).unwrap() {
+            let e = e.unwrap();
+            if e.file_type().unwrap().is_file() {
+                std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+            }
+        }
+    }
+    for f in ["parameters_Run1.yaml", "parameters_Run1_1.yaml"] {
+        std::fs::copy(cavity().join(f), tmp.path().join(f)).unwrap();
+    }
+    tmp
+}
+
+fn golden(name: &str, actual: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(name);
+    if std::env::var_os("OPENPTV_UPDATE_GOLDEN").is_some() {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, actual).unwrap();
+        return;
+    }
+    let expected = std::fs::read_to_string(&path).unwrap_or_else(|_| {
+        panic!(
+            "{} missing; run with OPENPTV_UPDATE_GOLDEN=1",
+            path.display()
+        )
+    });
+    assert_eq!(
+        actual,
+        expected,
+        "{} differs; if intended, regenerate with OPENPTV_UPDATE_GOLDEN=1",
+        path.display()
+    );
+}
+
+#[test]
+fn help_matches_golden_files() {
+    let top = openptv(&["--help"]);
+    assert!(top.status.success());
+    golden("help.txt", &stdout(&top));
+    // Every subcommand listed by the top-level help has a golden file.
+    let text = stdout(&top);
+    let subs: Vec<&str> = text
+        .split("Commands:\n")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|&c| c != "help")
+        .collect();
+    assert!(
+        subs.contains(&"check") && subs.contains(&"convert"),
+        "{subs:?}"
+    );
+    for sub in subs {
+        let o = openptv(&[sub, "--help"]);
+        assert!(o.status.success(), "{sub} --help");
+        golden(&format!("help_{sub}.txt"), &stdout(&o));
+    }
+}
+
+#[test]
+fn usage_error_exits_2() {
+    let o = openptv(&["check"]);
+    assert_eq!(o.status.code(), Some(EXIT_USAGE));
+    assert!(stderr(&o).contains("EXP_DIR"), "{}", stderr(&o));
+    let o = openptv(&["convert", s(&cavity()), "--to", "xml"]);
+    assert_eq!(o.status.code(), Some(EXIT_USAGE));
+}
+
+#[test]
+fn check_passes_on_test_cavity_and_reports_json_progress() {
+    let o = openptv(&["check", s(&cavity()), "--progress", "json"]);
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("no problems found"));
+    let lines: Vec<String> = stderr(&o).lines().map(str::to_string).collect();
+    // 4 cameras x frames 10001..=10004 of sequence.par.
+    assert_eq!(
+        lines.first().unwrap(),
+        r#"{"stage":"check images","done":0,"total":16}"#
+    );
+    assert_eq!(
+        lines.last().unwrap(),
+        r#"{"stage":"check images","done":16,"total":16}"#
+    );
+    let o = openptv(&[
+        "check",
+        s(&cavity()),
+        "--params",
+        "parameters_Run1.yaml",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o), "");
+}
+
+#[test]
+fn missing_file_exits_3_naming_it() {
+    let exp = cavity_copy();
+    std::fs::remove_file(exp.path().join("parameters/track.par")).unwrap();
+    std::fs::remove_file(exp.path().join("cal/cam2.tif.addpar")).unwrap();
+    std::fs::remove_file(exp.path().join("img/cam3.10002")).unwrap();
+    let o = openptv(&["check", s(exp.path())]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    // Every problem is listed, not only the first.
+    let out = stdout(&o);
+    assert!(out.contains("parameters/track.par: "), "{out}");
+    assert!(stderr(&o).contains("1 problem found"), "{}", stderr(&o));
+    std::fs::copy(
+        cavity().join("parameters/track.par"),
+        exp.path().join("parameters/track.par"),
+    )
+    .unwrap();
+    let o = openptv(&["check", s(exp.path())]);
+    let out = stdout(&o);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    assert!(out.contains("cal/cam2.tif.addpar: "), "{out}");
+    assert!(out.contains("img/cam3.10002: image not found"), "{out}");
+    assert!(stderr(&o).contains("2 problems found"), "{}", stderr(&o));
+    let o = openptv(&["info", s(&exp.path().join("nowhere"))]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    assert!(
+        stderr(&o).contains("nowhere/parameters/ptv.par"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn bad_line_exits_3_with_file_and_line() {
+    let exp = cavity_copy();
+    let crit = exp.path().join("parameters/criteria.par");
+    std::fs::write(&crit, "-40\n-20\n25\n40\n-20\nx25\n").unwrap();
+    let seq = exp.path().join("parameters/sequence.par");
+    std::fs::write(
+        &seq,
+        "img/cam1.%d\nimg/cam2.%d\nimg/cam3.%d\n10001\n10004\n",
+    )
+    .unwrap();
+    let o = openptv(&["check", s(exp.path())]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    let out = stdout(&o);
+    assert!(
+        out.contains("criteria.par:6: expected Zmax_lay[1] (mm) (a finite number), found \"x25\""),
+        "{out}"
+    );
+    assert!(
+        out.contains("sequence.par: holds 3 image names, ptv.par has 4 cameras"),
+        "{out}"
+    );
+    let o = openptv(&["info", s(exp.path())]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sequence.par:6: expected last frame"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn bad_yaml_key_exits_3_naming_key_and_file() {
+    let exp = cavity_copy();
+    let y = exp.path().join("parameters_Run1.yaml");
+    let text = std::fs::read_to_string(&y).unwrap();
+    std::fs::write(
+        &y,
+        text.replace("  eps0: 0.2\n", "  eps0: 0.2\n  epsilon: 1\n"),
+    )
+    .unwrap();
+    let line = std::fs::read_to_string(&y)
+        .unwrap()
+        .lines()
+        .position(|l| l.contains("epsilon"))
+        .unwrap()
+        + 1;
+    let before = std::fs::read(&y).unwrap();
+    for args in [
+        vec!["check", s(exp.path()), "--params", s(&y)],
+        vec!["convert", s(exp.path()), "--to", "par", "--params", s(&y)],
+    ] {
+        let o = openptv(&args);
+        assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT), "{args:?}");
+        let all = stdout(&o) + &stderr(&o);
+        assert!(
+            all.contains(&format!("parameters_Run1.yaml:{line}: ")),
+            "{all}"
+        );
+        assert!(all.contains("unknown field `epsilon`"), "{all}");
+    }
+    assert_eq!(std::fs::read(&y).unwrap(), before, "input never modified");
+    assert!(!exp.path().join("parametersRun1").exists());
+}
+
+#[test]
+fn wrong_image_size_exits_3() {
+    let exp = cavity_copy();
+    let img = image::GrayImage::new(64, 48);
+    // Extension-less name as test_cavity's images: the format comes from the content.
+    let path = exp.path().join("img/cam4.10003");
+    img.save_with_format(&path, image::ImageFormat::Png)
+        .unwrap();
+    std::fs::write(exp.path().join("img/cam1.10004"), b"not an image").unwrap();
+    let o = openptv(&["check", s(exp.path())]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
+    let out = stdout(&o);
+    assert!(
+        out.contains("img/cam4.10003: image is 64 x 48 pixels, the parameters say 1280 x 1024"),
+        "{out}"
+    );
+    assert!(
+        out.contains("img/cam1.10004: not a readable image"),
+        "{out}"
+    );
+    // Frames outside --first/--last are not checked.
+    let o = openptv(&[
+        "check",
+        s(exp.path()),
+        "--first",
+        "10001",
+        "--last",
+        "10002",
+    ]);
+    assert!(o.status.success(), "{}", stdout(&o));
+}
+
+#[test]
+fn unwritable_output_exits_1_and_leaves_nothing() {
+    let exp = cavity_copy();
+    let blocker = exp.path().join("blocker");
+    std::fs::write(&blocker, "a file, not a folder").unwrap();
+    let out = blocker.join("run.yaml");
+    let o = openptv(&["convert", s(exp.path()), "--to", "yaml", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(EXIT_RUNTIME), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("cannot write {}", out.display())),
+        "{}",
+        stderr(&o)
+    );
+    let out = blocker.join("params");
+    let o = openptv(&[
+        "convert",
+        s(exp.path()),
+        "--to",
+        "par",
+        "--params",
+        "parameters_Run1.yaml",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(EXIT_RUNTIME), "{}", stderr(&o));
+    let names: Vec<_> = std::fs::read_dir(exp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert!(
+        names.iter().all(|n| !n.to_string_lossy().contains(".tmp")),
+        "{names:?}"
+    );
+    // An existing output needs --force; the input itself is refused even with it.
+    let o = openptv(&["convert", s(exp.path()), "--to", "yaml"]);
+    assert_eq!(o.status.code(), Some(EXIT_USAGE), "{}", stderr(&o));
+    assert!(stderr(&o).contains("use --force"), "{}", stderr(&o));
+    let y = exp.path().join("parameters_Run1.yaml");
+    let o = openptv(&[
+        "convert",
+        s(exp.path()),
+        "--to",
+        "yaml",
+        "--params",
+        s(&y),
+        "--out",
+        s(&y),
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(EXIT_USAGE), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(&y).unwrap(),
+        std::fs::read(cavity().join("parameters_Run1.yaml")).unwrap()
+    );
+}
+
+/// Every `.par` folder of the repository's data (test_cavity, liboptv's fodder).
+fn par_folders() -> Vec<PathBuf> {
+    let mut v = vec![cavity().join("parameters")];
+    for sub in [
+        "c_tests/parameters",
+        "c_tests/burgers/parameters",
+        "c_tests/test_cavity/parameters",
+        "c_tests/track/parameters",
+        "py_tests/burgers/parameters",
+        "py_tests/single_cam/parameters",
+    ] {
+        v.push(repo().join("data/liboptv_fodder").join(sub));
+    }
+    v
+}
+
+#[test]
+fn par_yaml_par_round_trip_on_every_parameter_folder() {
+    for dir in par_folders() {
+        let exp = dir.parent().unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let y = tmp.path().join("parameters_Run1.yaml");
+        let back = tmp.path().join("parametersRun1");
+        let o = openptv(&[
+            "convert",
+            s(exp),
+            "--to",
+            "yaml",
+            "--params",
+            s(&dir),
+            "--out",
+            s(&y),
+        ]);
+        assert!(o.status.success(), "{}: {}", dir.display(), stderr(&o));
+        let o = openptv(&[
+            "convert",
+            s(exp),
+            "--to",
+            "par",
+            "--params",
+            s(&y),
+            "--out",
+            s(&back),
+        ]);
+        assert!(o.status.success(), "{}: {}", dir.display(), stderr(&o));
+        let original = ParameterSet::load_dir(&dir).unwrap();
+        assert_eq!(
+            ParameterSet::load_dir(&back).unwrap(),
+            original,
+            "{}",
+            dir.display()
+        );
+        assert_eq!(yaml::read_yaml(&y).unwrap(), original, "{}", dir.display());
+        // Every legacy file of the set is written back (no side file needed).
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let name = e.unwrap().file_name().to_string_lossy().into_owned();
+            let known = [
+                "pft_version",
+                "targ_rec_all_different_fields.par",
+                "control_newpart.par",
+                "sequence_newpart.par",
+            ];
+            if !known.contains(&name.as_str()) {
+                assert!(
+                    back.join(&name).exists(),
+                    "{}: {name} not written",
+                    dir.display()
+                );
+            }
+        }
+        assert!(!back.join("pyptv_extra.yaml").exists());
+    }
+}
+
+#[test]
+fn yaml_par_yaml_round_trip_on_test_cavity_yamls() {
+    for name in ["parameters_Run1.yaml", "parameters_Run1_1.yaml"] {
+        let src = cavity().join(name);
+        let tmp = tempfile::tempdir().unwrap();
+        let par = tmp.path().join("parametersRun1");
+        let y1 = tmp.path().join("a.yaml");
+        let y2 = tmp.path().join("b.yaml");
+        let o = openptv(&[
+            "convert",
+            s(&cavity()),
+            "--to",
+            "par",
+            "--params",
+            s(&src),
+            "--out",
+            s(&par),
+        ]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let o = openptv(&[
+            "convert",
+            s(&cavity()),
+            "--to",
+            "yaml",
+            "--params",
+            s(&par),
+            "--out",
+            s(&y1),
+        ]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let o = openptv(&[
+            "convert",
+            s(&cavity()),
+            "--to",
+            "yaml",
+            "--params",
+            s(&src),
+            "--out",
+            s(&y2),
+        ]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let original = yaml::read_yaml(&src).unwrap();
+        assert_eq!(yaml::read_yaml(&y1).unwrap(), original, "{name}");
+        // The YAML written from the .par folder is the YAML written from the YAML itself.
+        assert_eq!(
+            std::fs::read_to_string(&y1).unwrap(),
+            std::fs::read_to_string(&y2).unwrap(),
+            "{name}"
+        );
+    }
+}
