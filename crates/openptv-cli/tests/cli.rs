@@ -120,6 +120,29 @@ fn usage_error_exits_2() {
     assert!(stderr(&o).contains("EXP_DIR"), "{}", stderr(&o));
     let o = openptv(&["convert", s(&cavity()), "--to", "xml"]);
     assert_eq!(o.status.code(), Some(EXIT_USAGE));
+    let o = openptv(&["--jobs", "many", "info", s(&cavity())]);
+    assert_eq!(o.status.code(), Some(EXIT_USAGE));
+}
+
+#[test]
+fn jobs_flag_sets_the_thread_pool() {
+    let o = openptv(&["--jobs", "2", "check", s(&cavity())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = openptv(&[
+        "info",
+        s(&cavity()),
+        "-j",
+        "1",
+        "--params",
+        "parameters_Run1.yaml",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("cameras: 4"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("frames: 10001 .. 10004"),
+        "{}",
+        stdout(&o)
+    );
 }
 
 #[test]
