@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use openptv::formats::parameter_set::ParameterSet;
+use openptv::formats::parameter_set::{ParameterSet, EXTRA_FILE, OPTIONAL_FILES};
 use openptv::formats::yaml;
 
 use crate::ctx;
@@ -176,7 +176,23 @@ fn write_par(ps: &ParameterSet, out: &Path) -> anyhow::Result<()> {
                 out,
             ));
         }
-        // --force into an existing folder: each file atomically, others left untouched.
+        // --force into an existing folder: each file atomically, others left untouched; a
+        // parameter file the new set lacks would change its meaning, so it is refused.
+        let names: Vec<&str> = ps.par_files()?.iter().map(|(n, _)| *n).collect();
+        let stale: Vec<&str> = OPTIONAL_FILES
+            .iter()
+            .copied()
+            .chain([EXTRA_FILE])
+            .filter(|f| !names.contains(f) && out.join(f).exists())
+            .collect();
+        if !stale.is_empty() {
+            return Err(Usage(format!(
+                "{} holds {} that the converted set does not have; remove them or choose another --out",
+                out.display(),
+                stale.join(", ")
+            ))
+            .into());
+        }
         ps.save_dir(out).map_err(|e| output_error(e, out))?;
         verify_dir(ps, out)?;
         return Ok(());

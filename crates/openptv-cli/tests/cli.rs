@@ -357,6 +357,43 @@ fn unwritable_output_exits_1_and_leaves_nothing() {
     );
 }
 
+#[test]
+fn force_into_existing_folder_refuses_stale_parameter_files() {
+    let exp = cavity_copy();
+    let out = exp.path().join("parametersRun1");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("masking.json"), "{}").unwrap();
+    // test_cavity's parameters/ has no masking.json.
+    let args = [
+        "convert",
+        s(exp.path()),
+        "--to",
+        "par",
+        "--params",
+        "parameters",
+        "--out",
+        s(&out),
+    ];
+    let o = openptv(&args);
+    assert_eq!(o.status.code(), Some(EXIT_USAGE), "{}", stderr(&o));
+    let o = openptv(&[&args[..], &["--force"]].concat());
+    assert_eq!(o.status.code(), Some(EXIT_USAGE), "{}", stderr(&o));
+    assert!(stderr(&o).contains("masking.json"), "{}", stderr(&o));
+    assert!(!out.join("ptv.par").exists(), "nothing written");
+    std::fs::remove_file(out.join("masking.json")).unwrap();
+    let o = openptv(&[&args[..], &["--force"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert_eq!(
+        ParameterSet::load_dir(&out).unwrap(),
+        ParameterSet::load_dir(&cavity().join("parameters")).unwrap()
+    );
+}
+
 /// Every `.par` folder of the repository's data (test_cavity, liboptv's fodder).
 fn par_folders() -> Vec<PathBuf> {
     let mut v = vec![cavity().join("parameters")];
