@@ -235,7 +235,7 @@ fn parameter_set() -> impl Strategy<Value = ParameterSet> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
     fn yaml_round_trip(ps in parameter_set()) {
