@@ -128,7 +128,17 @@ fn calibrations(dir: &Path, ps: &ParameterSet, out: &mut Vec<String>) {
     for base in &ps.control.cal_img_base_names {
         let ori_path = dir.join(format!("{base}.ori"));
         let add_path = dir.join(format!("{base}.addpar"));
-        if let Err(e) = ori::read_calibration(&ori_path, Some(&add_path)) {
+        // As liboptv, a missing .addpar means no distortion: a note, not a problem.
+        let add = if add_path.exists() {
+            Some(add_path.as_path())
+        } else {
+            ctx::say(format!(
+                "note: {} not found; camera used without distortion (as liboptv)",
+                add_path.display()
+            ));
+            None
+        };
+        if let Err(e) = ori::read_calibration(&ori_path, add) {
             out.push(e.to_string());
         }
     }

@@ -11,9 +11,11 @@ use clap::{Parser, Subcommand};
 mod check;
 mod convert;
 mod ctx;
+mod detect;
 mod exit;
 mod info;
 mod progress;
+mod sequence;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -29,6 +31,10 @@ struct Cli {
 enum Command {
     /// Print the cameras, image size and frame range of an experiment folder.
     Info(info::Args),
+    /// Highpass + particle detection; writes liboptv `_targets` files.
+    Detect(detect::Args),
+    /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
+    Sequence(sequence::Args),
     /// Validate an experiment folder and list every problem found.
     Check(check::Args),
     /// Convert a parameter set between legacy .par files and PyPTV 0.4's YAML.
@@ -53,6 +59,8 @@ fn main() -> ExitCode {
     }
     exit::report(match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Detect(a) => detect::run(a),
+        Command::Sequence(a) => sequence::run(a),
         Command::Check(a) => check::run(a),
         Command::Convert(a) => convert::run(a),
     })

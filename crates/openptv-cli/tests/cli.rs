@@ -175,7 +175,8 @@ fn check_passes_on_test_cavity_and_reports_json_progress() {
 fn missing_file_exits_3_naming_it() {
     let exp = cavity_copy();
     std::fs::remove_file(exp.path().join("parameters/track.par")).unwrap();
-    std::fs::remove_file(exp.path().join("cal/cam2.tif.addpar")).unwrap();
+    std::fs::remove_file(exp.path().join("cal/cam2.tif.ori")).unwrap();
+    std::fs::remove_file(exp.path().join("cal/cam3.tif.addpar")).unwrap();
     std::fs::remove_file(exp.path().join("img/cam3.10002")).unwrap();
     let o = openptv(&["check", s(exp.path())]);
     assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
@@ -191,7 +192,12 @@ fn missing_file_exits_3_naming_it() {
     let o = openptv(&["check", s(exp.path())]);
     let out = stdout(&o);
     assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
-    assert!(out.contains("cal/cam2.tif.addpar: "), "{out}");
+    assert!(out.contains("cal/cam2.tif.ori: "), "{out}");
+    // A missing .addpar means no distortion, as in liboptv: a note only.
+    assert!(
+        out.contains("note: ") && out.contains("cal/cam3.tif.addpar not found"),
+        "{out}"
+    );
     assert!(out.contains("img/cam3.10002: image not found"), "{out}");
     assert!(stderr(&o).contains("2 problems found"), "{}", stderr(&o));
     let o = openptv(&["info", s(&exp.path().join("nowhere"))]);

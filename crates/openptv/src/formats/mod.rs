@@ -4,12 +4,14 @@
 
 pub mod atomic;
 pub mod experiment;
+pub mod image;
 pub mod ori;
 pub mod par;
 pub mod parameter_set;
 pub mod pyptv_par;
 pub mod results;
 pub mod targets;
+pub mod tiff_fast;
 pub mod tokens;
 pub mod yaml;
 
