@@ -15,7 +15,11 @@ mod detect;
 mod exit;
 mod info;
 mod progress;
+mod run;
+mod score;
 mod sequence;
+mod synth;
+mod track;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -35,6 +39,14 @@ enum Command {
     Detect(detect::Args),
     /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
     Sequence(sequence::Args),
+    /// The whole pipeline: detection, correspondences, 3D, tracking forward and backward.
+    Run(run::Args),
+    /// Track particles forward (or backward) through the sequence step's results.
+    Track(track::Args),
+    /// Write a synthetic experiment (images, calibration, parameters, ground truth).
+    Synth(synth::Args),
+    /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
+    Score(score::Args),
     /// Validate an experiment folder and list every problem found.
     Check(check::Args),
     /// Convert a parameter set between legacy .par files and PyPTV 0.4's YAML.
@@ -61,6 +73,10 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Sequence(a) => sequence::run(a),
+        Command::Track(a) => track::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Score(a) => score::run(a),
         Command::Check(a) => check::run(a),
         Command::Convert(a) => convert::run(a),
     })

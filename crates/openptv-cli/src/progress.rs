@@ -86,7 +86,6 @@ impl Stage {
     }
 
     /// Sets the progress to `done` of `total` steps.
-    #[allow(dead_code)] // API for the pipeline subcommands
     pub fn set(&self, done: u64, total: u64) {
         self.total.store(total, Ordering::Relaxed);
         self.done.store(done, Ordering::Relaxed);
@@ -146,6 +145,43 @@ impl Stage {
                     );
                 }
             }
+        }
+    }
+}
+
+/// Stages that follow one another, fed by a `Fn(stage, done, total)`-style callback (the
+/// core pipeline's `Progress` events): a new stage name finishes the previous stage.
+#[derive(Debug, Default)]
+pub struct Stages {
+    current: Mutex<Option<Stage>>,
+}
+
+impl Stages {
+    /// No stage yet.
+    pub fn new() -> Stages {
+        Stages::default()
+    }
+
+    /// Reports `done` of `total` steps of `name` (thread-safe).
+    pub fn report(&self, name: &str, done: usize, total: usize) {
+        let Ok(mut cur) = self.current.lock() else {
+            return;
+        };
+        if cur.as_ref().is_none_or(|s| s.name != name) {
+            if let Some(old) = cur.take() {
+                old.finish();
+            }
+            *cur = Some(stage(name, total));
+        }
+        if let Some(s) = cur.as_ref() {
+            s.set(done as u64, total as u64);
+        }
+    }
+
+    /// Finishes the last stage.
+    pub fn finish(&self) {
+        if let Some(s) = self.current.lock().ok().and_then(|mut c| c.take()) {
+            s.finish();
         }
     }
 }

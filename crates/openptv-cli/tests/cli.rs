@@ -172,6 +172,49 @@ fn check_passes_on_test_cavity_and_reports_json_progress() {
 }
 
 #[test]
+fn run_reports_each_stage_as_json_lines() {
+    let out = tempfile::tempdir().unwrap();
+    let o = openptv(&[
+        "run",
+        s(&cavity()),
+        "--first",
+        "10001",
+        "--last",
+        "10002",
+        "--out",
+        s(out.path()),
+        "--progress",
+        "json",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o), "", "--quiet");
+    let lines: Vec<String> = stderr(&o).lines().map(str::to_string).collect();
+    let mut stages = Vec::new();
+    for l in &lines {
+        // {"stage":"...","done":N,"total":M}, nothing else on stderr.
+        let rest = l
+            .strip_prefix(r#"{"stage":""#)
+            .unwrap_or_else(|| panic!("{l}"));
+        let (stage, rest) = rest
+            .split_once(r#"","done":"#)
+            .unwrap_or_else(|| panic!("{l}"));
+        let (done, total) = rest
+            .strip_suffix('}')
+            .and_then(|r| r.split_once(r#","total":"#))
+            .unwrap_or_else(|| panic!("{l}"));
+        let (done, total): (u64, u64) = (done.parse().unwrap(), total.parse().unwrap());
+        assert!(done <= total, "{l}");
+        if stages.last() != Some(&stage.to_string()) {
+            assert_eq!(done, 0, "a stage begins at 0: {l}");
+            stages.push(stage.to_string());
+        }
+    }
+    assert!(stages.contains(&"sequence".to_string()), "{lines:?}");
+    assert!(stages.contains(&"track_forward".to_string()), "{lines:?}");
+}
+
+#[test]
 fn missing_file_exits_3_naming_it() {
     let exp = cavity_copy();
     std::fs::remove_file(exp.path().join("parameters/track.par")).unwrap();

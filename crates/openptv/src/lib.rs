@@ -33,7 +33,10 @@ pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
+pub mod tracking;
 pub mod transforms;
 pub mod vec3;
 
 pub use error::{Error, Result};
+pub mod score;
+pub mod synth;

@@ -1,0 +1,885 @@
+//! liboptv's `trackcorr_c_loop` / `trackcorr_c_finish` (forward) and `trackback_c`
+//! (backward), on the in-memory frame ring.
+
+use crate::error::{Error, Result};
+use crate::projection::point_to_pixel;
+use crate::reconstruction::point_position;
+use crate::transforms::{dist_to_flat, pixel_to_metric};
+use crate::vec3::{norm, sub, Vec3};
+
+use super::candidates::{
+    angle_acc, candsearch_in_pix_inner, candsearch_in_pix_rest, candsearch_in_pix_used, motion_ok,
+    pos3d_in_bounds, quader_corners, quader_from_corners, search_volume_center_moving,
+    sort_candidates_by_freq, sort_links, window, FoundPix, Quader, ADD_PART, MAX_CAMS, MAX_CANDS,
+    PT_UNUSED, TR_UNUSED,
+};
+use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
+use super::{StepStats, TrackSummary, Tracker, TR_BUFSPACE};
+
+type Proj = [[f64; 2]; MAX_CAMS];
+
+/// Candidates of one search, sorted by camera count (liboptv's `foundpix` list without the
+/// terminator).
+#[derive(Clone, Copy)]
+struct Cands {
+    items: [FoundPix; MAX_CAMS * MAX_CANDS],
+    n: usize,
+}
+
+impl Cands {
+    fn as_slice(&self) -> &[FoundPix] {
+        &self.items[..self.n]
+    }
+}
+
+/// A created-particle proposal: liboptv's `assess_new_position` output.
+struct NewPos {
+    quali: usize,
+    flat: [Option<(f64, f64)>; MAX_CAMS],
+    philf: [i32; MAX_CAMS],
+}
+
+impl Tracker<'_> {
+    fn ncams(&self) -> usize {
+        self.cpar.num_cams.min(MAX_CAMS)
+    }
+
+    fn project(&self, x: Vec3) -> Proj {
+        let mut p = [[0.0; 2]; MAX_CAMS];
+        for (cam, cal) in self.cals.iter().enumerate().take(self.ncams()) {
+            let (u, v) = point_to_pixel(x, cal, self.cpar);
+            p[cam] = [u, v];
+        }
+        p
+    }
+
+    /// liboptv's `sorted_candidates_in_volume`: `proj` = projections of `center`,
+    /// `search` = the window centres (usually the same).
+    fn sorted_candidates(
+        &self,
+        center: Vec3,
+        proj: &Proj,
+        search: &Proj,
+        frm: &Slot,
+        rec: &mut Recorder,
+    ) -> Cands {
+        let nc = self.ncams();
+        let corners = quader_corners(center, self.tpar);
+        let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+        for (cam, cal) in self.cals.iter().enumerate().take(nc) {
+            let targets = &frm.targets[cam];
+            let c = search[cam];
+            let mut found = None;
+            if self.options.fast_search && frm.sorted.get(cam).copied().unwrap_or(false) {
+                // Exact projections of the diagonal corner pair spanning the largest
+                // window (chosen on an approximate pinhole projection; the choice does not
+                // affect correctness, see candsearch_in_pix_inner).
+                let ph = corners.map(|q| pinhole(q, cal, self.cpar));
+                let mut best = (f64::NEG_INFINITY, 0);
+                for k in 0..4 {
+                    let q = quader_from_corners([ph[k], ph[7 - k]], proj[cam], self.cpar);
+                    let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
+                    let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
+                    if e > best.0 {
+                        best = (e, k);
+                    }
+                }
+                let k = best.1;
+                let pair = [
+                    point_to_pixel(corners[k], cal, self.cpar),
+                    point_to_pixel(corners[7 - k], cal, self.cpar),
+                ];
+                let q_in = quader_from_corners(pair, proj[cam], self.cpar);
+                if let Some(p) =
+                    candsearch_in_pix_inner(targets, &frm.used[cam], c[0], c[1], &q_in, self.cpar)
+                {
+                    rec.window(cam, c, &q_in, self.cpar);
+                    found = Some(p);
+                }
+            }
+            let p = match found {
+                Some(p) => p,
+                None => {
+                    let q = quader_from_corners(
+                        corners.iter().map(|x| point_to_pixel(*x, cal, self.cpar)),
+                        proj[cam],
+                        self.cpar,
+                    );
+                    rec.window(cam, c, &q, self.cpar);
+                    candsearch_in_pix_used(targets, &frm.used[cam], c[0], c[1], &q, self.cpar).0
+                }
+            };
+            for (k, &ix) in p.iter().enumerate() {
+                let it = &mut items[cam * MAX_CANDS + k];
+                if ix == PT_UNUSED {
+                    it.ftnr = TR_UNUSED;
+                } else {
+                    it.whichcam[cam] = 1;
+                    it.ftnr = targets[ix as usize].tnr;
+                }
+            }
+        }
+        let n = sort_candidates_by_freq(&mut items, nc);
+        Cands { items, n }
+    }
+
+    /// liboptv's `assess_new_position`: nearest unused target within ±3 px of the
+    /// projection of `pos` in every camera, converted to flat mm.
+    /// `proj` = `point_to_pixel(pos)` per camera.
+    fn assess_new_position(&self, proj: &Proj, frm: &Slot, rec: &mut Recorder) -> NewPos {
+        let nc = self.ncams();
+        let q = Quader {
+            left: ADD_PART,
+            right: ADD_PART,
+            up: ADD_PART,
+            down: ADD_PART,
+        };
+        let mut out = NewPos {
+            quali: 0,
+            flat: [None; MAX_CAMS],
+            philf: [PT_UNUSED; MAX_CAMS],
+        };
+        for (cam, cal) in self.cals.iter().enumerate().take(nc) {
+            let [u, v] = proj[cam];
+            rec.window(cam, proj[cam], &q, self.cpar);
+            let ix = candsearch_in_pix_rest(&frm.targets[cam], u, v, &q, self.cpar);
+            out.philf[cam] = ix;
+            if ix != PT_UNUSED {
+                let t = &frm.targets[cam][ix as usize];
+                let (xm, ym) = pixel_to_metric(t.x, t.y, self.cpar);
+                out.flat[cam] = Some(dist_to_flat(xm, ym, cal, self.flatten_tol()));
+                out.quali += 1;
+            }
+        }
+        out
+    }
+
+    fn triangulate(&self, np: &NewPos) -> Vec3 {
+        point_position(&np.flat[..self.ncams()], self.cals, &self.cpar.mm)
+            .map_or([f64::NAN; 3], |(p, _)| p)
+    }
+
+    /// `(dl/lmax + acc/dacc + angle/dangle) / quali`, liboptv's link cost (double; stored
+    /// as f32 by [`super::frame::PathInfo::register`]).
+    #[inline]
+    fn cost(&self, dl: f64, acc: f64, angle: f64, quali: f64) -> f64 {
+        (dl / self.volume.lmax + acc / self.tpar.dacc + angle / self.tpar.dangle) / quali
+    }
+}
+
+/// A cheap pinhole projection (no refraction, no distortion), pixels: only to choose which
+/// box corners to project exactly.
+fn pinhole(
+    x: Vec3,
+    cal: &crate::camera::Calibration,
+    cpar: &crate::params::ControlParams,
+) -> (f64, f64) {
+    let dm = &cal.ext.dm;
+    let d = sub(x, cal.ext.position());
+    let deno = dm[0][2] * d[0] + dm[1][2] * d[1] + dm[2][2] * d[2];
+    let xm = -cal.int.cc * (dm[0][0] * d[0] + dm[1][0] * d[1] + dm[2][0] * d[2]) / deno;
+    let ym = -cal.int.cc * (dm[0][1] * d[0] + dm[1][1] * d[1] + dm[2][1] * d[2]) / deno;
+    crate::transforms::metric_to_pixel(xm, ym, cpar)
+}
+
+fn dist(a: Vec3, b: Vec3) -> f64 {
+    norm(sub(a, b))
+}
+
+/// Reads frame `f` (or an absent frame) into `buf[3]`: liboptv's `fb_read_frame_at_end`.
+fn read_at_end(tr: &Tracker, ring: &mut Ring, frames: &[FrameData], f: i32, links: bool) {
+    let first = frames[0].frame;
+    let compat = !tr.options.fix_empty_frames;
+    let slot = ring.buf_mut(TR_BUFSPACE - 1);
+    match usize::try_from(f - first).ok().and_then(|i| frames.get(i)) {
+        Some(d) => slot.load(d, links, compat),
+        // liboptv: the file does not exist -> read fails like an empty rt_is.
+        None => slot.load(&FrameData::default(), links, compat),
+    }
+}
+
+fn write_from_start(ring: &Ring, frames: &mut [FrameData], f: i32) {
+    let first = frames[0].frame;
+    if let Some(d) = usize::try_from(f - first)
+        .ok()
+        .and_then(|i| frames.get_mut(i))
+    {
+        *d = ring.buf(0).store(f);
+    }
+}
+
+fn check_frames(tr: &Tracker, frames: &[FrameData]) -> Result<()> {
+    if frames.is_empty() {
+        return Err(Error::invalid(
+            "tracking frames",
+            "at least one frame is needed",
+        ));
+    }
+    if tr.cpar.num_cams > MAX_CAMS || tr.cals.len() < tr.cpar.num_cams {
+        return Err(Error::invalid(
+            "tracking input",
+            format!(
+                "tracking supports 1..={MAX_CAMS} cameras with one calibration each \
+             (got {} cameras, {} calibrations)",
+                tr.cpar.num_cams,
+                tr.cals.len()
+            ),
+        ));
+    }
+    for (i, f) in frames.iter().enumerate() {
+        if f.frame != frames[0].frame + i as i32 {
+            return Err(Error::invalid(
+                "tracking input",
+                format!(
+                    "frames must be consecutive: expected frame {}, found {}",
+                    frames[0].frame + i as i32,
+                    f.frame
+                ),
+            ));
+        }
+        if f.targets.len() < tr.cpar.num_cams && !(f.unreadable || f.particles.is_empty()) {
+            return Err(Error::invalid(
+                "tracking input",
+                format!(
+                    "frame {}: targets of {} cameras, expected {}",
+                    f.frame,
+                    f.targets.len(),
+                    tr.cpar.num_cams
+                ),
+            ));
+        }
+        for p in &f.particles {
+            for cam in 0..tr.cpar.num_cams {
+                let ix = p.corres[cam];
+                if ix < -1 || (ix >= 0 && ix as usize >= f.targets[cam].len()) {
+                    return Err(Error::invalid(
+                        "tracking input",
+                        format!(
+                            "frame {}: a particle refers to target {ix} of camera {}, which has \
+                         {} targets",
+                            f.frame,
+                            cam + 1,
+                            f.targets[cam].len()
+                        ),
+                    ));
+                }
+            }
+        }
+        for (cam, ts) in f.targets.iter().enumerate() {
+            for t in ts {
+                if t.tnr < -1 || (!f.unreadable && t.tnr >= f.particles.len() as i32) {
+                    return Err(Error::invalid(
+                        "tracking input",
+                        format!(
+                            "frame {}, camera {}: target {} refers to particle {} of {}",
+                            f.frame,
+                            cam + 1,
+                            t.pnr,
+                            t.tnr,
+                            f.particles.len()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Forward tracking over `frames` (consecutive, `first..=last`), optv's
+/// `Tracker.full_forward()`: every frame is rewritten in place with its links (`prev`,
+/// `next`), the particles the tracker created (prio 2) and the updated target `tnr`s.
+pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSummary> {
+    check_frames(tr, frames)?;
+    let first = frames[0].frame;
+    let last = first + frames.len() as i32 - 1;
+    let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
+    for step in first..first + TR_BUFSPACE as i32 - 1 {
+        read_at_end(tr, &mut ring, frames, step, false);
+        ring.next();
+    }
+    ring.prev();
+    let mut summary = TrackSummary {
+        steps: Vec::new(),
+        npart: 0,
+        nlinks: 0,
+        range: last - first,
+    };
+    for step in first..last {
+        let st = forward_step(tr, &mut ring, step);
+        summary.npart += st.curr as i64;
+        summary.nlinks += st.links as i64;
+        summary.steps.push(st);
+        ring.next();
+        write_from_start(&ring, frames, step);
+        if step < last - 2 {
+            read_at_end(tr, &mut ring, frames, step + 3, false);
+        } else if tr.options.fix_stale_lookahead {
+            let s = ring.buf_mut(TR_BUFSPACE - 1);
+            s.num_parts = 0;
+            s.targets.iter_mut().for_each(Vec::clear);
+            s.refresh_sorted();
+        }
+    }
+    ring.next();
+    write_from_start(&ring, frames, last);
+    Ok(summary)
+}
+
+/// Takes the 4 slots out of the ring (for split borrows); [`put_back`] restores them.
+fn take4(ring: &mut Ring) -> [Slot; 4] {
+    std::array::from_fn(|k| {
+        let i = ring.idx(k);
+        std::mem::replace(&mut ring.slots[i], Slot::placeholder())
+    })
+}
+
+fn put_back(ring: &mut Ring, slots: [Slot; 4]) {
+    for (k, s) in slots.into_iter().enumerate() {
+        let i = ring.idx(k);
+        ring.slots[i] = s;
+    }
+}
+
+/// Search windows of one particle's work (frame 2 or 3 of the ring, camera, clamped
+/// window in pixels), to detect whether targets changed by earlier particles matter.
+#[derive(Default)]
+pub(crate) struct Recorder {
+    on: bool,
+    frame: u8,
+    wins: Vec<(u8, u8, [f64; 4])>,
+}
+
+impl Recorder {
+    fn off() -> Self {
+        Recorder::default()
+    }
+
+    #[inline]
+    fn window(&mut self, cam: usize, c: [f64; 2], q: &Quader, cpar: &crate::params::ControlParams) {
+        if self.on {
+            let w = super::candidates::window(c[0], c[1], q, cpar);
+            self.wins.push((self.frame, cam as u8, w));
+        }
+    }
+
+    /// Whether a target at `(x, y)` of `frame`/`cam` lies in a recorded window (closed).
+    fn hits(&self, frame: u8, cam: usize, x: f64, y: f64) -> bool {
+        self.wins.iter().any(|&(f, c, [x0, x1, y0, y1])| {
+            f == frame && c as usize == cam && x >= x0 && x <= x1 && y >= y0 && y <= y1
+        })
+    }
+}
+
+/// The frames a particle's work reads: `buf[2]`, `buf[3]`; either read-only (speculative:
+/// any particle creation aborts) or mutable (sequential, liboptv's order).
+trait Ahead {
+    fn b2(&self) -> &Slot;
+    fn b3(&self) -> &Slot;
+    /// `add_particle` into `buf[k]` (k = 2, 3); false: not allowed here.
+    fn add(&mut self, k: u8, pos: Vec3, philf: &[i32; MAX_CAMS], nc: usize) -> bool;
+}
+
+struct ReadOnly<'a>(&'a Slot, &'a Slot);
+
+impl Ahead for ReadOnly<'_> {
+    fn b2(&self) -> &Slot {
+        self.0
+    }
+    fn b3(&self) -> &Slot {
+        self.1
+    }
+    fn add(&mut self, _: u8, _: Vec3, _: &[i32; MAX_CAMS], _: usize) -> bool {
+        false
+    }
+}
+
+/// Mutable frames plus the list of targets whose `tnr` the additions changed.
+struct Writable<'a> {
+    b2: &'a mut Slot,
+    b3: &'a mut Slot,
+    dirty: Vec<(u8, usize, f64, f64)>,
+}
+
+impl Ahead for Writable<'_> {
+    fn b2(&self) -> &Slot {
+        self.b2
+    }
+    fn b3(&self) -> &Slot {
+        self.b3
+    }
+    fn add(&mut self, k: u8, pos: Vec3, philf: &[i32; MAX_CAMS], nc: usize) -> bool {
+        let slot = if k == 2 { &mut *self.b2 } else { &mut *self.b3 };
+        for cam in 0..nc {
+            if let Some(t) = usize::try_from(philf[cam])
+                .ok()
+                .and_then(|i| slot.targets[cam].get(i))
+            {
+                self.dirty.push((k, cam, t.x, t.y));
+            }
+        }
+        slot.add_particle(pos, philf, nc);
+        true
+    }
+}
+
+/// The part of a `buf[1]` particle the work needs.
+#[derive(Clone, Copy)]
+struct Curr {
+    x: Vec3,
+    prev: i32,
+    corres: [i32; MAX_CAMS],
+}
+
+/// Result of one particle's work: its link candidates and the number of particles it
+/// created; `None` when a read-only run reached a particle creation.
+struct Work {
+    links: Vec<(f64, i32)>,
+    added: i32,
+}
+
+/// The body of liboptv's h loop for one particle of `buf[1]`.
+fn particle_work<A: Ahead>(
+    tr: &Tracker,
+    b0: &Slot,
+    b1_targets: &[Vec<crate::target::Target>],
+    c: Curr,
+    ahead: &mut A,
+    rec: &mut Recorder,
+) -> Option<Work> {
+    let tpar = tr.tpar;
+    let nc = tr.ncams();
+    let mut added = 0;
+    let mut links: Vec<(f64, i32)> = Vec::new();
+    let mut best: Option<f32> = None;
+    let x1 = c.x;
+    let has_prev = c.prev >= 0;
+    let x0 = if has_prev {
+        b0.x(c.prev)
+    } else {
+        [f64::NAN; 3]
+    };
+    let x2 = if has_prev {
+        search_volume_center_moving(x0, x1)
+    } else {
+        x1
+    };
+    let proj2 = tr.project(x2);
+    let mut v1 = proj2;
+    if !has_prev {
+        for cam in 0..nc {
+            let ix = c.corres[cam];
+            if ix != -1 {
+                if let Some(t) = b1_targets[cam].get(ix as usize) {
+                    v1[cam] = [t.x, t.y];
+                }
+            }
+        }
+    }
+    rec.frame = 2;
+    let w = tr.sorted_candidates(x2, &proj2, &v1, ahead.b2(), rec);
+    if w.n == 0 {
+        return Some(Work { links, added });
+    }
+    for wm in w.as_slice() {
+        let x3 = ahead.b2().x(wm.ftnr);
+        let x5 = if has_prev {
+            [
+                0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
+                0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
+                0.5 * (5.0 * x3[2] - 4.0 * x1[2] + x0[2]),
+            ]
+        } else {
+            search_volume_center_moving(x1, x3)
+        };
+        let proj5 = tr.project(x5);
+        rec.frame = 3;
+        // Only the cheapest link of a particle matters (liboptv keeps `decis[0]` after a
+        // stable sort; an equal later one loses). The 4-frame links through `wm` cost at
+        // least `lower` (every term of the cost rounded monotonically, the unknown ones
+        // >= 0, `quali <= ncams + freq`); when that cannot beat the best so far, the
+        // search in `buf[3]` is skipped. Nothing else depends on it: `links` is already
+        // non-empty, and particle creation below does not use it.
+        let skip = best.is_some_and(|b| {
+            let d13 = dist(x1, x3) / 2.0;
+            let (mut a0, mut g0) = (0.0, 0.0);
+            if has_prev {
+                let (angle0, acc0) = angle_acc(x1, x2, x3);
+                (a0, g0) = (acc0 / 2.0, angle0 / 2.0);
+            }
+            let q = (nc as i32 + wm.freq) as f64;
+            let lower = tr.cost(d13, a0, g0, q);
+            (lower as f32) >= b
+        });
+        let wn = if skip {
+            Cands {
+                items: [FoundPix::default(); MAX_CAMS * MAX_CANDS],
+                n: 0,
+            }
+        } else {
+            tr.sorted_candidates(x5, &proj5, &proj5, ahead.b3(), rec)
+        };
+        for wk in wn.as_slice() {
+            let x4 = ahead.b3().x(wk.ftnr);
+            if pos3d_in_bounds(sub(x4, x3), tpar) {
+                let (angle1, acc1) = angle_acc(x3, x4, x5);
+                let (angle0, acc0) = if has_prev {
+                    angle_acc(x1, x2, x3)
+                } else {
+                    (angle1, acc1)
+                };
+                let acc = (acc0 + acc1) / 2.0;
+                let angle = (angle0 + angle1) / 2.0;
+                let quali = wk.freq + wm.freq;
+                if motion_ok(angle, acc, tpar) {
+                    let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
+                    push(
+                        &mut links,
+                        &mut best,
+                        (tr.cost(dl, acc, angle, quali as f64), wm.ftnr),
+                    );
+                }
+            }
+        }
+        let np = tr.assess_new_position(&proj5, ahead.b3(), rec);
+        if np.quali >= 2 {
+            let x4 = tr.triangulate(&np);
+            let in_volume = tr.volume.contains(x4, tr.volume.y);
+            if in_volume && pos3d_in_bounds(sub(x3, x4), tpar) {
+                let (angle, acc) = angle_acc(x3, x4, x5);
+                if motion_ok(angle, acc, tpar) {
+                    let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
+                    let q = (np.quali as i32 + wm.freq) as f64;
+                    push(&mut links, &mut best, (tr.cost(dl, acc, angle, q), wm.ftnr));
+                    if tpar.add {
+                        if !ahead.add(3, x4, &np.philf, nc) {
+                            return None;
+                        }
+                        added += 1;
+                    }
+                }
+            }
+        }
+        if links.is_empty() && has_prev && pos3d_in_bounds(sub(x3, x1), tpar) {
+            let (angle, acc) = angle_acc(x1, x2, x3);
+            if motion_ok(angle, acc, tpar) {
+                let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
+                push(
+                    &mut links,
+                    &mut best,
+                    (tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr),
+                );
+            }
+        }
+    }
+    if tpar.add && links.is_empty() && has_prev {
+        rec.frame = 2;
+        let np = tr.assess_new_position(&proj2, ahead.b2(), rec);
+        if np.quali >= 2 {
+            let x3 = tr.triangulate(&np);
+            let in_volume = tr.volume.contains(x3, tr.volume.y);
+            if in_volume && pos3d_in_bounds(sub(x2, x3), tpar) {
+                let (angle, acc) = angle_acc(x1, x2, x3);
+                if motion_ok(angle, acc, tpar) {
+                    let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
+                    let n2 = ahead.b2().num_parts;
+                    if !ahead.add(2, x3, &np.philf, nc) {
+                        return None;
+                    }
+                    push(
+                        &mut links,
+                        &mut best,
+                        (tr.cost(dl, acc, angle, np.quali as f64), n2),
+                    );
+                    added += 1;
+                }
+            }
+        }
+    }
+    Some(Work { links, added })
+}
+
+/// Registers a link candidate and keeps the lowest fitness (f32, as stored) seen so far.
+#[inline]
+fn push(links: &mut Vec<(f64, i32)>, best: &mut Option<f32>, l: (f64, i32)) {
+    let f = l.0 as f32;
+    if best.is_none_or(|b| f < b) {
+        *best = Some(f);
+    }
+    links.push(l);
+}
+
+fn y_sorted(s: &Slot) -> bool {
+    s.targets
+        .iter()
+        .all(|t| t.windows(2).all(|w| w[0].y <= w[1].y))
+}
+
+/// One `trackcorr_c_loop(step)`: links `buf[1]` to `buf[2]`.
+///
+/// Particles are worked on in parallel against the frames as they are at the start of the
+/// step; then, in liboptv's order, each result is kept unless the particle creates a
+/// particle or one of its search windows contains a target whose use changed by an earlier
+/// creation — those particles are redone sequentially on the current frames. The result
+/// is therefore liboptv's sequential one.
+fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
+    use rayon::prelude::*;
+    let [b0, mut b1, mut b2, mut b3] = take4(ring);
+    let mut num_added = 0;
+    let orig_parts = b1.len();
+    let currs: Vec<Curr> = b1.parts[..orig_parts]
+        .iter()
+        .map(|p| Curr {
+            x: p.x,
+            prev: p.prev,
+            corres: p.corres,
+        })
+        .collect();
+    for p in b1.parts[..orig_parts].iter_mut() {
+        p.decis.clear();
+        p.linkdecis.clear();
+    }
+    let speculate = tr.options.parallel && y_sorted(&b2) && y_sorted(&b3);
+    let spec: Vec<Option<(Work, Recorder)>> = if speculate {
+        let (r2, r3, b0r, t1) = (&b2, &b3, &b0, &b1.targets);
+        currs
+            .par_iter()
+            .map(|&c| {
+                let mut rec = Recorder {
+                    on: true,
+                    ..Recorder::default()
+                };
+                particle_work(tr, b0r, t1, c, &mut ReadOnly(r2, r3), &mut rec).map(|w| (w, rec))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut spec = spec.into_iter();
+    let mut wr = Writable {
+        b2: &mut b2,
+        b3: &mut b3,
+        dirty: Vec::new(),
+    };
+    for (h, &c) in currs.iter().enumerate() {
+        let reuse = match spec.next() {
+            Some(Some((w, rec)))
+                if !wr
+                    .dirty
+                    .iter()
+                    .any(|&(f, cam, x, y)| rec.hits(f, cam, x, y)) =>
+            {
+                Some(w)
+            }
+            _ => None,
+        };
+        let work = match reuse {
+            Some(w) => w,
+            None => particle_work(tr, &b0, &b1.targets, c, &mut wr, &mut Recorder::off())
+                .expect("sequential work never aborts"),
+        };
+        num_added += work.added;
+        let p = &mut b1.parts[h];
+        for (rr, cand) in work.links {
+            p.register(rr, cand);
+        }
+    }
+    drop(wr);
+
+    // Decision: sort each particle's candidates, then resolve conflicts greedily in order.
+    let n1 = b1.len();
+    for p in b1.parts[..n1].iter_mut() {
+        if p.inlist() > 0 {
+            sort_links(&mut p.decis, &mut p.linkdecis);
+            p.finaldecis = p.decis[0];
+            p.next = p.linkdecis[0];
+        }
+    }
+    let mut count1 = 0;
+    for h in 0..n1 {
+        if b1.parts[h].inlist() > 0 {
+            let nx = b1.parts[h].next;
+            let ref_prev = b2.part(nx).prev;
+            if ref_prev == PREV_NONE {
+                if let Some(r) = b2.part_mut(nx) {
+                    r.prev = h as i32;
+                }
+            } else if b1.part(ref_prev).finaldecis > b1.parts[h].finaldecis {
+                if let Some(o) = b1.part_mut(ref_prev) {
+                    o.next = NEXT_NONE;
+                }
+                if let Some(r) = b2.part_mut(nx) {
+                    r.prev = h as i32;
+                }
+            } else {
+                b1.parts[h].next = NEXT_NONE;
+            }
+        }
+        if b1.parts[h].next != NEXT_NONE {
+            count1 += 1;
+        }
+    }
+    let st = StepStats {
+        step,
+        curr: b1.num_parts,
+        next: b2.num_parts,
+        links: count1,
+        added: num_added,
+    };
+    put_back(ring, [b0, b1, b2, b3]);
+    st
+}
+
+/// Backward tracking over forward results (`frames` = `first..=last` as
+/// [`track_forward`] left them), optv's `Tracker.full_backward()` / liboptv's
+/// `trackback_c`. Returns the summary and the frames rewritten (liboptv writes
+/// `first..last-1`, never `last`).
+pub fn track_backward(
+    tr: &Tracker,
+    frames: &mut [FrameData],
+) -> Result<(TrackSummary, std::ops::RangeInclusive<i32>)> {
+    check_frames(tr, frames)?;
+    let first = frames[0].frame;
+    let last = first + frames.len() as i32 - 1;
+    let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
+    for step in (last - TR_BUFSPACE as i32 + 1..=last).rev() {
+        read_at_end(tr, &mut ring, frames, step, true);
+        ring.next();
+    }
+    ring.prev();
+    let mut summary = TrackSummary {
+        steps: Vec::new(),
+        npart: 0,
+        nlinks: 0,
+        range: last - first - 1,
+    };
+    let mut step = last - 1;
+    while step > first {
+        let st = backward_step(tr, &mut ring, step);
+        summary.npart += st.curr as i64;
+        summary.nlinks += st.links as i64;
+        summary.steps.push(st);
+        ring.next();
+        write_from_start(&ring, frames, step);
+        if step > first + 2 {
+            read_at_end(tr, &mut ring, frames, step - 3, true);
+        }
+        step -= 1;
+    }
+    ring.next();
+    write_from_start(&ring, frames, step);
+    Ok((summary, step.max(first)..=last - 1))
+}
+
+/// One step of `trackback_c`: `buf[0]` is the later frame, `buf[2]` the earlier one.
+fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
+    let [b0, mut b1, mut b2, b3] = take4(ring);
+    let tpar = tr.tpar;
+    let nc = tr.ncams();
+    let y_range = if tr.options.fix_backward_add {
+        tr.volume.y
+    } else {
+        [0.0, 0.0]
+    };
+    for h in 0..b1.len() {
+        let (x1, next) = {
+            let p = &b1.parts[h];
+            if p.next < 0 || p.prev != PREV_NONE {
+                continue;
+            }
+            (p.x, p.next)
+        };
+        b1.parts[h].decis.clear();
+        b1.parts[h].linkdecis.clear();
+        let x0 = b0.x(next);
+        let x2 = search_volume_center_moving(x0, x1);
+        let proj2 = tr.project(x2);
+        let w = tr.sorted_candidates(x2, &proj2, &proj2, &b2, &mut Recorder::off());
+        let mut links: Vec<(f64, i32)> = Vec::new();
+        for wi in w.as_slice() {
+            let x3 = b2.x(wi.ftnr);
+            if pos3d_in_bounds(sub(x1, x3), tpar) {
+                let (angle, acc) = angle_acc(x1, x2, x3);
+                if motion_ok(angle, acc, tpar) {
+                    let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
+                    links.push((tr.cost(dl, acc, angle, wi.freq as f64), wi.ftnr));
+                }
+            }
+        }
+        if tpar.add && links.is_empty() {
+            let np = tr.assess_new_position(&proj2, &b2, &mut Recorder::off());
+            if np.quali >= 2 {
+                let x3 = tr.triangulate(&np);
+                let in_volume = tr.volume.contains(x3, y_range);
+                if in_volume && pos3d_in_bounds(sub(x1, x3), tpar) {
+                    let (angle, acc) = angle_acc(x1, x2, x3);
+                    if motion_ok(angle, acc, tpar) {
+                        let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
+                        links.push((tr.cost(dl, acc, angle, np.quali as f64), b2.num_parts));
+                        b2.add_particle(x3, &np.philf, nc);
+                    }
+                }
+            }
+        }
+        let p = &mut b1.parts[h];
+        for (rr, c) in links {
+            p.register(rr, c);
+        }
+    }
+    let n1 = b1.len();
+    for p in b1.parts[..n1].iter_mut() {
+        if p.inlist() > 0 {
+            sort_links(&mut p.decis, &mut p.linkdecis);
+        }
+    }
+    let mut count1 = 0;
+    let mut num_added = 0;
+    for h in 0..n1 {
+        if b1.parts[h].inlist() > 0 {
+            let l0 = b1.parts[h].linkdecis[0];
+            let r = b2.part(l0);
+            if r.prev == PREV_NONE && r.next == NEXT_NONE {
+                link_back(&mut b1, &mut b2, h, l0);
+                num_added += 1;
+            }
+            let r = b2.part(l0);
+            if r.prev != PREV_NONE && r.next == NEXT_NONE {
+                let x0 = b0.x(b1.parts[h].next);
+                let x1 = b1.parts[h].x;
+                let x3 = r.x;
+                let x4 = b3.x(r.prev);
+                let x5 = [
+                    0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
+                    0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
+                    0.5 * (5.0 * x3[2] - 4.0 * x1[2] + x0[2]),
+                ];
+                let (angle, acc) = angle_acc(x3, x4, x5);
+                if motion_ok(angle, acc, tpar) {
+                    link_back(&mut b1, &mut b2, h, l0);
+                    num_added += 1;
+                }
+            }
+        }
+        if b1.parts[h].prev != PREV_NONE {
+            count1 += 1;
+        }
+    }
+    let st = StepStats {
+        step,
+        curr: b1.num_parts,
+        next: b2.num_parts,
+        links: count1,
+        added: num_added,
+    };
+    put_back(ring, [b0, b1, b2, b3]);
+    st
+}
+
+fn link_back(b1: &mut Slot, b2: &mut Slot, h: usize, l0: i32) {
+    let p = &mut b1.parts[h];
+    p.finaldecis = p.decis[0];
+    p.prev = l0;
+    if let Some(r) = b2.part_mut(l0) {
+        r.next = h as i32;
+    }
+}
