@@ -46,9 +46,6 @@ pub struct Args {
     /// Calibrate only camera K (1-based); default all.
     #[arg(long, value_name = "K")]
     pub cam: Option<usize>,
-    /// Parameter folder (default EXP_DIR/parameters).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
     /// Start orientation.
     #[arg(long, value_enum, default_value_t = Init::Ori)]
     pub init: Init,
@@ -160,10 +157,14 @@ fn free(f: &OrientParams) -> [bool; 16] {
 /// Runs `openptv calibrate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let exp = &args.exp_dir;
-    let params = args
-        .params
-        .clone()
-        .unwrap_or_else(|| exp.join("parameters"));
+    let params = crate::ctx::params_source(exp);
+    if !params.is_dir() {
+        anyhow::bail!(
+            "calibrate reads a folder of .par files; {} is not one (convert a YAML set with \
+             `openptv convert EXP_DIR --to par`)",
+            params.display()
+        );
+    }
     let cpar = read_control_par(&params.join("ptv.par"))?;
     let n = cpar.num_cams;
     let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use openptv::formats::experiment::{short_base, Experiment};
+use openptv::formats::experiment::short_base;
 use openptv::formats::targets::{targets_path, write_targets};
 use openptv::image_processing::BackgroundMode;
 use openptv::pipeline::detect::{detect_frames, Depth, DetectOptions};
@@ -27,9 +27,6 @@ pub struct Args {
     /// experiment folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Parameter folder (default: EXP_DIR/parameters).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
     /// Invert the images first (PyPTV's "negative images").
     #[arg(long)]
     pub negative: bool,
@@ -51,11 +48,9 @@ pub struct Args {
 /// Runs `openptv detect`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let exp = match &args.params {
-        Some(p) => Experiment::load_with_params(&args.exp_dir, p),
-        None => Experiment::load(&args.exp_dir),
-    }
-    .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    // --params (folder or YAML) is a global flag: see ctx.rs.
+    let exp = crate::ctx::load_experiment(&args.exp_dir)
+        .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
     let first = args.first.unwrap_or(exp.sequence.first);
     let last = args.last.unwrap_or(exp.sequence.last);
     let mut opts = DetectOptions {

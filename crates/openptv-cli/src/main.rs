@@ -1,13 +1,21 @@
 //! `openptv`: the command line of openptv-rs. Thin: parses flags, reads files through the
 //! core library's `formats`, calls the core's pipeline functions, reports.
+//!
+//! Exit codes: 0 success, 1 runtime error, 2 usage error, 3 bad input files (see `exit.rs`
+//! and docs/cli.md).
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
 mod calibrate;
+mod check;
+mod convert;
+mod ctx;
 mod detect;
+mod exit;
 mod info;
+mod progress;
 mod run;
 mod score;
 mod sequence;
@@ -18,6 +26,8 @@ mod track;
 #[derive(Debug, Parser)]
 #[command(name = "openptv", version, about, long_about = None)]
 struct Cli {
+    #[command(flatten)]
+    global: ctx::GlobalArgs,
     #[command(subcommand)]
     command: Command,
 }
@@ -40,11 +50,29 @@ enum Command {
     Synth(synth::Args),
     /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
     Score(score::Args),
+    /// Validate an experiment folder and list every problem found.
+    Check(check::Args),
+    /// Convert a parameter set between legacy .par files and PyPTV 0.4's YAML.
+    Convert(convert::Args),
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() {
+                exit::USAGE
+            } else {
+                exit::OK
+            });
+        }
+    };
+    if let Err(e) = ctx::init(cli.global) {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(exit::USAGE);
+    }
+    exit::report(match cli.command {
         Command::Info(a) => info::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Detect(a) => detect::run(a),
@@ -53,12 +81,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Score(a) => score::run(a),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+        Command::Check(a) => check::run(a),
+        Command::Convert(a) => convert::run(a),
+    })
 }

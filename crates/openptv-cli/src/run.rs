@@ -6,7 +6,6 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use openptv::correspondences::Limits;
-use openptv::formats::experiment::Experiment;
 use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
 
 /// Arguments of `openptv run`.
@@ -24,40 +23,38 @@ pub struct Args {
     /// paths liboptv uses under the experiment folder. Default: the experiment folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Parameter folder (default: EXP_DIR/parameters).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
     /// Lift liboptv's truncations in the correspondence search (dense scenes).
     #[arg(long)]
     pub no_limits: bool,
     /// Skip the backward tracking pass.
     #[arg(long)]
     pub no_backward: bool,
-    /// Print nothing on success.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 /// Runs `openptv run`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let exp = match &args.params {
-        Some(p) => Experiment::load_with_params(&args.exp_dir, p),
-        None => Experiment::load(&args.exp_dir),
-    }
-    .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    // --params (folder or YAML) and --quiet are global flags: see ctx.rs.
+    let exp = crate::ctx::load_experiment(&args.exp_dir)
+        .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
     let mut opts = PipelineOptions::default();
     if args.no_limits {
         opts.sequence.corresp.limits = Limits::NONE;
     }
     opts.skip_backward = args.no_backward;
-    let quiet = args.quiet;
-    let report = move |p: Progress| {
-        if !quiet && p.done == p.total {
+    let quiet = crate::ctx::global().quiet;
+    // Bars / JSON lines per stage (--progress); the plain lines only for people.
+    let human = !quiet && crate::ctx::global().progress != crate::progress::ProgressMode::Json;
+    let stages = crate::progress::Stages::new();
+    let report = |p: Progress| {
+        stages.report(p.stage, p.done, p.total);
+        if human && p.done == p.total {
             eprintln!("{}: {} frames done", p.stage, p.total);
         }
     };
-    let s = run_pipeline(&exp, args.first, args.last, &out_root, &opts, &report)?;
+    let s = run_pipeline(&exp, args.first, args.last, &out_root, &opts, &report);
+    stages.finish();
+    let s = s?;
     if quiet {
         return Ok(());
     }

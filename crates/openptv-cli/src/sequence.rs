@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use openptv::correspondences::{CorrespondenceOptions, Limits};
-use openptv::formats::experiment::{short_base, Experiment};
+use openptv::formats::experiment::short_base;
 use openptv::formats::results::{result_name, write_rt_is};
 use openptv::formats::targets::{targets_path, write_targets};
 use openptv::pipeline::detect::{detect_frames, DetectOptions};
@@ -28,26 +28,18 @@ pub struct Args {
     /// Write `_targets` and `res/rt_is.*` under this folder instead of the experiment folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Parameter folder (default: EXP_DIR/parameters).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
     /// Lift liboptv's truncations (200 candidates per epipolar search, 4*20240 candidate
     /// cliques per stage); they only bite in very dense scenes.
     #[arg(long)]
     pub no_limits: bool,
-    /// Print nothing on success.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 /// Runs `openptv sequence`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let exp = match &args.params {
-        Some(p) => Experiment::load_with_params(&args.exp_dir, p),
-        None => Experiment::load(&args.exp_dir),
-    }
-    .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    // --params (folder or YAML) is a global flag: see ctx.rs.
+    let exp = crate::ctx::load_experiment(&args.exp_dir)
+        .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
     let first = args.first.unwrap_or(exp.sequence.first);
     let last = args.last.unwrap_or(exp.sequence.last);
     // Detection y-sorts and renumbers the targets (PyPTV's sort_y).
@@ -93,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             write_rt_is(&rt, &out.rt_is)
         },
     )?;
-    if !args.quiet {
+    if !crate::ctx::global().quiet {
         for s in &summaries {
             let trunc = if s.truncated_searches > 0 {
                 format!(", {} epipolar searches truncated", s.truncated_searches)

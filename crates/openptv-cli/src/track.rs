@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use openptv::formats::experiment::{short_base, Experiment};
+use openptv::formats::experiment::short_base;
 use openptv::pipeline::track::{run_track, TrackFiles, TrackRun};
 use openptv::tracking::TrackOptions;
 
@@ -28,9 +28,6 @@ pub struct Args {
     /// --out DIR` then reads and writes DIR. The inputs are not modified.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Parameter folder (default `EXP_DIR/parameters`).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
     /// Fix: read a frame without particles as empty (liboptv: "unreadable", -1 header).
     #[arg(long)]
     pub fix_empty_frames: bool,
@@ -45,18 +42,12 @@ pub struct Args {
     /// (same results, slower).
     #[arg(long)]
     pub sequential: bool,
-    /// No per-step statistics.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 /// Runs `openptv track`.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let params = a
-        .params
-        .clone()
-        .unwrap_or_else(|| a.exp_dir.join("parameters"));
-    let exp = Experiment::load_with_params(&a.exp_dir, &params)?;
+    // --params (folder or YAML) and --quiet are global flags: see ctx.rs.
+    let exp = crate::ctx::load_experiment(&a.exp_dir)?;
     let bases: Vec<String> = exp
         .sequence
         .img_base_names
@@ -102,7 +93,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             run.last
         )
     })?;
-    if !a.quiet {
+    if !crate::ctx::global().quiet {
         for s in &summary.steps {
             println!(
                 "step: {}, curr: {}, next: {}, links: {}, lost: {}, add: {}",

@@ -8,10 +8,13 @@ pub mod experiment;
 pub mod image;
 pub mod ori;
 pub mod par;
+pub mod parameter_set;
+pub mod pyptv_par;
 pub mod results;
 pub mod targets;
 pub mod tiff_fast;
 pub mod tokens;
 pub mod truth;
+pub mod yaml;
 
 pub use atomic::{backup_path, write_atomic, write_atomic_with_backup};

@@ -66,6 +66,20 @@ pub struct FrameTargets {
 
 /// `pft_version.par`'s `Existing_Target` (0 when the file is absent, as PyPTV's default).
 pub fn existing_target_flag(exp: &Experiment) -> Result<bool> {
+    if exp.params_dir.is_file() {
+        // A PyPTV 0.4 YAML parameter file: its `pft_version.Existing_Target`.
+        let ps = crate::formats::parameter_set::ParameterSet::load(&exp.params_dir)?;
+        return match ps.pft_version.map_or(0, |p| p.existing_target) {
+            0 => Ok(false),
+            1 => Ok(true),
+            v => Err(Error::Parse {
+                path: exp.params_dir.clone(),
+                line: 1,
+                expected: "pft_version.Existing_Target (0 or 1)".into(),
+                found: v.to_string(),
+            }),
+        };
+    }
     let path = exp.params_dir.join("pft_version.par");
     if !path.exists() {
         return Ok(false);
