@@ -93,24 +93,32 @@ impl Selection {
     fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) -> Tuples {
         let n = self.n;
         let mut parts: Vec<Tuples> = Vec::new();
+        const CHUNK: usize = 64;
         for c0 in 0..=(n - k) {
-            let chunk: Vec<Tuples> = (0..self.num_targets[c0])
-                .into_par_iter()
-                .map(|i| {
+            let base: Vec<usize> = (0..self.num_targets[c0]).collect();
+            let chunk: Vec<Tuples> = base
+                .par_chunks(CHUNK)
+                .map(|targets| {
                     let mut out = Tuples::default();
-                    if !self.used[c0][i] {
-                        let mut s = Search {
-                            n,
-                            k,
-                            lists,
-                            used: &self.used,
-                            corrmin,
-                            cams: vec![c0],
-                            pts: vec![i],
-                            terms: vec![(0.0, 0.0); k * k],
-                            out: &mut out,
-                        };
-                        s.extend(c0);
+                    let mut s = Search {
+                        n,
+                        k,
+                        lists,
+                        used: &self.used,
+                        corrmin,
+                        cams: Vec::with_capacity(k),
+                        pts: Vec::with_capacity(k),
+                        terms: vec![(0.0, 0.0); k * k],
+                        out: &mut out,
+                    };
+                    for &i in targets {
+                        if !self.used[c0][i] {
+                            s.cams.clear();
+                            s.pts.clear();
+                            s.cams.push(c0);
+                            s.pts.push(i);
+                            s.extend(c0);
+                        }
                     }
                     out
                 })

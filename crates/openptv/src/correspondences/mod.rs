@@ -162,6 +162,8 @@ pub struct Correspondences {
 pub(crate) struct PairList {
     pub start: Vec<usize>,
     pub cands: Vec<Candidate>,
+    /// `cands[k].index`, contiguous for fast membership tests.
+    pub idx: Vec<u32>,
 }
 
 impl PairList {
@@ -173,7 +175,9 @@ impl PairList {
     /// Position in target `i`'s list of the candidate with `index`, if any.
     #[inline]
     pub fn find(&self, i: usize, index: usize) -> Option<usize> {
-        self.of(i).binary_search_by(|c| c.index.cmp(&index)).ok()
+        self.idx[self.start[i]..self.start[i + 1]]
+            .binary_search(&(index as u32))
+            .ok()
     }
 }
 
@@ -273,6 +277,7 @@ fn match_pairs(
         let mut list = PairList {
             start: Vec::with_capacity(flat[c1].len() + 1),
             cands: Vec::new(),
+            idx: Vec::new(),
         };
         list.start.push(0);
         for (lens, cands, trunc) in chunks {
@@ -282,6 +287,7 @@ fn match_pairs(
             list.cands.extend(cands);
             truncated += trunc;
         }
+        list.idx = list.cands.iter().map(|c| c.index as u32).collect();
         lists.push(list);
     }
     (lists, truncated)

@@ -71,7 +71,12 @@ pub fn sort_coords_x(coords: &mut [FlatCoord]) {
 /// descending `corr`, ties in liboptv's order (sorting the indices with the same comparisons
 /// and swaps gives the permutation liboptv applies to its tuples).
 pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64]) {
-    hoare_sort(order, |&k| corr[k as usize], |a, b| a > b);
+    // Sort (key, index) pairs: the same comparisons and swaps, without the indirection.
+    let mut pairs: Vec<(f64, u32)> = order.iter().map(|&k| (corr[k as usize], k)).collect();
+    hoare_sort(&mut pairs, |p| p.0, |a, b| a > b);
+    for (o, p) in order.iter_mut().zip(pairs) {
+        *o = p.1;
+    }
 }
 
 #[cfg(test)]

@@ -142,6 +142,7 @@ fn lists(
             let mut l = PairList {
                 start: vec![0],
                 cands: Vec::new(),
+                idx: Vec::new(),
             };
             for i in 0..counts[a] {
                 let mut c: Vec<Candidate> = edges
@@ -157,6 +158,7 @@ fn lists(
                 l.cands.extend(c);
                 l.start.push(l.cands.len());
             }
+            l.idx = l.cands.iter().map(|c| c.index as u32).collect();
             out.push(l);
         }
     }

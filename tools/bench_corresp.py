@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""Correspondences + 3D positions: openptv-rs next to liboptv 0.3.2 (optv on PyPI), in one run.
+
+usage (repository root):
+  cargo build --release -p openptv --example corresp_bench
+  /work/venv-optv/bin/python tools/bench_corresp.py [--reps 5] [--sizes 1000 5000 20000]
+
+1. Synthetic scenes: N random 3D points in test_cavity's observation volume
+   (x -40..40, y -30..50, z -20..25 mm) projected with optv into its 4 cameras, kept when
+   inside all 4 sensors, N targets per camera (same blob statistics in every camera, order
+   shuffled, then y-sorted as PyPTV does), written as _targets files; epipolar band eps0 =
+   0.01 mm (1 px = 0.012 mm; the shipped 0.2 mm band would give ~150 candidates per search at
+   20k targets and a combinatorial quadruplet search in both implementations).
+2. test_cavity frames 10000-10004 with its own parameters, from
+   data/test_cavity/reference_liboptv/detect/*_targets.
+Both sides time flat coordinates (MatchedCoords) + correspondences + point positions, from
+targets in memory, median of --reps runs; liboptv runs the frames one after the other (Python
+loop), openptv-rs with its own parallelism (rayon: frames, camera pairs, target chunks).
+Checked: both give the same clique counts and the same rt_is files.
+"""
+import argparse, json, os, shutil, statistics, subprocess, tempfile, time
+from pathlib import Path
+import numpy as np
+from optv.parameters import ControlParams, VolumeParams
+from optv.calibration import Calibration
+from optv.tracking_framebuf import read_targets, TargetArray
+from optv.correspondences import MatchedCoords, correspondences
+from optv.orientation import point_positions
+from optv.imgcoord import image_coordinates
+from optv.transforms import convert_arr_metric_to_pixel
+
+root = Path(__file__).resolve().parent.parent
+cav = root / "data/test_cavity"
+exe = root / "target/release/examples/corresp_bench"
+ap = argparse.ArgumentParser()
+ap.add_argument("--reps", type=int, default=5)
+ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
+ap.add_argument("--eps0", type=float, default=0.01)
+a = ap.parse_args()
+
+os.chdir(cav)
+cpar = ControlParams(4); cpar.read_control_par("parameters/ptv.par")
+vpar = VolumeParams(); vpar.read_volume_par("parameters/criteria.par")
+cals = []
+for i in range(4):
+    c = Calibration(); c.from_file(f"cal/cam{i + 1}.tif.ori".encode(), f"cal/cam{i + 1}.tif.addpar".encode())
+    cals.append(c)
+imx, imy = 1280, 1024
+
+
+def optv_frames(frames_targets, vp, out=None):
+    """liboptv: MatchedCoords + correspondences + point_positions per frame; rt_is rows."""
+    res = []
+    for fr, targs in frames_targets:
+        mcs = [MatchedCoords(t, cpar, c) for t, c in zip(targs, cals)]
+        _, corresp, _ = correspondences(targs, mcs, cals, vp, cpar)
+        sc = np.concatenate(corresp, axis=1)
+        flat = np.array([m.get_by_pnrs(cc) for m, cc in zip(mcs, sc)])
+        pos, _ = point_positions(flat.transpose(1, 0, 2), cpar, cals, vp)
+        res.append((fr, [c.shape[1] for c in corresp], pos, sc))
+    return res
+
+
+def write_rt_is(path, pos, sc):
+    with open(path, "w") as f:
+        f.write(f"{pos.shape[0]}\n")
+        for k, pt in enumerate(pos):
+            f.write("%4d %9.3f %9.3f %9.3f %4d %4d %4d %4d\n" % ((k + 1,) + tuple(pt) + tuple(sc[:, k])))
+
+
+def time_optv(frames_targets, vp):
+    ts = []
+    for _ in range(a.reps):
+        for _, targs in frames_targets:  # correspondences writes tnr: reset
+            for t in targs:
+                for x in t:
+                    x.set_tnr(-1)
+        t0 = time.perf_counter(); r = optv_frames(frames_targets, vp); ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), r
+
+
+def time_ours(tdir, first, last, eps0, outdir):
+    args = [str(exe), str(cav), str(tdir), str(first), str(last), str(a.reps)]
+    if eps0 is not None:
+        args += [repr(eps0), str(outdir)]
+    else:
+        args += [repr(vpar.get_eps0()), str(outdir)]
+    p = subprocess.run(args, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(args)} failed: {p.stderr}")
+    return json.loads(p.stdout)
+
+
+def synth(n, seed, tdir, frame):
+    rng = np.random.default_rng(seed)
+    pts = np.empty((0, 3))
+    while len(pts) < n:
+        p = np.column_stack([rng.uniform(-40, 40, 4 * n), rng.uniform(-30, 50, 4 * n), rng.uniform(-20, 25, 4 * n)])
+        ok = np.ones(len(p), bool); pix = []
+        for c in cals:
+            px = convert_arr_metric_to_pixel(image_coordinates(p, c, cpar.get_multimedia_params()), cpar)
+            pix.append(px); ok &= (px[:, 0] > 0) & (px[:, 0] < imx) & (px[:, 1] > 0) & (px[:, 1] < imy)
+        pts = np.vstack([pts, p[ok]])
+    pts = pts[:n]
+    size = rng.integers(6, 30, n); sumg = rng.integers(300, 3000, n)
+    for k, c in enumerate(cals):
+        px = convert_arr_metric_to_pixel(image_coordinates(pts, c, cpar.get_multimedia_params()), cpar)
+        order = rng.permutation(n)
+        targs = TargetArray(n)
+        for j, i in enumerate(order):
+            t = targs[j]; t.set_pos(px[i]); t.set_pnr(j); t.set_tnr(-1)
+            t.set_pixel_counts(int(size[i]), 4, 4); t.set_sum_grey_value(int(sumg[i]))
+        targs.sort_y()
+        targs.write(str(tdir / f"cam{k + 1}.").encode(), frame)
+
+
+tmp = Path(tempfile.mkdtemp())
+rows = []
+vp_s = VolumeParams(); vp_s.read_volume_par("parameters/criteria.par"); vp_s.set_eps0(a.eps0)
+for n in a.sizes:
+    d = tmp / f"n{n}"; d.mkdir(); o = tmp / f"out{n}"; o.mkdir()
+    synth(n, n, d, 10001)
+    ft = [(10001, [read_targets(str(d / f"cam{k + 1}."), 10001) for k in range(4)])]
+    t_lib, r = time_optv(ft, vp_s)
+    write_rt_is(o / "optv.10001", r[0][2], r[0][3])
+    ours = time_ours(d, 10001, 10001, a.eps0, o)
+    same = (o / "rt_is.10001").read_text() == (o / "optv.10001").read_text()
+    rows.append((f"synthetic {n}/cam", t_lib, ours["median_s"], r[0][1], ours["counts"][0], ours["truncated_searches"][0], same))
+
+frames = list(range(10000, 10005))
+d = tmp / "cavity"; d.mkdir(); o = tmp / "outcav"; o.mkdir()
+for f in frames:
+    for k in range(4):
+        shutil.copy(cav / f"reference_liboptv/detect/cam{k + 1}.{f}_targets", d / f"cam{k + 1}.{f}_targets")
+ft = [(f, [read_targets(str(d / f"cam{k + 1}."), f) for k in range(4)]) for f in frames]
+t_lib, r = time_optv(ft, vpar)
+for fr, _, pos, sc in r:
+    write_rt_is(o / f"optv.{fr}", pos, sc)
+ours = time_ours(d, frames[0], frames[-1], None, o)
+same = all((o / f"rt_is.{f}").read_text() == (o / f"optv.{f}").read_text() for f in frames)
+rows.append(("test_cavity 5 frames", t_lib, ours["median_s"], [x[1] for x in r][0], ours["counts"][0], sum(ours["truncated_searches"]), same))
+
+print(f"machine: {os.cpu_count()} cores, openptv-rs threads {ours['threads']}; median of {a.reps} runs; "
+      f"synthetic eps0 = {a.eps0} mm")
+print(f"{'case':24s} {'liboptv s':>10s} {'openptv-rs s':>12s} {'ratio':>7s}  cliques (liboptv | ours)   trunc  same rt_is")
+for name, tl, to, cl, co, tr, same in rows:
+    print(f"{name:24s} {tl:10.4f} {to:12.4f} {tl / to:7.1f}  {str(cl):18s} {str(co):18s} {tr:5d}  {same}")
+shutil.rmtree(tmp)
