@@ -36,6 +36,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--reps", type=int, default=5)
 ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
 ap.add_argument("--eps0", type=float, default=0.01)
+ap.add_argument("--keep", help="keep the generated files in this folder")
 a = ap.parse_args()
 
 os.chdir(cav)
@@ -114,11 +115,12 @@ def synth(n, seed, tdir, frame):
         targs.write(str(tdir / f"cam{k + 1}.").encode(), frame)
 
 
-tmp = Path(tempfile.mkdtemp())
+tmp = Path(a.keep) if a.keep else Path(tempfile.mkdtemp())
+tmp.mkdir(parents=True, exist_ok=True)
 rows = []
 vp_s = VolumeParams(); vp_s.read_volume_par("parameters/criteria.par"); vp_s.set_eps0(a.eps0)
 for n in a.sizes:
-    d = tmp / f"n{n}"; d.mkdir(); o = tmp / f"out{n}"; o.mkdir()
+    d = tmp / f"n{n}"; d.mkdir(exist_ok=True); o = tmp / f"out{n}"; o.mkdir(exist_ok=True)
     synth(n, n, d, 10001)
     ft = [(10001, [read_targets(str(d / f"cam{k + 1}."), 10001) for k in range(4)])]
     t_lib, r = time_optv(ft, vp_s)
@@ -128,7 +130,7 @@ for n in a.sizes:
     rows.append((f"synthetic {n}/cam", t_lib, ours["median_s"], r[0][1], ours["counts"][0], ours["truncated_searches"][0], same))
 
 frames = list(range(10000, 10005))
-d = tmp / "cavity"; d.mkdir(); o = tmp / "outcav"; o.mkdir()
+d = tmp / "cavity"; d.mkdir(exist_ok=True); o = tmp / "outcav"; o.mkdir(exist_ok=True)
 for f in frames:
     for k in range(4):
         shutil.copy(cav / f"reference_liboptv/detect/cam{k + 1}.{f}_targets", d / f"cam{k + 1}.{f}_targets")
@@ -145,4 +147,5 @@ print(f"machine: {os.cpu_count()} cores, openptv-rs threads {ours['threads']}; m
 print(f"{'case':24s} {'liboptv s':>10s} {'openptv-rs s':>12s} {'ratio':>7s}  cliques (liboptv | ours)   trunc  same rt_is")
 for name, tl, to, cl, co, tr, same in rows:
     print(f"{name:24s} {tl:10.4f} {to:12.4f} {tl / to:7.1f}  {str(cl):18s} {str(co):18s} {tr:5d}  {same}")
-shutil.rmtree(tmp)
+if not a.keep:
+    shutil.rmtree(tmp)

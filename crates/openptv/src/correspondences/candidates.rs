@@ -77,6 +77,8 @@ struct Band {
     ya: f64,
     yb: f64,
     tol: f64,
+    /// `sqrt(m * m + 1)` (liboptv recomputes it per target; same value).
+    norm: f64,
 }
 
 impl Band {
@@ -105,20 +107,26 @@ impl Band {
             ya,
             yb,
             tol,
+            norm: (m * m + 1.0).sqrt(),
         })
     }
 
     /// liboptv's geometric tests on one coordinate; the distance when it passes.
     #[inline]
     fn distance(&self, c: &FlatCoord) -> Option<f64> {
+        self.distance_xy(c.x, c.y)
+    }
+
+    #[inline]
+    fn distance_xy(&self, x: f64, y: f64) -> Option<f64> {
         let tol = self.tol;
-        if !(c.y > self.ya - tol && c.y < self.yb + tol) {
+        if !(y > self.ya - tol && y < self.yb + tol) {
             return None;
         }
-        if !(c.x > self.xa - tol && c.x < self.xb + tol) {
+        if !(x > self.xa - tol && x < self.xb + tol) {
             return None;
         }
-        let d = ((c.y - self.m * c.x - self.b) / (self.m * self.m + 1.0).sqrt()).abs();
+        let d = ((y - self.m * x - self.b) / self.norm).abs();
         if d < tol {
             Some(d)
         } else {
@@ -137,18 +145,33 @@ fn ratio(a: i32, b: i32) -> f64 {
     }
 }
 
+/// A target's blob statistics `[n, nx, ny, sumg]`.
+type Props = [i32; 4];
+
+#[inline]
+fn props(t: &Target) -> Props {
+    [t.n, t.nx, t.ny, t.sumg]
+}
+
 /// liboptv's quality tests and correlation score of target `t` against reference `r`.
 #[inline]
 fn score(r: &Target, t: &Target, vpar: &VolumeParams) -> Option<f64> {
-    let qn = ratio(r.n, t.n);
-    let qnx = ratio(r.nx, t.nx);
-    let qny = ratio(r.ny, t.ny);
-    let qsumg = ratio(r.sumg, t.sumg);
+    score_props(&props(r), &props(t), vpar)
+}
+
+#[inline]
+fn score_props(r: &Props, t: &Props, vpar: &VolumeParams) -> Option<f64> {
+    let [rn, rnx, rny, rsumg] = *r;
+    let [tn, tnx, tny, tsumg] = *t;
+    let qn = ratio(rn, tn);
+    let qnx = ratio(rnx, tnx);
+    let qny = ratio(rny, tny);
+    let qsumg = ratio(rsumg, tsumg);
     if qn < vpar.cn || qnx < vpar.cnx || qny < vpar.cny || qsumg <= vpar.csumg {
         return None;
     }
     // C adds the two ints (wrapping on overflow) before converting.
-    let sum = r.sumg.wrapping_add(t.sumg) as f64;
+    let sum = rsumg.wrapping_add(tsumg) as f64;
     Some((4.0 * qsumg + 2.0 * qn + qnx + qny) * sum)
 }
 
@@ -243,12 +266,15 @@ pub struct CandidateGrid {
     ny: usize,
     /// `items[start[c]..start[c+1]]` = indices (ascending) of the coordinates in cell `c`.
     start: Vec<u32>,
-    items: Vec<u32>,
+    items: Vec<(u32, f64, f64)>,
+    /// Blob statistics of the target behind each coordinate, in coordinate order.
+    props: Vec<Props>,
 }
 
 impl CandidateGrid {
-    /// Builds the grid for `crd` (x-sorted), sized for band half-width `tol` (flat mm).
-    pub fn new(crd: &[FlatCoord], tol: f64) -> CandidateGrid {
+    /// Builds the grid for `crd` (x-sorted; `pnr` indexing `targets`), sized for band
+    /// half-width `tol` (flat mm).
+    pub fn new(crd: &[FlatCoord], targets: &[Target], tol: f64) -> CandidateGrid {
         let finite = || crd.iter().filter(|c| c.x.is_finite() && c.y.is_finite());
         let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for c in finite() {
@@ -267,6 +293,7 @@ impl CandidateGrid {
                 ny: 1,
                 start: vec![0, 0],
                 items: Vec::new(),
+                props: Vec::new(),
             };
         }
         let (w, hgt) = (xmax - xmin, ymax - ymin);
@@ -288,6 +315,7 @@ impl CandidateGrid {
             ny,
             start: vec![0; nx * ny + 1],
             items: Vec::new(),
+            props: crd.iter().map(|c| props(&targets[c.pnr])).collect(),
         };
         let cells: Vec<Option<usize>> = crd
             .iter()
@@ -300,10 +328,10 @@ impl CandidateGrid {
             grid.start[k + 1] += grid.start[k];
         }
         let mut fill = grid.start.clone();
-        grid.items = vec![0; n];
+        grid.items = vec![(0, 0.0, 0.0); n];
         for (j, c) in cells.iter().enumerate() {
             if let Some(c) = c {
-                grid.items[fill[*c] as usize] = j as u32;
+                grid.items[fill[*c] as usize] = (j as u32, crd[j].x, crd[j].y);
                 fill[*c] += 1;
             }
         }
@@ -312,17 +340,19 @@ impl CandidateGrid {
 
     #[inline]
     fn cx(&self, x: f64) -> usize {
-        (((x - self.x0) / self.h).floor().max(0.0) as usize).min(self.nx - 1)
+        // `as usize` truncates towards zero and saturates negatives at 0: the floor here.
+        (((x - self.x0) / self.h) as usize).min(self.nx - 1)
     }
 
     #[inline]
     fn cy(&self, y: f64) -> usize {
-        (((y - self.y0) / self.h).floor().max(0.0) as usize).min(self.ny - 1)
+        (((y - self.y0) / self.h) as usize).min(self.ny - 1)
     }
 
-    /// Appends to `idx` the indices of all coordinates in the cells that the band around
-    /// `band`'s line, clipped to its widened bounding box, touches.
-    fn collect(&self, band: &Band, idx: &mut Vec<u32>) {
+    /// Appends to `idx` (index, distance) of the coordinates passing liboptv's geometric
+    /// tests, from the cells that the band around `band`'s line, clipped to its widened
+    /// bounding box, touches.
+    fn collect(&self, band: &Band, idx: &mut Vec<(u32, f64)>) {
         let s = CELL_SLACK_MM;
         let (tol, m, b) = (band.tol, band.m, band.b);
         let (bx0, bx1) = (band.xa - tol - s, band.xb + tol + s);
@@ -335,7 +365,11 @@ impl CandidateGrid {
         let half = tol * (m * m + 1.0).sqrt();
         let mut push = |cx: usize, cy: usize| {
             let c = cy * self.nx + cx;
-            idx.extend_from_slice(&self.items[self.start[c] as usize..self.start[c + 1] as usize]);
+            for &(j, x, y) in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
+                if let Some(d) = band.distance_xy(x, y) {
+                    idx.push((j, d));
+                }
+            }
         };
         if m.abs() <= 1.0 {
             // Walk the columns; in each, the rows the band covers (vertical half-width `half`).
@@ -373,19 +407,18 @@ impl CandidateGrid {
     }
 
     /// Same contract and result as [`find_candidate`] (the grid must have been built from
-    /// `crd`); `scratch` is a reusable buffer.
+    /// `crd` and its targets); `scratch` is a reusable buffer.
     #[allow(clippy::too_many_arguments)]
     pub fn find(
         &self,
         crd: &[FlatCoord],
-        targets: &[Target],
         seg: ((f64, f64), (f64, f64)),
         reference: &Target,
         vpar: &VolumeParams,
         bounds: &SensorBounds,
         max: Option<usize>,
         out: &mut Vec<Candidate>,
-        scratch: &mut Vec<u32>,
+        scratch: &mut Vec<(u32, f64)>,
     ) -> SearchOutcome {
         let Some(band) = Band::new(seg, vpar.eps0, bounds) else {
             return SearchOutcome::OffSensor;
@@ -396,15 +429,12 @@ impl CandidateGrid {
         if scratch.is_empty() {
             return SearchOutcome::Complete;
         }
-        scratch.sort_unstable();
+        scratch.sort_unstable_by_key(|e| e.0);
         let first = scan_start(crd, band.xa - band.tol) as u32;
         let mut count = 0;
-        for &j in scratch.iter().filter(|&&j| j >= first) {
-            let c = &crd[j as usize];
-            let Some(dist) = band.distance(c) else {
-                continue;
-            };
-            let Some(corr) = score(reference, &targets[c.pnr], vpar) else {
+        let r = props(reference);
+        for &(j, dist) in scratch.iter().filter(|e| e.0 >= first) {
+            let Some(corr) = score_props(&r, &self.props[j as usize], vpar) else {
                 continue;
             };
             if count >= max {

@@ -211,7 +211,7 @@ fn match_pairs(
         .into_par_iter()
         .map(|c| {
             (opts.search == CandidateSearch::Grid && c > 0)
-                .then(|| CandidateGrid::new(flat[c], vpar.eps0))
+                .then(|| CandidateGrid::new(flat[c], targets[c], vpar.eps0))
         })
         .collect();
     let rays: Vec<Vec<Option<Ray>>> = (0..n.saturating_sub(1))
@@ -247,7 +247,6 @@ fn match_pairs(
                         let outcome = match &grids[c2] {
                             Some(g) => g.find(
                                 flat[c2],
-                                targets[c2],
                                 seg,
                                 reference,
                                 vpar,

@@ -75,7 +75,7 @@ fn grid_equals_liboptv_scan_on_random_segments() {
     ] {
         let (targets, crd) = scene(&mut rng, n);
         let v = vpar(eps0);
-        let grid = CandidateGrid::new(&crd, eps0);
+        let grid = CandidateGrid::new(&crd, &targets, eps0);
         let mut scratch = Vec::new();
         for q in 0..400 {
             let mut p = || (rng.next() * 20.0 - 10.0, rng.next() * 16.0 - 8.0);
@@ -93,7 +93,6 @@ fn grid_equals_liboptv_scan_on_random_segments() {
                     find_candidate(&crd, &targets, (a, b), &reference, &v, &BOUNDS, max, &mut s);
                 let og = grid.find(
                     &crd,
-                    &targets,
                     (a, b),
                     &reference,
                     &v,
