@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 
 mod detect;
 mod info;
+mod run;
 mod sequence;
+mod track;
+mod score;
+mod synth;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -25,6 +29,14 @@ enum Command {
     Detect(detect::Args),
     /// Detection, correspondences and 3D positions; writes `_targets` and `res/rt_is.*`.
     Sequence(sequence::Args),
+    /// The whole pipeline: detection, correspondences, 3D, tracking forward and backward.
+    Run(run::Args),
+    /// Track particles forward (or backward) through the sequence step's results.
+    Track(track::Args),
+    /// Write a synthetic experiment (images, calibration, parameters, ground truth).
+    Synth(synth::Args),
+    /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
+    Score(score::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +45,10 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Detect(a) => detect::run(a),
         Command::Sequence(a) => sequence::run(a),
+        Command::Track(a) => track::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Score(a) => score::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
