@@ -136,14 +136,14 @@ fn lists(
     edges: &[(usize, usize, usize, usize, f64, f64)],
 ) -> Vec<PairList> {
     let mut out = Vec::new();
-    for a in 0..n {
+    for (a, &count) in counts.iter().enumerate().take(n) {
         for b in a + 1..n {
             let mut l = PairList {
                 start: vec![0],
                 cands: Vec::new(),
                 idx: Vec::new(),
             };
-            for i in 0..counts[a] {
+            for i in 0..count {
                 let mut c: Vec<Candidate> = edges
                     .iter()
                     .filter(|e| e.0 == a && e.1 == b && e.2 == i)
