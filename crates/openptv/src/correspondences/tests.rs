@@ -215,3 +215,71 @@ fn max_cliques_truncates_the_candidate_list() {
     assert_eq!(s.accepted[0].p, vec![0, 0]);
     assert_eq!(s.truncated_stages, 1);
 }
+
+#[test]
+fn single_camera_every_target_is_a_clique_in_x_order() {
+    // optv's single_cam_correspondence: 3x3 grid of targets -> 9 cliques (py_bind test).
+    use crate::camera::{AddedPar, Calibration, Exterior, Interior};
+    use crate::params::{Chfield, ControlParams, MultimediaParams};
+    let cpar = ControlParams {
+        num_cams: 1,
+        img_base_names: vec!["img".into()],
+        cal_img_base_names: vec!["cal".into()],
+        hp_flag: false,
+        all_cam_flag: false,
+        tiff_flag: false,
+        imx: 320,
+        imy: 240,
+        pix_x: 0.01,
+        pix_y: 0.01,
+        chfield: Chfield::Frame,
+        mm: MultimediaParams::AIR,
+    };
+    let cal = Calibration::new(
+        Exterior::new([0.0, 0.0, 100.0], 0.0, 0.0, 0.0),
+        Interior {
+            xh: 0.0,
+            yh: 0.0,
+            cc: 10.0,
+        },
+        [0.0, 0.0, 50.0],
+        AddedPar {
+            k1: 0.0,
+            k2: 0.0,
+            k3: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            scx: 1.0,
+            she: 0.0,
+        },
+    )
+    .unwrap();
+    let targets: Vec<Target> = (0..9)
+        .map(|k| Target {
+            pnr: k,
+            x: 100.0 + 40.0 * (2 - k % 3) as f64,
+            y: 80.0 + 40.0 * (k / 3) as f64,
+            n: 9,
+            nx: 3,
+            ny: 3,
+            sumg: 100,
+            tnr: -1,
+        })
+        .collect();
+    let flat = flat_coords(&targets, &cpar, &cal, MATCHED_COORDS_TOL_MM);
+    let res = correspondences(
+        &[&targets],
+        &[&flat],
+        std::slice::from_ref(&cal),
+        &cpar,
+        &vpar(0.2),
+        &CorrespondenceOptions::default(),
+    );
+    assert_eq!(res.counts, vec![9]);
+    let xs: Vec<f64> = res
+        .cliques
+        .iter()
+        .map(|c| flat[c.flat[0].unwrap()].x)
+        .collect();
+    assert!(xs.windows(2).all(|w| w[0] <= w[1]));
+}
