@@ -123,7 +123,7 @@ def grid_case(name, cams, zlim=None, dark=None):
             t = targs[ix]
             p2 = image_coordinates(10 * np.array([[col, row, 0]], dtype=np.float64), cal, cpar.get_multimedia_params())
             t.set_pos(convert_arr_metric_to_pixel(p2, cpar)[0])
-            t.set_pnr(ix)
+            t.set_pnr(ix); t.set_tnr(-1)  # as detection leaves it
             if dark is not None and c == dark:
                 t.set_pixel_counts(0, 0, 0); t.set_sum_grey_value(0)
             else:

@@ -35,6 +35,10 @@ pub struct Args {
     /// cliques per stage); they only bite in very dense scenes.
     #[arg(long)]
     pub no_limits: bool,
+    /// Clear every target's `tnr` before matching (liboptv keeps stale values of re-read
+    /// `_targets` files for targets no particle uses).
+    #[arg(long)]
+    pub reset_tnr: bool,
     /// Print nothing on success.
     #[arg(long)]
     pub quiet: bool,
@@ -67,6 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let opts = SequenceOptions {
         sort_y: false,
+        reset_tnr: args.reset_tnr,
         corresp: CorrespondenceOptions {
             limits: if args.no_limits {
                 Limits::NONE

@@ -61,12 +61,13 @@ fn check(case: &str, cams: Option<&[usize]>, frames: &[Option<i32>], exact_order
                 .map(|k| read_targets(&d.join(format!("cam{k}_targets"))).unwrap())
                 .collect(),
         };
-        let out = process_frame(
-            frame.unwrap_or(0),
-            targets,
-            &scene,
-            &SequenceOptions::default(),
-        );
+        // The cavity inputs carry the tnr of liboptv's 4-camera run; the generator cleared
+        // them before calling optv.
+        let opts = SequenceOptions {
+            reset_tnr: cams.is_some(),
+            ..Default::default()
+        };
+        let out = process_frame(frame.unwrap_or(0), targets, &scene, &opts);
         let what = format!("{case}{sfx}");
         let counts: Vec<usize> = std::fs::read_to_string(d.join(format!("counts{sfx}")))
             .unwrap()

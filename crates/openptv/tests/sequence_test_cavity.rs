@@ -41,6 +41,8 @@ fn check(search: CandidateSearch) {
     };
     let opts = SequenceOptions {
         sort_y: false,
+        // The input files hold the tnr of liboptv's run: clear them, as detection would.
+        reset_tnr: true,
         corresp: CorrespondenceOptions {
             search,
             ..Default::default()

@@ -4,8 +4,8 @@
 //! Per frame, as PyPTV with optv 0.3.2:
 //! 1. optionally sort each camera's targets by y with liboptv's quicksort and renumber them
 //!    (`TargetArray.sort_y()`, done right after detection);
-//! 2. reset every `tnr` to -1, flat coordinates with optv's `MatchedCoords` (tolerance
-//!    [`MATCHED_COORDS_TOL_MM`], x-sorted);
+//! 2. flat coordinates with optv's `MatchedCoords` (tolerance [`MATCHED_COORDS_TOL_MM`],
+//!    x-sorted);
 //! 3. [`correspondences`], then the used targets' `tnr` = clique row;
 //! 4. each clique's position by [`point_position`] from its flat coordinates (one camera:
 //!    `epi_mm_2D`), giving one `rt_is` row per clique in clique order, the camera columns
@@ -34,6 +34,10 @@ pub struct SequenceOptions {
     /// PyPTV does after detection. Leave off for targets already in that order (e.g. read
     /// from liboptv's `_targets` files: re-sorting may permute equal-y targets).
     pub sort_y: bool,
+    /// Set every `tnr` to -1 first. liboptv / PyPTV do not: a target no clique uses keeps the
+    /// `tnr` it came with (-1 after detection, but a stale row number when existing
+    /// `_targets` files of an earlier run are re-read). Off by default (liboptv's behaviour).
+    pub reset_tnr: bool,
     /// Correspondence options (limits, search method).
     pub corresp: CorrespondenceOptions,
 }
@@ -78,8 +82,10 @@ pub fn process_frame(
         if opts.sort_y {
             sort_targets_y(t);
         }
-        for x in t.iter_mut() {
-            x.tnr = CORRES_NONE;
+        if opts.reset_tnr {
+            for x in t.iter_mut() {
+                x.tnr = CORRES_NONE;
+            }
         }
     }
     let flat: Vec<Vec<FlatCoord>> = (0..n)
