@@ -8,10 +8,10 @@ use clap::{Parser, Subcommand};
 mod detect;
 mod info;
 mod run;
-mod sequence;
-mod track;
 mod score;
+mod sequence;
 mod synth;
+mod track;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
