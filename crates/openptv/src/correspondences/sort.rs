@@ -71,8 +71,20 @@ pub fn sort_coords_x(coords: &mut [FlatCoord]) {
 /// descending `corr`, ties in liboptv's order (sorting the indices with the same comparisons
 /// and swaps gives the permutation liboptv applies to its tuples).
 pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64]) {
-    // Sort (key, index) pairs: the same comparisons and swaps, without the indirection.
     let mut pairs: Vec<(f64, u32)> = order.iter().map(|&k| (corr[k as usize], k)).collect();
+    // With all keys distinct and none NaN, the descending order is unique, so any correct
+    // sort gives liboptv's permutation; otherwise replay its quicksort (ties, NaN).
+    let mut fast = pairs.clone();
+    if fast.iter().all(|p| !p.0.is_nan()) {
+        fast.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        if fast.windows(2).all(|w| w[0].0 > w[1].0) {
+            for (o, p) in order.iter_mut().zip(fast) {
+                *o = p.1;
+            }
+            return;
+        }
+    }
+    // Sort (key, index) pairs: the same comparisons and swaps, without the indirection.
     hoare_sort(&mut pairs, |p| p.0, |a, b| a > b);
     for (o, p) in order.iter_mut().zip(pairs) {
         *o = p.1;
@@ -132,6 +144,24 @@ mod tests {
             assert_eq!(a, b, "n = {n}");
             assert!(b.windows(2).all(|w| w[0].0 <= w[1].0));
         }
+    }
+
+    #[test]
+    fn fast_path_equals_quicksort_for_distinct_keys() {
+        let mut state = 99u64;
+        let corr: Vec<f64> = (0..5000)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64
+            })
+            .collect();
+        let mut fast: Vec<u32> = (0..5000).collect();
+        sort_desc_by_corr(&mut fast, &corr);
+        let mut slow: Vec<(f64, u32)> = (0..5000u32).map(|k| (corr[k as usize], k)).collect();
+        hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
+        assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
     }
 
     #[test]
