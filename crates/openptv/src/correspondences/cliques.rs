@@ -91,37 +91,45 @@ impl Selection {
     /// Candidate cliques of exactly `k >= 3` cameras with score `> corrmin` (NaN passes),
     /// using only targets not yet used.
     fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) -> Tuples {
-        /// Base targets searched in parallel between checks of the clique limit: liboptv
-        /// stops enumerating when its scratch array is full, so we stop at the first chunk
-        /// that reaches the limit instead of enumerating everything and truncating.
-        const CHUNK: usize = 512;
+        /// Base targets between checks of the clique limit: liboptv stops enumerating when
+        /// its scratch array is full, so we stop after the first block that reaches the
+        /// limit instead of enumerating everything and truncating.
+        const BLOCK: usize = 2048;
+        /// Base targets per parallel task (one reused search state each).
+        const CHUNK: usize = 64;
         let n = self.n;
         let mut all = Tuples::default();
         'cams: for c0 in 0..=(n - k) {
-            let nt = self.num_targets[c0];
-            for start in (0..nt).step_by(CHUNK) {
-                let chunk: Vec<Tuples> = (start..(start + CHUNK).min(nt))
-                    .into_par_iter()
-                    .map(|i| {
+            let base: Vec<usize> = (0..self.num_targets[c0]).collect();
+            for block in base.chunks(BLOCK) {
+                let parts: Vec<Tuples> = block
+                    .par_chunks(CHUNK)
+                    .map(|targets| {
                         let mut out = Tuples::default();
-                        if !self.used[c0][i] {
-                            let mut s = Search {
-                                n,
-                                k,
-                                lists,
-                                used: &self.used,
-                                corrmin,
-                                cams: vec![c0],
-                                pts: vec![i],
-                                terms: vec![(0.0, 0.0); k * k],
-                                out: &mut out,
-                            };
-                            s.extend(c0);
+                        let mut s = Search {
+                            n,
+                            k,
+                            lists,
+                            used: &self.used,
+                            corrmin,
+                            cams: Vec::with_capacity(k),
+                            pts: Vec::with_capacity(k),
+                            terms: vec![(0.0, 0.0); k * k],
+                            out: &mut out,
+                        };
+                        for &i in targets {
+                            if !self.used[c0][i] {
+                                s.cams.clear();
+                                s.pts.clear();
+                                s.cams.push(c0);
+                                s.pts.push(i);
+                                s.extend(c0);
+                            }
                         }
                         out
                     })
                     .collect();
-                for t in chunk {
+                for t in parts {
                     all.p.extend(t.p);
                     all.corr.extend(t.corr);
                 }
