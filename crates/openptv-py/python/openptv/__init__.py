@@ -1,0 +1,67 @@
+"""openptv: 3D particle tracking velocimetry (openptv-rs), with an optv 0.3.2-compatible API.
+
+The modules ``calibration``, ``parameters``, ``tracking_framebuf``, ``transforms``,
+``imgcoord``, ``epipolar`` and ``orientation`` mirror optv's; ``install_as_optv()`` registers
+them as ``optv.*`` so code written for optv runs unchanged. ``openptv.Experiment`` is the
+Pythonic entry point: open an experiment folder and get numpy arrays back.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+
+from . import _openptv
+from . import calibration, epipolar, errors, imgcoord, orientation, parameters
+from . import tracking_framebuf, transforms
+from .experiment import Experiment
+
+__version__: str = _openptv.__version__
+
+__all__ = [
+    "Experiment",
+    "calibration",
+    "epipolar",
+    "errors",
+    "imgcoord",
+    "install_as_optv",
+    "orientation",
+    "parameters",
+    "tracking_framebuf",
+    "transforms",
+]
+
+#: optv modules provided by this build.
+OPTV_MODULES = (
+    "calibration",
+    "parameters",
+    "tracking_framebuf",
+    "transforms",
+    "imgcoord",
+    "epipolar",
+    "orientation",
+)
+
+
+def install_as_optv(force: bool = False) -> types.ModuleType:
+    """Registers openptv's optv-compatible modules as ``optv`` and ``optv.<module>`` in
+    ``sys.modules``, so ``import optv.calibration`` etc. use openptv.
+
+    A real ``optv`` already imported is replaced only with ``force=True`` (else
+    RuntimeError). Returns the ``optv`` package object. Modules optv has and this build
+    lacks (``image_processing``, ``segmentation``, ``correspondences``, ``tracker``) are
+    not registered, so importing them raises ImportError.
+    """
+    existing = sys.modules.get("optv")
+    if existing is not None and not getattr(existing, "__openptv__", False) and not force:
+        raise RuntimeError("a real optv is already imported; pass force=True to replace it")
+    pkg = types.ModuleType("optv", "openptv's optv-compatible modules (see openptv)")
+    pkg.__path__ = []  # a package: submodules resolve through sys.modules
+    pkg.__version__ = "0.3.2"
+    pkg.__openptv__ = True
+    sys.modules["optv"] = pkg
+    for name in OPTV_MODULES:
+        mod = getattr(sys.modules[__name__], name)
+        sys.modules[f"optv.{name}"] = mod
+        setattr(pkg, name, mod)
+    return pkg

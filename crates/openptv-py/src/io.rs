@@ -1,0 +1,195 @@
+//! File bindings: `.par` readers, `.ori`/`.addpar` reading and writing, `_targets` files.
+//! Values cross to Python as plain numbers, strings, tuples and dicts.
+
+use std::path::PathBuf;
+
+use openptv::formats::{experiment, ori, par, results, targets};
+use openptv::target::Target;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{cal_from, cal_values, to_py, vpar_values, CAL_LEN};
+use crate::ori_write;
+
+/// `ptv.par` as a dict: `num_cams`, `img_base_names`, `cal_img_base_names`, `hp_flag`,
+/// `allcam_flag`, `tiff_flag`, `imx`, `imy`, `pix_x`, `pix_y`, `chfield`, `n1`, `n2`, `n3`,
+/// `d`.
+#[pyfunction]
+fn read_control_par(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    let c = par::read_control_par(&path).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("num_cams", c.num_cams)?;
+    d.set_item("img_base_names", c.img_base_names)?;
+    d.set_item("cal_img_base_names", c.cal_img_base_names)?;
+    d.set_item("hp_flag", c.hp_flag)?;
+    d.set_item("allcam_flag", c.all_cam_flag)?;
+    d.set_item("tiff_flag", c.tiff_flag)?;
+    d.set_item("imx", c.imx)?;
+    d.set_item("imy", c.imy)?;
+    d.set_item("pix_x", c.pix_x)?;
+    d.set_item("pix_y", c.pix_y)?;
+    d.set_item("chfield", c.chfield.code())?;
+    d.set_item("n1", c.mm.n1)?;
+    d.set_item("n2", c.mm.n2)?;
+    d.set_item("n3", c.mm.n3)?;
+    d.set_item("d", c.mm.d)?;
+    Ok(d)
+}
+
+/// `sequence.par`: (image base names, first, last).
+#[pyfunction]
+fn read_sequence_par(path: PathBuf, num_cams: usize) -> PyResult<(Vec<String>, i32, i32)> {
+    let s = par::read_sequence_par(&path, num_cams).map_err(to_py)?;
+    Ok((s.img_base_names, s.first, s.last))
+}
+
+/// `criteria.par`: the 12 volume values (layout of `convert`).
+#[pyfunction]
+fn read_volume_par(path: PathBuf) -> PyResult<[f64; 12]> {
+    let v = par::read_volume_par(&path).map_err(to_py)?;
+    Ok(vpar_values(&v))
+}
+
+/// `track.par`: (dvxmin, dvxmax, dvymin, dvymax, dvzmin, dvzmax, dangle, dacc, add).
+#[pyfunction]
+fn read_track_par(path: PathBuf) -> PyResult<([f64; 8], bool)> {
+    let t = par::read_track_par(&path).map_err(to_py)?;
+    Ok((
+        [
+            t.dvxmin, t.dvxmax, t.dvymin, t.dvymax, t.dvzmin, t.dvzmax, t.dangle, t.dacc,
+        ],
+        t.add,
+    ))
+}
+
+/// `targ_rec.par` / `detect_plate.par`: (gvthres[4], discont, nnmin, nnmax, nxmin, nxmax,
+/// nymin, nymax, sumg_min, cr_sz).
+#[pyfunction]
+fn read_target_par(path: PathBuf) -> PyResult<(Vec<i32>, [i32; 9])> {
+    let t = par::read_target_par(&path).map_err(to_py)?;
+    Ok((
+        t.gvthres,
+        [
+            t.discont, t.nnmin, t.nnmax, t.nxmin, t.nxmax, t.nymin, t.nymax, t.sumg_min, t.cr_sz,
+        ],
+    ))
+}
+
+/// Reads an `.ori` and optionally an `.addpar` (none: no distortion); the 19 values.
+#[pyfunction]
+#[pyo3(signature = (ori_file, add_file=None))]
+fn read_calibration(ori_file: PathBuf, add_file: Option<PathBuf>) -> PyResult<[f64; CAL_LEN]> {
+    let c = ori::read_calibration(&ori_file, add_file.as_deref()).map_err(to_py)?;
+    Ok(cal_values(&c))
+}
+
+/// Writes the calibration's `.ori` (and `.addpar` when given) as liboptv does.
+#[pyfunction]
+#[pyo3(signature = (cal, ori_file, add_file=None))]
+fn write_calibration(
+    cal: [f64; CAL_LEN],
+    ori_file: PathBuf,
+    add_file: Option<PathBuf>,
+) -> PyResult<()> {
+    let c = cal_from(&cal);
+    ori_write::write_calibration(&c, &ori_file, add_file.as_deref()).map_err(to_py)
+}
+
+/// A target as (pnr, x, y, n, nx, ny, sumg, tnr).
+type TargetTuple = (i32, f64, f64, i32, i32, i32, i32, i32);
+
+/// Reads a `_targets` file (its full name) into target tuples.
+#[pyfunction]
+fn read_targets(py: Python<'_>, path: PathBuf) -> PyResult<Vec<TargetTuple>> {
+    let t = py
+        .allow_threads(|| targets::read_targets(&path))
+        .map_err(to_py)?;
+    Ok(t.iter()
+        .map(|t| (t.pnr, t.x, t.y, t.n, t.nx, t.ny, t.sumg, t.tnr))
+        .collect())
+}
+
+/// Writes target tuples to a `_targets` file (its full name), liboptv's layout.
+#[pyfunction]
+fn write_targets(py: Python<'_>, path: PathBuf, targs: Vec<TargetTuple>) -> PyResult<()> {
+    let t: Vec<Target> = targs
+        .into_iter()
+        .map(|(pnr, x, y, n, nx, ny, sumg, tnr)| Target {
+            pnr,
+            x,
+            y,
+            n,
+            nx,
+            ny,
+            sumg,
+            tnr,
+        })
+        .collect();
+    py.allow_threads(|| targets::write_targets(&path, &t))
+        .map_err(to_py)
+}
+
+/// liboptv's read name of a `_targets` file (`base%04d_targets`, or `base_targets` for
+/// frame <= 0).
+#[pyfunction]
+fn targets_read_name(base: &str, frame: i32) -> String {
+    targets::targets_read_name(base, frame)
+}
+
+/// liboptv's write name of a `_targets` file.
+#[pyfunction]
+fn targets_write_name(base: &str, frame: i32) -> String {
+    targets::targets_write_name(base, frame)
+}
+
+/// An `rt_is` file: positions (world mm) and, per particle, the target `pnr` per camera
+/// (-1 none).
+#[pyfunction]
+fn read_rt_is(py: Python<'_>, path: PathBuf) -> PyResult<RtIs> {
+    let recs = py
+        .allow_threads(|| results::read_rt_is(&path))
+        .map_err(to_py)?;
+    Ok(recs.into_iter().map(|r| (r.pos, r.p)).unzip())
+}
+
+/// Positions and per-camera target numbers of an `rt_is` file.
+type RtIs = (Vec<[f64; 3]>, Vec<Vec<i32>>);
+
+/// An image name for `frame` from a sequence base name (`img/cam1.%d`, `%05d`, or a
+/// prefix), as PyPTV formats it.
+#[pyfunction]
+fn format_frame_name(base: &str, frame: i32) -> String {
+    experiment::format_frame_name(base, frame)
+}
+
+/// PyPTV's short base of a sequence name (the printf pattern removed).
+#[pyfunction]
+fn short_base(base: &str) -> String {
+    experiment::short_base(base)
+}
+
+/// liboptv's result-file name `base.frame`.
+#[pyfunction]
+fn result_name(base: &str, frame: i32) -> String {
+    results::result_name(base, frame)
+}
+
+/// Adds the file functions to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(read_control_par, m)?)?;
+    m.add_function(wrap_pyfunction!(read_sequence_par, m)?)?;
+    m.add_function(wrap_pyfunction!(read_volume_par, m)?)?;
+    m.add_function(wrap_pyfunction!(read_track_par, m)?)?;
+    m.add_function(wrap_pyfunction!(read_target_par, m)?)?;
+    m.add_function(wrap_pyfunction!(read_calibration, m)?)?;
+    m.add_function(wrap_pyfunction!(write_calibration, m)?)?;
+    m.add_function(wrap_pyfunction!(read_targets, m)?)?;
+    m.add_function(wrap_pyfunction!(write_targets, m)?)?;
+    m.add_function(wrap_pyfunction!(targets_read_name, m)?)?;
+    m.add_function(wrap_pyfunction!(targets_write_name, m)?)?;
+    m.add_function(wrap_pyfunction!(read_rt_is, m)?)?;
+    m.add_function(wrap_pyfunction!(format_frame_name, m)?)?;
+    m.add_function(wrap_pyfunction!(short_base, m)?)?;
+    m.add_function(wrap_pyfunction!(result_name, m)?)?;
+    Ok(())
+}
