@@ -144,10 +144,11 @@ class TrackingParams:
         self.dvymin, self.dvymax = float(v[1][0]), float(v[1][1])
         self.dvzmin, self.dvzmax = float(v[2][0]), float(v[2][1])
         self.add = int(add_particle)
-        self.dsumg = 0.0
-        self.dn = 0.0
-        self.dnx = 0.0
-        self.dny = 0.0
+        # liboptv's integer criteria (unused by its tracker).
+        self.dsumg = 0
+        self.dn = 0
+        self.dnx = 0
+        self.dny = 0
 
     def _values(self) -> list[float]:
         return [
@@ -162,7 +163,7 @@ class TrackingParams:
         (self.dvxmin, self.dvxmax, self.dvymin, self.dvymax, self.dvzmin, self.dvzmax,
          self.dangle, self.dacc) = v  # fmt: skip
         self.add = int(add)
-        self.dsumg = self.dn = self.dnx = self.dny = 0.0
+        self.dsumg = self.dn = self.dnx = self.dny = 0
 
     def get_dacc(self) -> float:
         return self.dacc
@@ -214,29 +215,29 @@ class TrackingParams:
     def set_dvzmin(self, dvzmin: float) -> None:
         self.dvzmin = float(dvzmin)
 
-    def get_dsumg(self) -> float:
+    def get_dsumg(self) -> int:
         return self.dsumg
 
-    def set_dsumg(self, dsumg: float) -> None:
-        self.dsumg = float(dsumg)
+    def set_dsumg(self, dsumg: int) -> None:
+        self.dsumg = int(dsumg)
 
-    def get_dn(self) -> float:
+    def get_dn(self) -> int:
         return self.dn
 
-    def set_dn(self, dn: float) -> None:
-        self.dn = float(dn)
+    def set_dn(self, dn: int) -> None:
+        self.dn = int(dn)
 
-    def get_dnx(self) -> float:
+    def get_dnx(self) -> int:
         return self.dnx
 
-    def set_dnx(self, dnx: float) -> None:
-        self.dnx = float(dnx)
+    def set_dnx(self, dnx: int) -> None:
+        self.dnx = int(dnx)
 
-    def get_dny(self) -> float:
+    def get_dny(self) -> int:
         return self.dny
 
-    def set_dny(self, dny: float) -> None:
-        self.dny = float(dny)
+    def set_dny(self, dny: int) -> None:
+        self.dny = int(dny)
 
     def get_add(self) -> int:
         return self.add
