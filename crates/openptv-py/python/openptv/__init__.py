@@ -57,8 +57,8 @@ def install_as_optv(force: bool = False) -> types.ModuleType:
         raise RuntimeError("a real optv is already imported; pass force=True to replace it")
     pkg = types.ModuleType("optv", "openptv's optv-compatible modules (see openptv)")
     pkg.__path__ = []  # a package: submodules resolve through sys.modules
-    pkg.__version__ = "0.3.2"
-    pkg.__openptv__ = True
+    setattr(pkg, "__version__", "0.3.2")
+    setattr(pkg, "__openptv__", True)
     sys.modules["optv"] = pkg
     for name in OPTV_MODULES:
         mod = getattr(sys.modules[__name__], name)

@@ -112,18 +112,33 @@ def dumbbell_target_func(
     return dtot / n + float(db_weight) * len_err_tot / (0.5 * n)
 
 
-def _not_yet(name: str) -> Any:
-    def f(*args: Any, **kwargs: Any) -> Any:
-        raise NotImplementedError(
-            f"openptv.orientation.{name} needs the core's calibration module, "
-            "which is not in this build yet"
-        )
-
-    f.__name__ = name
-    f.__doc__ = f"Not implemented yet in openptv (raises NotImplementedError); see optv's {name}."
-    return f
+def _not_yet(name: str) -> NotImplementedError:
+    return NotImplementedError(
+        f"openptv.orientation.{name} needs the core's calibration module, "
+        "which is not in this build yet"
+    )
 
 
-match_detection_to_ref = _not_yet("match_detection_to_ref")
-external_calibration = _not_yet("external_calibration")
-full_calibration = _not_yet("full_calibration")
+def match_detection_to_ref(
+    cal: Calibration, ref_pts: np.ndarray, img_pts: Any, cparam: ControlParams, eps: int = 25
+) -> Any:
+    """Not implemented yet (raises NotImplementedError); optv's sortgrid matching."""
+    raise _not_yet("match_detection_to_ref")
+
+
+def external_calibration(
+    cal: Calibration, ref_pts: np.ndarray, img_pts: np.ndarray, cparam: ControlParams
+) -> bool:
+    """Not implemented yet (raises NotImplementedError); optv's raw orientation."""
+    raise _not_yet("external_calibration")
+
+
+def full_calibration(
+    cal: Calibration,
+    ref_pts: np.ndarray,
+    img_pts: Any,
+    cparam: ControlParams,
+    flags: Sequence[str] = [],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Not implemented yet (raises NotImplementedError); optv's bundle adjustment."""
+    raise _not_yet("full_calibration")

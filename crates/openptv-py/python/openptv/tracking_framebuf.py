@@ -210,7 +210,11 @@ class Frame:
         self._pos = np.empty((0, 3))
         self._corres = np.empty((0, self._num_cams), dtype=np.int32)
         self._targets: list[TargetArray] = [TargetArray() for _ in range(self._num_cams)]
-        if None not in (corres_file_base, linkage_file_base, target_file_base, frame_num):
+        if frame_num is not None and None not in (
+            corres_file_base,
+            linkage_file_base,
+            target_file_base,
+        ):
             self.read(
                 corres_file_base, linkage_file_base, target_file_base, frame_num, prio_file_base
             )
@@ -221,7 +225,7 @@ class Frame:
         linkage_file_base: Any,
         target_file_base: Any,
         frame_num: int,
-        prio_file_base: Any = None,
+        prio_file_base: Any,
     ) -> bool:
         """Reads the frame's rt_is file (``<corres_file_base>.<frame>``) and the targets of
         each camera. The linkage and prio files hold no positions and are not needed for
