@@ -5,4 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
-cargo test --workspace --release
+# openptv-py is a Python extension: tested by tools/test_python.sh (pytest), not cargo.
+cargo test --workspace --exclude openptv-py --release

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Builds the Python package (crates/openptv-py, PyO3 + maturin) into a wheel, installs it in a
+# virtual environment together with the real optv 0.3.2, and runs the differential pytest
+# suite (crates/openptv-py/tests): every test calls openptv and optv with the same inputs.
+#
+#   tools/test_python.sh [pytest args...]
+#
+# Environment: PYTHON (interpreter >= 3.11, default python3), OPENPTV_PY_VENV (the venv,
+# default target/venv-py; created from PyPI when missing), OPENPTV_PY_PROFILE (cargo
+# profile of the build, default release).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PYTHON=${PYTHON:-python3}
+VENV=${OPENPTV_PY_VENV:-target/venv-py}
+mkdir -p "$(dirname "$VENV")"
+VENV="$(cd "$(dirname "$VENV")" && pwd)/$(basename "$VENV")"
+PROFILE=${OPENPTV_PY_PROFILE:-release}
+
+if [ ! -x "$VENV/bin/python" ]; then
+    "$PYTHON" -m venv "$VENV"
+fi
+"$VENV/bin/python" -m pip install --quiet --upgrade pip
+"$VENV/bin/python" -m pip install --quiet "maturin>=1.5,<2" pytest numpy "optv==0.3.2" mypy
+
+rm -rf target/wheels/openptv-*.whl
+"$VENV/bin/maturin" build --quiet --profile "$PROFILE" -m crates/openptv-py/Cargo.toml \
+    --interpreter "$VENV/bin/python" --out target/wheels
+"$VENV/bin/python" -m pip install --quiet --force-reinstall --no-deps target/wheels/openptv-*.whl
+
+# Run from the tests folder so that `import openptv` is the installed wheel, not the sources.
+cd crates/openptv-py/tests
+exec "$VENV/bin/python" -m pytest -q -p no:cacheprovider "$@" .
