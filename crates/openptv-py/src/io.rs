@@ -3,13 +3,12 @@
 
 use std::path::PathBuf;
 
-use openptv::formats::{experiment, ori, par, results, targets};
+use openptv::formats::{atomic, experiment, ori, par, results, targets};
 use openptv::target::Target;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{cal_from, cal_values, to_py, vpar_values, CAL_LEN};
-use crate::ori_write;
 
 /// `ptv.par` as a dict: `num_cams`, `img_base_names`, `cal_img_base_names`, `hp_flag`,
 /// `allcam_flag`, `tiff_flag`, `imx`, `imy`, `pix_x`, `pix_y`, `chfield`, `n1`, `n2`, `n3`,
@@ -92,7 +91,12 @@ fn write_calibration(
     add_file: Option<PathBuf>,
 ) -> PyResult<()> {
     let c = cal_from(&cal);
-    ori_write::write_calibration(&c, &ori_file, add_file.as_deref()).map_err(to_py)
+    // As optv: no `.bck` backups, just the two files (each written atomically).
+    atomic::write_atomic(&ori_file, ori::format_ori(&c).as_bytes()).map_err(to_py)?;
+    if let Some(a) = add_file {
+        atomic::write_atomic(&a, ori::format_addpar(&c.added).as_bytes()).map_err(to_py)?;
+    }
+    Ok(())
 }
 
 /// A target as (pnr, x, y, n, nx, ny, sumg, tnr).

@@ -11,7 +11,6 @@ use pyo3::prelude::*;
 mod convert;
 mod geometry;
 mod io;
-mod ori_write;
 
 /// The extension module.
 #[pymodule]
