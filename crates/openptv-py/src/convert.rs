@@ -132,7 +132,7 @@ pub fn vpar_values(p: &VolumeParams) -> [f64; 12] {
 }
 
 /// Instantiates `openptv.errors.<name>` with `msg`, or `fallback` if the module is missing.
-fn raise(name: &str, msg: String, fallback: fn(String) -> PyErr) -> PyErr {
+pub fn raise(name: &str, msg: String, fallback: fn(String) -> PyErr) -> PyErr {
     Python::with_gil(|py| {
         let cls = py.import("openptv.errors").and_then(|m| m.getattr(name));
         match cls {

@@ -99,8 +99,7 @@ fn write_calibration(
     Ok(())
 }
 
-/// A target as (pnr, x, y, n, nx, ny, sumg, tnr).
-type TargetTuple = (i32, f64, f64, i32, i32, i32, i32, i32);
+use crate::calib::TargetTuple;
 
 /// Reads a `_targets` file (its full name) into target tuples.
 #[pyfunction]

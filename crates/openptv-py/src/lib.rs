@@ -8,6 +8,7 @@
 
 use pyo3::prelude::*;
 
+mod calib;
 mod convert;
 mod geometry;
 mod io;
@@ -16,6 +17,7 @@ mod io;
 #[pymodule]
 fn _openptv(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    calib::register(m)?;
     geometry::register(m)?;
     io::register(m)?;
     Ok(())

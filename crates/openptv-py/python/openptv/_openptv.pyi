@@ -29,8 +29,10 @@ __all__ = [
     "format_frame_name",
     "image_coordinates_arr",
     "metric_to_pixel_arr",
+    "orient_targets",
     "pixel_to_metric_arr",
     "point_positions_arr",
+    "raw_orient_points",
     "read_calibration",
     "read_control_par",
     "read_rt_is",
@@ -42,6 +44,7 @@ __all__ = [
     "result_name",
     "rotation_matrix",
     "short_base",
+    "sortgrid_targets",
     "targets_read_name",
     "targets_write_name",
     "write_calibration",
@@ -68,6 +71,15 @@ def point_positions_arr(
     targets: _F64, mm: _Vals, cals: Sequence[_Vals], volume: _Vals
 ) -> tuple[_F64, _F64]: ...
 def rotation_matrix(omega: float, phi: float, kappa: float) -> list[list[float]]: ...
+def sortgrid_targets(
+    cal: _Vals, control: _Vals, ref_pts: _F64, targets: Sequence[_Target], eps: float
+) -> list[_Target]: ...
+def orient_targets(
+    cal: _Vals, control: _Vals, ref_pts: _F64, targets: Sequence[_Target], flags: Sequence[str]
+) -> tuple[list[float], list[float], list[int], list[float]]: ...
+def raw_orient_points(
+    cal: _Vals, control: _Vals, ref_pts: _F64, img_pts: _F64
+) -> tuple[list[float], bool] | None: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...
 def read_volume_par(path: _Path) -> list[float]: ...

@@ -16,6 +16,7 @@ __all__ = [
     "ImageError",
     "InvalidInputError",
     "ComputationError",
+    "CalibrationError",
 ]
 
 
@@ -49,3 +50,8 @@ class InvalidInputError(OpenPTVError, ValueError):
 
 class ComputationError(OpenPTVError, RuntimeError):
     """A computation failed (e.g. an iteration did not converge)."""
+
+
+class CalibrationError(ComputationError, ValueError):
+    """A camera orientation failed (optv raises ``ValueError`` with the same message
+    start: "Orientation iteration failed, need better setup.")."""

@@ -1,9 +1,9 @@
 """3D positions from several cameras' flat coordinates, as ``optv.orientation``.
 
-Implemented: ``point_positions``, ``single_cam_point_positions``,
-``multi_cam_point_positions``, ``dumbbell_target_func``. The calibration functions
-(``match_detection_to_ref``, ``external_calibration``, ``full_calibration``) need the core's
-calibration module, which has not landed yet: they raise ``NotImplementedError``.
+Intersection: ``point_positions``, ``single_cam_point_positions``,
+``multi_cam_point_positions``, ``dumbbell_target_func``. Calibration (the core's
+``calibration`` module, liboptv's algorithms): ``match_detection_to_ref``,
+``external_calibration``, ``full_calibration``.
 """
 
 from __future__ import annotations
@@ -112,25 +112,56 @@ def dumbbell_target_func(
     return dtot / n + float(db_weight) * len_err_tot / (0.5 * n)
 
 
-def _not_yet(name: str) -> NotImplementedError:
-    return NotImplementedError(
-        f"openptv.orientation.{name} needs the core's calibration module, "
-        "which is not in this build yet"
-    )
-
-
 def match_detection_to_ref(
     cal: Calibration, ref_pts: np.ndarray, img_pts: Any, cparam: ControlParams, eps: int = 25
 ) -> Any:
-    """Not implemented yet (raises NotImplementedError); optv's sortgrid matching."""
-    raise _not_yet("match_detection_to_ref")
+    """Match detected targets to the projections of known 3D points (liboptv's sortgrid).
+
+    Arguments:
+    cal - Calibration of the camera.
+    ref_pts - (n,3) array, the known 3D positions (world mm).
+    img_pts - TargetArray of the detections (pixels).
+    cparam - ControlParams.
+    eps - search half-width around each projection, pixels.
+
+    Returns:
+    a TargetArray of n targets: slot i holds the detection nearest to point i's projection
+    (``pnr() == i``) or an unused slot (``pnr() == -999``).
+    """
+    from .tracking_framebuf import TargetArray
+
+    ref = _ref_points(ref_pts)
+    out = _openptv.sortgrid_targets(
+        cal._values(), cparam._values(), ref, img_pts._tuples(), float(eps)
+    )
+    return TargetArray._from_tuples(out)
+
+
+def _ref_points(ref_pts: Any) -> np.ndarray:
+    ref = np.ascontiguousarray(ref_pts, dtype=np.float64)
+    if ref.ndim != 2 or ref.shape[1] != 3:
+        raise ValueError(f"ref_pts must have shape (n, 3), got {ref.shape}")
+    return ref
 
 
 def external_calibration(
     cal: Calibration, ref_pts: np.ndarray, img_pts: np.ndarray, cparam: ControlParams
 ) -> bool:
-    """Not implemented yet (raises NotImplementedError); optv's raw orientation."""
-    raise _not_yet("external_calibration")
+    """Update the external calibration with results of raw orientation (liboptv's
+    raw_orient): adjusts position and angles so that ``ref_pts`` (n,3, world mm) project
+    onto ``img_pts`` (n,2, pixels); the distortion of ``cal`` is reset (as liboptv does).
+
+    Returns True if the iteration converged, False otherwise (``cal`` then holds the last
+    iterate, as in optv; not computable at all, e.g. < 3 points: ``cal`` unchanged).
+    """
+    ref = _ref_points(ref_pts)
+    img = np.ascontiguousarray(img_pts, dtype=np.float64)
+    res = _openptv.raw_orient_points(cal._values(), cparam._values(), ref, img)
+    if res is None:
+        return False
+    values, converged = res
+    cal._v[:] = values
+    return bool(converged)
 
 
 def full_calibration(
@@ -140,5 +171,38 @@ def full_calibration(
     cparam: ControlParams,
     flags: Sequence[str] = [],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Not implemented yet (raises NotImplementedError); optv's bundle adjustment."""
-    raise _not_yet("full_calibration")
+    """Performs a full calibration (liboptv's orient), updating ``cal`` on success.
+
+    Arguments:
+    cal - Calibration; overwritten with the result if the iteration succeeded.
+    ref_pts - (n,3) array, the known 3D positions (world mm).
+    img_pts - TargetArray sorted by matching reference point (``match_detection_to_ref``);
+        target i is used when its ``pnr() == i``.
+    cparam - ControlParams.
+    flags - names of the freed parameters: 'cc', 'xh', 'yh', 'k1', 'k2', 'k3', 'p1', 'p2',
+        'scale', 'shear'.
+
+    Returns:
+    ret - (len(img_pts), 2) residuals (metric mm): rows are taken in order from liboptv's
+        residual vector (used points first, then the 10 identity residuals), as optv; rows
+        beyond it are NaN (optv reads past its buffer there).
+    used - (len(img_pts),) int32, the targets' pnr.
+    err_est - (160,) float64; the first 20 are liboptv's sigmabeta (19 parameter standard
+        errors + sigma0), the rest 0.
+
+    Raises openptv.errors.CalibrationError (a ValueError) "Orientation iteration failed,
+    need better setup." with the core's reason.
+    """
+    ref = _ref_points(ref_pts)
+    values, resid, _used_pts, sigmabeta = _openptv.orient_targets(
+        cal._values(), cparam._values(), ref, img_pts._tuples(), [str(f) for f in flags]
+    )
+    cal._v[:] = values
+    n = len(img_pts)
+    ret = np.full((n, 2), np.nan)
+    k = min(n, len(resid) // 2)
+    ret[:k] = np.asarray(resid[: 2 * k], dtype=np.float64).reshape(k, 2)
+    used = np.array([img_pts[i].pnr() for i in range(n)], dtype=np.int32)
+    err_est = np.zeros(160)
+    err_est[: len(sigmabeta)] = sigmabeta
+    return ret, used, err_est
