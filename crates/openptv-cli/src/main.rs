@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod calibrate;
+mod detect;
 mod info;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
@@ -22,6 +23,8 @@ enum Command {
     Info(info::Args),
     /// Calibrate cameras from a target plate (liboptv's sortgrid + orient, or --robust).
     Calibrate(calibrate::Args),
+    /// Highpass + particle detection; writes liboptv `_targets` files.
+    Detect(detect::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +32,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(a) => info::run(a),
         Command::Calibrate(a) => calibrate::run(a),
+        Command::Detect(a) => detect::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -22,11 +22,14 @@
 
 pub mod calibration;
 pub mod camera;
+pub mod detection;
 pub mod epipolar;
 pub mod error;
 pub mod formats;
+pub mod image_processing;
 pub mod multimedia;
 pub mod params;
+pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
