@@ -35,10 +35,11 @@ def params(f):
 def test_module_surface_matches_optv(name):
     r = importlib.import_module(f"optv.{name}")
     o = importlib.import_module(f"openptv.{name}")
-    missing = sorted(n for n in public(r) if not hasattr(o, n) and
-                     getattr(getattr(r, n), "__module__", f"optv.{name}") == f"optv.{name}")  # fmt: skip
+    own = {n for n in public(r)  # defined in the optv module itself (not imports like Union)
+           if getattr(getattr(r, n), "__module__", f"optv.{name}") == f"optv.{name}"}  # fmt: skip
+    missing = sorted(n for n in own if not hasattr(o, n))
     assert missing == [], f"openptv.{name} lacks {missing}"
-    for n in public(r):
+    for n in own:
         ro, oo = getattr(r, n), getattr(o, n)
         if inspect.isclass(ro) and ro.__module__ == f"optv.{name}":
             lacking = sorted(m for m in public(ro) if not hasattr(oo, m))

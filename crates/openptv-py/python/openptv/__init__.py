@@ -1,7 +1,8 @@
 """openptv: 3D particle tracking velocimetry (openptv-rs), with an optv 0.3.2-compatible API.
 
 The modules ``calibration``, ``parameters``, ``tracking_framebuf``, ``transforms``,
-``imgcoord``, ``epipolar`` and ``orientation`` mirror optv's; ``install_as_optv()`` registers
+``imgcoord``, ``epipolar``, ``orientation``, ``image_processing`` and ``segmentation`` mirror
+optv's; ``install_as_optv()`` registers
 them as ``optv.*`` so code written for optv runs unchanged. ``openptv.Experiment`` is the
 Pythonic entry point: open an experiment folder and get numpy arrays back.
 """
@@ -12,8 +13,8 @@ import sys
 import types
 
 from . import _openptv
-from . import calibration, epipolar, errors, imgcoord, orientation, parameters
-from . import tracking_framebuf, transforms
+from . import calibration, epipolar, errors, image_processing, imgcoord, orientation
+from . import parameters, segmentation, tracking_framebuf, transforms
 from .experiment import Experiment
 
 __version__: str = _openptv.__version__
@@ -23,10 +24,12 @@ __all__ = [
     "calibration",
     "epipolar",
     "errors",
+    "image_processing",
     "imgcoord",
     "install_as_optv",
     "orientation",
     "parameters",
+    "segmentation",
     "tracking_framebuf",
     "transforms",
 ]
@@ -40,6 +43,8 @@ OPTV_MODULES = (
     "imgcoord",
     "epipolar",
     "orientation",
+    "image_processing",
+    "segmentation",
 )
 
 
@@ -49,8 +54,7 @@ def install_as_optv(force: bool = False) -> types.ModuleType:
 
     A real ``optv`` already imported is replaced only with ``force=True`` (else
     RuntimeError). Returns the ``optv`` package object. Modules optv has and this build
-    lacks (``image_processing``, ``segmentation``, ``correspondences``, ``tracker``) are
-    not registered, so importing them raises ImportError.
+    lacks (``correspondences``, ``tracker``) are not registered, so importing them raises ImportError.
     """
     existing = sys.modules.get("optv")
     if existing is not None and not getattr(existing, "__openptv__", False) and not force:

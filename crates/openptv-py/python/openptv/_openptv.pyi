@@ -32,6 +32,7 @@ __all__ = [
     "orient_targets",
     "pixel_to_metric_arr",
     "point_positions_arr",
+    "preprocess_arr",
     "raw_orient_points",
     "read_calibration",
     "read_control_par",
@@ -45,6 +46,7 @@ __all__ = [
     "rotation_matrix",
     "short_base",
     "sortgrid_targets",
+    "targ_rec_arr",
     "targets_read_name",
     "targets_write_name",
     "write_calibration",
@@ -80,6 +82,18 @@ def orient_targets(
 def raw_orient_points(
     cal: _Vals, control: _Vals, ref_pts: _F64, img_pts: _F64
 ) -> tuple[list[float], bool] | None: ...
+def preprocess_arr(
+    img: npt.NDArray[np.uint8], filter_hp: int, lowpass_dim: int, chfield: int
+) -> npt.NDArray[np.uint8]: ...
+def targ_rec_arr(
+    img: npt.NDArray[np.uint8],
+    tpar: Sequence[int],
+    cam: int,
+    xmin: int,
+    xmax: int,
+    ymin: int,
+    ymax: int,
+) -> list[_Target]: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...
 def read_volume_par(path: _Path) -> list[float]: ...
