@@ -22,6 +22,7 @@
 
 pub mod calibration;
 pub mod camera;
+pub mod correspondences;
 pub mod detection;
 pub mod epipolar;
 pub mod error;
