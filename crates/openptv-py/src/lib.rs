@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 
 mod calib;
 mod convert;
+mod corresp;
 mod detect;
 mod geometry;
 mod io;
@@ -19,6 +20,7 @@ mod io;
 fn _openptv(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     calib::register(m)?;
+    corresp::register(m)?;
     detect::register(m)?;
     geometry::register(m)?;
     io::register(m)?;

@@ -1,7 +1,7 @@
 """openptv: 3D particle tracking velocimetry (openptv-rs), with an optv 0.3.2-compatible API.
 
 The modules ``calibration``, ``parameters``, ``tracking_framebuf``, ``transforms``,
-``imgcoord``, ``epipolar``, ``orientation``, ``image_processing`` and ``segmentation`` mirror
+``imgcoord``, ``epipolar``, ``orientation``, ``image_processing``, ``segmentation`` and ``correspondences`` mirror
 optv's; ``install_as_optv()`` registers
 them as ``optv.*`` so code written for optv runs unchanged. ``openptv.Experiment`` is the
 Pythonic entry point: open an experiment folder and get numpy arrays back.
@@ -13,7 +13,7 @@ import sys
 import types
 
 from . import _openptv
-from . import calibration, epipolar, errors, image_processing, imgcoord, orientation
+from . import calibration, correspondences, epipolar, errors, image_processing, imgcoord, orientation
 from . import parameters, segmentation, tracking_framebuf, transforms
 from .experiment import Experiment
 
@@ -22,6 +22,7 @@ __version__: str = _openptv.__version__
 __all__ = [
     "Experiment",
     "calibration",
+    "correspondences",
     "epipolar",
     "errors",
     "image_processing",
@@ -45,6 +46,7 @@ OPTV_MODULES = (
     "orientation",
     "image_processing",
     "segmentation",
+    "correspondences",
 )
 
 
@@ -54,7 +56,7 @@ def install_as_optv(force: bool = False) -> types.ModuleType:
 
     A real ``optv`` already imported is replaced only with ``force=True`` (else
     RuntimeError). Returns the ``optv`` package object. Modules optv has and this build
-    lacks (``correspondences``, ``tracker``) are not registered, so importing them raises ImportError.
+    lacks (``tracker``) are not registered, so importing them raises ImportError.
     """
     existing = sys.modules.get("optv")
     if existing is not None and not getattr(existing, "__openptv__", False) and not force:

@@ -21,9 +21,11 @@ __version__: str
 __all__ = [
     "__version__",
     "correct_brown_affine_arr",
+    "correspondences_arr",
     "distort_brown_affine_arr",
     "distorted_to_flat_arr",
     "epipolar_curve_arr",
+    "flat_coords_arr",
     "flat_image_coordinates_arr",
     "flat_to_distorted_arr",
     "format_frame_name",
@@ -94,6 +96,17 @@ def targ_rec_arr(
     ymin: int,
     ymax: int,
 ) -> list[_Target]: ...
+def flat_coords_arr(
+    targets: Sequence[_Target], control: _Vals, cal: _Vals, tol: float
+) -> list[tuple[int, float, float]]: ...
+def correspondences_arr(
+    targets: Sequence[Sequence[_Target]],
+    flat: Sequence[Sequence[tuple[int, float, float]]],
+    cals: Sequence[_Vals],
+    control: _Vals,
+    all_cam: bool,
+    volume: _Vals,
+) -> tuple[list[list[int]], list[int]]: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...
 def read_volume_par(path: _Path) -> list[float]: ...
