@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod calibrate;
 mod detect;
 mod info;
+mod track;
 
 /// 3D particle tracking velocimetry (liboptv-compatible).
 #[derive(Debug, Parser)]
@@ -25,6 +26,8 @@ enum Command {
     Calibrate(calibrate::Args),
     /// Highpass + particle detection; writes liboptv `_targets` files.
     Detect(detect::Args),
+    /// Track particles forward (or backward) through the sequence step's results.
+    Track(track::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +36,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Detect(a) => detect::run(a),
+        Command::Track(a) => track::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
