@@ -14,6 +14,7 @@ mod corresp;
 mod detect;
 mod geometry;
 mod io;
+mod track;
 
 /// The extension module.
 #[pymodule]
@@ -24,5 +25,6 @@ fn _openptv(m: &Bound<'_, PyModule>) -> PyResult<()> {
     detect::register(m)?;
     geometry::register(m)?;
     io::register(m)?;
+    track::register(m)?;
     Ok(())
 }

@@ -92,10 +92,8 @@ def test_install_as_optv_runs_optv_code_on_openptv(tmp_path):
         pix = convert_arr_metric_to_pixel(
             image_coordinates(np.zeros((1, 3)), cal, cpar.get_multimedia_params()), cpar)
         print(repr(pix[0, 0]), repr(pix[0, 1]))
-        try:
-            import optv.tracker
-        except ImportError:
-            print("no tracker")
+        from optv.tracker import Tracker
+        print(Tracker.__module__)
         """
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -116,7 +114,7 @@ def test_install_as_optv_runs_optv_code_on_openptv(tmp_path):
     )
     lines = res.stdout.splitlines()
     assert lines[0] == f"{pix[0, 0]!r} {pix[0, 1]!r}"
-    assert lines[1] == "no tracker"
+    assert lines[1] == "openptv.tracker"
 
 
 def test_install_as_optv_refuses_to_replace_a_real_optv():

@@ -1,7 +1,7 @@
 """openptv: 3D particle tracking velocimetry (openptv-rs), with an optv 0.3.2-compatible API.
 
 The modules ``calibration``, ``parameters``, ``tracking_framebuf``, ``transforms``,
-``imgcoord``, ``epipolar``, ``orientation``, ``image_processing``, ``segmentation`` and ``correspondences`` mirror
+``imgcoord``, ``epipolar``, ``orientation``, ``image_processing``, ``segmentation``, ``correspondences`` and ``tracker`` mirror
 optv's; ``install_as_optv()`` registers
 them as ``optv.*`` so code written for optv runs unchanged. ``openptv.Experiment`` is the
 Pythonic entry point: open an experiment folder and get numpy arrays back.
@@ -14,7 +14,7 @@ import types
 
 from . import _openptv
 from . import calibration, correspondences, epipolar, errors, image_processing, imgcoord, orientation
-from . import parameters, segmentation, tracking_framebuf, transforms
+from . import parameters, segmentation, tracker, tracking_framebuf, transforms
 from .experiment import Experiment
 
 __version__: str = _openptv.__version__
@@ -31,6 +31,7 @@ __all__ = [
     "orientation",
     "parameters",
     "segmentation",
+    "tracker",
     "tracking_framebuf",
     "transforms",
 ]
@@ -47,6 +48,7 @@ OPTV_MODULES = (
     "image_processing",
     "segmentation",
     "correspondences",
+    "tracker",
 )
 
 
@@ -55,8 +57,7 @@ def install_as_optv(force: bool = False) -> types.ModuleType:
     ``sys.modules``, so ``import optv.calibration`` etc. use openptv.
 
     A real ``optv`` already imported is replaced only with ``force=True`` (else
-    RuntimeError). Returns the ``optv`` package object. Modules optv has and this build
-    lacks (``tracker``) are not registered, so importing them raises ImportError.
+    RuntimeError). Returns the ``optv`` package object. All of optv's modules are provided.
     """
     existing = sys.modules.get("optv")
     if existing is not None and not getattr(existing, "__openptv__", False) and not force:

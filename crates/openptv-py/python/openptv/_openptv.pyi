@@ -46,6 +46,7 @@ __all__ = [
     "read_volume_par",
     "result_name",
     "rotation_matrix",
+    "run_track_files",
     "short_base",
     "sortgrid_targets",
     "targ_rec_arr",
@@ -107,6 +108,18 @@ def correspondences_arr(
     all_cam: bool,
     volume: _Vals,
 ) -> tuple[list[list[int]], list[int]]: ...
+def run_track_files(
+    control: _Vals,
+    volume: _Vals,
+    track: _Vals,
+    cals: Sequence[_Vals],
+    first: int,
+    last: int,
+    backward: bool,
+    res_dir: _Path,
+    target_bases: Sequence[_Path],
+    flatten_tol: float,
+) -> tuple[list[tuple[int, int, int, int, int]], int, int]: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...
 def read_volume_par(path: _Path) -> list[float]: ...
