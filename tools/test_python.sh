@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the Python package (crates/openptv-py, PyO3 + maturin) into a wheel, installs it in a
 # virtual environment together with the real optv 0.3.2, and runs the differential pytest
-# suite (crates/openptv-py/tests): every test calls openptv and optv with the same inputs.
+# suite (crates/openptv-py/tests): every test calls openptv and optv with the same inputs,
+# and PyPTV 0.4.3's batch runner runs on openptv (install_as_optv) and on optv.
 #
 #   tools/test_python.sh [pytest args...]
 #
@@ -20,7 +21,10 @@ if [ ! -x "$VENV/bin/python" ]; then
     "$PYTHON" -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
-"$VENV/bin/python" -m pip install --quiet "maturin>=1.5,<2" pytest numpy "optv==0.3.2" mypy
+"$VENV/bin/python" -m pip install --quiet "maturin>=1.5,<2" pytest numpy "optv==0.3.2" mypy imageio
+# PyPTV 0.4.3's batch runner and what it imports (tests/test_pyptv.py; its GUI deps are not needed).
+"$VENV/bin/python" -m pip install --quiet scipy scikit-image traits pyyaml tqdm
+"$VENV/bin/python" -m pip install --quiet --no-deps "pyptv==0.4.3"
 
 rm -rf target/wheels/openptv-*.whl
 "$VENV/bin/maturin" build --quiet --profile "$PROFILE" -m crates/openptv-py/Cargo.toml \
