@@ -155,6 +155,55 @@ fn read_rt_is(py: Python<'_>, path: PathBuf) -> PyResult<RtIs> {
     Ok(recs.into_iter().map(|r| (r.pos, r.p)).unzip())
 }
 
+/// Writes an `rt_is` file (liboptv's layout) from positions (world mm) and per-particle
+/// target numbers per camera (-1 none).
+#[pyfunction]
+fn write_rt_is(
+    py: Python<'_>,
+    path: PathBuf,
+    pos: Vec<[f64; 3]>,
+    corres: Vec<Vec<i32>>,
+) -> PyResult<()> {
+    if pos.len() != corres.len() {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "one row of target numbers per position",
+        ));
+    }
+    let recs: Vec<results::RtIsRecord> = pos
+        .into_iter()
+        .zip(corres)
+        .map(|(pos, p)| results::RtIsRecord { pos, p })
+        .collect();
+    py.allow_threads(|| results::write_rt_is(&path, &recs))
+        .map_err(to_py)
+}
+
+/// A `ptv_is` (or, with `prio`, `added`) file: per row (prev, next, x, y, z, prio).
+#[pyfunction]
+#[pyo3(signature = (path, prio=false))]
+fn read_links(path: PathBuf, prio: bool) -> PyResult<Vec<(i32, i32, f64, f64, f64, i32)>> {
+    let text = openptv::formats::tokens::read_text(&path).map_err(to_py)?;
+    let recs = results::parse_links(&path, &text, prio).map_err(to_py)?;
+    Ok(recs
+        .iter()
+        .map(|r| (r.prev, r.next, r.pos[0], r.pos[1], r.pos[2], r.prio))
+        .collect())
+}
+
+/// An image file (TIFF, PNG, BMP, JPEG; 16 bit reduced as PyPTV's `img_as_ubyte`) as an
+/// (h, w) uint8 array.
+#[pyfunction]
+fn read_image_u8<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, numpy::PyArray2<u8>>> {
+    let img = py
+        .allow_threads(|| openptv::formats::image::read_image(&path))
+        .map_err(to_py)?
+        .into_u8_pyptv();
+    let arr =
+        numpy::ndarray::Array2::from_shape_vec((img.height(), img.width()), img.data().to_vec())
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    Ok(numpy::IntoPyArray::into_pyarray(arr, py))
+}
+
 /// Positions and per-camera target numbers of an `rt_is` file.
 type RtIs = (Vec<[f64; 3]>, Vec<Vec<i32>>);
 
@@ -191,6 +240,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(targets_read_name, m)?)?;
     m.add_function(wrap_pyfunction!(targets_write_name, m)?)?;
     m.add_function(wrap_pyfunction!(read_rt_is, m)?)?;
+    m.add_function(wrap_pyfunction!(write_rt_is, m)?)?;
+    m.add_function(wrap_pyfunction!(read_links, m)?)?;
+    m.add_function(wrap_pyfunction!(read_image_u8, m)?)?;
     m.add_function(wrap_pyfunction!(format_frame_name, m)?)?;
     m.add_function(wrap_pyfunction!(short_base, m)?)?;
     m.add_function(wrap_pyfunction!(result_name, m)?)?;

@@ -38,6 +38,8 @@ __all__ = [
     "raw_orient_points",
     "read_calibration",
     "read_control_par",
+    "read_image_u8",
+    "read_links",
     "read_rt_is",
     "read_sequence_par",
     "read_target_par",
@@ -53,6 +55,7 @@ __all__ = [
     "targets_read_name",
     "targets_write_name",
     "write_calibration",
+    "write_rt_is",
     "write_targets",
 ]
 
@@ -120,6 +123,9 @@ def run_track_files(
     target_bases: Sequence[_Path],
     flatten_tol: float,
 ) -> tuple[list[tuple[int, int, int, int, int]], int, int]: ...
+def write_rt_is(path: _Path, pos: Sequence[_Vals], corres: Sequence[Sequence[int]]) -> None: ...
+def read_links(path: _Path, prio: bool = False) -> list[tuple[int, int, float, float, float, int]]: ...
+def read_image_u8(path: _Path) -> npt.NDArray[np.uint8]: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...
 def read_volume_par(path: _Path) -> list[float]: ...

@@ -7,7 +7,7 @@ All coordinates: pixel (origin top-left, y down) for image positions, world mm f
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -30,6 +30,10 @@ __all__ = ["Experiment"]
 
 _COORD_UNUSED = -1e10
 
+#: A progress callback: ``progress(stage, frame, done, total)`` after each frame of a stage
+#: ("sequence") or once per tracking pass ("track"); raise from it to stop the run.
+Progress = Callable[[str, int, int, int], None]
+
 
 class Experiment:
     """The parameters and calibrations of an experiment folder.
@@ -48,8 +52,8 @@ class Experiment:
         self.control = ControlParams(1)
         self.control.read_control_par(os.path.join(pdir, "ptv.par"))
         n = self.control.get_num_cams()
-        self.sequence = SequenceParams(num_cams=n)
-        self.sequence.read_sequence_par(os.path.join(pdir, "sequence.par"), n)
+        self.sequence_params = SequenceParams(num_cams=n)
+        self.sequence_params.read_sequence_par(os.path.join(pdir, "sequence.par"), n)
         self.volume = VolumeParams()
         self.volume.read_volume_par(os.path.join(pdir, "criteria.par"))
         self.target_params = TargetParams()
@@ -71,11 +75,11 @@ class Experiment:
     @property
     def frames(self) -> range:
         """The frame numbers of ``sequence.par`` (inclusive range)."""
-        return range(self.sequence.get_first(), self.sequence.get_last() + 1)
+        return range(self.sequence_params.get_first(), self.sequence_params.get_last() + 1)
 
     def image_path(self, cam: int, frame: int) -> str:
         """The image file of camera ``cam`` (0-based) at ``frame``."""
-        name = _openptv.format_frame_name(self.sequence.get_img_base_name(cam), int(frame))
+        name = _openptv.format_frame_name(self.sequence_params.get_img_base_name(cam), int(frame))
         return os.path.join(self.path, name)
 
     def project(self, points: Any) -> np.ndarray:
@@ -132,9 +136,124 @@ class Experiment:
         )  # fmt: skip
         out = []
         for cam in range(self.num_cams):
-            base = _openptv.short_base(self.sequence.get_img_base_name(cam))
+            base = _openptv.short_base(self.sequence_params.get_img_base_name(cam))
             if base_dir is not None:
                 base = os.path.join(base_dir, os.path.basename(base))
             ta: TargetArray = read_targets(os.path.join(self.path, base), int(frame))
             out.append(np.array(ta._tuples(), dtype=dtype))
         return out
+
+    # ---- stages ------------------------------------------------------------------------
+
+    def short_base(self, cam: int) -> str:
+        """The base name of camera ``cam``'s ``_targets`` files (the sequence image name
+        without its frame pattern, relative to the experiment folder)."""
+        return _openptv.short_base(self.sequence_params.get_img_base_name(cam))
+
+    def read_image(self, cam: int, frame: int) -> np.ndarray:
+        """The (h, w) uint8 image of camera ``cam`` at ``frame`` (16-bit images reduced as
+        PyPTV does)."""
+        return _openptv.read_image_u8(self.image_path(cam, frame))
+
+    def detect(self, frame: int) -> list[TargetArray]:
+        """PyPTV's detection of one frame: per camera the image, highpass when ptv.par's
+        hp_flag is set (``preprocess_image(img, 0, cpar, 25)``), ``target_recognition``
+        with targ_rec.par, then ``sort_y()``."""
+        from .image_processing import preprocess_image
+        from .segmentation import target_recognition
+
+        out = []
+        for cam in range(self.num_cams):
+            img = self.read_image(cam, frame)
+            if self.control.get_hp_flag():
+                img = preprocess_image(img, 0, self.control, 25)
+            targs = target_recognition(img, self.target_params, cam, self.control)
+            targs.sort_y()
+            out.append(targs)
+        return out
+
+    def sequence(
+        self,
+        frames: Iterable[int] | None = None,
+        progress: Progress | None = None,
+        write: bool = True,
+    ) -> dict[int, np.ndarray]:
+        """The sequence stage as PyPTV's batch runs it: per frame detection,
+        correspondences and 3D positions. With ``write`` the ``_targets`` files (next to
+        the images) and ``res/rt_is.N`` are written as PyPTV writes them.
+
+        Returns {frame: (n, 3) world positions (mm)}, in rt_is order.
+        """
+        from .correspondences import MatchedCoords, correspondences
+        from .orientation import point_positions
+
+        frames = list(self.frames if frames is None else frames)
+        out: dict[int, np.ndarray] = {}
+        for done, frame in enumerate(frames, 1):
+            targs = self.detect(frame)
+            flat = [MatchedCoords(t, self.control, c) for t, c in zip(targs, self.cals)]
+            _, corresp, _ = correspondences(targs, flat, self.cals, self.volume, self.control)
+            pnrs = np.concatenate(corresp, axis=1) if corresp else np.empty((self.num_cams, 0))
+            n = pnrs.shape[1]
+            coords = np.empty((n, self.num_cams, 2))
+            for cam in range(self.num_cams):
+                coords[:, cam] = flat[cam].get_by_pnrs(pnrs[cam])
+            pos, _ = point_positions(coords, self.control, self.cals, self.volume)
+            out[frame] = pos
+            if write:
+                for cam, t in enumerate(targs):
+                    t.write(os.path.join(self.path, self.short_base(cam)), frame)
+                cols = [[int(v) for v in row] for row in pnrs.T]
+                pad = max(4, self.num_cams)
+                cols = [c + [-1] * (pad - len(c)) for c in cols]
+                _openptv.write_rt_is(
+                    os.path.join(self.path, "res", f"rt_is.{frame}"), pos.tolist(), cols
+                )
+            if progress is not None:
+                progress("sequence", frame, done, len(frames))
+        return out
+
+    def track(self, backward: bool = False, progress: Progress | None = None) -> None:
+        """The tracking stage over the sequence results in ``res/`` (liboptv's tracker,
+        as optv's ``Tracker(...).full_forward()`` / ``full_backward()``), writing
+        ``rt_is``, ``ptv_is``, ``added`` and the ``_targets`` as liboptv."""
+        from .tracker import Tracker
+
+        spar = SequenceParams(
+            image_base=[os.path.join(self.path, self.short_base(c)) for c in range(self.num_cams)],
+            frame_range=(self.sequence_params.get_first(), self.sequence_params.get_last()),
+        )
+        res = os.path.join(self.path, "res")
+        naming = {k: os.path.join(res, v) for k, v in
+                  (("corres", "rt_is"), ("linkage", "ptv_is"), ("prio", "added"))}  # fmt: skip
+        t = Tracker(self.control, self.volume, self.tracking, spar, self.cals, naming)
+        if backward:
+            t.full_backward()
+        else:
+            t.full_forward()
+        if progress is not None:
+            last = self.sequence_params.get_last()
+            progress("track", last, 1, 1)
+
+    def trajectories(self) -> np.ndarray:
+        """The tracking result as trajectories: an (m, 5) array of rows
+        ``(trajectory id, frame, x, y, z)`` (world mm), following ``ptv_is``'s links from
+        each particle without a predecessor; ids in order of first appearance."""
+        res = os.path.join(self.path, "res")
+        frames = list(self.frames)
+        links = {f: _openptv.read_links(os.path.join(res, f"ptv_is.{f}")) for f in frames}
+        rows: list[tuple[int, int, float, float, float]] = []
+        tid = 0
+        for f in frames:
+            for i, (prev, _next, *_xyz, _prio) in enumerate(links[f]):
+                if prev >= 0 and f - 1 in links:
+                    continue  # continues a trajectory that started earlier
+                frame, idx = f, i
+                while frame in links and 0 <= idx < len(links[frame]):
+                    rec = links[frame][idx]
+                    rows.append((tid, frame, rec[2], rec[3], rec[4]))
+                    idx, frame = rec[1], frame + 1
+                    if idx < 0:
+                        break
+                tid += 1
+        return np.array(rows, dtype=np.float64).reshape(-1, 5)
