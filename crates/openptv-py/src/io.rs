@@ -178,10 +178,13 @@ fn write_rt_is(
         .map_err(to_py)
 }
 
+/// A link row: (prev, next, x, y, z, prio).
+type LinkTuple = (i32, i32, f64, f64, f64, i32);
+
 /// A `ptv_is` (or, with `prio`, `added`) file: per row (prev, next, x, y, z, prio).
 #[pyfunction]
 #[pyo3(signature = (path, prio=false))]
-fn read_links(path: PathBuf, prio: bool) -> PyResult<Vec<(i32, i32, f64, f64, f64, i32)>> {
+fn read_links(path: PathBuf, prio: bool) -> PyResult<Vec<LinkTuple>> {
     let text = openptv::formats::tokens::read_text(&path).map_err(to_py)?;
     let recs = results::parse_links(&path, &text, prio).map_err(to_py)?;
     Ok(recs

@@ -21,7 +21,8 @@ from helpers import cavity_control  # noqa: E402
 
 
 def image(name):
-    img = imageio.imread(CAVITY / name)
+    # Pillow decodes the LZW TIFFs without extra codecs (tifffile would need imagecodecs).
+    img = imageio.imread(CAVITY / name, plugin="pillow")
     return np.ascontiguousarray(img if img.ndim == 2 else img[..., 0])
 
 
@@ -86,3 +87,10 @@ def test_target_recognition_subranges_and_errors_like_optv():
     assert tuples(oseg.target_recognition(empty, otp, 0, oc)) == tuples(
         rseg.target_recognition(empty, rtp, 0, rc)
     )
+
+
+@pytest.mark.parametrize("name", ["img/cam1.10000", "cal/cam4.tif"])
+def test_core_image_reader_equals_pillow(name):
+    import openptv
+
+    np.testing.assert_array_equal(openptv._openptv.read_image_u8(str(CAVITY / name)), image(name))
