@@ -45,6 +45,8 @@ run='import sys; from pyptv.pyptv_batch import main; main(sys.argv[1], 10000, 10
 "$OPENPTV_VENV/bin/python" -c "import openptv; openptv.install_as_optv(); $run" \
     "$WORK/openptv/parameters_Run1.yaml" > "$WORK/openptv.log"
 
+echo "optv:    $(grep 'Total processing time' "$WORK/optv.log")"
+echo "openptv: $(grep 'Total processing time' "$WORK/openptv.log")"
 "$PYTHON" - "$WORK" <<'PY'
 import sys
 from pathlib import Path
