@@ -208,13 +208,7 @@ pub fn subtract_img<T: Pixel>(a: &GreyImage<T>, b: &GreyImage<T>) -> Result<Grey
             .data
             .iter()
             .zip(&b.data)
-            .map(|(&x, &y)| {
-                if x > y {
-                    T::from_i64_wrapping(x.to_i64() - y.to_i64())
-                } else {
-                    T::default()
-                }
-            })
+            .map(|(&x, &y)| if x > y { T::from_i64_wrapping(x.to_i64() - y.to_i64()) } else { T::default() })
             .collect(),
     })
 }
@@ -255,10 +249,7 @@ pub fn subtract_background(
 }
 
 /// liboptv's `subtract_mask`: pixels where `mask == 0` become 0, the others keep their value.
-pub fn subtract_mask<T: Pixel, M: Pixel>(
-    img: &GreyImage<T>,
-    mask: &GreyImage<M>,
-) -> Result<GreyImage<T>> {
+pub fn subtract_mask<T: Pixel, M: Pixel>(img: &GreyImage<T>, mask: &GreyImage<M>) -> Result<GreyImage<T>> {
     img.same_size(mask, "mask image")?;
     Ok(GreyImage {
         width: img.width,
@@ -302,11 +293,7 @@ pub fn fast_box_blur<T: Pixel>(filt_span: usize, src: &GreyImage<T>) -> Result<G
     let nf = ni as f64;
     // Row pass.
     let mut row_accum = vec![0i64; imx * imy];
-    for (srow, arow) in src
-        .data
-        .chunks_exact(imx)
-        .zip(row_accum.chunks_exact_mut(imx))
-    {
+    for (srow, arow) in src.data.chunks_exact(imx).zip(row_accum.chunks_exact_mut(imx)) {
         let mut accum = srow[0].to_i64();
         arow[0] = accum * ni;
         let mut m = 3i64;
@@ -552,20 +539,13 @@ pub fn prepare_image<T: Pixel>(
             let mut as_u8 = GreyImage::new(
                 hp.width,
                 hp.height,
-                hp.data
-                    .iter()
-                    .map(|v| v.to_i64().clamp(0, 255) as u8)
-                    .collect(),
+                hp.data.iter().map(|v| v.to_i64().clamp(0, 255) as u8).collect(),
             )?;
             filter_3_in_place(&mut as_u8, k)?;
             hp = GreyImage::new(
                 hp.width,
                 hp.height,
-                as_u8
-                    .data
-                    .iter()
-                    .map(|&v| T::from_i64_wrapping(v as i64))
-                    .collect(),
+                as_u8.data.iter().map(|&v| T::from_i64_wrapping(v as i64)).collect(),
             )?;
         }
     }
@@ -609,8 +589,8 @@ mod tests {
     fn general_filter_liboptv() {
         let k = [[0.0, 0.2, 0.0], [0.2, 0.2, 0.2], [0.0, 0.2, 0.0]];
         let correct: [u8; 25] = [
-            0, 0, 0, 0, 0, 0, 153, 204, 153, 51, 51, 204, 255, 204, 51, 51, 153, 204, 153, 0, 0, 0,
-            0, 0, 0,
+            0, 0, 0, 0, 0, 0, 153, 204, 153, 51, 51, 204, 255, 204, 51, 51, 153, 204, 153, 0,
+            0, 0, 0, 0, 0,
         ];
         let img = block();
         let mut out = GreyImage::filled(5, 5, 0u8).unwrap();
@@ -653,10 +633,7 @@ mod tests {
     fn split_fields() {
         let mut odd = block();
         split(&mut odd, Chfield::Odd);
-        assert_eq!(
-            &odd.data()[..10],
-            &[0, 255, 255, 255, 0, 0, 255, 255, 255, 0]
-        );
+        assert_eq!(&odd.data()[..10], &[0, 255, 255, 255, 0, 0, 255, 255, 255, 0]);
         assert!(odd.data()[12..].iter().all(|&v| v == 2));
         let mut even = block();
         split(&mut even, Chfield::Even);
@@ -708,9 +685,7 @@ mod tests {
         assert_eq!(negative(&img).data(), &[255, 245, 0]);
         let bg = GreyImage::new(3, 1, vec![5u8, 5, 5]).unwrap();
         assert_eq!(
-            subtract_background(&img, &bg, BackgroundMode::Clamp)
-                .unwrap()
-                .data(),
+            subtract_background(&img, &bg, BackgroundMode::Clamp).unwrap().data(),
             &[0, 5, 250]
         );
         assert_eq!(

@@ -79,7 +79,13 @@ fn grey_from_rgb<const C: usize>(
 ) -> Result<GreyImage<u8>> {
     let data = raw
         .chunks_exact(C)
-        .map(|p| rgb_to_grey_pyptv(p[0].into() / max, p[1].into() / max, p[2].into() / max))
+        .map(|p| {
+            rgb_to_grey_pyptv(
+                p[0].into() / max,
+                p[1].into() / max,
+                p[2].into() / max,
+            )
+        })
         .collect();
     GreyImage::new(w as usize, h as usize, data).map_err(|e| image_error(path, e.to_string()))
 }
@@ -110,8 +116,12 @@ fn from_dynamic(path: &Path, img: DynamicImage) -> Result<Image> {
         // Colour: PyPTV's rgb2gray (alpha ignored), to 8 bit.
         DynamicImage::ImageRgb8(b) => wrap(grey_from_rgb::<3>(path, w, h, b.as_raw(), 255.0)),
         DynamicImage::ImageRgba8(b) => wrap(grey_from_rgb::<4>(path, w, h, b.as_raw(), 255.0)),
-        DynamicImage::ImageRgb16(b) => wrap(grey_from_rgb::<3>(path, w, h, b.as_raw(), 65535.0)),
-        DynamicImage::ImageRgba16(b) => wrap(grey_from_rgb::<4>(path, w, h, b.as_raw(), 65535.0)),
+        DynamicImage::ImageRgb16(b) => {
+            wrap(grey_from_rgb::<3>(path, w, h, b.as_raw(), 65535.0))
+        }
+        DynamicImage::ImageRgba16(b) => {
+            wrap(grey_from_rgb::<4>(path, w, h, b.as_raw(), 65535.0))
+        }
         other => Err(image_error(
             path,
             format!(
@@ -190,12 +200,7 @@ pub fn check_size(path: &Path, img: &Image, width: usize, height: usize) -> Resu
 }
 
 /// Decodes a headerless raw 8-bit image (row-major, no padding) of `width × height` pixels.
-pub fn decode_raw_u8(
-    path: &Path,
-    bytes: &[u8],
-    width: usize,
-    height: usize,
-) -> Result<GreyImage<u8>> {
+pub fn decode_raw_u8(path: &Path, bytes: &[u8], width: usize, height: usize) -> Result<GreyImage<u8>> {
     let expected = width.saturating_mul(height);
     if width == 0 || height == 0 {
         return Err(image_error(path, "raw image size must be positive"));
@@ -226,11 +231,7 @@ pub fn parse_filter_par(path: &Path, text: &str) -> Result<Filter3> {
     let mut k = [[0.0; 3]; 3];
     for (r, row) in k.iter_mut().enumerate() {
         for (c, v) in row.iter_mut().enumerate() {
-            *v = t.next_f64(&format!(
-                "filter coefficient row {} column {}",
-                r + 1,
-                c + 1
-            ))?;
+            *v = t.next_f64(&format!("filter coefficient row {} column {}", r + 1, c + 1))?;
         }
     }
     Ok(k)
@@ -296,9 +297,7 @@ mod tests {
             _ => Rgb([255, 255, 255]),
         });
         let bytes = encode(DynamicImage::ImageRgb8(b), ImageFormat::Png);
-        let g = decode_image(Path::new("mem"), &bytes)
-            .unwrap()
-            .into_u8_pyptv();
+        let g = decode_image(Path::new("mem"), &bytes).unwrap().into_u8_pyptv();
         assert_eq!(g.data(), &[54, 182, 18, 255]);
     }
 
@@ -307,9 +306,7 @@ mod tests {
         let p = Path::new("frame.tif");
         let e = decode_image(p, b"").unwrap_err().to_string();
         assert!(e.contains("frame.tif") && e.contains("empty"), "{e}");
-        let e = decode_image(p, b"hello world, not an image")
-            .unwrap_err()
-            .to_string();
+        let e = decode_image(p, b"hello world, not an image").unwrap_err().to_string();
         assert!(e.contains("not an image file"), "{e}");
         let bytes = encode(DynamicImage::ImageLuma8(ramp8()), ImageFormat::Tiff);
         let e = decode_image(p, &bytes[..bytes.len() / 2])
@@ -326,10 +323,7 @@ mod tests {
         assert!(e.contains("7 x 5") && e.contains("8 x 5"), "{e}");
         let e = decode_raw_u8(p, &[0u8; 10], 4, 3).unwrap_err().to_string();
         assert!(e.contains("12 bytes") && e.contains("has 10"), "{e}");
-        assert_eq!(
-            decode_raw_u8(p, &[7u8; 12], 4, 3).unwrap().data(),
-            &[7u8; 12]
-        );
+        assert_eq!(decode_raw_u8(p, &[7u8; 12], 4, 3).unwrap().data(), &[7u8; 12]);
     }
 
     #[test]

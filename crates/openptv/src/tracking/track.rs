@@ -157,75 +157,57 @@ fn write_from_start(ring: &Ring, frames: &mut [FrameData], f: i32) {
 
 fn check_frames(tr: &Tracker, frames: &[FrameData]) -> Result<()> {
     if frames.is_empty() {
-        return Err(Error::invalid(
-            "tracking frames",
-            "at least one frame is needed",
-        ));
+        return Err(Error::invalid("tracking frames", "at least one frame is needed"));
     }
     if tr.cpar.num_cams > MAX_CAMS || tr.cals.len() < tr.cpar.num_cams {
-        return Err(Error::invalid(
-            "tracking input",
-            format!(
-                "tracking supports 1..={MAX_CAMS} cameras with one calibration each \
+        return Err(Error::invalid("tracking input", format!(
+            "tracking supports 1..={MAX_CAMS} cameras with one calibration each \
              (got {} cameras, {} calibrations)",
-                tr.cpar.num_cams,
-                tr.cals.len()
-            ),
-        ));
+            tr.cpar.num_cams,
+            tr.cals.len()
+        )));
     }
     for (i, f) in frames.iter().enumerate() {
         if f.frame != frames[0].frame + i as i32 {
-            return Err(Error::invalid(
-                "tracking input",
-                format!(
-                    "frames must be consecutive: expected frame {}, found {}",
-                    frames[0].frame + i as i32,
-                    f.frame
-                ),
-            ));
+            return Err(Error::invalid("tracking input", format!(
+                "frames must be consecutive: expected frame {}, found {}",
+                frames[0].frame + i as i32,
+                f.frame
+            )));
         }
         if f.targets.len() < tr.cpar.num_cams && !(f.unreadable || f.particles.is_empty()) {
-            return Err(Error::invalid(
-                "tracking input",
-                format!(
-                    "frame {}: targets of {} cameras, expected {}",
-                    f.frame,
-                    f.targets.len(),
-                    tr.cpar.num_cams
-                ),
-            ));
+            return Err(Error::invalid("tracking input", format!(
+                "frame {}: targets of {} cameras, expected {}",
+                f.frame,
+                f.targets.len(),
+                tr.cpar.num_cams
+            )));
         }
         for p in &f.particles {
             for cam in 0..tr.cpar.num_cams {
                 let ix = p.corres[cam];
                 if ix < -1 || (ix >= 0 && ix as usize >= f.targets[cam].len()) {
-                    return Err(Error::invalid(
-                        "tracking input",
-                        format!(
-                            "frame {}: a particle refers to target {ix} of camera {}, which has \
+                    return Err(Error::invalid("tracking input", format!(
+                        "frame {}: a particle refers to target {ix} of camera {}, which has \
                          {} targets",
-                            f.frame,
-                            cam + 1,
-                            f.targets[cam].len()
-                        ),
-                    ));
+                        f.frame,
+                        cam + 1,
+                        f.targets[cam].len()
+                    )));
                 }
             }
         }
         for (cam, ts) in f.targets.iter().enumerate() {
             for t in ts {
                 if t.tnr < -1 || (!f.unreadable && t.tnr >= f.particles.len() as i32) {
-                    return Err(Error::invalid(
-                        "tracking input",
-                        format!(
-                            "frame {}, camera {}: target {} refers to particle {} of {}",
-                            f.frame,
-                            cam + 1,
-                            t.pnr,
-                            t.tnr,
-                            f.particles.len()
-                        ),
-                    ));
+                    return Err(Error::invalid("tracking input", format!(
+                        "frame {}, camera {}: target {} refers to particle {} of {}",
+                        f.frame,
+                        cam + 1,
+                        t.pnr,
+                        t.tnr,
+                        f.particles.len()
+                    )));
                 }
             }
         }
@@ -401,11 +383,7 @@ fn particle_work<A: Ahead>(
     let mut best: Option<f32> = None;
     let x1 = c.x;
     let has_prev = c.prev >= 0;
-    let x0 = if has_prev {
-        b0.x(c.prev)
-    } else {
-        [f64::NAN; 3]
-    };
+    let x0 = if has_prev { b0.x(c.prev) } else { [f64::NAN; 3] };
     let x2 = if has_prev {
         search_volume_center_moving(x0, x1)
     } else {
@@ -480,11 +458,7 @@ fn particle_work<A: Ahead>(
                 let quali = wk.freq + wm.freq;
                 if motion_ok(angle, acc, tpar) {
                     let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
-                    push(
-                        &mut links,
-                        &mut best,
-                        (tr.cost(dl, acc, angle, quali as f64), wm.ftnr),
-                    );
+                    push(&mut links, &mut best, (tr.cost(dl, acc, angle, quali as f64), wm.ftnr));
                 }
             }
         }
@@ -511,11 +485,7 @@ fn particle_work<A: Ahead>(
             let (angle, acc) = angle_acc(x1, x2, x3);
             if motion_ok(angle, acc, tpar) {
                 let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
-                push(
-                    &mut links,
-                    &mut best,
-                    (tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr),
-                );
+                push(&mut links, &mut best, (tr.cost(dl, acc, angle, wm.freq as f64), wm.ftnr));
             }
         }
     }
@@ -533,11 +503,7 @@ fn particle_work<A: Ahead>(
                     if !ahead.add(2, x3, &np.philf, nc) {
                         return None;
                     }
-                    push(
-                        &mut links,
-                        &mut best,
-                        (tr.cost(dl, acc, angle, np.quali as f64), n2),
-                    );
+                    push(&mut links, &mut best, (tr.cost(dl, acc, angle, np.quali as f64), n2));
                     added += 1;
                 }
             }
