@@ -1,5 +1,6 @@
 //! `openptv calibrate EXP_DIR [--cam K]`: target-plate calibration of the cameras from the
-//! detections on their calibration images (`cal_ori.par`), the calibration body, and the
+//! targets detected on their calibration images (`cal_ori.par`, `detect_plate.par`; or the
+//! `<image>_targets` files with `--use-targets`), the calibration body, and the
 //! current `.ori` (or a raw orientation from `man_ori.par`/`man_ori.dat`); writes the
 //! `.ori`/`.addpar` (old ones kept as `.bck`), reports RMS residuals and standard errors,
 //! and writes a residual-vector SVG per camera. Nothing is written unless every selected
@@ -16,13 +17,16 @@ use openptv::calibration::{
 use openptv::camera::Calibration;
 use openptv::formats::calblock::{
     man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
-    read_sortgrid_par, write_calibration,
+    read_sortgrid_par,
 };
-use openptv::formats::ori::read_calibration;
-use openptv::formats::par::{read_control_par, read_orient_par};
+use openptv::formats::image::read_image_sized;
+use openptv::formats::ori::{read_calibration, write_calibration};
+use openptv::formats::par::{read_control_par, read_orient_par, read_target_par};
 use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;
-use openptv::params::OrientParams;
+use openptv::params::{ControlParams, OrientParams, TargetParams};
+use openptv::pipeline::detect::{detect_in_image, DetectOptions};
+use openptv::target::Target;
 
 /// How the start orientation is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -65,22 +69,49 @@ pub struct Args {
     /// Magnification of the residual vectors in the SVG plots.
     #[arg(long, default_value_t = 20.0)]
     pub plot_scale: f64,
+    /// Read the detections from `<calibration image>_targets` files instead of detecting
+    /// them on the images.
+    #[arg(long)]
+    pub use_targets: bool,
+    /// Dumbbell calibration instead of the target plate: the frames of sequence.par whose
+    /// `_targets` files hold exactly 2 targets in every camera, dumbbell.par's length and
+    /// accepted deviation; refines all cameras but --fixed-cam.
+    #[arg(long, conflicts_with_all = ["robust", "init"])]
+    pub dumbbell: bool,
+    /// With --dumbbell: the camera (1-based) whose orientation stays fixed.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub fixed_cam: usize,
     /// Compute and report only; write no files.
     #[arg(long)]
     pub dry_run: bool,
 }
 
-/// Detections on a calibration image: the liboptv/PyPTV `<image>_targets` file.
-fn detections(exp: &Path, img: &str) -> anyhow::Result<Vec<openptv::target::Target>> {
-    let p = exp.join(format!("{img}_targets"));
-    if !p.exists() {
-        bail!(
-            "{}: no detections for calibration image {img} (write them with `openptv detect` \
-             using detect_plate.par, or with PyPTV's calibration window)",
-            p.display()
-        );
+/// Detections on calibration image `img` of camera `cam`: the `<image>_targets` file with
+/// `use_targets`, else PyPTV's detection (highpass when ptv.par's hp_flag, then targ_rec
+/// with detect_plate.par) on the image.
+fn detections(
+    exp: &Path,
+    img: &str,
+    cam: usize,
+    cpar: &ControlParams,
+    tpar: &TargetParams,
+    use_targets: bool,
+) -> anyhow::Result<Vec<Target>> {
+    if use_targets {
+        let p = exp.join(format!("{img}_targets"));
+        if !p.exists() {
+            bail!(
+                "{}: no detections for calibration image {img} (drop --use-targets to detect \
+                 on the image with detect_plate.par)",
+                p.display()
+            );
+        }
+        return Ok(read_targets(&p)?);
     }
-    Ok(read_targets(&p)?)
+    let path = exp.join(img);
+    let image = read_image_sized(&path, cpar.imx, cpar.imy)?.into_u8_pyptv();
+    detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default())
+        .with_context(|| format!("detecting targets on {}", path.display()))
 }
 
 fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
@@ -138,8 +169,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;
     let flags = read_orient_par(&params.join("orient.par"))?;
     let eps = read_sortgrid_par(&params.join("sortgrid.par"))?;
+    let tpar = read_target_par(&params.join("detect_plate.par"))?;
     let body = read_calblock(&exp.join(&calori.fixp_name))?;
     let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
+    if args.dumbbell {
+        return run_dumbbell(&args, exp, &params, &cpar, &calori);
+    }
     let cams: Vec<usize> = match args.cam {
         Some(k) if (1..=n).contains(&k) => vec![k - 1],
         Some(k) => bail!("--cam {k}: the experiment has cameras 1..{n}"),
@@ -173,7 +208,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 }
                 start = r.cal;
             }
-            let det = detections(exp, &calori.img_names[cam])?;
+            let det = detections(
+                exp,
+                &calori.img_names[cam],
+                cam,
+                &cpar,
+                &tpar,
+                args.use_targets,
+            )?;
             let r = if args.robust {
                 let opts = RobustOptions {
                     eps,
@@ -275,6 +317,125 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             },
             svg.display()
         );
+    }
+    Ok(())
+}
+
+/// `openptv calibrate --dumbbell`.
+fn run_dumbbell(
+    args: &Args,
+    exp: &Path,
+    params: &Path,
+    cpar: &ControlParams,
+    calori: &openptv::formats::calblock::CalOriParams,
+) -> anyhow::Result<()> {
+    use openptv::calibration::{calibrate_dumbbell, pair_dumbbell_ends, DumbbellOptions};
+    use openptv::formats::experiment::short_base;
+    use openptv::formats::targets::targets_path;
+    use openptv::reconstruction::point_position;
+    use openptv::transforms::pixel_to_flat;
+
+    let n = cpar.num_cams;
+    if !(1..=n).contains(&args.fixed_cam) {
+        bail!(
+            "--fixed-cam {}: the experiment has cameras 1..{n}",
+            args.fixed_cam
+        );
+    }
+    let seq = openptv::formats::par::read_sequence_par(&params.join("sequence.par"), n)?;
+    let dp = params.join("dumbbell.par");
+    let db = openptv::formats::calblock::parse_dumbbell_par(&dp, &read_text(&dp)?)?;
+    let mut cals = Vec::with_capacity(n);
+    for cam in 0..n {
+        let ori = exp.join(&calori.ori_names[cam]);
+        let add = exp.join(calori.addpar_name(cam));
+        cals.push(read_calibration(&ori, Some(&add))?);
+    }
+    let mut frames = Vec::new();
+    let (mut two, mut dropped) = (0usize, 0usize);
+    let mut frame = seq.first;
+    while frame <= seq.last {
+        let mut per_cam = Vec::with_capacity(n);
+        for cam in 0..n {
+            let p = targets_path(exp, &short_base(&seq.img_base_names[cam]), frame);
+            if !p.exists() {
+                bail!(
+                    "{}: missing targets of frame {frame} (run `openptv detect` first)",
+                    p.display()
+                );
+            }
+            per_cam.push(
+                read_targets(&p)?
+                    .iter()
+                    .map(|t| (t.x, t.y))
+                    .collect::<Vec<_>>(),
+            );
+        }
+        if per_cam.iter().all(|t| t.len() == 2) {
+            two += 1;
+            if let Some(f) = pair_dumbbell_ends(&cals, cpar, &per_cam) {
+                let tri = |end: &[Option<(f64, f64)>]| {
+                    let flat: Vec<_> = end
+                        .iter()
+                        .zip(&cals)
+                        .map(|(p, c)| p.map(|(x, y)| pixel_to_flat(x, y, cpar, c, 1e-5)))
+                        .collect();
+                    point_position(&flat, &cals, &cpar.mm).map(|r| r.0)
+                };
+                match (tri(&f.a), tri(&f.b)) {
+                    (Some(a), Some(b))
+                        if (openptv::vec3::norm(openptv::vec3::sub(a, b)) - db.scale).abs()
+                            <= db.eps =>
+                    {
+                        frames.push(f)
+                    }
+                    _ => dropped += 1,
+                }
+            }
+        }
+        frame += db.step as i32;
+    }
+    println!(
+        "dumbbell: {two} frames with 2 targets in every camera, {} used, {dropped} dropped (length off by more than {} mm)",
+        frames.len(),
+        db.eps
+    );
+    let opts = DumbbellOptions {
+        length: db.scale,
+        fixed_cam: args.fixed_cam - 1,
+        max_iter: db.niter.max(1),
+        ..DumbbellOptions::default()
+    };
+    let r = calibrate_dumbbell(&cals, cpar, &frames, &opts)
+        .context("dumbbell calibration failed, no .ori/.addpar written")?;
+    println!(
+        "dumbbell: {} iterations, length RMS {:.4} mm",
+        r.iterations, r.length_rms_mm
+    );
+    for (cam, old) in cals.iter().enumerate() {
+        let (c, o) = (&r.cals[cam].ext, &old.ext);
+        println!(
+            "cam{}: RMS residual {:.3} px{}, position change ({:+.4}, {:+.4}, {:+.4}) mm",
+            cam + 1,
+            r.rms_px[cam],
+            if cam + 1 == args.fixed_cam {
+                " (fixed)"
+            } else {
+                ""
+            },
+            c.x0 - o.x0,
+            c.y0 - o.y0,
+            c.z0 - o.z0
+        );
+    }
+    if args.dry_run {
+        return Ok(());
+    }
+    for cam in (0..n).filter(|&c| c + 1 != args.fixed_cam) {
+        let ori = exp.join(&calori.ori_names[cam]);
+        let add = exp.join(calori.addpar_name(cam));
+        write_calibration(&r.cals[cam], &ori, &add)?;
+        println!("cam{}: wrote {}", cam + 1, ori.display());
     }
     Ok(())
 }

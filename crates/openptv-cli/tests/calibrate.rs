@@ -82,13 +82,44 @@ fn deviation(a: &[f64; 6], b: &[f64; 6]) -> (f64, f64) {
     (p, r)
 }
 
+/// `openptv calibrate DIR --use-targets EXTRA...` (the liboptv detections of the fixtures).
 fn run(dir: &Path, extra: &[&str]) -> std::process::Output {
+    run_raw(dir, &[&["--use-targets"], extra].concat())
+}
+
+fn run_raw(dir: &Path, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_openptv"))
         .arg("calibrate")
         .arg(dir)
-        .args(extra)
+        .args(args)
         .output()
         .unwrap()
+}
+
+/// Without `--use-targets` the targets are detected on the calibration images (PyPTV's
+/// highpass + targ_rec with detect_plate.par): same landing as liboptv's.
+#[test]
+fn calibrate_with_detection_on_images_equals_liboptv() {
+    let d = experiment();
+    for k in 1..=4 {
+        std::fs::remove_file(d.path().join(format!("cal/cam{k}.tif_targets"))).unwrap();
+    }
+    let out = run_raw(d.path(), &[]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("cam1: 43 points used"), "{stdout}");
+    for k in 1..=4 {
+        let got = ori_ext(&d.path().join(format!("cal/cam{k}.tif.ori")));
+        let (p, r) = deviation(&got, &liboptv_ext(k));
+        assert!(
+            p < SAME_START_POS_MM && r < SAME_START_ANG_RAD,
+            "cam{k}: {p} mm {r} rad"
+        );
+    }
 }
 
 #[test]
@@ -178,7 +209,10 @@ fn failures_leave_old_ori_in_place() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no .ori/.addpar written"), "{err}");
     assert!(err.contains("cam2: too few calibration points"), "{err}");
-    assert!(err.contains("cam3.tif_targets: no detections"), "{err}");
+    assert!(
+        err.contains("cam3.tif_targets: no detections for calibration image"),
+        "{err}"
+    );
     for k in 1..=4 {
         assert_eq!(
             std::fs::read(cal.join(format!("cam{k}.tif.ori"))).unwrap(),
@@ -209,4 +243,143 @@ fn failures_leave_old_ori_in_place() {
     assert!(out.status.success());
     let out = run(d.path(), &["--cam", "5"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("cameras 1..4"));
+}
+
+/// `--init man`: liboptv's raw orientation from man_ori.par / man_ori.dat first; on
+/// test_cavity it leads to the same solution (same sortgrid matches), nothing written with
+/// `--dry-run`.
+#[test]
+fn init_from_manual_points() {
+    let d = experiment();
+    let before = std::fs::read(d.path().join("cal/cam1.tif.ori")).unwrap();
+    let out = run(d.path(), &["--init", "man", "--dry-run"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("cam1: 43 points used, RMS residual 1.043 px"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("cam4: 70 points used, RMS residual 1.321 px"),
+        "{stdout}"
+    );
+    assert_eq!(
+        std::fs::read(d.path().join("cal/cam1.tif.ori")).unwrap(),
+        before
+    );
+    assert!(!d.path().join("cal/cam1.tif.ori.bck").exists());
+}
+
+/// `--dumbbell` on generated data: test_cavity's cameras see a 25 mm dumbbell in 30 frames
+/// (`_targets` files with the two ends in varying order); cameras 2-4 start 1 mm / 3e-3 rad
+/// off; camera 1 is fixed. The cameras are recovered (issue 7: 0.1 mm, 1e-4 rad).
+#[test]
+fn dumbbell_from_sequence_targets() {
+    use openptv::formats::ori::{format_ori, read_calibration};
+    use openptv::formats::targets::format_targets;
+    use openptv::projection::point_to_pixel;
+    use openptv::target::Target;
+    let d = experiment();
+    let cal = |k: usize| {
+        read_calibration(
+            &d.path().join(format!("cal/cam{k}.tif.ori")),
+            Some(&d.path().join(format!("cal/cam{k}.tif.addpar"))),
+        )
+        .unwrap()
+    };
+    let truth: Vec<_> = (1..=4).map(cal).collect();
+    let cpar =
+        openptv::formats::par::read_control_par(&d.path().join("parameters/ptv.par")).unwrap();
+    std::fs::create_dir_all(d.path().join("img")).unwrap();
+    std::fs::write(
+        d.path().join("parameters/sequence.par"),
+        "img/cam1.%d\nimg/cam2.%d\nimg/cam3.%d\nimg/cam4.%d\n20001\n20030\n",
+    )
+    .unwrap();
+    for (i, frame) in (20001..=20030).enumerate() {
+        let t = i as f64;
+        let c = [
+            15.0 * (0.7 * t).sin(),
+            10.0 * (0.4 * t).cos(),
+            10.0 * (0.9 * t).sin(),
+        ];
+        let dir = [
+            (0.5 * t).cos(),
+            (0.5 * t).sin() * (0.3 * t).cos(),
+            (0.3 * t).sin(),
+        ];
+        let nd = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+        let end = |s: f64| {
+            [
+                c[0] + s * 12.5 * dir[0] / nd,
+                c[1] + s * 12.5 * dir[1] / nd,
+                c[2] + s * 12.5 * dir[2] / nd,
+            ]
+        };
+        for (k, cal) in truth.iter().enumerate() {
+            let mut ts: Vec<Target> = [end(1.0), end(-1.0)]
+                .iter()
+                .map(|&p| {
+                    let (x, y) = point_to_pixel(p, cal, &cpar);
+                    Target {
+                        pnr: 0,
+                        x,
+                        y,
+                        n: 20,
+                        nx: 5,
+                        ny: 5,
+                        sumg: 2000,
+                        tnr: -1,
+                    }
+                })
+                .collect();
+            if (i + k) % 2 == 1 {
+                ts.reverse();
+            }
+            for (j, t) in ts.iter_mut().enumerate() {
+                t.pnr = j as i32;
+            }
+            std::fs::write(
+                d.path().join(format!("img/cam{}.{frame}_targets", k + 1)),
+                format_targets(&ts),
+            )
+            .unwrap();
+        }
+    }
+    for (k, t) in truth.iter().enumerate().skip(1) {
+        let mut c = *t;
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        c.ext.x0 += s;
+        c.ext.y0 -= s;
+        c.ext.omega += 3e-3 * s;
+        c.ext.phi -= 3e-3 * s;
+        c.ext.update_rotation();
+        std::fs::write(
+            d.path().join(format!("cal/cam{}.tif.ori", k + 1)),
+            format_ori(&c),
+        )
+        .unwrap();
+    }
+    let out = run_raw(d.path(), &["--dumbbell"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("30 frames with 2 targets in every camera, 30 used"),
+        "{stdout}"
+    );
+    for k in 1..=4 {
+        let got = ori_ext(&d.path().join(format!("cal/cam{k}.tif.ori")));
+        let e = &truth[k - 1].ext;
+        let want = [e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa];
+        let (p, r) = deviation(&got, &want);
+        assert!(p < 0.1 && r < 1e-4, "cam{k}: {p} mm {r} rad\n{stdout}");
+    }
 }

@@ -12,6 +12,9 @@ use std::fmt::Debug;
 use crate::error::{Error, Result};
 use crate::params::Chfield;
 
+mod box_blur;
+pub use box_blur::{fast_box_blur, subtract_box_blur, subtract_box_blur_reusing, BlurScratch};
+
 /// A grey value type: `u8` (liboptv's only type) or `u16` (the native 16-bit path).
 pub trait Pixel: Copy + Default + Ord + Debug + Send + Sync + 'static {
     /// The largest grey value (255 or 65535).
@@ -208,7 +211,13 @@ pub fn subtract_img<T: Pixel>(a: &GreyImage<T>, b: &GreyImage<T>) -> Result<Grey
             .data
             .iter()
             .zip(&b.data)
-            .map(|(&x, &y)| if x > y { T::from_i64_wrapping(x.to_i64() - y.to_i64()) } else { T::default() })
+            .map(|(&x, &y)| {
+                if x > y {
+                    T::from_i64_wrapping(x.to_i64() - y.to_i64())
+                } else {
+                    T::default()
+                }
+            })
             .collect(),
     })
 }
@@ -249,7 +258,10 @@ pub fn subtract_background(
 }
 
 /// liboptv's `subtract_mask`: pixels where `mask == 0` become 0, the others keep their value.
-pub fn subtract_mask<T: Pixel, M: Pixel>(img: &GreyImage<T>, mask: &GreyImage<M>) -> Result<GreyImage<T>> {
+pub fn subtract_mask<T: Pixel, M: Pixel>(
+    img: &GreyImage<T>,
+    mask: &GreyImage<M>,
+) -> Result<GreyImage<T>> {
     img.same_size(mask, "mask image")?;
     Ok(GreyImage {
         width: img.width,
@@ -261,96 +273,6 @@ pub fn subtract_mask<T: Pixel, M: Pixel>(img: &GreyImage<T>, mask: &GreyImage<M>
             .map(|(&v, &m)| if m == M::default() { T::default() } else { v })
             .collect(),
     })
-}
-
-/// Exact truncating quotient `a / b` of non-negative integers below 2^53 (through f64: the
-/// correctly rounded quotient of such integers never crosses an integer boundary when
-/// `a, b` are this small, so truncation gives C's integer division).
-#[inline(always)]
-fn div_exact(a: i64, b: f64) -> i64 {
-    (a as f64 / b) as i64
-}
-
-/// liboptv's `fast_box_blur(filt_span, src, dest)`: a separable mean over a square of side
-/// `n = 2 * filt_span + 1` with liboptv's edge normalisation (the window shrinks
-/// symmetrically at the borders, see the spec §5.12) and C's truncating integer divisions.
-/// Requires `width, height >= n`.
-// Index loops mirror liboptv's running sums.
-#[allow(clippy::needless_range_loop)]
-pub fn fast_box_blur<T: Pixel>(filt_span: usize, src: &GreyImage<T>) -> Result<GreyImage<T>> {
-    let (imx, imy) = (src.width, src.height);
-    let n = 2 * filt_span + 1;
-    if imx < n || imy < n {
-        return Err(Error::invalid(
-            "box blur size",
-            format!("window {n} px is larger than the {imx} x {imy} px image"),
-        ));
-    }
-    let fs = filt_span;
-    let ni = n as i64;
-    let nq = ni * ni;
-    let nqf = nq as f64;
-    let nf = ni as f64;
-    // Row pass.
-    let mut row_accum = vec![0i64; imx * imy];
-    for (srow, arow) in src.data.chunks_exact(imx).zip(row_accum.chunks_exact_mut(imx)) {
-        let mut accum = srow[0].to_i64();
-        arow[0] = accum * ni;
-        let mut m = 3i64;
-        for k in 1..=fs {
-            accum += srow[2 * k - 1].to_i64() + srow[2 * k].to_i64();
-            arow[k] = accum * ni / m;
-            m += 2;
-        }
-        for k in fs + 1..imx - fs {
-            accum += srow[k + fs].to_i64() - srow[k - fs - 1].to_i64();
-            arow[k] = accum;
-        }
-        let mut l = imx - n;
-        let mut m = ni - 2;
-        for k in imx - fs..imx {
-            accum -= srow[l].to_i64() + srow[l + 1].to_i64();
-            arow[k] = accum * ni / m;
-            l += 2;
-            m -= 2;
-        }
-    }
-    // Column pass.
-    let mut dest = vec![T::default(); imx * imy];
-    let mut col: Vec<i64> = row_accum[..imx].to_vec();
-    for (d, &c) in dest[..imx].iter_mut().zip(&col) {
-        *d = T::from_i64_wrapping(div_exact(c, nf));
-    }
-    for i in 1..=fs {
-        let r1 = &row_accum[(2 * i - 1) * imx..2 * i * imx];
-        let r2 = &row_accum[2 * i * imx..(2 * i + 1) * imx];
-        let den = (2 * i + 1) as f64;
-        let drow = &mut dest[i * imx..(i + 1) * imx];
-        for x in 0..imx {
-            col[x] += r1[x] + r2[x];
-            drow[x] = T::from_i64_wrapping(div_exact(div_exact(ni * col[x], nqf), den));
-        }
-    }
-    for i in fs + 1..imy - fs {
-        let add = &row_accum[(i + fs) * imx..(i + fs + 1) * imx];
-        let sub = &row_accum[(i - fs - 1) * imx..(i - fs) * imx];
-        let drow = &mut dest[i * imx..(i + 1) * imx];
-        for x in 0..imx {
-            col[x] += add[x] - sub[x];
-            drow[x] = T::from_i64_wrapping(div_exact(col[x], nqf));
-        }
-    }
-    for i in (1..=fs).rev() {
-        let r1 = &row_accum[(imy - 2 * i - 1) * imx..(imy - 2 * i) * imx];
-        let r2 = &row_accum[(imy - 2 * i) * imx..(imy - 2 * i + 1) * imx];
-        let den = (2 * i + 1) as f64;
-        let drow = &mut dest[(imy - i) * imx..(imy - i + 1) * imx];
-        for x in 0..imx {
-            col[x] -= r1[x] + r2[x];
-            drow[x] = T::from_i64_wrapping(div_exact(div_exact(ni * col[x], nqf), den));
-        }
-    }
-    GreyImage::new(imx, imy, dest)
 }
 
 /// The linear index range liboptv's 3×3 filters write: `[imx + 1, imx*imy - imx - 1)`.
@@ -522,8 +444,7 @@ pub fn prepare_image<T: Pixel>(
     filter: &HighpassFilter,
     chfield: Chfield,
 ) -> Result<GreyImage<T>> {
-    let lp = fast_box_blur(dim_lp, img)?;
-    let mut hp = subtract_img(img, &lp)?;
+    let mut hp = subtract_box_blur(dim_lp, img)?;
     split(&mut hp, chfield);
     match filter {
         HighpassFilter::None => {}
@@ -539,13 +460,20 @@ pub fn prepare_image<T: Pixel>(
             let mut as_u8 = GreyImage::new(
                 hp.width,
                 hp.height,
-                hp.data.iter().map(|v| v.to_i64().clamp(0, 255) as u8).collect(),
+                hp.data
+                    .iter()
+                    .map(|v| v.to_i64().clamp(0, 255) as u8)
+                    .collect(),
             )?;
             filter_3_in_place(&mut as_u8, k)?;
             hp = GreyImage::new(
                 hp.width,
                 hp.height,
-                as_u8.data.iter().map(|&v| T::from_i64_wrapping(v as i64)).collect(),
+                as_u8
+                    .data
+                    .iter()
+                    .map(|&v| T::from_i64_wrapping(v as i64))
+                    .collect(),
             )?;
         }
     }
@@ -589,8 +517,8 @@ mod tests {
     fn general_filter_liboptv() {
         let k = [[0.0, 0.2, 0.0], [0.2, 0.2, 0.2], [0.0, 0.2, 0.0]];
         let correct: [u8; 25] = [
-            0, 0, 0, 0, 0, 0, 153, 204, 153, 51, 51, 204, 255, 204, 51, 51, 153, 204, 153, 0,
-            0, 0, 0, 0, 0,
+            0, 0, 0, 0, 0, 0, 153, 204, 153, 51, 51, 204, 255, 204, 51, 51, 153, 204, 153, 0, 0, 0,
+            0, 0, 0,
         ];
         let img = block();
         let mut out = GreyImage::filled(5, 5, 0u8).unwrap();
@@ -633,7 +561,10 @@ mod tests {
     fn split_fields() {
         let mut odd = block();
         split(&mut odd, Chfield::Odd);
-        assert_eq!(&odd.data()[..10], &[0, 255, 255, 255, 0, 0, 255, 255, 255, 0]);
+        assert_eq!(
+            &odd.data()[..10],
+            &[0, 255, 255, 255, 0, 0, 255, 255, 255, 0]
+        );
         assert!(odd.data()[12..].iter().all(|&v| v == 2));
         let mut even = block();
         split(&mut even, Chfield::Even);
@@ -685,7 +616,9 @@ mod tests {
         assert_eq!(negative(&img).data(), &[255, 245, 0]);
         let bg = GreyImage::new(3, 1, vec![5u8, 5, 5]).unwrap();
         assert_eq!(
-            subtract_background(&img, &bg, BackgroundMode::Clamp).unwrap().data(),
+            subtract_background(&img, &bg, BackgroundMode::Clamp)
+                .unwrap()
+                .data(),
             &[0, 5, 250]
         );
         assert_eq!(

@@ -12,17 +12,17 @@
 
 use std::path::{Path, PathBuf};
 
-use openptv::camera::Calibration;
+use openptv::camera::{Calibration, DistortionModel};
 use openptv::epipolar::{epi_mm, epi_mm_2d};
 use openptv::formats::ori::{format_addpar, format_ori, read_calibration};
 use openptv::formats::par::{read_control_par, read_volume_par};
 use openptv::multimedia::{multimed_r_nlay, ray_tracing, trans_cam_point};
-use openptv::params::{ControlParams, VolumeParams};
+use openptv::params::{Chfield, ControlParams, VolumeParams};
 use openptv::projection::{flat_image_coord, img_coord, point_to_pixel};
 use openptv::reconstruction::point_position;
 use openptv::transforms::{
     correct_brown_affine, correct_brown_affine_exact_optv, dist_to_flat, distort_brown_affine,
-    flat_to_dist, pixel_to_metric,
+    flat_to_dist, metric_to_pixel, pixel_to_metric,
 };
 
 /// Sensor coordinates (flat or metric), mm.
@@ -89,6 +89,7 @@ fn load_set(name: &str) -> Set {
 const SETS: &[&str] = &[
     "test_cavity",
     "distorted_cavity",
+    "distorted_cavity_scx1",
     "c_test_cavity",
     "c_burgers",
     "c_cal",
@@ -166,6 +167,18 @@ fn run_set(set: &Set, dev: &mut Dev) -> usize {
                 dev.check("pixel_to_metric", &[met.0, met.1], &v[3..5], TOL_SENSOR_MM);
                 let fl = dist_to_flat(v[3], v[4], cal, OPTV_FLAT_TOL);
                 dev.check("dist_to_flat", &[fl.0, fl.1], &v[5..7], TOL_SENSOR_MM);
+                // the consistent model agrees with optv within optv's tolerance when scx == 1
+                // (and differs by about (scx - 1) y otherwise: see geometry_properties.rs)
+                if cal.added.scx == 1.0 {
+                    let c = cal.with_model(DistortionModel::Optv032Consistent);
+                    let fc = dist_to_flat(v[3], v[4], &c, OPTV_FLAT_TOL);
+                    dev.check(
+                        "consistent (scx = 1)",
+                        &[fc.0, fc.1],
+                        &v[5..7],
+                        OPTV_FLAT_TOL,
+                    );
+                }
                 let di = flat_to_dist(v[5], v[6], cal);
                 dev.check("flat_to_dist", &[di.0, di.1], &v[7..9], TOL_SENSOR_MM);
                 let ray = ray_tracing(v[5], v[6], cal, mm);
@@ -201,6 +214,24 @@ fn run_set(set: &Set, dev: &mut Dev) -> usize {
                     &[e.0, e.1],
                     &v[9..11],
                     TOL_SENSOR_MM,
+                );
+            }
+            "chf" => {
+                let mut cpar = set.cpar.clone();
+                cpar.chfield = Chfield::from_code(v[0] as i64).unwrap();
+                let met = pixel_to_metric(v[1], v[2], &cpar);
+                dev.check(
+                    "pixel_to_metric chfield",
+                    &[met.0, met.1],
+                    &v[3..5],
+                    TOL_SENSOR_MM,
+                );
+                let pix = metric_to_pixel(v[5], v[6], &cpar);
+                dev.check(
+                    "metric_to_pixel chfield",
+                    &[pix.0, pix.1],
+                    &v[7..9],
+                    TOL_PIXEL,
                 );
             }
             "tri" => {
@@ -266,6 +297,8 @@ fn geometry_matches_optv_on_every_calibration() {
         "correct_brown_affin",
         "point_position",
         "project+triangulate",
+        "pixel_to_metric chfield",
+        "metric_to_pixel chfield",
     ] {
         assert!(dev.rows.iter().any(|r| r.0 == kind), "no {kind} records");
     }
@@ -299,4 +332,37 @@ fn ori_and_addpar_writers_match_optv_byte_for_byte() {
         n += 1;
     }
     assert!(n >= 39, "only {n} calibrations");
+}
+
+/// Files in `data/` that liboptv itself wrote (their bytes are what its writer produces for
+/// their values): our writer reproduces them byte for byte from what it read.
+#[test]
+fn writers_reproduce_files_liboptv_wrote() {
+    let ori_files = [
+        "data/liboptv_fodder/py_tests/calibration/cam1.tif.ori",
+        "data/liboptv_fodder/py_tests/dumbbell/cam1.tif.ori",
+        "data/liboptv_fodder/c_tests/test_cavity/cal/cam1.tif.ori",
+        "data/liboptv_fodder/c_tests/track/cal/cam1.tif.ori",
+        "data/test_cavity/cal/cam1.tif.ori",
+        "data/test_cavity/cal/cam2.tif.ori",
+        "data/test_cavity/cal/cam3.tif.ori",
+        "data/test_cavity/cal/cam4.tif.ori",
+    ];
+    for f in ori_files {
+        let text = std::fs::read_to_string(repo().join(f)).unwrap();
+        let cal = read_calibration(&repo().join(f), None).unwrap();
+        assert_eq!(format_ori(&cal), text, "{f}");
+    }
+    let addpar_files = [
+        "data/liboptv_fodder/c_tests/track/cal/cam1.tif.addpar",
+        "data/liboptv_fodder/c_tests/track/cal/cam2.tif.addpar",
+        "data/liboptv_fodder/c_tests/burgers/cal/cam1.tif.addpar",
+        "data/test_cavity/cal/cam1.tif.addpar",
+    ];
+    for f in addpar_files {
+        let path = repo().join(f);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let ap = openptv::formats::ori::parse_addpar(&path, &text).unwrap();
+        assert_eq!(format_addpar(&ap), text, "{f}");
+    }
 }

@@ -16,7 +16,9 @@ pub mod raw_orient;
 pub mod report;
 pub mod sortgrid;
 
-pub use dumbbell::{calibrate_dumbbell, DumbbellFrame, DumbbellOptions, DumbbellResult};
+pub use dumbbell::{
+    calibrate_dumbbell, pair_dumbbell_ends, DumbbellFrame, DumbbellOptions, DumbbellResult,
+};
 pub use multi::{calibrate_multi_plane, shake, MultiPlaneResult, Plane, ShakeResult};
 pub use orient::{orient, orient_with, OrientOptions, OrientResult};
 pub use plate::{calibrate_plate, calibrate_plate_robust, PlateResult, RobustOptions};
@@ -41,6 +43,9 @@ pub enum CalibError {
     /// line, points behind the camera, a parameter without influence, ...).
     #[error("degenerate configuration: {0}")]
     Degenerate(String),
+    /// The fit converged but does not explain the data (robust mode's quality check).
+    #[error("unreliable calibration: {0}")]
+    Unreliable(String),
     /// The iteration did not reach its convergence threshold.
     #[error("orientation did not converge in {iterations} iterations (last largest step {last_step:.3e})")]
     NotConverged {

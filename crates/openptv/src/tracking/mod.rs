@@ -59,6 +59,10 @@ pub struct TrackOptions {
     /// sequential run (particles whose work depends on an earlier particle's creations are
     /// redone in order); `false` runs liboptv's loop strictly sequentially.
     pub parallel: bool,
+    /// Search windows from 2 of the 8 box corners per camera where that provably gives the
+    /// same candidates (`candidates::candsearch_in_pix_inner`), else from all 8. Same
+    /// results, fewer projections; `false` projects all 8 corners always, as liboptv.
+    pub fast_search: bool,
 }
 
 impl Default for TrackOptions {
@@ -69,6 +73,7 @@ impl Default for TrackOptions {
             fix_backward_add: false,
             flatten_tol: None,
             parallel: true,
+            fast_search: true,
         }
     }
 }
@@ -161,8 +166,7 @@ pub fn volumedimension(
         for &px in &xc {
             for &py in &yc {
                 let (xm, ym) = pixel_to_metric(px, py, cpar);
-                let (xf, yf) =
-                    correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
+                let (xf, yf) = correct_brown_affine(xm - cal.int.xh, ym - cal.int.yh, &cal.added);
                 let ray = ray_tracing(xf, yf, cal, &cpar.mm);
                 for z in [zmin, zmax] {
                     let xx = ray.vertex[0] + (z - ray.vertex[2]) * ray.dir[0] / ray.dir[2];
