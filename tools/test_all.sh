@@ -5,4 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
-cargo test --workspace --release
+# openptv-py is a Python extension: tested by tools/test_python.sh (pytest), not cargo.
+cargo test --workspace --exclude openptv-py --release
+# The Python package: builds the wheel, installs it next to optv 0.3.2 and runs the
+# differential pytest suite.
+./tools/test_python.sh

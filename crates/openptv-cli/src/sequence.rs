@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use openptv::correspondences::{CorrespondenceOptions, Limits};
-use openptv::formats::experiment::{short_base, Experiment};
+use openptv::formats::experiment::short_base;
 use openptv::formats::results::{result_name, write_rt_is};
 use openptv::formats::targets::{targets_path, write_targets};
 use openptv::pipeline::detect::{detect_frames, DetectOptions};
@@ -28,26 +28,22 @@ pub struct Args {
     /// Write `_targets` and `res/rt_is.*` under this folder instead of the experiment folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Parameter folder (default: EXP_DIR/parameters).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
     /// Lift liboptv's truncations (200 candidates per epipolar search, 4*20240 candidate
     /// cliques per stage); they only bite in very dense scenes.
     #[arg(long)]
     pub no_limits: bool,
-    /// Print nothing on success.
+    /// Clear every target's `tnr` before matching (liboptv keeps stale values of re-read
+    /// `_targets` files for targets no particle uses).
     #[arg(long)]
-    pub quiet: bool,
+    pub reset_tnr: bool,
 }
 
 /// Runs `openptv sequence`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let exp = match &args.params {
-        Some(p) => Experiment::load_with_params(&args.exp_dir, p),
-        None => Experiment::load(&args.exp_dir),
-    }
-    .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    // --params (folder or YAML) is a global flag: see ctx.rs.
+    let exp = crate::ctx::load_experiment(&args.exp_dir)
+        .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
     let first = args.first.unwrap_or(exp.sequence.first);
     let last = args.last.unwrap_or(exp.sequence.last);
     // Detection y-sorts and renumbers the targets (PyPTV's sort_y).
@@ -67,6 +63,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let opts = SequenceOptions {
         sort_y: false,
+        reset_tnr: args.reset_tnr,
         corresp: CorrespondenceOptions {
             limits: if args.no_limits {
                 Limits::NONE
@@ -93,7 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             write_rt_is(&rt, &out.rt_is)
         },
     )?;
-    if !args.quiet {
+    if !crate::ctx::global().quiet {
         for s in &summaries {
             let trunc = if s.truncated_searches > 0 {
                 format!(", {} epipolar searches truncated", s.truncated_searches)

@@ -20,6 +20,7 @@
 //! (refraction, ray tracing) -> [`projection`] (3D to image) -> [`epipolar`] ->
 //! [`reconstruction`] (ray intersection).
 
+pub mod calibration;
 pub mod camera;
 pub mod correspondences;
 pub mod detection;
@@ -34,6 +35,7 @@ pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
 pub mod target;
+pub mod tracking;
 pub mod transforms;
 pub mod vec3;
 

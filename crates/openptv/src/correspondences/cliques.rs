@@ -91,39 +91,52 @@ impl Selection {
     /// Candidate cliques of exactly `k >= 3` cameras with score `> corrmin` (NaN passes),
     /// using only targets not yet used.
     fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) -> Tuples {
+        /// Base targets between checks of the clique limit: liboptv stops enumerating when
+        /// its scratch array is full, so we stop after the first block that reaches the
+        /// limit instead of enumerating everything and truncating.
+        const BLOCK: usize = 2048;
+        /// Base targets per parallel task (one reused search state each).
+        const CHUNK: usize = 64;
         let n = self.n;
-        let mut parts: Vec<Tuples> = Vec::new();
-        for c0 in 0..=(n - k) {
-            let chunk: Vec<Tuples> = (0..self.num_targets[c0])
-                .into_par_iter()
-                .map(|i| {
-                    let mut out = Tuples::default();
-                    if !self.used[c0][i] {
+        let mut all = Tuples::default();
+        'cams: for c0 in 0..=(n - k) {
+            let base: Vec<usize> = (0..self.num_targets[c0]).collect();
+            for block in base.chunks(BLOCK) {
+                let parts: Vec<Tuples> = block
+                    .par_chunks(CHUNK)
+                    .map(|targets| {
+                        let mut out = Tuples::default();
                         let mut s = Search {
                             n,
                             k,
                             lists,
                             used: &self.used,
                             corrmin,
-                            cams: vec![c0],
-                            pts: vec![i],
+                            cams: Vec::with_capacity(k),
+                            pts: Vec::with_capacity(k),
                             terms: vec![(0.0, 0.0); k * k],
                             out: &mut out,
                         };
-                        s.extend(c0);
+                        for &i in targets {
+                            if !self.used[c0][i] {
+                                s.cams.clear();
+                                s.pts.clear();
+                                s.cams.push(c0);
+                                s.pts.push(i);
+                                s.extend(c0);
+                            }
+                        }
+                        out
+                    })
+                    .collect();
+                for t in parts {
+                    all.p.extend(t.p);
+                    all.corr.extend(t.corr);
+                }
+                if let Some(max) = self.max_cliques {
+                    if all.corr.len() >= max {
+                        break 'cams;
                     }
-                    out
-                })
-                .collect();
-            parts.extend(chunk);
-        }
-        let mut all = Tuples::default();
-        for t in parts {
-            all.p.extend(t.p);
-            all.corr.extend(t.corr);
-            if let Some(max) = self.max_cliques {
-                if all.corr.len() >= max {
-                    break;
                 }
             }
         }

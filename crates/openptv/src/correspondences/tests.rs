@@ -75,7 +75,7 @@ fn grid_equals_liboptv_scan_on_random_segments() {
     ] {
         let (targets, crd) = scene(&mut rng, n);
         let v = vpar(eps0);
-        let grid = CandidateGrid::new(&crd, eps0);
+        let grid = CandidateGrid::new(&crd, &targets, eps0);
         let mut scratch = Vec::new();
         for q in 0..400 {
             let mut p = || (rng.next() * 20.0 - 10.0, rng.next() * 16.0 - 8.0);
@@ -93,7 +93,6 @@ fn grid_equals_liboptv_scan_on_random_segments() {
                     find_candidate(&crd, &targets, (a, b), &reference, &v, &BOUNDS, max, &mut s);
                 let og = grid.find(
                     &crd,
-                    &targets,
                     (a, b),
                     &reference,
                     &v,
@@ -137,13 +136,14 @@ fn lists(
     edges: &[(usize, usize, usize, usize, f64, f64)],
 ) -> Vec<PairList> {
     let mut out = Vec::new();
-    for a in 0..n {
+    for (a, &count) in counts.iter().enumerate().take(n) {
         for b in a + 1..n {
             let mut l = PairList {
                 start: vec![0],
                 cands: Vec::new(),
+                idx: Vec::new(),
             };
-            for i in 0..counts[a] {
+            for i in 0..count {
                 let mut c: Vec<Candidate> = edges
                     .iter()
                     .filter(|e| e.0 == a && e.1 == b && e.2 == i)
@@ -157,6 +157,7 @@ fn lists(
                 l.cands.extend(c);
                 l.start.push(l.cands.len());
             }
+            l.idx = l.cands.iter().map(|c| c.index as u32).collect();
             out.push(l);
         }
     }
@@ -213,4 +214,72 @@ fn max_cliques_truncates_the_candidate_list() {
     assert_eq!(s.counts, vec![1]);
     assert_eq!(s.accepted[0].p, vec![0, 0]);
     assert_eq!(s.truncated_stages, 1);
+}
+
+#[test]
+fn single_camera_every_target_is_a_clique_in_x_order() {
+    // optv's single_cam_correspondence: 3x3 grid of targets -> 9 cliques (py_bind test).
+    use crate::camera::{AddedPar, Calibration, Exterior, Interior};
+    use crate::params::{Chfield, ControlParams, MultimediaParams};
+    let cpar = ControlParams {
+        num_cams: 1,
+        img_base_names: vec!["img".into()],
+        cal_img_base_names: vec!["cal".into()],
+        hp_flag: false,
+        all_cam_flag: false,
+        tiff_flag: false,
+        imx: 320,
+        imy: 240,
+        pix_x: 0.01,
+        pix_y: 0.01,
+        chfield: Chfield::Frame,
+        mm: MultimediaParams::AIR,
+    };
+    let cal = Calibration::new(
+        Exterior::new([0.0, 0.0, 100.0], 0.0, 0.0, 0.0),
+        Interior {
+            xh: 0.0,
+            yh: 0.0,
+            cc: 10.0,
+        },
+        [0.0, 0.0, 50.0],
+        AddedPar {
+            k1: 0.0,
+            k2: 0.0,
+            k3: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            scx: 1.0,
+            she: 0.0,
+        },
+    )
+    .unwrap();
+    let targets: Vec<Target> = (0..9)
+        .map(|k| Target {
+            pnr: k,
+            x: 100.0 + 40.0 * (2 - k % 3) as f64,
+            y: 80.0 + 40.0 * (k / 3) as f64,
+            n: 9,
+            nx: 3,
+            ny: 3,
+            sumg: 100,
+            tnr: -1,
+        })
+        .collect();
+    let flat = flat_coords(&targets, &cpar, &cal, MATCHED_COORDS_TOL_MM);
+    let res = correspondences(
+        &[&targets],
+        &[&flat],
+        std::slice::from_ref(&cal),
+        &cpar,
+        &vpar(0.2),
+        &CorrespondenceOptions::default(),
+    );
+    assert_eq!(res.counts, vec![9]);
+    let xs: Vec<f64> = res
+        .cliques
+        .iter()
+        .map(|c| flat[c.flat[0].unwrap()].x)
+        .collect();
+    assert!(xs.windows(2).all(|w| w[0] <= w[1]));
 }
