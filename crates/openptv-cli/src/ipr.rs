@@ -7,8 +7,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
-use openptv::formats::experiment::Experiment;
+use anyhow::bail;
+use openptv::formats::image::{read_image_sized, Image};
 use openptv::formats::results::{result_name, write_rt_is, RtIsRecord};
 use openptv::ipr::{run_ipr, IprParams};
 
@@ -37,41 +37,19 @@ pub struct Args {
     pub outer_loops: usize,
 }
 
-fn read_grey(path: &std::path::Path) -> anyhow::Result<(Vec<f32>, usize, usize, f32)> {
-    // liboptv's image names end in the frame number: guess the format from the content
-    let img = image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .with_context(|| format!("reading image {}", path.display()))?
-        .decode()
-        .with_context(|| format!("decoding image {}", path.display()))?;
-    let sixteen = matches!(
-        img.color(),
-        image::ColorType::L16 | image::ColorType::La16 | image::ColorType::Rgb16
-    );
-    if sixteen {
-        let g = img.to_luma16();
-        let (w, h) = g.dimensions();
-        Ok((
-            g.into_raw().into_iter().map(f32::from).collect(),
-            w as usize,
-            h as usize,
-            65535.0,
-        ))
-    } else {
-        let g = img.to_luma8();
-        let (w, h) = g.dimensions();
-        Ok((
-            g.into_raw().into_iter().map(f32::from).collect(),
-            w as usize,
-            h as usize,
-            255.0,
-        ))
-    }
+/// Camera image as grey values (f32) and the sensor's largest value, through the core's
+/// image reader (8 or 16 bit, size checked against `ptv.par`).
+fn read_grey(path: &std::path::Path, imx: usize, imy: usize) -> anyhow::Result<(Vec<f32>, f32)> {
+    Ok(match read_image_sized(path, imx, imy)? {
+        Image::U8(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 255.0),
+        Image::U16(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 65535.0),
+    })
 }
 
 /// Runs `openptv ipr`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.exp_dir)?;
+    // --params (folder or YAML) is a global flag: see ctx.rs.
+    let exp = crate::ctx::load_experiment(&args.exp_dir)?;
     let first = args.first.unwrap_or(exp.sequence.first);
     let last = args.last.unwrap_or(exp.sequence.last);
     if last < first {
@@ -88,14 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for frame in first..=last {
         let mut images = Vec::with_capacity(exp.cals.len());
         for cam in 0..exp.cals.len() {
-            let path = exp.image_path(cam, frame);
-            let (px, w, h, sat) = read_grey(&path)?;
-            if (w, h) != (imx, imy) {
-                bail!(
-                    "image {} is {w} x {h}, ptv.par says {imx} x {imy}",
-                    path.display()
-                );
-            }
+            let (px, sat) = read_grey(&exp.image_path(cam, frame), imx, imy)?;
             prm.saturation = sat;
             images.push(px);
         }
