@@ -87,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     if let Some(bw) = &s.backward {
         println!(
-            "tracking backward: {} steps, avg particles {:.1}, avg links {:.1}, added {}",
+            "tracking backward: {} steps, avg particles {:.1}, avg links {:.1}, links made backward {} (liboptv's \"add\" count; the backward pass creates no particles)",
             bw.steps.len(),
             bw.avg_particles(),
             bw.avg_links(),
