@@ -274,39 +274,7 @@ pub fn targ_rec_reusing<T: Pixel>(
 /// the middle element as pivot, **not stable**: equal y keep the order this produces),
 /// then `pnr` renumbered to the new index.
 pub fn sort_targets_y(targets: &mut [Target]) {
-    if targets.len() > 1 {
-        // liboptv recurses on (left, j) then (i, right); the two ranges are disjoint, so an
-        // explicit stack gives the same result without deep recursion.
-        let mut stack = vec![(0usize, targets.len() - 1)];
-        while let Some((left, right)) = stack.pop() {
-            let (l, r) = (left as isize, right as isize);
-            let mut i = l;
-            let mut j = r;
-            let ym = targets[(left + right) / 2].y;
-            loop {
-                while targets[i as usize].y < ym && i < r {
-                    i += 1;
-                }
-                while ym < targets[j as usize].y && j > l {
-                    j -= 1;
-                }
-                if i <= j {
-                    targets.swap(i as usize, j as usize);
-                    i += 1;
-                    j -= 1;
-                }
-                if i > j {
-                    break;
-                }
-            }
-            if l < j {
-                stack.push((left, j as usize));
-            }
-            if i < r {
-                stack.push((i as usize, right));
-            }
-        }
-    }
+    crate::correspondences::sort::hoare_sort(targets, |t| t.y, |a, b| a < b);
     for (k, t) in targets.iter_mut().enumerate() {
         t.pnr = k as i32;
     }

@@ -37,8 +37,9 @@ use crate::projection::flat_image_coord;
 use crate::target::Target;
 use crate::transforms::pixel_to_flat;
 
+pub use crate::detection::sort_targets_y;
 pub use candidates::{find_candidate, Candidate, CandidateGrid, SearchOutcome, SensorBounds};
-pub use sort::{sort_coords_x, sort_targets_y};
+pub use sort::sort_coords_x;
 
 /// liboptv's `MAXCAND`: candidates kept per epipolar search.
 pub const MAXCAND: usize = 200;

@@ -5,8 +5,6 @@
 //! decides ties downstream (candidate order, which clique wins). So the same comparisons and
 //! swaps are replayed here; `slice::sort_by` would give different tie orders.
 
-use crate::target::Target;
-
 use super::FlatCoord;
 
 /// Sorts `v` with liboptv's Hoare quicksort. `before(a, b)` is the strict "a goes before b"
@@ -49,16 +47,6 @@ pub(crate) fn hoare_sort<T>(
         if left < j {
             stack.push((left, j));
         }
-    }
-}
-
-/// liboptv's `quicksort_target_y` followed by renumbering (`pnr = index`), as PyPTV's
-/// `TargetArray.sort_y()` does after detection: targets sorted by pixel y, ties in
-/// liboptv's order.
-pub fn sort_targets_y(targets: &mut [Target]) {
-    hoare_sort(targets, |t| t.y, |a, b| a < b);
-    for (i, t) in targets.iter_mut().enumerate() {
-        t.pnr = i as i32;
     }
 }
 
