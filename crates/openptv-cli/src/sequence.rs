@@ -8,11 +8,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use openptv::correspondences::{CorrespondenceOptions, Limits};
-use openptv::formats::experiment::short_base;
-use openptv::formats::results::{result_name, write_rt_is};
-use openptv::formats::targets::{targets_path, write_targets};
-use openptv::pipeline::detect::{detect_frames, DetectOptions};
-use openptv::pipeline::sequence::{run_sequence, Scene, SequenceOptions};
+use openptv::pipeline::detect::DetectOptions;
+use openptv::pipeline::run::sequence_stage;
+use openptv::pipeline::sequence::SequenceOptions;
 
 /// Arguments of `openptv sequence`.
 #[derive(Debug, clap::Args)]
@@ -46,21 +44,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
     let first = args.first.unwrap_or(exp.sequence.first);
     let last = args.last.unwrap_or(exp.sequence.last);
-    // Detection y-sorts and renumbers the targets (PyPTV's sort_y).
-    let detected = detect_frames(&exp, first, last, &DetectOptions::default())?;
-    let t_detect = t0.elapsed().as_secs_f64();
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
-    let bases: Vec<String> = exp
-        .sequence
-        .img_base_names
-        .iter()
-        .map(|b| short_base(b))
-        .collect();
-    let scene = Scene {
-        cpar: &exp.control,
-        vpar: &exp.volume,
-        cals: &exp.cals,
-    };
+    // Detection y-sorts and renumbers the targets (PyPTV's sort_y), so no second sort here.
     let opts = SequenceOptions {
         sort_y: false,
         reset_tnr: args.reset_tnr,
@@ -73,22 +58,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..Default::default()
         },
     };
-    let frames: Vec<i32> = detected.iter().map(|f| f.frame).collect();
-    let summaries = run_sequence(
-        &frames,
-        &scene,
+    let (summaries, t_detect) = sequence_stage(
+        &exp,
+        first,
+        last,
+        &out_root,
+        &DetectOptions::default(),
         &opts,
-        |frame| {
-            let k = (frame - first) as usize;
-            Ok(detected[k].cams.clone())
-        },
-        |out| {
-            for (cam, t) in out.targets.iter().enumerate() {
-                write_targets(&targets_path(&out_root, &bases[cam], out.frame), t)?;
-            }
-            let rt = out_root.join(result_name("res/rt_is", out.frame));
-            write_rt_is(&rt, &out.rt_is)
-        },
+        &|_, _| {},
     )?;
     if !crate::ctx::global().quiet {
         for s in &summaries {
