@@ -94,10 +94,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             bw.steps.iter().map(|st| st.added).sum::<i32>()
         );
     }
-    let total: f64 = s.timings.iter().map(|t| t.seconds).sum();
+    // Wall time from each stage's start to its end; a stage marked "(concurrent)" ran
+    // at the same time as the one above it. The total is the pipeline's own wall time.
     for t in &s.timings {
-        println!("{:>20}: {:8.3} s", t.stage, t.seconds);
+        let note = if t.concurrent { "  (concurrent)" } else { "" };
+        println!("{:>24}: {:8.3} s{note}", t.stage, t.seconds);
     }
-    println!("{:>20}: {:8.3} s", "total", total);
+    println!("{:>24}: {:8.3} s", "total (wall)", s.seconds);
     Ok(())
 }

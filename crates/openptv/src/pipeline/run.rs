@@ -4,18 +4,26 @@
 //! `_targets`) -> tracking backward. The front ends (`openptv run`, the Python package) call
 //! [`run_pipeline`]; the stage subcommands call the stage functions it is made of.
 
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
+
+use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::formats::experiment::{short_base, Experiment};
 use crate::formats::results::{result_name, write_rt_is};
 use crate::formats::targets::{targets_path, write_targets};
 use crate::pipeline::detect::{detect_frames, DetectOptions};
-use crate::pipeline::sequence::{run_sequence, FrameSummary, Scene, SequenceOptions};
-use crate::pipeline::track::{run_track, TrackFiles, TrackRun};
-use crate::tracking::{TrackOptions, TrackSummary};
+use crate::pipeline::sequence::{process_frame, FrameOutput, FrameSummary, Scene, SequenceOptions};
+use crate::pipeline::track::{
+    reread_sequence_frame, reread_tracked_frame, run_track, write_frame_file, FrameFile,
+    TrackFiles, TrackRun,
+};
+use crate::tracking::{
+    track_backward, track_forward, FrameData, TrackOptions, TrackSummary, Tracker,
+};
 
 /// A progress event: `done` of `total` units of `stage` are finished.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,8 +54,11 @@ pub struct PipelineOptions {
 pub struct StageTiming {
     /// Stage name.
     pub stage: &'static str,
-    /// Wall time, seconds.
+    /// Wall time, seconds: from the stage's start to its end.
     pub seconds: f64,
+    /// The stage ran at the same time as the one before it (its time is not part of the
+    /// pipeline's wall time on top of that one's).
+    pub concurrent: bool,
 }
 
 /// What [`run_pipeline`] did.
@@ -57,6 +68,8 @@ pub struct PipelineSummary {
     pub frames: (i32, i32),
     /// Wall time per stage, in order.
     pub timings: Vec<StageTiming>,
+    /// Wall time of the whole run, seconds.
+    pub seconds: f64,
     /// Per frame: targets per camera, cliques, 3D points.
     pub sequence: Vec<FrameSummary>,
     /// Forward tracking statistics.
@@ -76,6 +89,85 @@ pub fn target_bases(exp: &Experiment) -> Vec<String> {
         .collect()
 }
 
+/// Writes one frame's sequence-step files: `_targets` per camera (next to the image names,
+/// under `out_root`) and `out_root/res/rt_is.N`.
+fn write_sequence_output(out_root: &Path, bases: &[String], out: &FrameOutput) -> Result<()> {
+    for (cam, t) in out.targets.iter().enumerate() {
+        write_targets(&targets_path(out_root, &bases[cam], out.frame), t)?;
+    }
+    write_rt_is(
+        &out_root.join(result_name("res/rt_is", out.frame)),
+        &out.rt_is,
+    )
+}
+
+/// The first error of `results` (in their order).
+fn first_error(results: Vec<Result<()>>) -> Result<()> {
+    results.into_iter().collect()
+}
+
+/// Writes the sequence-step files of all `outputs`, in parallel.
+fn write_sequence_outputs(
+    out_root: &Path,
+    bases: &[String],
+    outputs: &[FrameOutput],
+) -> Result<()> {
+    first_error(
+        outputs
+            .par_iter()
+            .map(|o| write_sequence_output(out_root, bases, o))
+            .collect(),
+    )
+}
+
+/// Writes the given tracker files, in parallel (formatting is most of the work).
+fn write_frame_files(files: &TrackFiles, jobs: &[(&FrameData, FrameFile)]) -> Result<()> {
+    first_error(
+        jobs.par_iter()
+            .map(|(f, kind)| write_frame_file(files, f, *kind))
+            .collect(),
+    )
+}
+
+/// Every file of every frame.
+fn all_files(frames: &[FrameData], num_cams: usize) -> Vec<(&FrameData, FrameFile)> {
+    frames
+        .iter()
+        .flat_map(|f| FrameFile::all(num_cams).map(move |k| (f, k)))
+        .collect()
+}
+
+/// Detection + correspondences + 3D of `first..=last`, in memory. Returns the per-frame
+/// results and the detection's wall time (s).
+fn detect_and_match(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    detect: &DetectOptions,
+    opts: &SequenceOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(Vec<FrameOutput>, f64)> {
+    let t0 = Instant::now();
+    let detected = detect_frames(exp, first, last, detect)?;
+    let t_detect = t0.elapsed().as_secs_f64();
+    let scene = Scene {
+        cpar: &exp.control,
+        vpar: &exp.volume,
+        cals: &exp.cals,
+    };
+    let total = detected.len();
+    let done = AtomicUsize::new(0);
+    let outputs = detected
+        .into_par_iter()
+        .map(|f| {
+            let out = process_frame(f.frame, f.cams, &scene, opts);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            out
+        })
+        .collect();
+    Ok((outputs, t_detect))
+}
+
 /// Detection + correspondences + 3D for `first..=last`, writing `_targets` (next to the image
 /// names, under `out_root`) and `out_root/res/rt_is.N`. `progress(done, total)` is called
 /// once per finished frame.
@@ -88,36 +180,9 @@ pub fn sequence_stage(
     opts: &SequenceOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(Vec<FrameSummary>, f64)> {
-    let t0 = Instant::now();
-    let detected = detect_frames(exp, first, last, detect)?;
-    let t_detect = t0.elapsed().as_secs_f64();
-    let bases = target_bases(exp);
-    let scene = Scene {
-        cpar: &exp.control,
-        vpar: &exp.volume,
-        cals: &exp.cals,
-    };
-    let frames: Vec<i32> = detected.iter().map(|f| f.frame).collect();
-    let total = frames.len();
-    let done = AtomicUsize::new(0);
-    let summaries = run_sequence(
-        &frames,
-        &scene,
-        opts,
-        |frame| Ok(detected[(frame - first) as usize].cams.clone()),
-        |out| {
-            for (cam, t) in out.targets.iter().enumerate() {
-                write_targets(&targets_path(out_root, &bases[cam], out.frame), t)?;
-            }
-            write_rt_is(
-                &out_root.join(result_name("res/rt_is", out.frame)),
-                &out.rt_is,
-            )?;
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            Ok(())
-        },
-    )?;
-    Ok((summaries, t_detect))
+    let (outputs, t_detect) = detect_and_match(exp, first, last, detect, opts, progress)?;
+    write_sequence_outputs(out_root, &target_bases(exp), &outputs)?;
+    Ok((outputs.iter().map(FrameSummary::of).collect(), t_detect))
 }
 
 /// Tracking files when everything lives under `root` (liboptv's layout: `root/res/`, targets
@@ -126,8 +191,59 @@ pub fn track_files(exp: &Experiment, root: &Path) -> TrackFiles {
     TrackFiles::in_place(root, &target_bases(exp))
 }
 
+/// Whether the tracker, run on the files the sequence step writes under `out_root`, reads
+/// back exactly those files and writes to the same ones: one `_targets` file per camera and
+/// frame, all names distinct (not so e.g. for negative frame numbers, whose `_targets`
+/// liboptv writes and reads under different names). Then the stages can hand their results
+/// over in memory.
+fn same_files(
+    files: &TrackFiles,
+    out_root: &Path,
+    bases: &[String],
+    (first, last): (i32, i32),
+    num_cams: usize,
+) -> bool {
+    if bases.len() < num_cams
+        || files.targets_in.len() < num_cams
+        || files.targets_out.len() < num_cams
+        || files.res_in != files.res_out
+    {
+        return false;
+    }
+    let mut seen = HashSet::new();
+    for frame in first..=last {
+        let rt = out_root.join(result_name("res/rt_is", frame));
+        if rt != files.out_path(FrameFile::RtIs, frame) {
+            return false;
+        }
+        for kind in FrameFile::all(num_cams) {
+            if !seen.insert(files.out_path(kind, frame)) {
+                return false;
+            }
+        }
+        for (cam, base) in bases.iter().enumerate().take(num_cams) {
+            let written = targets_path(out_root, base, frame);
+            if written != files.targets_in_path(cam, frame)
+                || written != files.out_path(FrameFile::Targets(cam), frame)
+            {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 /// Runs the whole pipeline for `first..=last` (default: `sequence.par`'s range), writing all
 /// results under `out_root` (liboptv: the experiment folder itself).
+///
+/// The stages hand their results to the next one in memory, exactly as the next one would
+/// read them back from the files (positions with the decimals the files hold): only the
+/// files liboptv leaves behind are written, each once, with the content liboptv's last
+/// write gives it. The sequence step's files are all rewritten by the forward pass, the
+/// forward pass's by the backward pass except those of the frames it does not write; when
+/// a stage fails, the files of the stages before it are written before the error is
+/// returned, as liboptv leaves them. `_targets` and `rt_is` of the forward pass are written
+/// while the backward pass runs (the backward pass rewrites them only where they changed).
 pub fn run_pipeline(
     exp: &Experiment,
     first: Option<i32>,
@@ -136,17 +252,25 @@ pub fn run_pipeline(
     opts: &PipelineOptions,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<PipelineSummary> {
+    let t_start = Instant::now();
     let first = first.unwrap_or(exp.sequence.first);
     let last = last.unwrap_or(exp.sequence.last);
     let n = (last - first + 1).max(0) as usize;
+    let nc = exp.control.num_cams;
     let mut timings = Vec::new();
+    let stage = |timings: &mut Vec<StageTiming>, stage, t0: Instant| {
+        timings.push(StageTiming {
+            stage,
+            seconds: t0.elapsed().as_secs_f64(),
+            concurrent: false,
+        })
+    };
 
     let t0 = Instant::now();
-    let (sequence, t_detect) = sequence_stage(
+    let (outputs, t_detect) = detect_and_match(
         exp,
         first,
         last,
-        out_root,
         &opts.detect,
         &opts.sequence,
         &|done, total| {
@@ -161,12 +285,16 @@ pub fn run_pipeline(
     timings.push(StageTiming {
         stage: "detect",
         seconds: t_detect,
+        concurrent: false,
     });
     timings.push(StageTiming {
         stage: "correspondences+3d",
         seconds: t_seq - t_detect,
+        concurrent: false,
     });
+    let sequence: Vec<FrameSummary> = outputs.iter().map(FrameSummary::of).collect();
 
+    let bases = target_bases(exp);
     let files = track_files(exp, out_root);
     let mut run = TrackRun {
         cpar: &exp.control,
@@ -178,38 +306,169 @@ pub fn run_pipeline(
         backward: false,
         options: opts.track,
     };
-    let t0 = Instant::now();
-    let forward = run_track(&run, &files)?;
-    timings.push(StageTiming {
-        stage: "track_forward",
-        seconds: t0.elapsed().as_secs_f64(),
-    });
-    progress(Progress {
-        stage: "track_forward",
-        done: n,
-        total: n,
-    });
-
-    let backward = if opts.skip_backward {
-        None
-    } else {
-        run.backward = true;
-        let t0 = Instant::now();
-        let s = run_track(&run, &files)?;
-        timings.push(StageTiming {
-            stage: "track_backward",
-            seconds: t0.elapsed().as_secs_f64(),
-        });
+    let done = |stage| {
         progress(Progress {
-            stage: "track_backward",
+            stage,
             done: n,
             total: n,
+        })
+    };
+    let reread: Option<Vec<FrameData>> = if same_files(&files, out_root, &bases, (first, last), nc)
+    {
+        outputs
+            .iter()
+            .map(|o| reread_sequence_frame(o.frame, &o.rt_is, &o.targets, nc))
+            .collect()
+    } else {
+        None
+    };
+    let Some(mut frames) = reread else {
+        // Through the files, as liboptv.
+        let t0 = Instant::now();
+        write_sequence_outputs(out_root, &bases, &outputs)?;
+        stage(&mut timings, "write sequence", t0);
+        let t0 = Instant::now();
+        let forward = run_track(&run, &files)?;
+        stage(&mut timings, "track_forward", t0);
+        done("track_forward");
+        let backward = if opts.skip_backward {
+            None
+        } else {
+            run.backward = true;
+            let t0 = Instant::now();
+            let s = run_track(&run, &files)?;
+            stage(&mut timings, "track_backward", t0);
+            done("track_backward");
+            Some(s)
+        };
+        return Ok(PipelineSummary {
+            frames: (first, last),
+            timings,
+            seconds: t_start.elapsed().as_secs_f64(),
+            sequence,
+            forward,
+            backward,
+            out_root: out_root.to_path_buf(),
         });
-        Some(s)
+    };
+
+    let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
+    let t0 = Instant::now();
+    let forward = match track_forward(&tracker, &mut frames) {
+        Ok(s) => s,
+        Err(e) => {
+            write_sequence_outputs(out_root, &bases, &outputs)?;
+            return Err(e);
+        }
+    };
+    stage(&mut timings, "track_forward", t0);
+    done("track_forward");
+
+    let bw_input: Option<Vec<FrameData>> = if opts.skip_backward {
+        None
+    } else {
+        frames.iter().map(|f| reread_tracked_frame(f, nc)).collect()
+    };
+    let backward = match bw_input {
+        None => {
+            let t0 = Instant::now();
+            write_frame_files(&files, &all_files(&frames, nc))?;
+            stage(&mut timings, "write results", t0);
+            if opts.skip_backward {
+                None
+            } else {
+                // A value the files would not hold: liboptv's error, from the files.
+                run.backward = true;
+                let t0 = Instant::now();
+                let s = run_track(&run, &files)?;
+                stage(&mut timings, "track_backward", t0);
+                done("track_backward");
+                Some(s)
+            }
+        }
+        Some(input) => {
+            let mut bw = input.clone();
+            // rt_is and _targets of the forward pass, written while the backward pass
+            // runs (it changes them only where it creates particles).
+            let early: Vec<(&FrameData, FrameFile)> = frames
+                .iter()
+                .flat_map(|f| {
+                    std::iter::once(FrameFile::RtIs)
+                        .chain((0..nc).map(FrameFile::Targets))
+                        .map(move |k| (f, k))
+                })
+                .collect();
+            let t0 = Instant::now();
+            let ((result, t_bw), (written_early, t_early)) = rayon::join(
+                || {
+                    let r = track_backward(&tracker, &mut bw);
+                    (r, t0.elapsed().as_secs_f64())
+                },
+                || {
+                    let r = write_frame_files(&files, &early);
+                    (r, t0.elapsed().as_secs_f64())
+                },
+            );
+            written_early?;
+            let (summary, rewritten) = match result {
+                Ok(r) => r,
+                Err(e) => {
+                    let rest: Vec<(&FrameData, FrameFile)> = frames
+                        .iter()
+                        .flat_map(|f| [(f, FrameFile::PtvIs), (f, FrameFile::Added)])
+                        .collect();
+                    write_frame_files(&files, &rest)?;
+                    return Err(e);
+                }
+            };
+            timings.push(StageTiming {
+                stage: "track_backward",
+                seconds: t_bw,
+                concurrent: false,
+            });
+            timings.push(StageTiming {
+                stage: "write (during backward)",
+                seconds: t_early,
+                concurrent: true,
+            });
+            done("track_backward");
+            // The files liboptv's backward pass writes, where they differ from what is
+            // there; the links of the frames it does not write from the forward pass.
+            let mut late: Vec<(&FrameData, FrameFile)> = Vec::new();
+            for ((fw, before), after) in frames.iter().zip(&input).zip(&bw) {
+                if !rewritten.contains(&after.frame) {
+                    late.push((fw, FrameFile::PtvIs));
+                    late.push((fw, FrameFile::Added));
+                    continue;
+                }
+                late.push((after, FrameFile::PtvIs));
+                late.push((after, FrameFile::Added));
+                if after.unreadable != before.unreadable
+                    || after.particles.len() != before.particles.len()
+                    || after
+                        .particles
+                        .iter()
+                        .zip(&before.particles)
+                        .any(|(a, b)| a.pos != b.pos || a.corres != b.corres)
+                {
+                    late.push((after, FrameFile::RtIs));
+                }
+                for cam in 0..nc {
+                    if after.targets.get(cam) != before.targets.get(cam) {
+                        late.push((after, FrameFile::Targets(cam)));
+                    }
+                }
+            }
+            let t0 = Instant::now();
+            write_frame_files(&files, &late)?;
+            stage(&mut timings, "write results", t0);
+            Some(summary)
+        }
     };
     Ok(PipelineSummary {
         frames: (first, last),
         timings,
+        seconds: t_start.elapsed().as_secs_f64(),
         sequence,
         forward,
         backward,

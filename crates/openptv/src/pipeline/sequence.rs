@@ -158,6 +158,19 @@ pub struct FrameSummary {
     pub truncated_searches: usize,
 }
 
+impl FrameSummary {
+    /// The summary of one frame's result.
+    pub fn of(out: &FrameOutput) -> Self {
+        FrameSummary {
+            frame: out.frame,
+            targets: out.targets.iter().map(|t| t.len()).collect(),
+            counts: out.counts.clone(),
+            points: out.rt_is.len(),
+            truncated_searches: out.truncated_searches,
+        }
+    }
+}
+
 /// Runs the stage over `frames` in parallel: `load(frame)` gives the targets per camera,
 /// `store(&output)` receives each frame's result (e.g. writes `_targets` and `rt_is`). The
 /// first error (in frame order) is returned.
@@ -177,13 +190,7 @@ where
         .map(|&frame| {
             let out = process_frame(frame, load(frame)?, scene, opts);
             store(&out)?;
-            Ok(FrameSummary {
-                frame,
-                targets: out.targets.iter().map(|t| t.len()).collect(),
-                counts: out.counts.clone(),
-                points: out.rt_is.len(),
-                truncated_searches: out.truncated_searches,
-            })
+            Ok(FrameSummary::of(&out))
         })
         .collect()
 }

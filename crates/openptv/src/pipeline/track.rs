@@ -17,6 +17,7 @@ use crate::formats::targets::{
 };
 use crate::formats::tokens::read_text;
 use crate::params::{ControlParams, TrackParams, VolumeParams};
+use crate::target::Target;
 use crate::tracking::{
     track_backward, track_forward, FrameData, Particle, TrackOptions, TrackSummary, Tracker,
 };
@@ -95,13 +96,10 @@ fn res_path(dir: &Path, kind: &str, frame: i32) -> PathBuf {
     dir.join(result_name(kind, frame))
 }
 
-/// Reads one frame. `links`: also `ptv_is` and `added` (backward).
-fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> Result<FrameData> {
-    let rt_path = res_path(&files.res_in, "rt_is", frame);
-    let recs: Vec<RtIsRecord> = read_rt_is(&rt_path)?;
-    let unreadable = recs.is_empty();
-    let mut particles: Vec<Particle> = recs
-        .iter()
+/// The particles of `rt_is` records as liboptv's `read_frame` takes them: camera columns
+/// beyond the fourth dropped, missing ones -1; links -1 / -2, priority 4.
+fn particles_of(recs: &[RtIsRecord]) -> Vec<Particle> {
+    recs.iter()
         .map(|r| {
             let mut corres = [-1; 4];
             for (c, v) in corres.iter_mut().zip(&r.p) {
@@ -115,7 +113,15 @@ fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> R
                 prio: 4,
             }
         })
-        .collect();
+        .collect()
+}
+
+/// Reads one frame. `links`: also `ptv_is` and `added` (backward).
+fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> Result<FrameData> {
+    let rt_path = res_path(&files.res_in, "rt_is", frame);
+    let recs: Vec<RtIsRecord> = read_rt_is(&rt_path)?;
+    let unreadable = recs.is_empty();
+    let mut particles = particles_of(&recs);
     if links {
         let lp = res_path(&files.res_in, "ptv_is", frame);
         let l = parse_links(&lp, &read_text(&lp)?, false)?;
@@ -160,50 +166,195 @@ fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> R
     })
 }
 
+/// One of the files the tracker writes per frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameFile {
+    /// `rt_is.N`: positions and target columns.
+    RtIs,
+    /// `ptv_is.N`: links.
+    PtvIs,
+    /// `added.N`: links and priorities.
+    Added,
+    /// The `_targets` file of camera `k` (0-based).
+    Targets(usize),
+}
+
+impl FrameFile {
+    /// All files of a frame with `num_cams` cameras, in liboptv's `write_frame` order.
+    pub fn all(num_cams: usize) -> impl Iterator<Item = FrameFile> {
+        [FrameFile::RtIs, FrameFile::PtvIs, FrameFile::Added]
+            .into_iter()
+            .chain((0..num_cams).map(FrameFile::Targets))
+    }
+}
+
+impl TrackFiles {
+    /// Where the tracker writes `kind` of `frame`.
+    pub fn out_path(&self, kind: FrameFile, frame: i32) -> PathBuf {
+        let d = &self.res_out;
+        match kind {
+            FrameFile::RtIs => res_path(d, "rt_is", frame),
+            FrameFile::PtvIs => res_path(d, "ptv_is", frame),
+            FrameFile::Added => res_path(d, "added", frame),
+            FrameFile::Targets(cam) => targets_out_path(&self.targets_out[cam], frame),
+        }
+    }
+
+    /// Where the tracker reads camera `cam`'s targets of `frame`.
+    pub fn targets_in_path(&self, cam: usize, frame: i32) -> PathBuf {
+        targets_in_path(&self.targets_in[cam], frame)
+    }
+}
+
+/// The content liboptv's `write_frame` gives file `kind` of frame `f`.
+pub fn format_frame_file(f: &FrameData, kind: FrameFile) -> String {
+    let links = || -> Vec<LinkRecord> {
+        f.particles
+            .iter()
+            .map(|p| LinkRecord {
+                prev: p.prev,
+                next: p.next,
+                pos: p.pos,
+                prio: p.prio,
+            })
+            .collect()
+    };
+    match kind {
+        FrameFile::RtIs => {
+            if f.unreadable {
+                format!("{}\n", f.header())
+            } else {
+                let rt: Vec<RtIsRecord> = f
+                    .particles
+                    .iter()
+                    .map(|p| RtIsRecord {
+                        pos: p.pos,
+                        p: p.corres.to_vec(),
+                    })
+                    .collect();
+                format_rt_is(&rt)
+            }
+        }
+        FrameFile::PtvIs => format_links(f.header(), &links(), false),
+        FrameFile::Added => format_links(f.header(), &links(), true),
+        FrameFile::Targets(cam) => format_targets(f.targets.get(cam).map_or(&[][..], |v| &v[..])),
+    }
+}
+
+/// Writes file `kind` of frame `f` (atomically) where the tracker writes it.
+pub fn write_frame_file(files: &TrackFiles, f: &FrameData, kind: FrameFile) -> Result<()> {
+    write_atomic(
+        &files.out_path(kind, f.frame),
+        format_frame_file(f, kind).as_bytes(),
+    )
+}
+
 /// Writes one frame as liboptv's `write_frame`: `rt_is`, `ptv_is`, `added`, `_targets`.
 fn write_frame(files: &TrackFiles, f: &FrameData, num_cams: usize) -> Result<()> {
-    let header = f.header();
-    let rt: Vec<RtIsRecord> = f
-        .particles
-        .iter()
-        .map(|p| RtIsRecord {
-            pos: p.pos,
-            p: p.corres.to_vec(),
-        })
-        .collect();
-    let rt_text = if f.unreadable {
-        format!("{header}\n")
-    } else {
-        format_rt_is(&rt)
-    };
-    let links: Vec<LinkRecord> = f
-        .particles
-        .iter()
-        .map(|p| LinkRecord {
-            prev: p.prev,
-            next: p.next,
-            pos: p.pos,
-            prio: p.prio,
-        })
-        .collect();
-    let d = &files.res_out;
-    write_atomic(&res_path(d, "rt_is", f.frame), rt_text.as_bytes())?;
-    write_atomic(
-        &res_path(d, "ptv_is", f.frame),
-        format_links(header, &links, false).as_bytes(),
-    )?;
-    write_atomic(
-        &res_path(d, "added", f.frame),
-        format_links(header, &links, true).as_bytes(),
-    )?;
-    for (cam, base) in files.targets_out.iter().take(num_cams).enumerate() {
-        let t = f.targets.get(cam).map_or(&[][..], |v| &v[..]);
-        write_atomic(
-            &targets_out_path(base, f.frame),
-            format_targets(t).as_bytes(),
-        )?;
+    for kind in FrameFile::all(num_cams) {
+        write_frame_file(files, f, kind)?;
     }
     Ok(())
+}
+
+/// `x` as it comes back from a result file that holds it with `decimals` decimals (Rust's
+/// and C's `%.Nf`: the exact binary value correctly rounded): the `f64` nearest to that
+/// decimal, as the file readers parse it. Equal to `format!("{x:.decimals$}").parse()`;
+/// computed without text where the rounding is unambiguous. Non-finite values, which the
+/// readers reject, give `None`.
+pub fn as_written(x: f64, decimals: usize) -> Option<f64> {
+    if !x.is_finite() {
+        return None;
+    }
+    const SCALES: [f64; 7] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6];
+    if let Some(&scale) = SCALES.get(decimals) {
+        let s = x * scale;
+        // |s - x * scale| <= |s| 2^-53 < 1.2e-7 below 1e9: a fraction farther than 1e-6
+        // from one half rounds the same as the exact product, and k / scale (k, scale exact
+        // integers < 2^53) is the correctly rounded quotient, as the parser's result.
+        if s.abs() < 1e9 {
+            let frac = (s - s.trunc()).abs();
+            if (frac - 0.5).abs() > 1e-6 {
+                let k = s.round();
+                // "-0.000" parses as -0.0, as k = -0.0 divides to.
+                return Some(k / scale);
+            }
+        }
+    }
+    format!("{x:.decimals$}").parse().ok()
+}
+
+/// Decimals of positions in `rt_is` (`%9.3f`).
+const POS_DECIMALS: usize = 3;
+/// Decimals of target coordinates in `_targets` (`%9.4f`).
+const PIXEL_DECIMALS: usize = 4;
+
+/// Targets as the tracker reads them back from the `_targets` files they are written to.
+fn targets_as_written(targets: &[Vec<Target>]) -> Option<Vec<Vec<Target>>> {
+    targets
+        .iter()
+        .map(|cam| {
+            cam.iter()
+                .map(|t| {
+                    Some(Target {
+                        x: as_written(t.x, PIXEL_DECIMALS)?,
+                        y: as_written(t.y, PIXEL_DECIMALS)?,
+                        ..*t
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The frame the forward tracker reads after the sequence step wrote frame `frame`'s
+/// `rt_is` records and `targets` (liboptv's layout, every file written before it is read):
+/// the same as reading the files back, without them. `None` when the files would not read
+/// back (a non-finite value): the file path then gives liboptv's error.
+pub fn reread_sequence_frame(
+    frame: i32,
+    recs: &[RtIsRecord],
+    targets: &[Vec<Target>],
+    num_cams: usize,
+) -> Option<FrameData> {
+    if targets.len() < num_cams {
+        // A camera without targets file: the tracker would read whatever the folder holds.
+        return None;
+    }
+    let mut particles = particles_of(recs);
+    for p in particles.iter_mut() {
+        for v in p.pos.iter_mut() {
+            *v = as_written(*v, POS_DECIMALS)?;
+        }
+    }
+    let targets = targets_as_written(&targets[..num_cams])?;
+    Some(FrameData {
+        frame,
+        unreadable: particles.is_empty(),
+        particles,
+        targets,
+    })
+}
+
+/// The frame the backward pass reads after the forward pass wrote `f` (all of its files):
+/// positions with the 3 decimals of `rt_is`, links and priorities as written, targets with
+/// the 4 decimals of `_targets`; a frame without particles reads as unreadable. `None`
+/// when the files would not read back (a non-finite value).
+pub fn reread_tracked_frame(f: &FrameData, num_cams: usize) -> Option<FrameData> {
+    let mut particles = f.particles.clone();
+    for p in particles.iter_mut() {
+        for v in p.pos.iter_mut() {
+            *v = as_written(*v, POS_DECIMALS)?;
+        }
+    }
+    let mut targets = targets_as_written(&f.targets[..num_cams.min(f.targets.len())])?;
+    targets.resize(num_cams, Vec::new());
+    Some(FrameData {
+        frame: f.frame,
+        unreadable: particles.is_empty(),
+        particles,
+        targets,
+    })
 }
 
 /// Runs the tracking step: reads frames `first..=last`, tracks forward (or backward over
