@@ -397,3 +397,159 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         Ok(summary)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formats::results::{parse_rt_is, write_rt_is};
+    use crate::formats::targets::{parse_targets, write_targets};
+    use proptest::prelude::*;
+
+    /// The definition [`as_written`] short-cuts: Rust's `%.Nf` and the readers' parse.
+    fn via_text(x: f64, d: usize) -> Option<f64> {
+        let v: f64 = format!("{x:.d$}").parse().ok()?;
+        v.is_finite().then_some(v)
+    }
+
+    fn same(a: Option<f64>, b: Option<f64>) -> bool {
+        a.map(f64::to_bits) == b.map(f64::to_bits)
+    }
+
+    #[test]
+    fn as_written_at_exact_ties_zeros_and_limits() {
+        // m / 16 * 1000 and m / 32 * 10000 end in .5 for odd m: exact decimal ties.
+        for m in -4000..4000 {
+            let x = m as f64 / 16.0;
+            assert!(same(as_written(x, 3), via_text(x, 3)), "{x}");
+            let x = m as f64 / 32.0;
+            assert!(same(as_written(x, 4), via_text(x, 4)), "{x}");
+        }
+        for x in [
+            0.0, -0.0, -1e-9, 1e-9, -0.0004, 0.0005, -0.0005, 1e12, -3e15, 1e300,
+        ] {
+            for d in [0, 3, 4, 9] {
+                assert!(same(as_written(x, d), via_text(x, d)), "{x} {d}");
+            }
+        }
+        assert_eq!(
+            as_written(-0.0001, 3).map(f64::to_bits),
+            Some((-0.0f64).to_bits())
+        );
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(as_written(x, 3), None);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        #[test]
+        fn as_written_equals_format_and_parse(x in -2000.0f64..2000.0, y in -1e7f64..1e7) {
+            for d in [3, 4] {
+                prop_assert!(same(as_written(x, d), via_text(x, d)), "{} {}", x, d);
+                prop_assert!(same(as_written(y, d), via_text(y, d)), "{} {}", y, d);
+            }
+            // Values next to the decimal ties.
+            let t = (x * 1000.0).trunc() / 1000.0 + 0.0005;
+            for v in [t, f64::from_bits(t.to_bits() + 1), f64::from_bits(t.to_bits() - 1)] {
+                prop_assert!(same(as_written(v, 3), via_text(v, 3)), "{}", v);
+            }
+        }
+    }
+
+    fn target(pnr: i32, x: f64, y: f64, tnr: i32) -> Target {
+        Target {
+            pnr,
+            x,
+            y,
+            n: 7,
+            nx: 3,
+            ny: 2,
+            sumg: 123,
+            tnr,
+        }
+    }
+
+    /// Frames the tracker reads from files, written by this module's writers: ground truth
+    /// for the in-memory hand-over.
+    fn write_and_read(
+        dir: &Path,
+        frame: &FrameData,
+        nc: usize,
+        links: bool,
+    ) -> (TrackFiles, FrameData) {
+        let files = TrackFiles::in_place(dir, &["img/cam1.".into(), "img/cam2.".into()]);
+        std::fs::create_dir_all(dir.join("img")).unwrap();
+        std::fs::create_dir_all(dir.join("res")).unwrap();
+        write_frame(&files, frame, nc).unwrap();
+        let back = read_frame(&files, frame.frame, nc, links).unwrap();
+        (files, back)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn reread_equals_reading_the_files(
+            pos in proptest::collection::vec((-100.0f64..100.0, -100.0f64..100.0, -50.0f64..50.0, -1i32..5, -2i32..5), 0..6),
+            px in proptest::collection::vec((0.0f64..1280.0, 0.0f64..1024.0, -1i32..4), 0..6),
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let nc = 2;
+            let particles: Vec<Particle> = pos
+                .iter()
+                .map(|&(x, y, z, c, l)| Particle {
+                    pos: [x, y, z],
+                    corres: [c, -1, c, 0],
+                    prev: l.max(-1),
+                    next: l,
+                    prio: (l & 3) + 1,
+                })
+                .collect();
+            let targets: Vec<Target> = px
+                .iter()
+                .enumerate()
+                .map(|(k, &(x, y, t))| target(k as i32, x, y, t))
+                .collect();
+            let frame = FrameData {
+                frame: 10001,
+                particles: particles.clone(),
+                unreadable: particles.is_empty(),
+                targets: vec![targets.clone(), targets[..targets.len() / 2].to_vec()],
+            };
+            // The forward pass's files, read by the backward pass.
+            let (_, back) = write_and_read(dir.path(), &frame, nc, true);
+            prop_assert_eq!(&reread_tracked_frame(&frame, nc).unwrap(), &back);
+            // The sequence step's files (rt_is and _targets), read by the forward pass.
+            let recs: Vec<RtIsRecord> = particles
+                .iter()
+                .map(|p| RtIsRecord { pos: p.pos, p: p.corres[..3].to_vec() })
+                .collect();
+            let files = TrackFiles::in_place(dir.path(), &["img/cam1.".into(), "img/cam2.".into()]);
+            write_rt_is(&files.out_path(FrameFile::RtIs, 10002), &recs).unwrap();
+            for (cam, t) in frame.targets.iter().enumerate() {
+                write_targets(&files.out_path(FrameFile::Targets(cam), 10002), t).unwrap();
+            }
+            let back = read_frame(&files, 10002, nc, false).unwrap();
+            prop_assert_eq!(
+                &reread_sequence_frame(10002, &recs, &frame.targets, nc).unwrap(),
+                &back
+            );
+        }
+    }
+
+    #[test]
+    fn values_the_files_cannot_hold_are_not_handed_over() {
+        let recs = vec![RtIsRecord {
+            pos: [f64::NAN, 0.0, 0.0],
+            p: vec![0, -1, -1, -1],
+        }];
+        let t = vec![vec![target(0, 1.0, 2.0, 0)], vec![]];
+        assert!(reread_sequence_frame(1, &recs, &t, 2).is_none());
+        // ... and indeed do not read back.
+        assert!(parse_rt_is(Path::new("x"), &format_rt_is(&recs)).is_err());
+        let bad = vec![vec![target(0, f64::INFINITY, 2.0, 0)], vec![]];
+        assert!(reread_sequence_frame(1, &[], &bad, 2).is_none());
+        assert!(parse_targets(Path::new("x"), &format_targets(&bad[0])).is_err());
+        // A camera without targets.
+        assert!(reread_sequence_frame(1, &[], &t[..1], 2).is_none());
+    }
+}
