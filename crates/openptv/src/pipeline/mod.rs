@@ -6,3 +6,4 @@ pub mod detect;
 pub mod run;
 pub mod sequence;
 pub mod track;
+pub mod write;

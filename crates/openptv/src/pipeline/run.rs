@@ -13,14 +13,15 @@ use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::formats::experiment::{short_base, Experiment};
-use crate::formats::results::{result_name, write_rt_is};
-use crate::formats::targets::{targets_path, write_targets};
+use crate::formats::results::{format_rt_is, result_name};
+use crate::formats::targets::{format_targets, targets_path};
 use crate::pipeline::detect::{detect_frames, DetectOptions};
 use crate::pipeline::sequence::{process_frame, FrameOutput, FrameSummary, Scene, SequenceOptions};
 use crate::pipeline::track::{
-    reread_sequence_frame, reread_tracked_frame, run_track, write_frame_file, FrameFile,
+    format_frame_file, reread_sequence_frame, reread_tracked_frame, run_track, FrameFile,
     TrackFiles, TrackRun,
 };
+use crate::pipeline::write::write_files;
 use crate::tracking::{
     track_backward, track_forward, FrameData, TrackOptions, TrackSummary, Tracker,
 };
@@ -89,43 +90,44 @@ pub fn target_bases(exp: &Experiment) -> Vec<String> {
         .collect()
 }
 
-/// Writes one frame's sequence-step files: `_targets` per camera (next to the image names,
-/// under `out_root`) and `out_root/res/rt_is.N`.
-fn write_sequence_output(out_root: &Path, bases: &[String], out: &FrameOutput) -> Result<()> {
-    for (cam, t) in out.targets.iter().enumerate() {
-        write_targets(&targets_path(out_root, &bases[cam], out.frame), t)?;
-    }
-    write_rt_is(
-        &out_root.join(result_name("res/rt_is", out.frame)),
-        &out.rt_is,
-    )
-}
+/// One file of the sequence step: a camera's `_targets` (`Some(cam)`) or `rt_is` (`None`).
+type SequenceFile<'a> = (&'a FrameOutput, Option<usize>);
 
-/// The first error of `results` (in their order).
-fn first_error(results: Vec<Result<()>>) -> Result<()> {
-    results.into_iter().collect()
-}
-
-/// Writes the sequence-step files of all `outputs`, in parallel.
+/// Writes the sequence-step files of all `outputs`: `_targets` per camera (next to the image
+/// names, under `out_root`) and `out_root/res/rt_is.N`.
 fn write_sequence_outputs(
     out_root: &Path,
     bases: &[String],
     outputs: &[FrameOutput],
 ) -> Result<()> {
-    first_error(
-        outputs
-            .par_iter()
-            .map(|o| write_sequence_output(out_root, bases, o))
-            .collect(),
+    let jobs: Vec<SequenceFile> = outputs
+        .iter()
+        .flat_map(|o| {
+            (0..o.targets.len())
+                .map(Some)
+                .chain(std::iter::once(None))
+                .map(move |c| (o, c))
+        })
+        .collect();
+    write_files(
+        &jobs,
+        |&(o, cam)| match cam {
+            Some(cam) => targets_path(out_root, &bases[cam], o.frame),
+            None => out_root.join(result_name("res/rt_is", o.frame)),
+        },
+        |&(o, cam)| match cam {
+            Some(cam) => format_targets(&o.targets[cam]),
+            None => format_rt_is(&o.rt_is),
+        },
     )
 }
 
-/// Writes the given tracker files, in parallel (formatting is most of the work).
+/// Writes the given tracker files.
 fn write_frame_files(files: &TrackFiles, jobs: &[(&FrameData, FrameFile)]) -> Result<()> {
-    first_error(
-        jobs.par_iter()
-            .map(|(f, kind)| write_frame_file(files, f, *kind))
-            .collect(),
+    write_files(
+        jobs,
+        |&(f, kind)| files.out_path(kind, f.frame),
+        |&(f, kind)| format_frame_file(f, kind),
     )
 }
 

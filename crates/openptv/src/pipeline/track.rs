@@ -17,6 +17,7 @@ use crate::formats::targets::{
 };
 use crate::formats::tokens::read_text;
 use crate::params::{ControlParams, TrackParams, VolumeParams};
+use crate::pipeline::write::write_files;
 use crate::target::Target;
 use crate::tracking::{
     track_backward, track_forward, FrameData, Particle, TrackOptions, TrackSummary, Tracker,
@@ -250,6 +251,7 @@ pub fn write_frame_file(files: &TrackFiles, f: &FrameData, kind: FrameFile) -> R
 }
 
 /// Writes one frame as liboptv's `write_frame`: `rt_is`, `ptv_is`, `added`, `_targets`.
+#[cfg(test)]
 fn write_frame(files: &TrackFiles, f: &FrameData, num_cams: usize) -> Result<()> {
     for kind in FrameFile::all(num_cams) {
         write_frame_file(files, f, kind)?;
@@ -381,21 +383,23 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         .map(|f| read_frame(files, f, nc, run.backward))
         .collect::<Result<Vec<_>>>()?;
     let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
-    if run.backward {
-        let (summary, written) = track_backward(&tracker, &mut frames)?;
-        for f in &frames {
-            if written.contains(&f.frame) {
-                write_frame(files, f, nc)?;
-            }
-        }
-        Ok(summary)
+    let (summary, written) = if run.backward {
+        track_backward(&tracker, &mut frames)?
     } else {
-        let summary = track_forward(&tracker, &mut frames)?;
-        for f in &frames {
-            write_frame(files, f, nc)?;
-        }
-        Ok(summary)
-    }
+        let s = track_forward(&tracker, &mut frames)?;
+        (s, run.first..=run.last)
+    };
+    let jobs: Vec<(&FrameData, FrameFile)> = frames
+        .iter()
+        .filter(|f| written.contains(&f.frame))
+        .flat_map(|f| FrameFile::all(nc).map(move |k| (f, k)))
+        .collect();
+    write_files(
+        &jobs,
+        |&(f, kind)| files.out_path(kind, f.frame),
+        |&(f, kind)| format_frame_file(f, kind),
+    )?;
+    Ok(summary)
 }
 
 #[cfg(test)]
