@@ -1,6 +1,7 @@
 //! `openptv run EXP_DIR [--first N] [--last N] [--out DIR]`: the whole pipeline (detection,
 //! correspondences, 3D positions, tracking forward and backward), writing the files liboptv's
-//! pipeline writes, then a per-stage timing and count summary.
+//! pipeline writes, then a per-stage timing and count summary (wall time per stage, stages
+//! that overlap the one before marked, and the pipeline's total wall time).
 
 use std::path::PathBuf;
 

@@ -1,8 +1,9 @@
 //! The whole pipeline on an experiment folder, as PyPTV's batch run on liboptv does it:
-//! detection (with highpass) -> correspondences + 3D positions (writes `_targets` and
-//! `res/rt_is.N`) -> tracking forward (writes `rt_is`, `ptv_is`, `added`, rewritten
-//! `_targets`) -> tracking backward. The front ends (`openptv run`, the Python package) call
-//! [`run_pipeline`]; the stage subcommands call the stage functions it is made of.
+//! detection (with highpass) -> correspondences + 3D positions (`_targets`, `res/rt_is.N`)
+//! -> tracking forward (`rt_is`, `ptv_is`, `added`, rewritten `_targets`) -> tracking
+//! backward. The front ends (`openptv run`, the Python package) call [`run_pipeline`], which
+//! hands the results over in memory and writes each file once (see there); the stage
+//! subcommands call the stage functions it is made of, through the files.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
