@@ -1,7 +1,7 @@
 //! The whole pipeline on an experiment folder, as PyPTV's batch run on liboptv does it:
 //! detection (with highpass) -> correspondences + 3D positions (`_targets`, `res/rt_is.N`)
 //! -> tracking forward (`rt_is`, `ptv_is`, `added`, rewritten `_targets`) -> tracking
-//! backward. The front ends (`openptv run`, the Python package) call [`run_pipeline`], which
+//! backward. `openptv run` calls [`run_pipeline`], which
 //! hands the results over in memory and writes each file once (see there); the stage
 //! subcommands call the stage functions it is made of, through the files.
 
@@ -477,4 +477,39 @@ pub fn run_pipeline(
         backward,
         out_root: out_root.to_path_buf(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bases(names: &[&str]) -> Vec<String> {
+        names.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn in_memory_hand_over_only_where_the_files_round_trip() {
+        let root = Path::new("/exp");
+        let b = bases(&["img/cam1.", "img/cam2."]);
+        let files = TrackFiles::in_place(root, &b);
+        assert!(same_files(&files, root, &b, (10000, 10004), 2));
+        assert!(same_files(&files, root, &b, (0, 3), 2));
+        // liboptv writes frame -1's targets as `cam1.-001_targets` but reads `cam1._targets`.
+        assert!(!same_files(&files, root, &b, (-1, 2), 2));
+        // Two cameras sharing one targets file.
+        let dup = bases(&["img/cam1.", "img/cam1."]);
+        assert!(!same_files(
+            &TrackFiles::in_place(root, &dup),
+            root,
+            &dup,
+            (1, 4),
+            2
+        ));
+        // Fewer bases than cameras.
+        assert!(!same_files(&files, root, &b, (1, 4), 3));
+        // Tracker files elsewhere than where the sequence step writes.
+        let mut other = files.clone();
+        other.res_out = PathBuf::from("/elsewhere/res");
+        assert!(!same_files(&other, root, &b, (1, 4), 2));
+    }
 }
