@@ -137,10 +137,13 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
         return None;
     }
     let total = row_bytes.checked_mul(h)?;
-    // SLACK spare bytes after the image let the LZW decoder copy in 16-byte blocks.
+    // Every byte is written below (the strips cover the image), so a recycled buffer of
+    // the right size is used as it is.
     let mut out = buf;
-    out.clear();
-    out.resize(total + SLACK, 0);
+    if out.len() != total {
+        out.clear();
+        out.resize(total, 0);
+    }
     let mut lzw = Lzw::new();
     for s in 0..nstrips {
         let (off, cnt) = (offsets[s] as usize, counts[s] as usize);
@@ -154,10 +157,9 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
             if src.len() >= 2 && src[0] == 0 && src[1] & 1 == 1 {
                 return None;
             }
-            lzw.decode_strip(src, &mut out[start..], end - start)?;
+            lzw.decode_strip(src, &mut out[start..end])?;
         }
     }
-    out.truncate(total);
     if bpp == 1 {
         if predictor == 2 {
             for row in out.chunks_exact_mut(row_bytes) {
@@ -188,118 +190,265 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
     GreyImage::new(w, h, v).ok().map(FastTiff::U16)
 }
 
-const CLEAR: u32 = 256;
+const CLEAR: usize = 256;
+const EOI: usize = 257;
 const MAX_CODES: usize = 4096;
-/// Spare bytes after the decoded data (block copies may write past a string's end).
-const SLACK: usize = 16;
+/// Spare bytes after a strip's decoded data: a string (at most `MAX_CODES` bytes) may run
+/// past the strip's end before the excess is dropped, and block copies write up to 16
+/// bytes past a string's end.
+const SLACK: usize = MAX_CODES + 16;
 
-/// Copies `len` bytes from `dst[src..]` to `dst[pos..]` where `src + len <= pos`, in
+/// Copies `len` bytes from `buf[src..]` to `buf[pos..]` where `src + len <= pos`, in
 /// 16-byte blocks: bytes past `src + len` that a block reads are never the ones the string
 /// needs, and bytes a block writes past `pos + len` are overwritten later (or are slack).
 #[inline(always)]
-fn copy_string(dst: &mut [u8], src: usize, pos: usize, len: usize) {
+fn copy_string(buf: &mut [u8], src: usize, pos: usize, len: usize) {
     let mut k = 0;
-    while k < len {
-        let block: [u8; 16] = dst[src + k..src + k + 16].try_into().unwrap();
-        dst[pos + k..pos + k + 16].copy_from_slice(&block);
+    loop {
+        let block: [u8; 16] = buf[src + k..src + k + 16].try_into().unwrap();
+        buf[pos + k..pos + k + 16].copy_from_slice(&block);
         k += 16;
+        if k >= len {
+            break;
+        }
+    }
+}
+
+/// MSB-first reader of 9-12 bit codes from a 64-bit buffer.
+struct Bits<'a> {
+    src: &'a [u8],
+    /// Next byte of `src` to load.
+    at: usize,
+    /// Valid bits at the top of `buf` (bits below may hold copies of the next input bits).
+    n: u32,
+    buf: u64,
+}
+
+impl Bits<'_> {
+    /// The next `width`-bit code; `None` when the input ends first.
+    #[inline(always)]
+    fn code(&mut self, width: u32) -> Option<usize> {
+        if self.n < width {
+            if let Some(w) = self.src.get(self.at..self.at + 8) {
+                // Eight bytes at once: the bytes that fit completely are consumed; the
+                // partial one is or-ed in again (same bits, same place) by the next refill.
+                let word = u64::from_be_bytes(w.try_into().unwrap());
+                self.buf |= word >> self.n;
+                let take = (63 - self.n) / 8;
+                self.at += take as usize;
+                self.n += 8 * take;
+            } else {
+                while self.n < width {
+                    // Out of data without an EOI code: the strip is short.
+                    let b = *self.src.get(self.at)?;
+                    self.buf |= (b as u64) << (56 - self.n);
+                    self.at += 1;
+                    self.n += 8;
+                }
+            }
+        }
+        let code = (self.buf >> (64 - width)) as usize;
+        self.buf <<= width;
+        self.n -= width;
+        Some(code)
+    }
+}
+
+/// Bytes of a string kept in its table head.
+const HEAD_BYTES: usize = 7;
+const HEAD_MASK: u64 = (1 << (8 * HEAD_BYTES)) - 1;
+
+/// A table head: the first [`HEAD_BYTES`] bytes of a string, little-endian (zero beyond
+/// the string), and `min(len, 255)` in the top byte.
+#[inline(always)]
+fn head(bytes: u64, len: usize) -> u64 {
+    bytes | (len.min(255) as u64) << 56
+}
+
+/// The head bytes of a string of `len` bytes whose head bytes are `bytes`, extended by
+/// the byte `b`.
+#[inline(always)]
+fn extend(bytes: u64, len: usize, b: u64) -> u64 {
+    if len < HEAD_BYTES {
+        bytes | b << (8 * len)
+    } else {
+        bytes
     }
 }
 
 /// TIFF LZW (MSB-first, 9-12 bit codes, "early change" width switch at 511/1023/2047).
+///
+/// A strip is decoded into `buf`; every dictionary string is an (offset, length)
+/// reference into `buf` (a new entry is always the previous string plus one byte, i.e. a
+/// contiguous run of the output) with a copy of its first bytes and length in one word,
+/// so a code of at most [`HEAD_BYTES`] bytes (the most common) costs one 8-byte table
+/// read, one 8-byte store and two table writes, and never reads the output back (no
+/// waiting for recent stores to it); the table heads (32 KiB) stay in the L1 cache.
 struct Lzw {
-    /// For codes >= 258: start of the string in the strip's output, and its length.
-    table: Vec<(u32, u32)>,
+    /// Codes < 256: the literal bytes; 256, 257: unused; from 258: strings in `buf`.
+    heads: Vec<u64>,
+    /// Start of each code's string in `buf`, and its length (codes from 258).
+    ranges: Vec<(u32, u32)>,
+    /// The strip being decoded, then [`SLACK`].
+    buf: Vec<u8>,
 }
 
 impl Lzw {
     fn new() -> Self {
+        let mut heads = vec![0; MAX_CODES + 1];
+        for (c, h) in heads.iter_mut().enumerate().take(256) {
+            *h = head(c as u64, 1);
+        }
         Lzw {
-            table: vec![(0, 0); MAX_CODES],
+            heads,
+            ranges: vec![(0, 0); MAX_CODES + 1],
+            buf: Vec::new(),
         }
     }
 
-    /// Decodes one strip into exactly `out_len` bytes at the start of `dst`, which must
-    /// extend at least [`SLACK`] bytes further; `None` for damaged data.
-    fn decode_strip(&mut self, src: &[u8], dst: &mut [u8], out_len: usize) -> Option<()> {
-        if dst.len() < out_len + SLACK {
-            return None;
+    /// Decodes one strip into all of `dst` (data beyond it is ignored); `None` for damaged
+    /// data (a code not yet defined, a string code right after a clear code, an EOI code
+    /// or the end of the input before `dst` is full).
+    fn decode_strip(&mut self, src: &[u8], dst: &mut [u8]) -> Option<()> {
+        let end = dst.len();
+        if self.buf.len() < end + SLACK {
+            self.buf.resize(end + SLACK, 0);
         }
-        let table = &mut self.table[..MAX_CODES];
-        let mut bitbuf: u64 = 0;
-        let mut nbits: u32 = 0;
-        let mut inpos = 0usize;
-        let mut width: u32 = 9;
-        let mut next: usize = 258;
-        let mut pos = 0usize;
-        // The previous code's string in the output (plen == 0: none, after a clear).
-        let (mut pstart, mut plen) = (0usize, 0usize);
-        while pos < out_len {
-            if nbits < width {
-                if inpos + 8 <= src.len() {
-                    while nbits <= 56 {
-                        bitbuf |= (src[inpos] as u64) << (56 - nbits);
-                        inpos += 1;
-                        nbits += 8;
+        let (buf, heads, ranges) = (
+            &mut self.buf[..],
+            &mut self.heads[..MAX_CODES + 1],
+            &mut self.ranges[..MAX_CODES + 1],
+        );
+        let mut bits = Bits {
+            src,
+            at: 0,
+            n: 0,
+            buf: 0,
+        };
+        let mut pos = 0;
+        'fresh: while pos < end {
+            // After a clear code (or at the start): 9-bit codes, no previous string.
+            let mut width: u32 = 9;
+            let mut next: usize = 258;
+            let first = loop {
+                match bits.code(9)? {
+                    CLEAR => continue,
+                    c if c < 256 => break c,
+                    _ => return None,
+                }
+            };
+            buf[pos] = first as u8;
+            // The previous code's string: buf[pstart..pos], its head bytes `pbytes`.
+            let (mut pstart, mut pbytes) = (pos, first as u64);
+            pos += 1;
+            while pos < end {
+                let code = bits.code(width)?;
+                let plen = pos - pstart;
+                let (bytes, len);
+                if code >= next || code == CLEAR || code == EOI {
+                    if code == CLEAR {
+                        continue 'fresh;
                     }
+                    if code != next {
+                        // EOI before the strip is full, or a code not yet defined.
+                        return None;
+                    }
+                    // The KwKwK case: previous string + its first byte, an overlapping
+                    // copy from `pos - plen`.
+                    len = plen + 1;
+                    for k in 0..len {
+                        buf[pos + k] = buf[pstart + k];
+                    }
+                    bytes = extend(pbytes, plen, pbytes & 0xff);
                 } else {
-                    while nbits < width {
-                        if inpos >= src.len() {
-                            // Out of data without an EOI code: the strip is short.
-                            return None;
-                        }
-                        bitbuf |= (src[inpos] as u64) << (56 - nbits);
-                        inpos += 1;
-                        nbits += 8;
+                    let h = heads[code];
+                    buf[pos..pos + 8].copy_from_slice(&h.to_le_bytes());
+                    bytes = h & HEAD_MASK;
+                    let l = (h >> 56) as usize;
+                    len = if l <= HEAD_BYTES {
+                        l
+                    } else {
+                        let (s, l) = ranges[code];
+                        let (s, l) = (s as usize, l as usize);
+                        copy_string(buf, s + HEAD_BYTES, pos + HEAD_BYTES, l - HEAD_BYTES);
+                        l
+                    };
+                }
+                if next < MAX_CODES {
+                    // New entry: previous string + first byte of this one, contiguous in
+                    // the output.
+                    heads[next] = head(extend(pbytes, plen, bytes & 0xff), plen + 1);
+                    ranges[next] = (pstart as u32, plen as u32 + 1);
+                    next += 1;
+                    if next + 1 == (1 << width) && width < 12 {
+                        width += 1;
                     }
                 }
+                pbytes = bytes;
+                pstart = pos;
+                pos += len;
+            }
+        }
+        // More data than the strip holds is dropped (keep what fits).
+        dst.copy_from_slice(&buf[..end]);
+        Some(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The previous decoder of this module (codes written straight into the image, a
+    /// branch per kind of code), kept as the reference for the fast one's error handling.
+    fn reference_decode_strip(src: &[u8], dst: &mut [u8]) -> Option<()> {
+        let out_len = dst.len();
+        let mut table = vec![(0usize, 0usize); MAX_CODES];
+        let mut out = vec![0u8; out_len];
+        let (mut bitbuf, mut nbits, mut inpos) = (0u64, 0u32, 0usize);
+        let (mut width, mut next, mut pos) = (9u32, 258usize, 0usize);
+        let (mut pstart, mut plen) = (0usize, 0usize);
+        while pos < out_len {
+            while nbits < width {
+                bitbuf |= (*src.get(inpos)? as u64) << (56 - nbits);
+                inpos += 1;
+                nbits += 8;
             }
             let code = (bitbuf >> (64 - width)) as usize;
             bitbuf <<= width;
             nbits -= width;
-            let len;
-            if code < 256 {
-                dst[pos] = code as u8;
-                len = 1;
+            let string: Vec<u8> = if code < 256 {
+                vec![code as u8]
             } else if code >= 258 {
                 if plen == 0 {
                     return None;
                 }
                 if code < next {
                     let (s, l) = table[code];
-                    let (s, l) = (s as usize, l as usize);
-                    if pos + l > out_len {
-                        // More data than the strip holds: keep what fits.
-                        dst.copy_within(s..s + (out_len - pos), pos);
-                        return Some(());
-                    }
-                    copy_string(dst, s, pos, l);
-                    len = l;
+                    out[s..s + l].to_vec()
                 } else if code == next {
-                    // The KwKwK case: previous string + its first byte.
-                    if pos + plen + 1 > out_len {
-                        dst.copy_within(pstart..pstart + (out_len - pos), pos);
-                        return Some(());
-                    }
-                    copy_string(dst, pstart, pos, plen);
-                    dst[pos + plen] = dst[pstart];
-                    len = plen + 1;
+                    let mut v = out[pstart..pstart + plen].to_vec();
+                    v.push(out[pstart]);
+                    v
                 } else {
                     return None;
                 }
-            } else if code == CLEAR as usize {
+            } else if code == CLEAR {
                 width = 9;
                 next = 258;
                 plen = 0;
                 continue;
             } else {
-                // EOI before the strip is full.
                 return None;
+            };
+            let len = string.len();
+            let fit = len.min(out_len - pos);
+            out[pos..pos + fit].copy_from_slice(&string[..fit]);
+            if fit < len {
+                break;
             }
             if plen != 0 && next < MAX_CODES {
-                // New entry: previous string + first byte of this one, contiguous in the
-                // output.
-                table[next] = (pstart as u32, (plen + 1) as u32);
+                table[next] = (pstart, plen + 1);
                 next += 1;
                 if next + 1 == (1 << width) && width < 12 {
                     width += 1;
@@ -309,6 +458,160 @@ impl Lzw {
             plen = len;
             pos += len;
         }
+        dst.copy_from_slice(&out);
         Some(())
+    }
+
+    /// A TIFF-LZW encoder (MSB-first, early change, clear code first and when the table
+    /// is full, EOI last), for test data.
+    fn encode(data: &[u8]) -> Vec<u8> {
+        struct W {
+            out: Vec<u8>,
+            acc: u64,
+            nacc: u32,
+            /// The decoder's state: code width, next table entry, first code after clear.
+            width: u32,
+            dec_next: usize,
+            first: bool,
+        }
+        impl W {
+            fn put(&mut self, code: usize) {
+                self.acc = (self.acc << self.width) | code as u64;
+                self.nacc += self.width;
+                while self.nacc >= 8 {
+                    self.out.push((self.acc >> (self.nacc - 8)) as u8);
+                    self.nacc -= 8;
+                }
+                if code == CLEAR {
+                    (self.width, self.dec_next, self.first) = (9, 258, true);
+                } else if self.first {
+                    self.first = false;
+                } else if self.dec_next < MAX_CODES {
+                    self.dec_next += 1;
+                    if self.dec_next + 1 == (1 << self.width) && self.width < 12 {
+                        self.width += 1;
+                    }
+                }
+            }
+        }
+        let mut w = W {
+            out: Vec::new(),
+            acc: 0,
+            nacc: 0,
+            width: 9,
+            dec_next: 258,
+            first: true,
+        };
+        let mut dict = std::collections::HashMap::<Vec<u8>, usize>::new();
+        let mut enc_next = 258;
+        w.put(CLEAR);
+        let code_of = |cur: &[u8], dict: &std::collections::HashMap<Vec<u8>, usize>| {
+            if cur.len() == 1 {
+                cur[0] as usize
+            } else {
+                dict[cur]
+            }
+        };
+        let mut cur: Vec<u8> = Vec::new();
+        for &b in data {
+            let mut ext = cur.clone();
+            ext.push(b);
+            if ext.len() == 1 || dict.contains_key(&ext) {
+                cur = ext;
+                continue;
+            }
+            w.put(code_of(&cur, &dict));
+            dict.insert(ext, enc_next);
+            enc_next += 1;
+            if enc_next == MAX_CODES - 2 {
+                w.put(CLEAR);
+                dict.clear();
+                enc_next = 258;
+            }
+            cur = vec![b];
+        }
+        if !cur.is_empty() {
+            w.put(code_of(&cur, &dict));
+        }
+        w.put(EOI);
+        if w.nacc > 0 {
+            w.out.push((w.acc << (8 - w.nacc)) as u8);
+        }
+        w.out
+    }
+
+    /// A small deterministic generator (xorshift64*).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+    }
+
+    /// Data with runs, repeats and noise (long strings, KwKwK codes, table resets).
+    fn sample(rng: &mut Rng, len: usize) -> Vec<u8> {
+        let mut v = Vec::with_capacity(len);
+        while v.len() < len {
+            let r = rng.next();
+            let run = 1 + (r >> 8) as usize % 300;
+            match r % 4 {
+                0 => v.extend(std::iter::repeat_n((r >> 20) as u8, run)),
+                1 => v.extend((0..run).map(|_| (rng.next() % 4) as u8)),
+                2 if v.len() > 10 => {
+                    let from = (r >> 30) as usize % v.len();
+                    let n = run.min(v.len() - from);
+                    v.extend_from_within(from..from + n);
+                }
+                _ => v.extend((0..run).map(|_| rng.next() as u8)),
+            }
+        }
+        v.truncate(len);
+        v
+    }
+
+    /// Round trip through the test encoder, and agreement with the reference decoder,
+    /// on valid, truncated and corrupted streams and on wrong output sizes.
+    #[test]
+    fn fast_lzw_equals_reference() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut lzw = Lzw::new();
+        for round in 0..400 {
+            let len = 1 + rng.next() as usize % 20000;
+            let data = sample(&mut rng, len);
+            let enc = encode(&data);
+            let mut out = vec![0u8; len];
+            assert_eq!(lzw.decode_strip(&enc, &mut out), Some(()), "round {round}");
+            assert_eq!(out, data, "round {round}");
+            assert_eq!(reference_decode_strip(&enc, &mut out), Some(()));
+            assert_eq!(out, data, "round {round}");
+            // Damaged variants and other sizes: same verdict and bytes as the reference.
+            let mut bad = enc.clone();
+            match round % 4 {
+                0 => bad.truncate(rng.next() as usize % bad.len()),
+                1 => {
+                    for _ in 0..1 + rng.next() % 8 {
+                        let i = rng.next() as usize % bad.len();
+                        bad[i] ^= 1 << (rng.next() % 8);
+                    }
+                }
+                2 => {
+                    let i = rng.next() as usize % bad.len();
+                    bad[i..].iter_mut().for_each(|b| *b = 0xff);
+                }
+                _ => {}
+            }
+            for n in [len, len / 2 + 1, len + 1 + rng.next() as usize % 100] {
+                let (mut a, mut b) = (vec![0u8; n], vec![0u8; n]);
+                let ra = lzw.decode_strip(&bad, &mut a);
+                let rb = reference_decode_strip(&bad, &mut b);
+                assert_eq!(ra, rb, "round {round}, size {n}");
+                if ra.is_some() {
+                    assert_eq!(a, b, "round {round}, size {n}");
+                }
+            }
+        }
     }
 }
