@@ -228,23 +228,22 @@ impl Bits<'_> {
     /// The next `width`-bit code; `None` when the input ends first.
     #[inline(always)]
     fn code(&mut self, width: u32) -> Option<usize> {
-        if self.n < width {
-            if let Some(w) = self.src.get(self.at..self.at + 8) {
-                // Eight bytes at once: the bytes that fit completely are consumed; the
-                // partial one is or-ed in again (same bits, same place) by the next refill.
-                let word = u64::from_be_bytes(w.try_into().unwrap());
-                self.buf |= word >> self.n;
-                let take = (63 - self.n) / 8;
-                self.at += take as usize;
-                self.n += 8 * take;
-            } else {
-                while self.n < width {
-                    // Out of data without an EOI code: the strip is short.
-                    let b = *self.src.get(self.at)?;
-                    self.buf |= (b as u64) << (56 - self.n);
-                    self.at += 1;
-                    self.n += 8;
-                }
+        if let Some(w) = self.src.get(self.at..self.at + 8) {
+            // Eight bytes at once, every time (a conditional refill mispredicts): the
+            // bytes that fit completely are consumed; the partial one is or-ed in again
+            // (same bits, same place) by the next refill.
+            let word = u64::from_be_bytes(w.try_into().unwrap());
+            self.buf |= word >> self.n;
+            let take = (63 - self.n) / 8;
+            self.at += take as usize;
+            self.n += 8 * take;
+        } else {
+            while self.n < width {
+                // Out of data without an EOI code: the strip is short.
+                let b = *self.src.get(self.at)?;
+                self.buf |= (b as u64) << (56 - self.n);
+                self.at += 1;
+                self.n += 8;
             }
         }
         let code = (self.buf >> (64 - width)) as usize;
@@ -330,6 +329,8 @@ impl Lzw {
             // After a clear code (or at the start): 9-bit codes, no previous string.
             let mut width: u32 = 9;
             let mut next: usize = 258;
+            // `next` at which the code width grows ("early change": 511, 1023, 2047).
+            let mut bump: usize = 511;
             let first = loop {
                 match bits.code(9)? {
                     CLEAR => continue,
@@ -374,15 +375,18 @@ impl Lzw {
                         l
                     };
                 }
-                if next < MAX_CODES {
-                    // New entry: previous string + first byte of this one, contiguous in
-                    // the output.
-                    heads[next] = head(extend(pbytes, plen, bytes & 0xff), plen + 1);
-                    ranges[next] = (pstart as u32, plen as u32 + 1);
-                    next += 1;
-                    if next + 1 == (1 << width) && width < 12 {
-                        width += 1;
-                    }
+                // New entry: previous string + first byte of this one, contiguous in the
+                // output (once the table is full, into the spare slot MAX_CODES).
+                heads[next] = head(extend(pbytes, plen, bytes & 0xff), plen + 1);
+                ranges[next] = (pstart as u32, plen as u32 + 1);
+                next += (next < MAX_CODES) as usize;
+                if next == bump {
+                    width += 1;
+                    bump = if width < 12 {
+                        (1 << width) - 1
+                    } else {
+                        usize::MAX
+                    };
                 }
                 pbytes = bytes;
                 pstart = pos;

@@ -37,8 +37,21 @@ impl Acc for i32 {
     fn div_float(self, d: f64) -> Self {
         // |self| < 2^24 and d <= 65000 (checked by the caller): the f32 quotient of two
         // such integers is within q * 2^-24 < 1/d of the true one, so it truncates exactly.
-        (self as f32 / d as f32) as i32
+        trunc_nonneg_f32(self as f32 / d as f32)
     }
+}
+
+/// `q as i32` for `0 <= q < 2^23` without Rust's saturating float-to-int conversion (which
+/// LLVM does not vectorise on x86-64 before AVX-512): `r = (q + 2^23) - 2^23` is `q`
+/// rounded to the nearest integer (exact: every float in `[2^23, 2^24)` is an integer),
+/// one less where that rounded up gives `floor(q) = trunc(q)`, and the integer is read off
+/// the bits of `r + 2^23`.
+#[inline(always)]
+fn trunc_nonneg_f32(q: f32) -> i32 {
+    const MAGIC: f32 = 8_388_608.0; // 2^23
+    let r = (q + MAGIC) - MAGIC;
+    let t = if r > q { r - 1.0 } else { r };
+    ((t + MAGIC).to_bits() - MAGIC.to_bits()) as i32
 }
 
 impl Acc for i64 {
@@ -259,4 +272,135 @@ pub fn subtract_box_blur_reusing<T: Pixel>(
     out: Vec<T>,
 ) -> Result<GreyImage<T>> {
     box_blur_reusing(filt_span, src, true, scratch, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// liboptv's `fast_box_blur` written out as the spec (§5.12) states it: a full-image
+    /// `int` row accumulation, then the column pass, C truncating divisions.
+    fn reference_box_blur(fs: usize, src: &[u8], imx: usize, imy: usize) -> Vec<u8> {
+        let n = 2 * fs + 1;
+        let (ni, nq) = (n as i64, (n * n) as i64);
+        let mut row = vec![0i64; imx * imy];
+        for y in 0..imy {
+            let s = &src[y * imx..(y + 1) * imx];
+            let r = &mut row[y * imx..(y + 1) * imx];
+            let mut acc = s[0] as i64;
+            r[0] = acc * ni;
+            let mut m = 3;
+            for k in 1..=fs {
+                acc += s[2 * k - 1] as i64 + s[2 * k] as i64;
+                r[k] = acc * ni / m;
+                m += 2;
+            }
+            for k in fs + 1..imx - fs {
+                acc += s[k + fs] as i64 - s[k - fs - 1] as i64;
+                r[k] = acc;
+            }
+            let (mut l, mut m) = (imx - n, n as i64 - 2);
+            for k in imx - fs..imx {
+                acc -= s[l] as i64 + s[l + 1] as i64;
+                r[k] = acc * ni / m;
+                l += 2;
+                m -= 2;
+            }
+        }
+        let mut dest = vec![0u8; imx * imy];
+        for x in 0..imx {
+            let at = |y: usize| row[y * imx + x];
+            let mut col = at(0);
+            dest[x] = (col / ni) as u8;
+            for i in 1..=fs {
+                col += at(2 * i - 1) + at(2 * i);
+                dest[i * imx + x] = (ni * col / nq / (2 * i as i64 + 1)) as u8;
+            }
+            for i in fs + 1..imy - fs {
+                col += at(i + fs) - at(i - fs - 1);
+                dest[i * imx + x] = (col / nq) as u8;
+            }
+            for i in (1..=fs).rev() {
+                col -= at(imy - 2 * i - 1) + at(imy - 2 * i);
+                dest[(imy - i) * imx + x] = (ni * col / nq / (2 * i as i64 + 1)) as u8;
+            }
+        }
+        dest
+    }
+
+    /// The ring-buffer, fused and vectorised blur and highpass equal the spec's formula on
+    /// random images of random sizes and window sizes (and PyPTV's 25), with smooth,
+    /// noisy and saturated content.
+    #[test]
+    fn box_blur_equals_reference_on_random_images() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move |m: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % m
+        };
+        let mut scratch = BlurScratch::default();
+        for round in 0..300 {
+            let fs = if round % 10 == 0 { 25 } else { rnd(7) as usize };
+            let n = 2 * fs + 1;
+            let imx = n + rnd(40) as usize;
+            let imy = n + rnd(40) as usize;
+            let kind = rnd(3);
+            let data: Vec<u8> = (0..imx * imy)
+                .map(|i| match kind {
+                    0 => rnd(256) as u8,
+                    1 => ((i % imx) * 7 + (i / imx) * 3) as u8 | (rnd(2) as u8 * 250),
+                    _ => 255 - rnd(4) as u8,
+                })
+                .collect();
+            let img = GreyImage::new(imx, imy, data.clone()).unwrap();
+            let want = reference_box_blur(fs, &data, imx, imy);
+            let blur = fast_box_blur(fs, &img).unwrap();
+            assert_eq!(
+                blur.data(),
+                &want[..],
+                "round {round}: {imx} x {imy}, fs {fs}"
+            );
+            let hp = subtract_box_blur_reusing(fs, &img, &mut scratch, Vec::new()).unwrap();
+            let want_hp: Vec<u8> = data
+                .iter()
+                .zip(&want)
+                .map(|(&s, &b)| s.saturating_sub(b))
+                .collect();
+            assert_eq!(
+                hp.data(),
+                &want_hp[..],
+                "round {round}: {imx} x {imy}, fs {fs}"
+            );
+        }
+    }
+
+    /// The vectorisable truncation equals `as i32` and C's integer division on every
+    /// window sum the 8-bit box blur can produce, for windows up to the largest the i32
+    /// path takes (n^2 <= 60000; ground truth: integer division).
+    #[test]
+    fn float_division_is_exact_integer_division() {
+        for n in [1i32, 3, 5, 7, 9, 11, 21, 31, 51, 101, 151, 201, 243] {
+            let d = (n * n) as f64;
+            for c in 0..=255 * n * n {
+                let q = c.div_float(d);
+                assert_eq!(q, c / (n * n), "c {c}, n {n}");
+            }
+        }
+        // Also beyond the window sums: every float in [0, 2^23) that is a quotient.
+        for q in [
+            0.0f32,
+            0.5,
+            0.999_999_9,
+            1.0,
+            1.5,
+            2.5,
+            254.999_98,
+            255.0,
+            8_388_607.5,
+        ] {
+            assert_eq!(trunc_nonneg_f32(q), q as i32, "{q}");
+        }
+    }
 }
