@@ -15,6 +15,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::atomic::write_atomic;
+use super::fixed::{push_fixed, push_int};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
 use crate::vec3::Vec3;
@@ -146,17 +147,16 @@ pub fn format_rt_is(recs: &[RtIsRecord]) -> String {
     let mut s = String::with_capacity(16 + 50 * recs.len());
     let _ = writeln!(s, "{}", recs.len());
     for (i, r) in recs.iter().enumerate() {
-        let _ = write!(
-            s,
-            "{:4} {:9.3} {:9.3} {:9.3}",
-            i + 1,
-            r.pos[0],
-            r.pos[1],
-            r.pos[2]
-        );
+        // "{:4} {:9.3} {:9.3} {:9.3}" then " {:4}" per camera
+        push_int(&mut s, i as i64 + 1, 4);
+        for x in r.pos {
+            s.push(' ');
+            push_fixed(&mut s, x, 9, 3);
+        }
         let ncol = r.p.len().max(4);
         for c in 0..ncol {
-            let _ = write!(s, " {:4}", r.p.get(c).copied().unwrap_or(-1));
+            s.push(' ');
+            push_int(&mut s, r.p.get(c).copied().unwrap_or(-1).into(), 4);
         }
         s.push('\n');
     }
@@ -206,13 +206,17 @@ pub fn format_links(header: i64, recs: &[LinkRecord], with_prio: bool) -> String
     let mut s = String::with_capacity(16 + 50 * recs.len());
     let _ = writeln!(s, "{header}");
     for r in recs {
-        let _ = write!(
-            s,
-            "{:4} {:4} {:10.3} {:10.3} {:10.3}",
-            r.prev, r.next, r.pos[0], r.pos[1], r.pos[2]
-        );
+        // "{:4} {:4} {:10.3} {:10.3} {:10.3}" [" {prio}"]
+        push_int(&mut s, r.prev.into(), 4);
+        s.push(' ');
+        push_int(&mut s, r.next.into(), 4);
+        for x in r.pos {
+            s.push(' ');
+            push_fixed(&mut s, x, 10, 3);
+        }
         if with_prio {
-            let _ = write!(s, " {}", r.prio);
+            s.push(' ');
+            push_int(&mut s, r.prio.into(), 0);
         }
         s.push('\n');
     }

@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::atomic::write_atomic;
+use super::fixed::{push_fixed, push_int};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
 use crate::target::Target;
@@ -103,11 +104,17 @@ pub fn format_targets(targets: &[Target]) -> String {
     let mut s = String::with_capacity(16 + 56 * targets.len());
     let _ = writeln!(s, "{}", targets.len());
     for t in targets {
-        let _ = writeln!(
-            s,
-            "{:4} {:9.4} {:9.4} {:5} {:5} {:5} {:5} {:5}",
-            t.pnr, t.x, t.y, t.n, t.nx, t.ny, t.sumg, t.tnr
-        );
+        // "{:4} {:9.4} {:9.4} {:5} {:5} {:5} {:5} {:5}"
+        push_int(&mut s, t.pnr.into(), 4);
+        s.push(' ');
+        push_fixed(&mut s, t.x, 9, 4);
+        s.push(' ');
+        push_fixed(&mut s, t.y, 9, 4);
+        for v in [t.n, t.nx, t.ny, t.sumg, t.tnr] {
+            s.push(' ');
+            push_int(&mut s, v.into(), 5);
+        }
+        s.push('\n');
     }
     s
 }

@@ -1,0 +1,210 @@
+//! Fast fixed-point text for the result writers: `{:W.D}` of an `f64` and `{:W}` of an
+//! integer, byte-identical to `core::fmt` (which for these equals C's `%W.Df` / `%Wd`, so the
+//! files stay liboptv's).
+//!
+//! `core::fmt` formats a float exactly (big-integer arithmetic) for every value; for the
+//! magnitudes of result files (pixels, mm) a scaled product rounded to an integer gives the
+//! same digits, except within a hair of a rounding tie, where [`push_fixed`] falls back to
+//! `core::fmt`. Bound: for `|x * 10^D| < 1e9` the product `s = x * 10^D` (with `10^D` exact)
+//! is within `|s| 2^-53 < 1.2e-7` of the exact product, so when the fraction of `s` is
+//! farther than `1e-6` from one half, `s.round()` is the correctly rounded exact value.
+
+use std::fmt::Write;
+
+/// Powers of ten that `f64` holds exactly, `10^0 ..= 10^9`.
+const SCALES: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+
+/// Appends `x` as `format!("{x:width$.decimals$}")` would (right-aligned, `-` for negative
+/// values including `-0.0`, `decimals` digits after the point).
+pub fn push_fixed(out: &mut String, x: f64, width: usize, decimals: usize) {
+    if let Some(&scale) = SCALES.get(decimals) {
+        if x.is_finite() {
+            let s = x.abs() * scale;
+            if s < 1e9 {
+                let frac = s - s.trunc();
+                if (frac - 0.5).abs() > 1e-6 {
+                    push_scaled(out, x.is_sign_negative(), s.round() as u64, width, decimals);
+                    return;
+                }
+            }
+        }
+    }
+    let _ = write!(out, "{x:width$.decimals$}");
+}
+
+/// Appends the decimal digits of `k / 10^decimals`, sign and left padding to `width`.
+fn push_scaled(out: &mut String, negative: bool, mut k: u64, width: usize, decimals: usize) {
+    // at most 10 integer digits (k < 1e9 + 1) + point + 9 decimals
+    let mut buf = [0u8; 24];
+    let mut i = buf.len();
+    for _ in 0..decimals {
+        i -= 1;
+        buf[i] = b'0' + (k % 10) as u8;
+        k /= 10;
+    }
+    if decimals > 0 {
+        i -= 1;
+        buf[i] = b'.';
+    }
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (k % 10) as u8;
+        k /= 10;
+        if k == 0 {
+            break;
+        }
+    }
+    if negative {
+        i -= 1;
+        buf[i] = b'-';
+    }
+    let len = buf.len() - i;
+    for _ in len..width {
+        out.push(' ');
+    }
+    // only ASCII digits, '.', '-' were written
+    out.push_str(std::str::from_utf8(&buf[i..]).unwrap_or_default());
+}
+
+/// Appends `v` as `format!("{v:width$}")` would.
+pub fn push_int(out: &mut String, v: i64, width: usize) {
+    let mut buf = [0u8; 24];
+    let mut i = buf.len();
+    let mut k = v.unsigned_abs();
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (k % 10) as u8;
+        k /= 10;
+        if k == 0 {
+            break;
+        }
+    }
+    if v < 0 {
+        i -= 1;
+        buf[i] = b'-';
+    }
+    let len = buf.len() - i;
+    for _ in len..width {
+        out.push(' ');
+    }
+    out.push_str(std::str::from_utf8(&buf[i..]).unwrap_or_default());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixed(x: f64, w: usize, d: usize) -> String {
+        let mut s = String::new();
+        push_fixed(&mut s, x, w, d);
+        s
+    }
+
+    /// The reference is `core::fmt` itself (exact decimal expansion).
+    fn check(x: f64, w: usize, d: usize) {
+        assert_eq!(
+            fixed(x, w, d),
+            format!("{x:w$.d$}"),
+            "x = {x:e} ({:#x}) w {w} d {d}",
+            x.to_bits()
+        );
+    }
+
+    #[test]
+    fn equals_core_fmt_on_random_values() {
+        // xorshift64*: deterministic pseudo-random values over many magnitudes
+        let mut st = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            st ^= st >> 12;
+            st ^= st << 25;
+            st ^= st >> 27;
+            st.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        };
+        for _ in 0..400_000 {
+            let r = next();
+            let mant = (r >> 11) as f64 / (1u64 << 53) as f64;
+            let exp = ((r & 0x3f) as i32) - 20; // 1e-6 .. 1e13 roughly
+            let sign = if r & 0x40 != 0 { -1.0 } else { 1.0 };
+            let x = sign * mant * 2f64.powi(exp);
+            for (w, d) in [(9, 4), (9, 3), (10, 3), (0, 0), (5, 9), (12, 6)] {
+                check(x, w, d);
+            }
+        }
+        // random bit patterns: NaN, infinities, subnormals, huge values
+        for _ in 0..100_000 {
+            let x = f64::from_bits(next());
+            check(x, 9, 4);
+            check(x, 10, 3);
+        }
+    }
+
+    #[test]
+    fn equals_core_fmt_at_ties_zeros_and_limits() {
+        // m / 16 and m / 32 have exact decimal ties at 3 and 4 decimals
+        for m in -20_000..20_000 {
+            for x in [
+                m as f64 / 16.0,
+                m as f64 / 32.0,
+                m as f64 / 2048.0,
+                m as f64 * 0.0005,
+            ] {
+                for d in [0, 1, 3, 4] {
+                    check(x, 9, d);
+                }
+            }
+        }
+        for x in [
+            0.0,
+            -0.0,
+            -1e-9,
+            1e-9,
+            -0.0004,
+            0.0005,
+            -0.0005,
+            0.00049999999999999,
+            999_999.9995,
+            999_999_999.9,
+            1e9,
+            -1e9,
+            1e12,
+            -3e15,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            123.4565,
+            1280.00005,
+        ] {
+            for (w, d) in [(9, 4), (10, 3), (0, 0), (1, 9), (30, 2)] {
+                check(x, w, d);
+            }
+        }
+    }
+
+    #[test]
+    fn integers_equal_core_fmt() {
+        for v in [
+            0,
+            1,
+            -1,
+            9,
+            10,
+            -10,
+            9999,
+            10000,
+            -99999,
+            i64::MAX,
+            i64::MIN,
+            1 << 40,
+        ] {
+            for w in [0, 1, 4, 5, 25] {
+                let mut s = String::new();
+                push_int(&mut s, v, w);
+                assert_eq!(s, format!("{v:w$}"));
+            }
+        }
+    }
+}
