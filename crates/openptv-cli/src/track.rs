@@ -83,6 +83,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             flatten_tol: None,
             parallel: !a.sequential,
             fast_search: !a.sequential,
+            fast_projection: !a.sequential,
         },
     };
     let summary = run_track(&run, &files).with_context(|| {

@@ -100,6 +100,87 @@ pub fn multimed_r_nlay(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> f64 {
     }
 }
 
+/// [`multimed_r_nlay_fast`] falls back when an iterate's `|rdiff|` is within this many mm
+/// of liboptv's 0.001 mm stop (or within its running error bound, if larger): there the
+/// exact iteration could stop one step earlier or later.
+pub const MM_STOP_MARGIN: f64 = 1e-9;
+
+/// [`multimed_r_nlay`] without libm: the same fixed-point iterates computed algebraically
+/// (`t = tan(beta1) = rq / (cam_z - z)`, `tan(beta_i) = n t / sqrt(1 + (1 - n^2) t^2)` with
+/// `n = n1/n2` or `n1/n3`), plus a bound on how far its radius can be from the exact one.
+///
+/// Returns `Some((factor, err_mm))`: `factor` differs from [`multimed_r_nlay`]'s by at most
+/// `err_mm / r` (`err_mm` bounds the difference of the iterated radius `rq`, mm; `r` the
+/// point's radial distance). Returns `None` ("use the exact function") when the exact
+/// iteration could take a different number of steps: an iterate's `|rdiff|` is within
+/// `max(MM_STOP_MARGIN, bound)` of 0.001 mm, the 40-step limit is reached, a ray is steep
+/// (`tan^2(beta1) > 9`, or `sin^2(beta2|3) > 0.9`, where libm's `tan(atan(..))` and
+/// `tan(asin(..))` lose relative accuracy), or anything is not finite.
+///
+/// The bound: at equal `rq` the two evaluations of `rbeta` differ by
+/// `eta <= 64 eps (|(cam_z - d) t| + |z tan3| + |d tan2|) + 4 eps (|r| + |rq|)` (libm's
+/// atan/sin/asin/tan are within 1 ulp and the compositions' condition numbers are below 10
+/// under the steepness limits; the algebraic forms are within a few ulp). A difference `E`
+/// of `rq` propagates as `E' = |g'| E + eta` with `g'(rq) = 1 - d rbeta / d rq` evaluated
+/// at the iterate (plus 1e-6 for its variation over the ~1e-9 mm between the two iterates),
+/// and the two `rdiff`s differ by at most `(1 + |g'|) E + eta`.
+pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Option<(f64, f64)> {
+    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+        return Some((1.0, 0.0));
+    }
+    const EPS: f64 = f64::EPSILON;
+    let (x, y, z) = (pos[0], pos[1], pos[2]);
+    let zout = z;
+    let r = ((x - cam[0]) * (x - cam[0]) + (y - cam[1]) * (y - cam[1])).sqrt();
+    let n12 = mm.n1 / mm.n2;
+    let n13 = mm.n1 / mm.n3;
+    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
+    let h = cam[2] - z;
+    let zd = cam[2] - mm.d;
+    let mut rq = r;
+    let mut err = 0.0f64;
+    let mut it = 0;
+    loop {
+        let t = rq / h;
+        let t2 = t * t;
+        let a2 = 1.0 + k12 * t2;
+        let a3 = 1.0 + k13 * t2;
+        // sin^2(beta_i) = n^2 t^2 / (1 + t^2) <= 0.9  <=>  a_i >= 0.1 (1 + t^2)
+        let lim = 0.1 * (1.0 + t2);
+        if !(t2 <= 9.0 && a2 >= lim && a3 >= lim) {
+            return None;
+        }
+        let (s2, s3) = (a2.sqrt(), a3.sqrt());
+        let tan2 = n12 * t / s2;
+        let tan3 = n13 * t / s3;
+        let (u1, u3, u2) = (zd * t, zout * tan3, mm.d * tan2);
+        let rbeta = u1 - u3 + u2;
+        let rdiff = r - rbeta;
+        let eta = 64.0 * EPS * (u1.abs() + u3.abs() + u2.abs()) + 4.0 * EPS * (r.abs() + rq.abs());
+        // d rbeta / d rq, and the contraction factor of the fixed-point map.
+        let drb = (zd - zout * n13 / (a3 * s3) + mm.d * n12 / (a2 * s2)) / h;
+        let lip = (1.0 - drb).abs() + 1e-6;
+        let rdiff_err = (1.0 + lip) * err + eta;
+        if !rdiff.is_finite() || (rdiff.abs() - 0.001).abs() <= MM_STOP_MARGIN.max(rdiff_err) {
+            return None;
+        }
+        rq += rdiff;
+        err = lip * err + eta;
+        it += 1;
+        if !(rdiff.abs() > 0.001 && it < 40) {
+            break;
+        }
+    }
+    if it >= 40 || !rq.is_finite() || !(err < 1e-6) {
+        return None;
+    }
+    if r != 0.0 {
+        Some((rq / r, err))
+    } else {
+        Some((1.0, 0.0))
+    }
+}
+
 /// Moves along a ray `vertex + t*dir` to height `z` (liboptv's `move_along_ray`).
 pub fn move_along_ray(z: f64, vertex: Vec3, dir: Vec3) -> Vec3 {
     [
@@ -149,5 +230,84 @@ pub fn ray_tracing(x_flat: f64, y_flat: f64, cal: &Calibration, mm: &MultimediaP
     Ray {
         vertex: x,
         dir: out,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// liboptv's iteration count of [`multimed_r_nlay`] (the same loop, counting).
+    fn iterations(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> u32 {
+        let (x, y, z) = (pos[0], pos[1], pos[2]);
+        let r = ((x - cam[0]).powi(2) + (y - cam[1]).powi(2)).sqrt();
+        let mut rq = r;
+        let mut it = 0;
+        loop {
+            let beta1 = (rq / (cam[2] - z)).atan();
+            let s = beta1.sin();
+            let beta2 = (s * mm.n1 / mm.n2).asin();
+            let beta3 = (s * mm.n1 / mm.n3).asin();
+            let rbeta = (cam[2] - mm.d) * beta1.tan() - z * beta3.tan() + mm.d * beta2.tan();
+            let rdiff = r - rbeta;
+            rq += rdiff;
+            it += 1;
+            if !(rdiff.abs() > 0.001 && it < 40) {
+                return it;
+            }
+        }
+    }
+
+    const MM: MultimediaParams = MultimediaParams {
+        n1: 1.0,
+        n2: 1.33,
+        n3: 1.46,
+        d: 6.0,
+    };
+
+    #[test]
+    fn fast_factor_is_within_its_bound() {
+        // Generated ground truth: the libm iteration.
+        let cam = [0.0, 0.0, 600.0];
+        for i in 0..2000 {
+            let x = i as f64 * 0.173;
+            let pos = [x, 0.3 * x, -40.0 + (i % 80) as f64];
+            let exact = multimed_r_nlay(cam, &MM, pos);
+            if let Some((f, err)) = multimed_r_nlay_fast(cam, &MM, pos) {
+                let r = (pos[0].powi(2) + pos[1].powi(2)).sqrt();
+                let tol = if r > 0.0 { err / r } else { 0.0 } + 4.0 * f64::EPSILON;
+                assert!((f - exact).abs() <= tol, "{pos:?}: {f} vs {exact} ({err})");
+                assert!(err < 1e-9, "bound {err} mm");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_falls_back_at_the_stop_threshold() {
+        // Bisect the radius where the exact iteration count changes: there the deciding
+        // |rdiff| crosses 0.001 mm, and the fast path must refuse.
+        let cam = [0.0, 0.0, 600.0];
+        let z = -30.0;
+        let (mut lo, mut hi) = (1.0, 300.0);
+        let it_lo = iterations(cam, &MM, [lo, 0.0, z]);
+        assert_ne!(it_lo, iterations(cam, &MM, [hi, 0.0, z]), "counts differ");
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if iterations(cam, &MM, [mid, 0.0, z]) == it_lo {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        assert!(multimed_r_nlay_fast(cam, &MM, [lo, 0.0, z]).is_none());
+        assert!(multimed_r_nlay_fast(cam, &MM, [hi, 0.0, z]).is_none());
+        // A micrometre away the decision is clear and the fast path is used.
+        assert!(multimed_r_nlay_fast(cam, &MM, [lo - 1e-3, 0.0, z]).is_some());
+        assert!(multimed_r_nlay_fast(cam, &MM, [hi + 1e-3, 0.0, z]).is_some());
+        // Air needs no iteration.
+        assert_eq!(
+            multimed_r_nlay_fast(cam, &MultimediaParams::AIR, [5.0, 0.0, z]),
+            Some((1.0, 0.0))
+        );
     }
 }

@@ -2,15 +2,32 @@
 //! `point_to_pixel`.
 
 use crate::camera::Calibration;
-use crate::multimedia::{back_trans_point, multimed_r_nlay, trans_cam_point};
-use crate::params::{ControlParams, MultimediaParams};
+use crate::multimedia::{back_trans_point, multimed_r_nlay, multimed_r_nlay_fast, trans_cam_point};
+use crate::params::{Chfield, ControlParams, MultimediaParams};
 use crate::transforms::{flat_to_dist, metric_to_pixel};
 use crate::vec3::{sub, Vec3};
 
 /// Projects a world point (mm) to **flat** sensor coordinates (mm) through the window.
+///
+/// This is the reference (liboptv's libm arithmetic); [`flat_image_coord_fast`] is the
+/// guarded fast variant.
 pub fn flat_image_coord(pos: Vec3, cal: &Calibration, mm: &MultimediaParams) -> (f64, f64) {
     let gf = trans_cam_point(&cal.ext, mm, cal.glass, pos);
     let f = multimed_r_nlay([0.0, 0.0, gf.cam_z], mm, gf.pos_t);
+    finish_flat(gf, f, cal, mm).0
+}
+
+/// From the radial factor to flat mm (shared by the exact and the fast projection, so both
+/// do the same arithmetic after [`multimed_r_nlay`]); also returns `(cc + max(|x|, |y|)) /
+/// |deno|`, which bounds how much a displacement of 1 mm of the refracted point moves the
+/// flat point (mm/mm).
+#[inline]
+fn finish_flat(
+    gf: crate::multimedia::GlassFrame,
+    f: f64,
+    cal: &Calibration,
+    mm: &MultimediaParams,
+) -> ((f64, f64), f64) {
     let pos_t = [gf.pos_t[0] * f, gf.pos_t[1] * f, gf.pos_t[2]];
     let q = back_trans_point(pos_t, mm, cal.glass, gf.cross_p, gf.cross_c);
     let dm = &cal.ext.dm;
@@ -18,7 +35,133 @@ pub fn flat_image_coord(pos: Vec3, cal: &Calibration, mm: &MultimediaParams) -> 
     let deno = dm[0][2] * d[0] + dm[1][2] * d[1] + dm[2][2] * d[2];
     let x = -cal.int.cc * (dm[0][0] * d[0] + dm[1][0] * d[1] + dm[2][0] * d[2]) / deno;
     let y = -cal.int.cc * (dm[0][1] * d[0] + dm[1][1] * d[1] + dm[2][1] * d[2]) / deno;
-    (x, y)
+    let gain = (cal.int.cc.abs() + x.abs().max(y.abs())) / deno.abs();
+    ((x, y), gain)
+}
+
+/// Bound (pixels, per coordinate) on the difference between [`point_to_pixel_fast`] and
+/// [`point_to_pixel`] whenever the fast one returns a value. The actual differences are
+/// around 1e-11 px (tests: `fast_projection_*`); callers guard every decision by this bound.
+pub const FAST_PX_BOUND: f64 = 1e-7;
+
+/// Bound (mm on the flat sensor, per coordinate) on the difference between
+/// [`flat_image_coord_fast`] and [`flat_image_coord`] whenever the fast one returns a
+/// value (1e-7 px of 5 um pixels; the actual differences are ~1e-13 mm).
+pub const FAST_FLAT_BOUND_MM: f64 = 5e-10;
+
+/// [`flat_image_coord`] with [`multimed_r_nlay_fast`] (no libm in the refraction
+/// iteration): the flat position (mm) within [`FAST_FLAT_BOUND_MM`] per coordinate of the
+/// exact one, or `None` where that cannot be guaranteed (then call [`flat_image_coord`]).
+/// The all-air case is exact (`Some` of the same value).
+pub fn flat_image_coord_fast(
+    pos: Vec3,
+    cal: &Calibration,
+    mm: &MultimediaParams,
+) -> Option<(f64, f64)> {
+    let fast = flat_fast_with_err(pos, cal, mm).filter(|&(_, err)| err <= FAST_FLAT_BOUND_MM);
+    stats::count(fast.is_some()).then_some(fast?.0)
+}
+
+/// The fast flat projection and its error bound (mm).
+#[inline]
+fn flat_fast_with_err(
+    pos: Vec3,
+    cal: &Calibration,
+    mm: &MultimediaParams,
+) -> Option<((f64, f64), f64)> {
+    let gf = trans_cam_point(&cal.ext, mm, cal.glass, pos);
+    let (f, err_rq) = multimed_r_nlay_fast([0.0, 0.0, gf.cam_z], mm, gf.pos_t)?;
+    let ((x, y), gain) = finish_flat(gf, f, cal, mm);
+    // |delta pos_t[0] * f| <= err_rq (1 + 4 eps); back_trans_point moves the point along a
+    // unit vector; the pinhole step amplifies by `gain`; 1e-15 mm covers the roundings of
+    // the shared arithmetic at slightly different inputs.
+    let err = gain * err_rq * (1.0 + 1e-9) + 1e-15;
+    if !(x.is_finite() && y.is_finite() && err.is_finite()) {
+        return None;
+    }
+    Some(((x, y), err))
+}
+
+/// Bound of the Jacobian (max-row-sum norm) of [`flat_to_dist`] at flat `(x, y)`, times 4
+/// (safety for the second-order terms and the classic model's `xd` in the tangential term).
+#[inline]
+fn distortion_gain(x: f64, y: f64, cal: &Calibration) -> f64 {
+    let ap = &cal.added;
+    let (x, y) = (x + cal.int.xh, y + cal.int.yh);
+    let r2 = x * x + y * y;
+    let r = r2.sqrt();
+    let rad = (1.0 + ap.k1 * r2 + ap.k2 * r2 * r2 + ap.k3 * r2 * r2 * r2).abs();
+    let drad = r2 * (2.0 * ap.k1.abs() + 4.0 * ap.k2.abs() * r2 + 6.0 * ap.k3.abs() * r2 * r2);
+    let tang = 8.0 * (ap.p1.abs() + ap.p2.abs()) * r * (1.0 + 2.0 * ap.p1.abs() * r);
+    let radial = 2.0 * (rad + drad) + tang;
+    // optv 0.3.2: scx (xd - sin yd), scx cos yd; classic: scx xd - sin yd, cos yd.
+    let affine = (ap.scx.abs() + 1.0) * (1.0 + ap.she.sin().abs() + ap.she.cos().abs());
+    if r < 1e-6 {
+        // Both models special-case r ~ 0 (a jump of <= 1e-10 mm): leave it to the exact path.
+        return f64::INFINITY;
+    }
+    4.0 * affine * radial
+}
+
+/// [`point_to_pixel`] with the fast refraction ([`flat_image_coord_fast`]): pixel
+/// coordinates within [`FAST_PX_BOUND`] per coordinate of [`point_to_pixel`]'s, or `None`
+/// where that cannot be guaranteed (call [`point_to_pixel`]). The bound is computed for
+/// every point (refraction error x pinhole gain x distortion Jacobian / pixel size) and
+/// checked against [`FAST_PX_BOUND`]; see docs/camera_model.md.
+///
+/// Use it only for decisions that are then guarded by the bound (a target farther than the
+/// bound from a window edge is on the same side for both), so results stay exact.
+pub fn point_to_pixel_fast(
+    pos: Vec3,
+    cal: &Calibration,
+    cpar: &ControlParams,
+) -> Option<(f64, f64)> {
+    let Some(((x, y), err)) = flat_fast_with_err(pos, cal, &cpar.mm) else {
+        stats::count(false);
+        return None;
+    };
+    let (xd, yd) = flat_to_dist(x, y, cal);
+    let (u, v) = metric_to_pixel(xd, yd, cpar);
+    let scale = match cpar.chfield {
+        Chfield::Frame => 1.0,
+        _ => 0.5,
+    };
+    let err_px = err * distortion_gain(x, y, cal) / cpar.pix_x.abs().min(cpar.pix_y.abs()) * scale
+        + 1e-12 * (1.0 + u.abs().max(v.abs()) / 1e3);
+    let ok = u.is_finite() && v.is_finite() && err_px <= FAST_PX_BOUND;
+    stats::count(ok).then_some((u, v))
+}
+
+/// Per-thread counters of the fast projections: how many were asked for and how many fell
+/// back (returned `None`). For tests and diagnostics; counting costs a thread-local add.
+pub mod stats {
+    use std::cell::Cell;
+
+    thread_local! {
+        static CALLS: Cell<u64> = const { Cell::new(0) };
+        static FALLBACKS: Cell<u64> = const { Cell::new(0) };
+    }
+
+    /// Counts one fast projection; `ok == false`: it fell back. Returns `ok`.
+    #[inline]
+    pub(crate) fn count(ok: bool) -> bool {
+        CALLS.with(|c| c.set(c.get() + 1));
+        if !ok {
+            FALLBACKS.with(|c| c.set(c.get() + 1));
+        }
+        ok
+    }
+
+    /// `(calls, fallbacks)` of this thread since the last [`reset`].
+    pub fn get() -> (u64, u64) {
+        (CALLS.with(Cell::get), FALLBACKS.with(Cell::get))
+    }
+
+    /// Zeroes this thread's counters.
+    pub fn reset() {
+        CALLS.with(|c| c.set(0));
+        FALLBACKS.with(|c| c.set(0));
+    }
 }
 
 /// Projects a world point (mm) to **distorted metric** sensor coordinates (mm),

@@ -87,7 +87,7 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
             }
         }
         if tpar.add && links.is_empty() {
-            let np = tr.assess_new_position(&proj2, &b2, &mut Recorder::off());
+            let np = tr.assess_new_position(x2, &proj2, &b2, &mut Recorder::off());
             if np.quali >= 2 {
                 let x3 = tr.triangulate(&np);
                 let in_volume = tr.volume.contains(x3, y_range);

@@ -492,6 +492,315 @@ pub fn candsearch_in_pix_inner(
     Some(p)
 }
 
+/// Error allowances (pixels) of a search whose centre and window come from
+/// [`crate::projection::point_to_pixel_fast`] instead of the exact projection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Guard {
+    /// Bound on the centre's error, per coordinate.
+    pub centre: f64,
+    /// Bound on each window edge's error.
+    pub edge: f64,
+    /// Bound on each target distance's error.
+    pub dist: f64,
+}
+
+impl Guard {
+    /// The allowances for a window centre with error `e_c`, a quader centre (the projected
+    /// point) with error `e_p` and corners with error `e_q` (pixels, per coordinate).
+    /// `edge = c - (p - corner)`: `e_c + e_p + e_q` plus 1e-9 px for the roundings (each
+    /// below 1e-12 px for coordinates under 1e4 px); `dist = sqrt(2) e_c` plus the same.
+    pub fn new(e_c: f64, e_p: f64, e_q: f64) -> Guard {
+        Guard {
+            centre: e_c,
+            edge: e_c + e_p + e_q + 1e-9,
+            dist: 1.5 * e_c + 1e-9,
+        }
+    }
+}
+
+/// Where a target lies relative to an approximate window: surely inside, surely outside,
+/// or within the edge allowance of a border (undecided).
+#[derive(PartialEq)]
+enum Side {
+    In,
+    Out,
+    Band,
+}
+
+#[inline]
+fn side(t: &Target, w: &[f64; 4], m: f64) -> Side {
+    let [xmin, xmax, ymin, ymax] = *w;
+    if t.x < xmin - m || t.x > xmax + m || t.y < ymin - m || t.y > ymax + m {
+        Side::Out
+    } else if t.x > xmin + m && t.x < xmax - m && t.y > ymin + m && t.y < ymax - m {
+        Side::In
+    } else {
+        Side::Band
+    }
+}
+
+/// The centre test of a search under a centre error `m`: `Some(inside)` when the exact
+/// centre is on the same side of every image border, `None` when undecided.
+#[inline]
+fn centre_test(cx: f64, cy: f64, m: f64, cpar: &ControlParams) -> Option<bool> {
+    let (imx, imy) = (cpar.imx as f64, cpar.imy as f64);
+    let near = |v: f64, b: f64| (v - b).abs() <= m;
+    if near(cx, 0.0) || near(cx, imx) || near(cy, 0.0) || near(cy, imy) {
+        return None;
+    }
+    Some(centre_in_image(cx, cy, cpar))
+}
+
+/// The 5 nearest candidates seen so far (distance, index), ascending.
+struct Top5 {
+    d: [f64; 5],
+    j: [u32; 5],
+    n: usize,
+}
+
+impl Top5 {
+    fn new() -> Self {
+        Top5 {
+            d: [f64::INFINITY; 5],
+            j: [0; 5],
+            n: 0,
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, dd: f64, j: u32) {
+        if self.n == 5 && dd >= self.d[4] {
+            return;
+        }
+        let mut k = self.n.min(4);
+        while k > 0 && self.d[k - 1] > dd {
+            self.d[k] = self.d[k - 1];
+            self.j[k] = self.j[k - 1];
+            k -= 1;
+        }
+        self.d[k] = dd;
+        self.j[k] = j;
+        self.n = (self.n + 1).min(5);
+    }
+
+    /// Whether the first `min(n, 5)` distances are separated by more than `2 m`: then the
+    /// exact distances (within `m`) have the same strict order, and liboptv's chain (which
+    /// drops exact ties) keeps the 4 nearest in that order.
+    fn separated(&self, m: f64) -> bool {
+        (1..self.n).all(|k| self.d[k] - self.d[k - 1] > 2.0 * m)
+    }
+
+    fn result(&self) -> [i32; MAX_CANDS] {
+        let mut p = [PT_UNUSED; MAX_CANDS];
+        for (k, slot) in p.iter_mut().enumerate().take(self.n.min(MAX_CANDS)) {
+            *slot = self.j[k] as i32;
+        }
+        p
+    }
+}
+
+/// [`candsearch_in_pix`] (y-sorted `next`, used targets `used`) on a centre `(cx, cy)` and
+/// quader `q` computed from fast projections, with their error allowances `g`. Returns
+/// liboptv's result on the **exact** centre and window whenever that is decidable from
+/// the approximate ones, else `None` (then search with exact projections):
+///
+/// - the centre is not within `g.centre` of an image border;
+/// - `inner == false` (`q` approximates the full search quader): no used target within
+///   `g.edge` of a border of the window is visited, the scan start (liboptv's binary
+///   search on `ymin`) is the same for every `ymin` within `g.edge` (no target y in that
+///   range), and the 5 nearest window targets' distances are more than `2 g.dist` apart
+///   (unvisited targets are farther than the 4th by that much);
+/// - `inner == true` (`q` approximates a quader inside the full one, as in
+///   [`candsearch_in_pix_inner`]): 4 targets lie inside the window shrunk by `g.edge`, their
+///   distances (and the 5th's) are separated, and every target outside the shrunk window or
+///   before the highest possible scan start is farther than the 4th by `2 g.dist`.
+///
+/// Under these conditions the exact search sees the same 4 nearest targets in the same
+/// strict order, and liboptv's insertion chain returns exactly them.
+#[allow(clippy::too_many_arguments)]
+pub fn candsearch_in_pix_guarded(
+    next: &[Target],
+    used: &UsedTargets,
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+    g: &Guard,
+    inner: bool,
+) -> Option<[i32; MAX_CANDS]> {
+    if !centre_test(cx, cy, g.centre, cpar)? {
+        return Some([PT_UNUSED; MAX_CANDS]);
+    }
+    if used.cells.is_empty() {
+        return None;
+    }
+    let w = window(cx, cy, q, cpar);
+    let [xmin, xmax, ymin, ymax] = w;
+    let m = g.edge;
+    let s = if inner {
+        0
+    } else {
+        let lo = next.partition_point(|t| t.y < ymin - m);
+        let hi = next.partition_point(|t| t.y <= ymin + m);
+        if lo != hi {
+            return None;
+        }
+        scan_start(next, ymin) as u32
+    };
+    let (c0, c1) = (used.col(xmin - m), used.col(xmax + m));
+    let (r0, r1) = (used.row(ymin - m), used.row(ymax + m));
+    let (ci, cj) = (used.col(cx), used.row(cy));
+    let mut top = Top5::new();
+    let mut band = false;
+    let md = g.dist;
+    let mut r = 0usize;
+    loop {
+        let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
+        let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
+        let mut visit = |col: usize, row: usize| {
+            for &j in &used.cells[row * used.gw + col] {
+                if j < s {
+                    continue;
+                }
+                let t = &next[j as usize];
+                match side(t, &w, m) {
+                    Side::In => {
+                        let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
+                        top.push(dd, j);
+                    }
+                    Side::Band => band = true,
+                    Side::Out => {}
+                }
+            }
+        };
+        let cols = lo_c.max(c0)..=hi_c.min(c1);
+        let inner_rows = (cj + 1).saturating_sub(r).max(r0)..=(cj + r).saturating_sub(1).min(r1);
+        let ring_rows = [(cj >= r).then(|| cj - r), (r > 0).then_some(cj + r)];
+        for row in ring_rows.into_iter().flatten() {
+            if row >= r0 && row <= r1 {
+                for col in cols.clone() {
+                    visit(col, row);
+                }
+            }
+        }
+        if r > 0 {
+            let ring_cols = [(ci >= r).then(|| ci - r), Some(ci + r)];
+            for col in ring_cols.into_iter().flatten() {
+                if col >= c0 && col <= c1 {
+                    for row in inner_rows.clone() {
+                        visit(col, row);
+                    }
+                }
+            }
+        }
+        if band && !inner {
+            return None;
+        }
+        let covered = lo_c <= c0 && hi_c >= c1 && lo_r <= r0 && hi_r >= r1;
+        if covered {
+            break;
+        }
+        if top.n >= MAX_CANDS {
+            let cell = GRID_CELL_PX;
+            let mut reach = f64::INFINITY;
+            if lo_c > c0 {
+                reach = reach.min(cx - lo_c as f64 * cell);
+            }
+            if hi_c < c1 {
+                reach = reach.min((hi_c + 1) as f64 * cell - cx);
+            }
+            if lo_r > r0 {
+                reach = reach.min(cy - lo_r as f64 * cell);
+            }
+            if hi_r < r1 {
+                reach = reach.min((hi_r + 1) as f64 * cell - cy);
+            }
+            if top.d[3] + 2.0 * md + INNER_MARGIN_PX < reach {
+                break;
+            }
+        }
+        r += 1;
+    }
+    if !top.separated(md) {
+        return None;
+    }
+    if inner {
+        if top.n < MAX_CANDS {
+            return None;
+        }
+        // Everything outside the shrunk window, or skipped by the exact search's scan
+        // start (at most the start for ymin + m, the binary search being monotone), must
+        // be farther than the 4th.
+        let far = top.d[3] + 2.0 * md + INNER_MARGIN_PX;
+        let edge = (cx - (xmin + m))
+            .min((xmax - m) - cx)
+            .min(cy - (ymin + m))
+            .min((ymax - m) - cy);
+        if far >= edge {
+            return None;
+        }
+        let s_hi = scan_start(next, ymin + m);
+        if s_hi > 0 && next[s_hi - 1].y >= cy - far {
+            return None;
+        }
+    }
+    Some(top.result())
+}
+
+/// [`candsearch_in_pix_rest`] on a centre from a fast projection (y-sorted `next`, error
+/// allowances `g`): liboptv's result on the exact centre, or `None` when a decision is
+/// within the allowances (the centre near an image border, an unused target near a window
+/// border or the scan start, the two nearest distances within `2 g.dist`).
+pub fn candsearch_in_pix_rest_guarded(
+    next: &[Target],
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+    g: &Guard,
+) -> Option<i32> {
+    if !centre_test(cx, cy, g.centre, cpar)? {
+        return Some(PT_UNUSED);
+    }
+    let w = window(cx, cy, q, cpar);
+    let [_, _, ymin, ymax] = w;
+    let m = g.edge;
+    let lo = next.partition_point(|t| t.y < ymin - m);
+    let hi = next.partition_point(|t| t.y <= ymin + m);
+    if lo != hi {
+        return None;
+    }
+    let s = scan_start(next, ymin);
+    let (mut d0, mut d1) = (f64::INFINITY, f64::INFINITY);
+    let mut best = PT_UNUSED;
+    for (j, t) in next.iter().enumerate().skip(s) {
+        if t.y > ymax + m {
+            break;
+        }
+        if t.tnr != TR_UNUSED {
+            continue;
+        }
+        match side(t, &w, m) {
+            Side::In => {
+                let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
+                if dd < d0 {
+                    d1 = d0;
+                    d0 = dd;
+                    best = j as i32;
+                } else if dd < d1 {
+                    d1 = dd;
+                }
+            }
+            Side::Band => return None,
+            Side::Out => {}
+        }
+    }
+    if d1 - d0 <= 2.0 * g.dist {
+        return None;
+    }
+    Some(best)
+}
+
 /// liboptv's `candsearch_in_pix_rest`: the single nearest **unused** target (`tnr == -1`)
 /// strictly inside the window around `(cx, cy)` (pixels), or [`PT_UNUSED`].
 pub fn candsearch_in_pix_rest(
@@ -527,7 +836,97 @@ pub fn candsearch_in_pix_rest(
 
 /// liboptv's `sort_candidates_by_freq` on `num_cams * 4` entries (in place); returns the
 /// number of distinct particles kept (entries with `freq != 0`, sorted first).
+///
+/// Same result as liboptv's O(n^2) loops and bubble sorts (pinned against
+/// [`sort_candidates_by_freq_reference`] by a randomized test): the camera mask of each
+/// distinct `ftnr` is computed once, the bubble sorts (stable, descending by `freq`) are
+/// insertion sorts, and the duplicate removal visits only the entries it can clear.
 pub fn sort_candidates_by_freq(item: &mut [FoundPix], num_cams: usize) -> usize {
+    let n = num_cams * MAX_CANDS;
+    let item = &mut item[..n];
+    // 1. whichcam[j] = 1 where the entry's ftnr occurs among camera j's slots.
+    let mut vals = [0i32; MAX_CAMS * MAX_CANDS];
+    let mut masks = [0u8; MAX_CAMS * MAX_CANDS];
+    let mut nv = 0;
+    for (k, it) in item.iter().enumerate() {
+        let cam_bit = 1u8 << (k / MAX_CANDS);
+        match vals[..nv].iter().position(|&v| v == it.ftnr) {
+            Some(i) => masks[i] |= cam_bit,
+            None => {
+                vals[nv] = it.ftnr;
+                masks[nv] = cam_bit;
+                nv += 1;
+            }
+        }
+    }
+    for it in item.iter_mut() {
+        let i = vals[..nv].iter().position(|&v| v == it.ftnr).unwrap_or(0);
+        for j in 0..num_cams {
+            if masks[i] & (1 << j) != 0 {
+                it.whichcam[j] = 1;
+            }
+        }
+        // 2. freq: cameras with whichcam == 1.
+        if it.ftnr != TR_UNUSED {
+            it.freq += (0..num_cams).filter(|&j| it.whichcam[j] == 1).count() as i32;
+        }
+    }
+    stable_sort_by_freq_desc(item);
+    // 3. liboptv's `for i, for j > i: if ftnr_i == ftnr_j || freq_j < 2 -> clear j`. The
+    // `freq_j < 2` part clears at i = 0 (freq never rises); later, entry j is cleared when an
+    // earlier entry i >= 1 holds the same ftnr at that time (a cleared entry holds -1).
+    let clear = |it: &mut FoundPix| {
+        it.freq = 0;
+        it.ftnr = TR_UNUSED;
+    };
+    if n >= 2 {
+        let f0 = item[0].ftnr;
+        let mut cleared = [false; MAX_CAMS * MAX_CANDS];
+        for j in 1..n {
+            if item[j].ftnr == f0 || item[j].freq < 2 {
+                cleared[j] = true;
+            }
+        }
+        for j in 2..n {
+            if cleared[j] {
+                continue;
+            }
+            let fj = item[j].ftnr;
+            let dup = (1..j).any(|i| {
+                let cur = if cleared[i] { TR_UNUSED } else { item[i].ftnr };
+                cur == fj
+            });
+            if dup {
+                cleared[j] = true;
+            }
+        }
+        for (it, &c) in item.iter_mut().zip(cleared.iter()) {
+            if c {
+                clear(it);
+            }
+        }
+    }
+    stable_sort_by_freq_desc(item);
+    item.iter().filter(|it| it.freq != 0).count()
+}
+
+/// Stable sort descending by `freq` (the permutation of liboptv's bubble sort with strict
+/// `<`).
+fn stable_sort_by_freq_desc(item: &mut [FoundPix]) {
+    for i in 1..item.len() {
+        let x = item[i];
+        let mut k = i;
+        while k > 0 && item[k - 1].freq < x.freq {
+            item[k] = item[k - 1];
+            k -= 1;
+        }
+        item[k] = x;
+    }
+}
+
+/// liboptv's `sort_candidates_by_freq` transcribed loop for loop: the reference of
+/// [`sort_candidates_by_freq`].
+pub fn sort_candidates_by_freq_reference(item: &mut [FoundPix], num_cams: usize) -> usize {
     let n = num_cams * MAX_CANDS;
     let item = &mut item[..n];
     for i in 0..n {
@@ -782,6 +1181,133 @@ mod equivalence {
             inner_used > 100,
             "the inner search was conclusive {inner_used} times"
         );
+    }
+
+    /// A random scene: `n` y-sorted targets on a coarse grid (ties and targets on window
+    /// edges are frequent), half of them used.
+    fn scene(rng: &mut Lcg, n: usize, grid: f64) -> Vec<Target> {
+        let mut t: Vec<Target> = (0..n)
+            .map(|i| Target {
+                pnr: i as i32,
+                x: (rng.next() * 1280.0 * grid).round() / grid,
+                y: (rng.next() * 1024.0 * grid).round() / grid,
+                n: 1,
+                nx: 1,
+                ny: 1,
+                sumg: 1,
+                tnr: if rng.next() < 0.5 { -1 } else { i as i32 },
+            })
+            .collect();
+        t.sort_by(|a, b| a.y.total_cmp(&b.y));
+        t
+    }
+
+    #[test]
+    fn guarded_searches_equal_the_exact_scan_or_refuse() {
+        // The exact centre, corners and quader are perturbed by up to `e` (as a fast
+        // projection would be); the guarded searches on the perturbed values must return
+        // the plain scan's result on the exact ones, or None. Large `e` and coarse grids
+        // make the refusals frequent enough to be exercised.
+        let cpar = tests_cpar();
+        let mut rng = Lcg(4242);
+        let (mut decided, mut refused) = ([0usize; 3], [0usize; 3]);
+        for scene_no in 0..300 {
+            let grid = [1.0, 4.0, 64.0][scene_no % 3];
+            let n = 20 + (rng.next() * 1500.0) as usize;
+            let t = scene(&mut rng, n, grid);
+            let used = UsedTargets::new(&t, 1280, 1024);
+            let e = [0.05, 1e-4, 1e-7][scene_no % 3];
+            for _ in 0..40 {
+                let p = [rng.next() * 1400.0 - 60.0, rng.next() * 1100.0 - 40.0];
+                let corners: Vec<(f64, f64)> = (0..8)
+                    .map(|_| {
+                        (
+                            p[0] + (rng.next() - 0.5) * 400.0,
+                            p[1] + (rng.next() - 0.5) * 400.0,
+                        )
+                    })
+                    .collect();
+                let mut jit = || (rng.next() * 2.0 - 1.0) * e;
+                let p_f = [p[0] + jit(), p[1] + jit()];
+                let c_f: Vec<(f64, f64)> = corners
+                    .iter()
+                    .map(|&(x, y)| (x + jit(), y + jit()))
+                    .collect();
+                // exact: liboptv's search on the full quader
+                let q = quader_from_corners(corners.iter().copied(), p, &cpar);
+                let plain = candsearch_in_pix(&t, p[0], p[1], &q, &cpar).0;
+                let g = Guard::new(e, e, e);
+                let q_f = quader_from_corners(c_f.iter().copied(), p_f, &cpar);
+                match candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false) {
+                    Some(r) => {
+                        assert_eq!(r, plain, "scene {scene_no} outer");
+                        decided[0] += 1;
+                    }
+                    None => refused[0] += 1,
+                }
+                // inner: 2 of the corners
+                let q_in = quader_from_corners([c_f[1], c_f[6]], p_f, &cpar);
+                match candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_in, &cpar, &g, true) {
+                    Some(r) => {
+                        assert_eq!(r, plain, "scene {scene_no} inner");
+                        decided[1] += 1;
+                    }
+                    None => refused[1] += 1,
+                }
+                // rest: ±3 px around the centre
+                let q3 = Quader {
+                    left: ADD_PART,
+                    right: ADD_PART,
+                    up: ADD_PART,
+                    down: ADD_PART,
+                };
+                let plain = candsearch_in_pix_rest(&t, p[0], p[1], &q3, &cpar);
+                let g = Guard::new(e, 0.0, 0.0);
+                match candsearch_in_pix_rest_guarded(&t, p_f[0], p_f[1], &q3, &cpar, &g) {
+                    Some(r) => {
+                        assert_eq!(r, plain, "scene {scene_no} rest");
+                        decided[2] += 1;
+                    }
+                    None => refused[2] += 1,
+                }
+            }
+        }
+        for k in 0..3 {
+            assert!(
+                decided[k] > 1000 && refused[k] > 20,
+                "{k}: {decided:?} {refused:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn sort_candidates_equals_liboptv_loops() {
+        let mut rng = Lcg(99);
+        for case in 0..20000 {
+            let num_cams = 1 + case % 4;
+            let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+            let generic = case % 2 == 1;
+            let nvals = 1 + (rng.next() * 8.0) as i32;
+            for (k, it) in items.iter_mut().enumerate().take(num_cams * MAX_CANDS) {
+                let v = (rng.next() * (nvals + 1) as f64) as i32 - 1;
+                it.ftnr = v;
+                if generic {
+                    // arbitrary start state: any freq, any whichcam bits
+                    it.freq = (rng.next() * 4.0) as i32 - 1;
+                    for w in it.whichcam.iter_mut() {
+                        *w = (rng.next() * 3.0) as i32;
+                    }
+                } else if v != TR_UNUSED {
+                    // as the tracker fills them
+                    it.whichcam[k / MAX_CANDS] = 1;
+                }
+            }
+            let mut a = items;
+            let mut b = items;
+            let na = sort_candidates_by_freq(&mut a, num_cams);
+            let nb = sort_candidates_by_freq_reference(&mut b, num_cams);
+            assert_eq!((na, a), (nb, b), "case {case}: {items:?}");
+        }
     }
 
     fn tests_cpar() -> ControlParams {

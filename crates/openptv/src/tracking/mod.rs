@@ -22,6 +22,7 @@ mod track;
 
 pub use backward::track_backward;
 pub use frame::{FrameData, Particle, NEXT_NONE, PREV_NONE};
+pub use track::stats as search_stats;
 pub use track::track_forward;
 
 use crate::camera::Calibration;
@@ -65,6 +66,11 @@ pub struct TrackOptions {
     /// same candidates (`candidates::candsearch_in_pix_inner`), else from all 8. Same
     /// results, fewer projections; `false` projects all 8 corners always, as liboptv.
     pub fast_search: bool,
+    /// Search windows and nearest-target rankings from the guarded fast refracted
+    /// projection ([`crate::projection::point_to_pixel_fast`]); every decision within the
+    /// projection's error bound of a tie or a window edge is redone with the exact
+    /// projection, so the results are identical. `false`: exact projections only.
+    pub fast_projection: bool,
 }
 
 impl Default for TrackOptions {
@@ -76,6 +82,7 @@ impl Default for TrackOptions {
             flatten_tol: None,
             parallel: true,
             fast_search: true,
+            fast_projection: true,
         }
     }
 }

@@ -2,21 +2,35 @@
 //! (backward), on the in-memory frame ring.
 
 use crate::error::{Error, Result};
-use crate::projection::point_to_pixel;
+use crate::projection::{point_to_pixel, point_to_pixel_fast, FAST_PX_BOUND};
 use crate::reconstruction::point_position;
 use crate::transforms::{dist_to_flat, pixel_to_metric};
 use crate::vec3::{norm, sub, Vec3};
 
 use super::candidates::{
-    angle_acc, candsearch_in_pix_inner, candsearch_in_pix_rest, candsearch_in_pix_used, motion_ok,
-    pos3d_in_bounds, quader_corners, quader_from_corners, search_volume_center_moving,
-    sort_candidates_by_freq, sort_links, window, FoundPix, Quader, ADD_PART, MAX_CAMS, MAX_CANDS,
-    PT_UNUSED, TR_UNUSED,
+    angle_acc, candsearch_in_pix_guarded, candsearch_in_pix_inner, candsearch_in_pix_rest,
+    candsearch_in_pix_rest_guarded, candsearch_in_pix_used, motion_ok, pos3d_in_bounds,
+    quader_corners, quader_from_corners, search_volume_center_moving, sort_candidates_by_freq,
+    sort_links, window, FoundPix, Guard, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED,
+    TR_UNUSED,
 };
 use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
 use super::{StepStats, TrackSummary, Tracker, TR_BUFSPACE};
 
-type Proj = [[f64; 2]; MAX_CAMS];
+/// Per camera a projected position (pixels) and its error bound (pixels per coordinate:
+/// 0 for an exact projection or a target position, [`FAST_PX_BOUND`] for a fast one).
+#[derive(Clone, Copy)]
+pub(super) struct Proj {
+    pub(super) p: [[f64; 2]; MAX_CAMS],
+    pub(super) err: [f64; MAX_CAMS],
+}
+
+impl std::ops::Index<usize> for Proj {
+    type Output = [f64; 2];
+    fn index(&self, cam: usize) -> &[f64; 2] {
+        &self.p[cam]
+    }
+}
 
 /// Candidates of one search, sorted by camera count (liboptv's `foundpix` list without the
 /// terminator).
@@ -44,13 +58,100 @@ impl Tracker<'_> {
         self.cpar.num_cams.min(MAX_CAMS)
     }
 
+    /// Projections of `x` in every camera: fast ones (with their bound) where available
+    /// and enabled, else exact.
     pub(super) fn project(&self, x: Vec3) -> Proj {
-        let mut p = [[0.0; 2]; MAX_CAMS];
+        let mut out = Proj {
+            p: [[0.0; 2]; MAX_CAMS],
+            err: [0.0; MAX_CAMS],
+        };
         for (cam, cal) in self.cals.iter().enumerate().take(self.ncams()) {
-            let (u, v) = point_to_pixel(x, cal, self.cpar);
-            p[cam] = [u, v];
+            let fast = if self.options.fast_projection {
+                point_to_pixel_fast(x, cal, self.cpar)
+            } else {
+                None
+            };
+            let ((u, v), e) = match fast {
+                Some(uv) => (uv, FAST_PX_BOUND),
+                None => (point_to_pixel(x, cal, self.cpar), 0.0),
+            };
+            out.p[cam] = [u, v];
+            out.err[cam] = e;
         }
-        p
+        out
+    }
+
+    /// The exact projection of `x` in `cam` given a possibly fast one.
+    fn exact(&self, x: Vec3, cam: usize, pr: &Proj) -> [f64; 2] {
+        if pr.err[cam] == 0.0 {
+            pr.p[cam]
+        } else {
+            let (u, v) = point_to_pixel(x, &self.cals[cam], self.cpar);
+            [u, v]
+        }
+    }
+
+    /// One camera's candidates from fast projections of the box corners, or `None` when a
+    /// decision is within the projections' error bounds (see
+    /// [`candsearch_in_pix_guarded`]). `c` / `ec`: window centre and its error; `p` / `ep`:
+    /// the projected centre and its error.
+    #[allow(clippy::too_many_arguments)]
+    fn fast_cam_search(
+        &self,
+        cam: usize,
+        corners: &[Vec3; 8],
+        p: [f64; 2],
+        ep: f64,
+        c: [f64; 2],
+        ec: f64,
+        frm: &Slot,
+        rec: &mut Recorder,
+    ) -> Option<[i32; MAX_CANDS]> {
+        let cal = &self.cals[cam];
+        let targets = &frm.targets[cam];
+        let g = Guard::new(ec, ep, FAST_PX_BOUND);
+        let fast = |x: Vec3| point_to_pixel_fast(x, cal, self.cpar);
+        if self.options.fast_search {
+            // The diagonal corner pair spanning the largest window (chosen on a pinhole
+            // projection; the choice does not affect correctness).
+            let ph = corners.map(|q| pinhole(q, cal, self.cpar));
+            let mut best = (f64::NEG_INFINITY, 0);
+            for k in 0..4 {
+                let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
+                let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
+                let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
+                if e > best.0 {
+                    best = (e, k);
+                }
+            }
+            let k = best.1;
+            let pair = [fast(corners[k])?, fast(corners[7 - k])?];
+            let q_in = quader_from_corners(pair, p, self.cpar);
+            let used = &frm.used[cam];
+            if let Some(r) =
+                candsearch_in_pix_guarded(targets, used, c[0], c[1], &q_in, self.cpar, &g, true)
+            {
+                rec.window_grown(cam, c, &q_in, g.edge, self.cpar);
+                return Some(r);
+            }
+        }
+        let mut pc = [(0.0, 0.0); 8];
+        for (k, x) in corners.iter().enumerate() {
+            pc[k] = fast(*x)?;
+        }
+        let q = quader_from_corners(pc, p, self.cpar);
+        let r = candsearch_in_pix_guarded(
+            targets,
+            &frm.used[cam],
+            c[0],
+            c[1],
+            &q,
+            self.cpar,
+            &g,
+            false,
+        )?;
+        rec.window_grown(cam, c, &q, g.edge, self.cpar);
+        Some(r)
     }
 
     /// liboptv's `sorted_candidates_in_volume`: `proj` = projections of `center`,
@@ -68,16 +169,42 @@ impl Tracker<'_> {
         let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let targets = &frm.targets[cam];
-            let c = search[cam];
+            let sorted = frm.sorted.get(cam).copied().unwrap_or(false);
             let mut found = None;
-            if self.options.fast_search && frm.sorted.get(cam).copied().unwrap_or(false) {
+            if self.options.fast_projection && sorted {
+                found = self.fast_cam_search(
+                    cam,
+                    &corners,
+                    proj[cam],
+                    proj.err[cam],
+                    search[cam],
+                    search.err[cam],
+                    frm,
+                    rec,
+                );
+            }
+            if let Some(p) = found {
+                self.fill(&mut items, cam, p, targets);
+                continue;
+            }
+            if self.options.fast_projection && sorted {
+                stats::fallback();
+            }
+            // Exact centres (recomputed only when they came from a fast projection).
+            let pc = self.exact(center, cam, proj);
+            let c = if search.err[cam] == 0.0 {
+                search[cam]
+            } else {
+                self.exact(center, cam, search)
+            };
+            if self.options.fast_search && sorted {
                 // Exact projections of the diagonal corner pair spanning the largest
                 // window (chosen on an approximate pinhole projection; the choice does not
                 // affect correctness, see candsearch_in_pix_inner).
                 let ph = corners.map(|q| pinhole(q, cal, self.cpar));
                 let mut best = (f64::NEG_INFINITY, 0);
                 for k in 0..4 {
-                    let q = quader_from_corners([ph[k], ph[7 - k]], proj[cam], self.cpar);
+                    let q = quader_from_corners([ph[k], ph[7 - k]], pc, self.cpar);
                     let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
                     let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
                     if e > best.0 {
@@ -89,7 +216,7 @@ impl Tracker<'_> {
                     point_to_pixel(corners[k], cal, self.cpar),
                     point_to_pixel(corners[7 - k], cal, self.cpar),
                 ];
-                let q_in = quader_from_corners(pair, proj[cam], self.cpar);
+                let q_in = quader_from_corners(pair, pc, self.cpar);
                 if let Some(p) =
                     candsearch_in_pix_inner(targets, &frm.used[cam], c[0], c[1], &q_in, self.cpar)
                 {
@@ -102,32 +229,44 @@ impl Tracker<'_> {
                 None => {
                     let q = quader_from_corners(
                         corners.iter().map(|x| point_to_pixel(*x, cal, self.cpar)),
-                        proj[cam],
+                        pc,
                         self.cpar,
                     );
                     rec.window(cam, c, &q, self.cpar);
                     candsearch_in_pix_used(targets, &frm.used[cam], c[0], c[1], &q, self.cpar).0
                 }
             };
-            for (k, &ix) in p.iter().enumerate() {
-                let it = &mut items[cam * MAX_CANDS + k];
-                if ix == PT_UNUSED {
-                    it.ftnr = TR_UNUSED;
-                } else {
-                    it.whichcam[cam] = 1;
-                    it.ftnr = targets[ix as usize].tnr;
-                }
-            }
+            self.fill(&mut items, cam, p, targets);
         }
         let n = sort_candidates_by_freq(&mut items, nc);
         Cands { items, n }
     }
 
+    /// Camera `cam`'s 4 `foundpix` entries from its search result (target indices).
+    fn fill(
+        &self,
+        items: &mut [FoundPix; MAX_CAMS * MAX_CANDS],
+        cam: usize,
+        p: [i32; MAX_CANDS],
+        targets: &[crate::target::Target],
+    ) {
+        for (k, &ix) in p.iter().enumerate() {
+            let it = &mut items[cam * MAX_CANDS + k];
+            if ix == PT_UNUSED {
+                it.ftnr = TR_UNUSED;
+            } else {
+                it.whichcam[cam] = 1;
+                it.ftnr = targets[ix as usize].tnr;
+            }
+        }
+    }
+
     /// liboptv's `assess_new_position`: nearest unused target within ±3 px of the
     /// projection of `pos` in every camera, converted to flat mm.
-    /// `proj` = `point_to_pixel(pos)` per camera.
+    /// `proj` = `point_to_pixel(pos)` per camera (possibly fast, with its bound).
     pub(super) fn assess_new_position(
         &self,
+        pos: Vec3,
         proj: &Proj,
         frm: &Slot,
         rec: &mut Recorder,
@@ -145,9 +284,27 @@ impl Tracker<'_> {
             philf: [PT_UNUSED; MAX_CAMS],
         };
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
-            let [u, v] = proj[cam];
-            rec.window(cam, proj[cam], &q, self.cpar);
-            let ix = candsearch_in_pix_rest(&frm.targets[cam], u, v, &q, self.cpar);
+            let targets = &frm.targets[cam];
+            let sorted = frm.sorted.get(cam).copied().unwrap_or(false);
+            let mut found = None;
+            if proj.err[cam] > 0.0 && sorted {
+                let [u, v] = proj[cam];
+                let g = Guard::new(proj.err[cam], 0.0, 0.0);
+                found = candsearch_in_pix_rest_guarded(targets, u, v, &q, self.cpar, &g);
+                if found.is_some() {
+                    rec.window_grown(cam, proj[cam], &q, g.edge, self.cpar);
+                } else {
+                    stats::fallback();
+                }
+            }
+            let ix = match found {
+                Some(ix) => ix,
+                None => {
+                    let c = self.exact(pos, cam, proj);
+                    rec.window(cam, c, &q, self.cpar);
+                    candsearch_in_pix_rest(targets, c[0], c[1], &q, self.cpar)
+                }
+            };
             out.philf[cam] = ix;
             if ix != PT_UNUSED {
                 let t = &frm.targets[cam][ix as usize];
@@ -169,6 +326,31 @@ impl Tracker<'_> {
     #[inline]
     pub(super) fn cost(&self, dl: f64, acc: f64, angle: f64, quali: f64) -> f64 {
         (dl / self.volume.lmax + acc / self.tpar.dacc + angle / self.tpar.dangle) / quali
+    }
+}
+
+/// Per-thread counters of the tracker's searches that fell back to exact projections (for
+/// tests and diagnostics).
+pub mod stats {
+    use std::cell::Cell;
+
+    thread_local! {
+        static FALLBACKS: Cell<u64> = const { Cell::new(0) };
+    }
+
+    #[inline]
+    pub(crate) fn fallback() {
+        FALLBACKS.with(|c| c.set(c.get() + 1));
+    }
+
+    /// Searches (one camera each) of this thread that fell back since the last [`reset`].
+    pub fn get() -> u64 {
+        FALLBACKS.with(Cell::get)
+    }
+
+    /// Zeroes this thread's counter.
+    pub fn reset() {
+        FALLBACKS.with(|c| c.set(0));
     }
 }
 
@@ -378,6 +560,24 @@ impl Recorder {
         }
     }
 
+    /// Records the window of `c`, `q` grown by `m` pixels on every side (a window from
+    /// fast projections: it then contains the exact one).
+    #[inline]
+    fn window_grown(
+        &mut self,
+        cam: usize,
+        c: [f64; 2],
+        q: &Quader,
+        m: f64,
+        cpar: &crate::params::ControlParams,
+    ) {
+        if self.on {
+            let [x0, x1, y0, y1] = super::candidates::window(c[0], c[1], q, cpar);
+            self.wins
+                .push((self.frame, cam as u8, [x0 - m, x1 + m, y0 - m, y1 + m]));
+        }
+    }
+
     /// Whether a target at `(x, y)` of `frame`/`cam` lies in a recorded window (closed).
     fn hits(&self, frame: u8, cam: usize, x: f64, y: f64) -> bool {
         self.wins.iter().any(|&(f, c, [x0, x1, y0, y1])| {
@@ -486,7 +686,8 @@ fn particle_work<A: Ahead>(
             let ix = c.corres[cam];
             if ix != -1 {
                 if let Some(t) = b1_targets[cam].get(ix as usize) {
-                    v1[cam] = [t.x, t.y];
+                    v1.p[cam] = [t.x, t.y];
+                    v1.err[cam] = 0.0;
                 }
             }
         }
@@ -556,7 +757,7 @@ fn particle_work<A: Ahead>(
                 }
             }
         }
-        let np = tr.assess_new_position(&proj5, ahead.b3(), rec);
+        let np = tr.assess_new_position(x5, &proj5, ahead.b3(), rec);
         if np.quali >= 2 {
             let x4 = tr.triangulate(&np);
             let in_volume = tr.volume.contains(x4, tr.volume.y);
@@ -589,7 +790,7 @@ fn particle_work<A: Ahead>(
     }
     if tpar.add && links.is_empty() && has_prev {
         rec.frame = 2;
-        let np = tr.assess_new_position(&proj2, ahead.b2(), rec);
+        let np = tr.assess_new_position(x2, &proj2, ahead.b2(), rec);
         if np.quali >= 2 {
             let x3 = tr.triangulate(&np);
             let in_volume = tr.volume.contains(x3, tr.volume.y);
