@@ -111,16 +111,18 @@ pub const MM_STOP_MARGIN: f64 = 1e-9;
 ///
 /// Returns `Some((factor, err_mm))`: `factor` differs from [`multimed_r_nlay`]'s by at most
 /// `err_mm / r` (`err_mm` bounds the difference of the iterated radius `rq`, mm; `r` the
-/// point's radial distance). Returns `None` ("use the exact function") when the exact
+/// point's radial distance). When the 40-step limit is reached with every stop decision
+/// certain, the result is liboptv's 1.0, exactly. Returns `None` ("use the exact function") when the exact
 /// iteration could take a different number of steps: an iterate's `|rdiff|` is within
-/// `max(MM_STOP_MARGIN, bound)` of 0.001 mm, the 40-step limit is reached, a ray is steep
-/// (`tan^2(beta1) > 9`, or `sin^2(beta2|3) > 0.9`, where libm's `tan(atan(..))` and
-/// `tan(asin(..))` lose relative accuracy), or anything is not finite.
+/// `max(MM_STOP_MARGIN, bound)` of 0.001 mm, a ray is nearly
+/// grazing (`tan^2(beta1) > 1e4`, or `sin^2(beta2|3) > 0.999`), or anything is not finite.
 ///
 /// The bound: at equal `rq` the two evaluations of `rbeta` differ by
-/// `eta <= 64 eps (|(cam_z - d) t| + |z tan3| + |d tan2|) + 4 eps (|r| + |rq|)` (libm's
-/// atan/sin/asin/tan are within 1 ulp and the compositions' condition numbers are below 10
-/// under the steepness limits; the algebraic forms are within a few ulp). A difference `E`
+/// `eta <= 16 eps (|(cam_z - d) t| c1 + |z tan3| c3 + |d tan2| c2) + 4 eps (|r| + |rq|)`:
+/// libm's atan/sin/asin/tan are within 1 ulp, and the condition numbers of the
+/// compositions are `c1 = 2 + t^2` for `tan(atan(t))` and `c_i = 1 + (1 + (1 + |1 - n^2|)
+/// t^2) / (1 + (1 - n^2) t^2)` (that is, about `1 / cos^2(beta_i)`) for `tan(asin(..))` and
+/// for the algebraic form with its cancellation. A difference `E`
 /// of `rq` propagates as `E' = |g'| E + eta` with `g'(rq) = 1 - d rbeta / d rq` evaluated
 /// at the iterate (plus 1e-6 for its variation over the ~1e-9 mm between the two iterates),
 /// and the two `rdiff`s differ by at most `(1 + |g'|) E + eta`.
@@ -145,9 +147,9 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
         let t2 = t * t;
         let a2 = 1.0 + k12 * t2;
         let a3 = 1.0 + k13 * t2;
-        // sin^2(beta_i) = n^2 t^2 / (1 + t^2) <= 0.9  <=>  a_i >= 0.1 (1 + t^2)
-        let lim = 0.1 * (1.0 + t2);
-        if !(t2 <= 9.0 && a2 >= lim && a3 >= lim) {
+        // sin^2(beta_i) = n^2 t^2 / (1 + t^2) <= 0.999  <=>  a_i >= 0.001 (1 + t^2)
+        let lim = 1e-3 * (1.0 + t2);
+        if !(t2 <= 1e4 && a2 >= lim && a3 >= lim) {
             return None;
         }
         let (s2, s3) = (a2.sqrt(), a3.sqrt());
@@ -156,7 +158,13 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
         let (u1, u3, u2) = (zd * t, zout * tan3, mm.d * tan2);
         let rbeta = u1 - u3 + u2;
         let rdiff = r - rbeta;
-        let eta = 64.0 * EPS * (u1.abs() + u3.abs() + u2.abs()) + 4.0 * EPS * (r.abs() + rq.abs());
+        // Condition numbers: tan(atan(t)) ~ 1 + t^2; tan(asin(u)) and the fast form
+        // ~ 1 / (1 - u^2) = (1 + t^2) / a_i (with the cancellation in a_i).
+        let c1 = 2.0 + t2;
+        let c2 = 1.0 + (1.0 + (1.0 + k12.abs()) * t2) / a2;
+        let c3 = 1.0 + (1.0 + (1.0 + k13.abs()) * t2) / a3;
+        let eta = 16.0 * EPS * (u1.abs() * c1 + u3.abs() * c3 + u2.abs() * c2)
+            + 4.0 * EPS * (r.abs() + rq.abs());
         // d rbeta / d rq, and the contraction factor of the fixed-point map.
         let drb = (zd - zout * n13 / (a3 * s3) + mm.d * n12 / (a2 * s2)) / h;
         let lip = (1.0 - drb).abs() + 1e-6;
@@ -171,7 +179,12 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
             break;
         }
     }
-    if it >= 40 || !rq.is_finite() || !(err < 1e-6) {
+    if it >= 40 {
+        // Every stop decision was the exact one's, so the exact iteration also ran into
+        // the limit and returns liboptv's 1.0.
+        return Some((1.0, 0.0));
+    }
+    if !rq.is_finite() || !(err < 1e-6) {
         return None;
     }
     if r != 0.0 {
@@ -304,6 +317,15 @@ mod tests {
         // A micrometre away the decision is clear and the fast path is used.
         assert!(multimed_r_nlay_fast(cam, &MM, [lo - 1e-3, 0.0, z]).is_some());
         assert!(multimed_r_nlay_fast(cam, &MM, [hi + 1e-3, 0.0, z]).is_some());
+        // A camera 59 mm above the glass seeing a point 240 mm deep and 372 mm off axis
+        // (data/liboptv_fodder burgers cam3): liboptv's iteration runs into its 40-step
+        // limit and returns 1.0; so does the fast one, exactly.
+        let (cam, pos) = (
+            [0.0, 0.0, 58.923154196180576],
+            [371.6357666389546, 0.0, -240.69071145958972],
+        );
+        assert_eq!(multimed_r_nlay(cam, &MM, pos), 1.0);
+        assert_eq!(multimed_r_nlay_fast(cam, &MM, pos), Some((1.0, 0.0)));
         // Air needs no iteration.
         assert_eq!(
             multimed_r_nlay_fast(cam, &MultimediaParams::AIR, [5.0, 0.0, z]),

@@ -170,3 +170,68 @@ fn sequential_forward_equals_liboptv_too() {
         }
     }
 }
+
+#[test]
+fn fast_projection_changes_nothing_and_rarely_falls_back() {
+    // Sequential (all work on this thread, so the per-thread counters see it): forward and
+    // backward with the guarded fast projection, then with exact projections only; both
+    // must give liboptv's files.
+    use openptv::projection::stats as proj_stats;
+    use openptv::tracking::search_stats;
+    let exp = Experiment::load(&root()).unwrap();
+    let mut counts = Vec::new();
+    for fast in [true, false] {
+        let (dir, files) = scratch(&exp);
+        let mut run = TrackRun {
+            cpar: &exp.control,
+            vpar: &exp.volume,
+            tpar: &exp.track,
+            cals: &exp.cals,
+            first: FIRST,
+            last: LAST,
+            backward: false,
+            options: TrackOptions {
+                parallel: false,
+                fast_projection: fast,
+                ..TrackOptions::default()
+            },
+        };
+        proj_stats::reset();
+        search_stats::reset();
+        run_track(&run, &files).unwrap();
+        let res = dir.path().join("res");
+        let refd = root().join("reference_liboptv");
+        for f in FIRST..=LAST {
+            for kind in ["rt_is", "ptv_is", "added"] {
+                assert!(
+                    compare(&res, &refd.join("forward"), kind, f),
+                    "fast {fast}: {kind}.{f}"
+                );
+            }
+        }
+        run.backward = true;
+        run_track(&run, &files).unwrap();
+        for f in FIRST..=LAST {
+            for kind in ["rt_is", "ptv_is", "added"] {
+                assert!(
+                    compare(&res, &refd.join("backward"), kind, f),
+                    "fast {fast}: {kind}.{f}"
+                );
+            }
+        }
+        let (calls, proj_fallbacks) = proj_stats::get();
+        counts.push((calls, proj_fallbacks, search_stats::get()));
+    }
+    let (calls, proj_fb, search_fb) = counts[0];
+    println!(
+        "test_cavity forward+backward: {calls} fast projections, {proj_fb} fell back; \
+         {search_fb} camera searches redone with exact projections"
+    );
+    assert!(calls > 10_000, "fast projections used: {calls}");
+    assert!(
+        proj_fb * 100 < calls,
+        "projection fallbacks {proj_fb} of {calls}"
+    );
+    assert!(search_fb * 100 < calls / 9, "search fallbacks {search_fb}");
+    assert_eq!(counts[1], (0, 0, 0), "exact run uses no fast projection");
+}
