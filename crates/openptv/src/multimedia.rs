@@ -138,12 +138,13 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
     let n13 = mm.n1 / mm.n3;
     let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
     let h = cam[2] - z;
+    let inv_h = 1.0 / h;
     let zd = cam[2] - mm.d;
     let mut rq = r;
     let mut err = 0.0f64;
     let mut it = 0;
     loop {
-        let t = rq / h;
+        let t = rq * inv_h;
         let t2 = t * t;
         let a2 = 1.0 + k12 * t2;
         let a3 = 1.0 + k13 * t2;
@@ -152,9 +153,9 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
         if !(t2 <= 1e4 && a2 >= lim && a3 >= lim) {
             return None;
         }
-        let (s2, s3) = (a2.sqrt(), a3.sqrt());
-        let tan2 = n12 * t / s2;
-        let tan3 = n13 * t / s3;
+        let (i2, i3) = (1.0 / a2.sqrt(), 1.0 / a3.sqrt());
+        let tan2 = n12 * t * i2;
+        let tan3 = n13 * t * i3;
         let (u1, u3, u2) = (zd * t, zout * tan3, mm.d * tan2);
         let rbeta = u1 - u3 + u2;
         let rdiff = r - rbeta;
@@ -166,7 +167,8 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
         let eta = 16.0 * EPS * (u1.abs() * c1 + u3.abs() * c3 + u2.abs() * c2)
             + 4.0 * EPS * (r.abs() + rq.abs());
         // d rbeta / d rq, and the contraction factor of the fixed-point map.
-        let drb = (zd - zout * n13 / (a3 * s3) + mm.d * n12 / (a2 * s2)) / h;
+        // d tan_i / dt = n / a_i^(3/2)
+        let drb = (zd - zout * n13 * i3 * i3 * i3 + mm.d * n12 * i2 * i2 * i2) * inv_h;
         let lip = (1.0 - drb).abs() + 1e-6;
         let rdiff_err = (1.0 + lip) * err + eta;
         if !rdiff.is_finite() || (rdiff.abs() - 0.001).abs() <= MM_STOP_MARGIN.max(rdiff_err) {

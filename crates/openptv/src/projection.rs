@@ -95,7 +95,8 @@ fn distortion_gain(x: f64, y: f64, cal: &Calibration) -> f64 {
     let tang = 8.0 * (ap.p1.abs() + ap.p2.abs()) * r * (1.0 + 2.0 * ap.p1.abs() * r);
     let radial = 2.0 * (rad + drad) + tang;
     // optv 0.3.2: scx (xd - sin yd), scx cos yd; classic: scx xd - sin yd, cos yd.
-    let affine = (ap.scx.abs() + 1.0) * (1.0 + ap.she.sin().abs() + ap.she.cos().abs());
+    // (|sin she| + |cos she| <= sqrt 2 < 1.5)
+    let affine = (ap.scx.abs() + 1.0) * 2.5;
     if r < 1e-6 {
         // Both models special-case r ~ 0 (a jump of <= 1e-10 mm): leave it to the exact path.
         return f64::INFINITY;

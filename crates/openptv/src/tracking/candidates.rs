@@ -251,7 +251,16 @@ const GRID_CELL_PX: f64 = 32.0;
 pub struct UsedTargets {
     gw: usize,
     gh: usize,
-    cells: Vec<Vec<u32>>,
+    cells: Vec<Vec<Entry>>,
+}
+
+/// A used target in a [`UsedTargets`] cell: its index and a copy of its position (pixels),
+/// so that the searches read one contiguous list per cell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    j: u32,
+    x: f64,
+    y: f64,
 }
 
 impl UsedTargets {
@@ -267,7 +276,11 @@ impl UsedTargets {
         for (j, t) in next.iter().enumerate() {
             if t.tnr != TR_UNUSED {
                 let c = u.cell_of(t.x, t.y);
-                u.cells[c].push(j as u32);
+                u.cells[c].push(Entry {
+                    j: j as u32,
+                    x: t.x,
+                    y: t.y,
+                });
             }
         }
         u
@@ -296,9 +309,9 @@ impl UsedTargets {
         }
         let c = self.cell_of(x, y);
         let cell = &mut self.cells[c];
-        let k = cell.partition_point(|&i| (i as usize) < j);
-        if cell.get(k) != Some(&(j as u32)) {
-            cell.insert(k, j as u32);
+        let k = cell.partition_point(|e| (e.j as usize) < j);
+        if cell.get(k).map(|e| e.j) != Some(j as u32) {
+            cell.insert(k, Entry { j: j as u32, x, y });
         }
     }
 }
@@ -332,11 +345,11 @@ pub fn candsearch_in_pix_used(
         let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
         let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
         let mut visit = |col: usize, row: usize| {
-            for &j in &used.cells[row * used.gw + col] {
+            for e in &used.cells[row * used.gw + col] {
+                let (j, t) = (e.j, e);
                 if j < s {
                     continue;
                 }
-                let t = &next[j as usize];
                 if t.x > xmin && t.x < xmax && t.y > ymin && t.y < ymax {
                     let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
                     cand.push((j, dd));
@@ -528,11 +541,11 @@ enum Side {
 }
 
 #[inline]
-fn side(t: &Target, w: &[f64; 4], m: f64) -> Side {
+fn side(x: f64, y: f64, w: &[f64; 4], m: f64) -> Side {
     let [xmin, xmax, ymin, ymax] = *w;
-    if t.x < xmin - m || t.x > xmax + m || t.y < ymin - m || t.y > ymax + m {
+    if x < xmin - m || x > xmax + m || y < ymin - m || y > ymax + m {
         Side::Out
-    } else if t.x > xmin + m && t.x < xmax - m && t.y > ymin + m && t.y < ymax - m {
+    } else if x > xmin + m && x < xmax - m && y > ymin + m && y < ymax - m {
         Side::In
     } else {
         Side::Band
@@ -551,7 +564,17 @@ fn centre_test(cx: f64, cy: f64, m: f64, cpar: &ControlParams) -> Option<bool> {
     Some(centre_in_image(cx, cy, cpar))
 }
 
-/// The 5 nearest candidates seen so far (distance, index), ascending.
+/// Whether liboptv's scan start ([`scan_start`], comparisons `y < ymin`) is the same for
+/// every `ymin` within `m` of the given one: no target y lies in `[ymin - m, ymin + m]`
+/// (y-sorted `next`).
+#[inline]
+fn scan_start_certain(next: &[Target], ymin: f64, m: f64) -> bool {
+    let lo = next.partition_point(|t| t.y < ymin - m);
+    next.get(lo).is_none_or(|t| t.y > ymin + m)
+}
+
+/// The 5 nearest candidates seen so far (squared distance `dx^2 + dy^2` as liboptv
+/// rounds it before its `sqrt`, index), ascending.
 struct Top5 {
     d: [f64; 5],
     j: [u32; 5],
@@ -587,7 +610,7 @@ impl Top5 {
     /// exact distances (within `m`) have the same strict order, and liboptv's chain (which
     /// drops exact ties) keeps the 4 nearest in that order.
     fn separated(&self, m: f64) -> bool {
-        (1..self.n).all(|k| self.d[k] - self.d[k - 1] > 2.0 * m)
+        (1..self.n).all(|k| self.d[k].sqrt() - self.d[k - 1].sqrt() > 2.0 * m)
     }
 
     fn result(&self) -> [i32; MAX_CANDS] {
@@ -640,9 +663,7 @@ pub fn candsearch_in_pix_guarded(
     let s = if inner {
         0
     } else {
-        let lo = next.partition_point(|t| t.y < ymin - m);
-        let hi = next.partition_point(|t| t.y <= ymin + m);
-        if lo != hi {
+        if !scan_start_certain(next, ymin, m) {
             return None;
         }
         scan_start(next, ymin) as u32
@@ -658,16 +679,18 @@ pub fn candsearch_in_pix_guarded(
         let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
         let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
         let mut visit = |col: usize, row: usize| {
-            for &j in &used.cells[row * used.gw + col] {
-                if j < s {
+            for e in &used.cells[row * used.gw + col] {
+                if e.j < s {
                     continue;
                 }
-                let t = &next[j as usize];
-                match side(t, &w, m) {
-                    Side::In => {
-                        let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
-                        top.push(dd, j);
-                    }
+                let d2 = (cx - e.x) * (cx - e.x) + (cy - e.y) * (cy - e.y);
+                if top.n == 5 && d2 >= top.d[4] {
+                    // Farther than the 5th nearest so far: cannot be among the 4 nearest
+                    // nor change the separation test, inside the window or not.
+                    continue;
+                }
+                match side(e.x, e.y, &w, m) {
+                    Side::In => top.push(d2, e.j),
                     Side::Band => band = true,
                     Side::Out => {}
                 }
@@ -715,7 +738,7 @@ pub fn candsearch_in_pix_guarded(
             if hi_r < r1 {
                 reach = reach.min((hi_r + 1) as f64 * cell - cy);
             }
-            if top.d[3] + 2.0 * md + INNER_MARGIN_PX < reach {
+            if top.d[3].sqrt() + 2.0 * md + INNER_MARGIN_PX < reach {
                 break;
             }
         }
@@ -731,7 +754,7 @@ pub fn candsearch_in_pix_guarded(
         // Everything outside the shrunk window, or skipped by the exact search's scan
         // start (at most the start for ymin + m, the binary search being monotone), must
         // be farther than the 4th.
-        let far = top.d[3] + 2.0 * md + INNER_MARGIN_PX;
+        let far = top.d[3].sqrt() + 2.0 * md + INNER_MARGIN_PX;
         let edge = (cx - (xmin + m))
             .min((xmax - m) - cx)
             .min(cy - (ymin + m))
@@ -765,9 +788,7 @@ pub fn candsearch_in_pix_rest_guarded(
     let w = window(cx, cy, q, cpar);
     let [_, _, ymin, ymax] = w;
     let m = g.edge;
-    let lo = next.partition_point(|t| t.y < ymin - m);
-    let hi = next.partition_point(|t| t.y <= ymin + m);
-    if lo != hi {
+    if !scan_start_certain(next, ymin, m) {
         return None;
     }
     let s = scan_start(next, ymin);
@@ -780,7 +801,7 @@ pub fn candsearch_in_pix_rest_guarded(
         if t.tnr != TR_UNUSED {
             continue;
         }
-        match side(t, &w, m) {
+        match side(t.x, t.y, &w, m) {
             Side::In => {
                 let dd = ((cx - t.x) * (cx - t.x) + (cy - t.y) * (cy - t.y)).sqrt();
                 if dd < d0 {
@@ -847,22 +868,25 @@ pub fn sort_candidates_by_freq(item: &mut [FoundPix], num_cams: usize) -> usize 
     // 1. whichcam[j] = 1 where the entry's ftnr occurs among camera j's slots.
     let mut vals = [0i32; MAX_CAMS * MAX_CANDS];
     let mut masks = [0u8; MAX_CAMS * MAX_CANDS];
+    let mut which = [0u8; MAX_CAMS * MAX_CANDS];
     let mut nv = 0;
     for (k, it) in item.iter().enumerate() {
         let cam_bit = 1u8 << (k / MAX_CANDS);
-        match vals[..nv].iter().position(|&v| v == it.ftnr) {
-            Some(i) => masks[i] |= cam_bit,
+        let i = match vals[..nv].iter().position(|&v| v == it.ftnr) {
+            Some(i) => i,
             None => {
                 vals[nv] = it.ftnr;
-                masks[nv] = cam_bit;
                 nv += 1;
+                nv - 1
             }
-        }
+        };
+        masks[i] |= cam_bit;
+        which[k] = i as u8;
     }
-    for it in item.iter_mut() {
-        let i = vals[..nv].iter().position(|&v| v == it.ftnr).unwrap_or(0);
+    for (k, it) in item.iter_mut().enumerate() {
+        let mask = masks[which[k] as usize];
         for j in 0..num_cams {
-            if masks[i] & (1 << j) != 0 {
+            if mask & (1 << j) != 0 {
                 it.whichcam[j] = 1;
             }
         }
