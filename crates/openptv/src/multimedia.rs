@@ -186,7 +186,7 @@ pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Opti
         // the limit and returns liboptv's 1.0.
         return Some((1.0, 0.0));
     }
-    if !rq.is_finite() || !(err < 1e-6) {
+    if !rq.is_finite() || !err.is_finite() || err >= 1e-6 {
         return None;
     }
     if r != 0.0 {
