@@ -895,56 +895,79 @@ pub fn sort_candidates_by_freq(item: &mut [FoundPix], num_cams: usize) -> usize 
             it.freq += (0..num_cams).filter(|&j| it.whichcam[j] == 1).count() as i32;
         }
     }
-    stable_sort_by_freq_desc(item);
-    // 3. liboptv's `for i, for j > i: if ftnr_i == ftnr_j || freq_j < 2 -> clear j`. The
-    // `freq_j < 2` part clears at i = 0 (freq never rises); later, entry j is cleared when an
-    // earlier entry i >= 1 holds the same ftnr at that time (a cleared entry holds -1).
-    let clear = |it: &mut FoundPix| {
-        it.freq = 0;
-        it.ftnr = TR_UNUSED;
-    };
+    // Sorting works on a permutation (u8 indices) and the entries move once at the end.
+    let mut freq = [0i32; MAX_CAMS * MAX_CANDS];
+    let mut ftnr = [0i32; MAX_CAMS * MAX_CANDS];
+    for (k, it) in item.iter().enumerate() {
+        freq[k] = it.freq;
+        ftnr[k] = it.ftnr;
+    }
+    let mut order = [0u8; MAX_CAMS * MAX_CANDS];
+    for (k, o) in order.iter_mut().enumerate().take(n) {
+        *o = k as u8;
+    }
+    stable_sort_desc(&mut order[..n], &freq);
+    // 3. liboptv's `for i, for j > i: if ftnr_i == ftnr_j || freq_j < 2 -> clear j` (in
+    // sorted order). The `freq_j < 2` part clears at i = 0 (freq never rises); later, entry
+    // j is cleared when an earlier entry i >= 1 holds the same ftnr at that time (a cleared
+    // entry holds -1).
+    let mut cleared = [false; MAX_CAMS * MAX_CANDS];
     if n >= 2 {
-        let f0 = item[0].ftnr;
-        let mut cleared = [false; MAX_CAMS * MAX_CANDS];
+        let f0 = ftnr[order[0] as usize];
         for j in 1..n {
-            if item[j].ftnr == f0 || item[j].freq < 2 {
-                cleared[j] = true;
+            let o = order[j] as usize;
+            if ftnr[o] == f0 || freq[o] < 2 {
+                cleared[o] = true;
             }
         }
         for j in 2..n {
-            if cleared[j] {
+            let oj = order[j] as usize;
+            if cleared[oj] {
                 continue;
             }
-            let fj = item[j].ftnr;
-            let dup = (1..j).any(|i| {
-                let cur = if cleared[i] { TR_UNUSED } else { item[i].ftnr };
+            let fj = ftnr[oj];
+            let dup = order[1..j].iter().any(|&oi| {
+                let oi = oi as usize;
+                let cur = if cleared[oi] { TR_UNUSED } else { ftnr[oi] };
                 cur == fj
             });
             if dup {
-                cleared[j] = true;
+                cleared[oj] = true;
             }
         }
-        for (it, &c) in item.iter_mut().zip(cleared.iter()) {
-            if c {
-                clear(it);
+        for k in 0..n {
+            if cleared[k] {
+                freq[k] = 0;
+                ftnr[k] = TR_UNUSED;
             }
         }
+        stable_sort_desc(&mut order[..n], &freq);
     }
-    stable_sort_by_freq_desc(item);
-    item.iter().filter(|it| it.freq != 0).count()
+    let orig: [FoundPix; MAX_CAMS * MAX_CANDS] =
+        std::array::from_fn(|k| item.get(k).copied().unwrap_or_default());
+    for (dst, &o) in item.iter_mut().zip(order.iter()) {
+        let o = o as usize;
+        *dst = FoundPix {
+            ftnr: ftnr[o],
+            freq: freq[o],
+            whichcam: orig[o].whichcam,
+        };
+    }
+    freq[..n].iter().filter(|&&f| f != 0).count()
 }
 
-/// Stable sort descending by `freq` (the permutation of liboptv's bubble sort with strict
-/// `<`).
-fn stable_sort_by_freq_desc(item: &mut [FoundPix]) {
-    for i in 1..item.len() {
-        let x = item[i];
+/// Stable sort of a permutation descending by `key` (the permutation of liboptv's bubble
+/// sort with strict `<`).
+fn stable_sort_desc(order: &mut [u8], key: &[i32]) {
+    for i in 1..order.len() {
+        let x = order[i];
+        let kx = key[x as usize];
         let mut k = i;
-        while k > 0 && item[k - 1].freq < x.freq {
-            item[k] = item[k - 1];
+        while k > 0 && key[order[k - 1] as usize] < kx {
+            order[k] = order[k - 1];
             k -= 1;
         }
-        item[k] = x;
+        order[k] = x;
     }
 }
 
