@@ -38,8 +38,8 @@ pub struct Args {
     /// Fix: let the backward pass create particles (liboptv never does).
     #[arg(long)]
     pub fix_backward_add: bool,
-    /// Run liboptv's loop as it is written: sequentially, all 8 box corners projected
-    /// (same results, slower).
+    /// Run liboptv's loop as it is written: sequentially, all 8 box corners projected with
+    /// the exact (libm) refraction (same results, slower).
     #[arg(long)]
     pub sequential: bool,
 }
