@@ -127,73 +127,129 @@ pub const MM_STOP_MARGIN: f64 = 1e-9;
 /// at the iterate (plus 1e-6 for its variation over the ~1e-9 mm between the two iterates),
 /// and the two `rdiff`s differ by at most `(1 + |g'|) E + eta`.
 pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Option<(f64, f64)> {
-    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
-        return Some((1.0, 0.0));
+    multimed_r_nlay_fast_lanes([cam], mm, [pos])[0]
+}
+
+/// State of one [`multimed_r_nlay_fast`] iteration.
+#[derive(Clone, Copy)]
+struct Lane {
+    r: f64,
+    rq: f64,
+    err: f64,
+    it: u32,
+    inv_h: f64,
+    zd: f64,
+    zout: f64,
+    /// `Some(result)` once the lane has finished.
+    done: Option<Option<(f64, f64)>>,
+}
+
+impl Lane {
+    fn new(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Lane {
+        let (x, y, z) = (pos[0], pos[1], pos[2]);
+        let r = ((x - cam[0]) * (x - cam[0]) + (y - cam[1]) * (y - cam[1])).sqrt();
+        Lane {
+            r,
+            rq: r,
+            err: 0.0,
+            it: 0,
+            inv_h: 1.0 / (cam[2] - z),
+            zd: cam[2] - mm.d,
+            zout: z,
+            done: None,
+        }
     }
-    const EPS: f64 = f64::EPSILON;
-    let (x, y, z) = (pos[0], pos[1], pos[2]);
-    let zout = z;
-    let r = ((x - cam[0]) * (x - cam[0]) + (y - cam[1]) * (y - cam[1])).sqrt();
-    let n12 = mm.n1 / mm.n2;
-    let n13 = mm.n1 / mm.n3;
-    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
-    let h = cam[2] - z;
-    let inv_h = 1.0 / h;
-    let zd = cam[2] - mm.d;
-    let mut rq = r;
-    let mut err = 0.0f64;
-    let mut it = 0;
-    loop {
-        let t = rq * inv_h;
+
+    /// One iteration (see [`multimed_r_nlay_fast`]); sets `done` when it stops.
+    #[inline(always)]
+    fn step(&mut self, mm: &MultimediaParams, n12: f64, n13: f64, k12: f64, k13: f64) {
+        const EPS: f64 = f64::EPSILON;
+        let (r, rq, zout) = (self.r, self.rq, self.zout);
+        let t = rq * self.inv_h;
         let t2 = t * t;
         let a2 = 1.0 + k12 * t2;
         let a3 = 1.0 + k13 * t2;
         // sin^2(beta_i) = n^2 t^2 / (1 + t^2) <= 0.999  <=>  a_i >= 0.001 (1 + t^2)
         let lim = 1e-3 * (1.0 + t2);
         if !(t2 <= 1e4 && a2 >= lim && a3 >= lim) {
-            return None;
+            self.done = Some(None);
+            return;
         }
         let (i2, i3) = (1.0 / a2.sqrt(), 1.0 / a3.sqrt());
         let tan2 = n12 * t * i2;
         let tan3 = n13 * t * i3;
-        let (u1, u3, u2) = (zd * t, zout * tan3, mm.d * tan2);
+        let (u1, u3, u2) = (self.zd * t, zout * tan3, mm.d * tan2);
         let rbeta = u1 - u3 + u2;
         let rdiff = r - rbeta;
         // Condition numbers: tan(atan(t)) ~ 1 + t^2; tan(asin(u)) and the fast form
-        // ~ 1 / (1 - u^2) = (1 + t^2) / a_i (with the cancellation in a_i).
+        // ~ 1 / (1 - u^2) = (1 + t^2) / a_i (with the cancellation in a_i); 1/a_i = i_i^2.
         let c1 = 2.0 + t2;
-        let c2 = 1.0 + (1.0 + (1.0 + k12.abs()) * t2) / a2;
-        let c3 = 1.0 + (1.0 + (1.0 + k13.abs()) * t2) / a3;
+        let c2 = 1.0 + (1.0 + (1.0 + k12.abs()) * t2) * (i2 * i2);
+        let c3 = 1.0 + (1.0 + (1.0 + k13.abs()) * t2) * (i3 * i3);
         let eta = 16.0 * EPS * (u1.abs() * c1 + u3.abs() * c3 + u2.abs() * c2)
             + 4.0 * EPS * (r.abs() + rq.abs());
-        // d rbeta / d rq, and the contraction factor of the fixed-point map.
-        // d tan_i / dt = n / a_i^(3/2)
-        let drb = (zd - zout * n13 * i3 * i3 * i3 + mm.d * n12 * i2 * i2 * i2) * inv_h;
+        // d rbeta / d rq, and the contraction factor of the fixed-point map
+        // (d tan_i / dt = n / a_i^(3/2)).
+        let drb = (self.zd - zout * n13 * i3 * i3 * i3 + mm.d * n12 * i2 * i2 * i2) * self.inv_h;
         let lip = (1.0 - drb).abs() + 1e-6;
-        let rdiff_err = (1.0 + lip) * err + eta;
+        let rdiff_err = (1.0 + lip) * self.err + eta;
         if !rdiff.is_finite() || (rdiff.abs() - 0.001).abs() <= MM_STOP_MARGIN.max(rdiff_err) {
+            self.done = Some(None);
+            return;
+        }
+        self.rq = rq + rdiff;
+        self.err = lip * self.err + eta;
+        self.it += 1;
+        if !(rdiff.abs() > 0.001 && self.it < 40) {
+            self.done = Some(self.finish());
+        }
+    }
+
+    fn finish(&self) -> Option<(f64, f64)> {
+        if self.it >= 40 {
+            // Every stop decision was the exact one's, so the exact iteration also ran
+            // into the limit and returns liboptv's 1.0.
+            return Some((1.0, 0.0));
+        }
+        if !self.rq.is_finite() || !self.err.is_finite() || self.err >= 1e-6 {
             return None;
         }
-        rq += rdiff;
-        err = lip * err + eta;
-        it += 1;
-        if !(rdiff.abs() > 0.001 && it < 40) {
+        if self.r != 0.0 {
+            Some((self.rq / self.r, self.err))
+        } else {
+            Some((1.0, 0.0))
+        }
+    }
+}
+
+/// [`multimed_r_nlay_fast`] for `N` points at once (each with its own camera), iterated in
+/// lock step so that the independent iterations overlap in the CPU. Each result is
+/// exactly the scalar function's.
+pub fn multimed_r_nlay_fast_lanes<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+        return [Some((1.0, 0.0)); N];
+    }
+    let n12 = mm.n1 / mm.n2;
+    let n13 = mm.n1 / mm.n3;
+    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
+    let mut lanes: [Lane; N] = std::array::from_fn(|l| Lane::new(cam[l], mm, pos[l]));
+    loop {
+        let mut active = false;
+        for lane in lanes.iter_mut() {
+            if lane.done.is_none() {
+                lane.step(mm, n12, n13, k12, k13);
+                active |= lane.done.is_none();
+            }
+        }
+        if !active {
             break;
         }
     }
-    if it >= 40 {
-        // Every stop decision was the exact one's, so the exact iteration also ran into
-        // the limit and returns liboptv's 1.0.
-        return Some((1.0, 0.0));
-    }
-    if !rq.is_finite() || !err.is_finite() || err >= 1e-6 {
-        return None;
-    }
-    if r != 0.0 {
-        Some((rq / r, err))
-    } else {
-        Some((1.0, 0.0))
-    }
+    lanes.map(|l| l.done.flatten())
 }
 
 /// Moves along a ray `vertex + t*dir` to height `z` (liboptv's `move_along_ray`).

@@ -2,7 +2,9 @@
 //! `point_to_pixel`.
 
 use crate::camera::Calibration;
-use crate::multimedia::{back_trans_point, multimed_r_nlay, multimed_r_nlay_fast, trans_cam_point};
+use crate::multimedia::{
+    back_trans_point, multimed_r_nlay, multimed_r_nlay_fast_lanes, trans_cam_point,
+};
 use crate::params::{Chfield, ControlParams, MultimediaParams};
 use crate::transforms::{flat_to_dist, metric_to_pixel};
 use crate::vec3::{sub, Vec3};
@@ -69,17 +71,29 @@ fn flat_fast_with_err(
     cal: &Calibration,
     mm: &MultimediaParams,
 ) -> Option<((f64, f64), f64)> {
-    let gf = trans_cam_point(&cal.ext, mm, cal.glass, pos);
-    let (f, err_rq) = multimed_r_nlay_fast([0.0, 0.0, gf.cam_z], mm, gf.pos_t)?;
-    let ((x, y), gain) = finish_flat(gf, f, cal, mm);
-    // |delta pos_t[0] * f| <= err_rq (1 + 4 eps); back_trans_point moves the point along a
-    // unit vector; the pinhole step amplifies by `gain`; 1e-15 mm covers the roundings of
-    // the shared arithmetic at slightly different inputs.
-    let err = gain * err_rq * (1.0 + 1e-9) + 1e-15;
-    if !(x.is_finite() && y.is_finite() && err.is_finite()) {
-        return None;
-    }
-    Some(((x, y), err))
+    flat_fast_lanes([pos], [cal], mm)[0]
+}
+
+/// [`flat_fast_with_err`] of `N` points (each with its calibration), the refraction
+/// iterations in lock step ([`multimed_r_nlay_fast_lanes`]).
+#[inline]
+fn flat_fast_lanes<const N: usize>(
+    pos: [Vec3; N],
+    cals: [&Calibration; N],
+    mm: &MultimediaParams,
+) -> [Option<((f64, f64), f64)>; N] {
+    let gf: [crate::multimedia::GlassFrame; N] =
+        std::array::from_fn(|l| trans_cam_point(&cals[l].ext, mm, cals[l].glass, pos[l]));
+    let f = multimed_r_nlay_fast_lanes(gf.map(|g| [0.0, 0.0, g.cam_z]), mm, gf.map(|g| g.pos_t));
+    std::array::from_fn(|l| {
+        let (f, err_rq) = f[l]?;
+        let ((x, y), gain) = finish_flat(gf[l], f, cals[l], mm);
+        // |delta pos_t[0] * f| <= err_rq (1 + 4 eps); back_trans_point moves the point along
+        // a unit vector; the pinhole step amplifies by `gain`; 1e-15 mm covers the roundings
+        // of the shared arithmetic at slightly different inputs.
+        let err = gain * err_rq * (1.0 + 1e-9) + 1e-15;
+        (x.is_finite() && y.is_finite() && err.is_finite()).then_some(((x, y), err))
+    })
 }
 
 /// Bound of the Jacobian (max-row-sum norm) of [`flat_to_dist`] at flat `(x, y)`, times 4
@@ -117,20 +131,36 @@ pub fn point_to_pixel_fast(
     cal: &Calibration,
     cpar: &ControlParams,
 ) -> Option<(f64, f64)> {
-    let Some(((x, y), err)) = flat_fast_with_err(pos, cal, &cpar.mm) else {
-        stats::count(false);
-        return None;
-    };
-    let (xd, yd) = flat_to_dist(x, y, cal);
-    let (u, v) = metric_to_pixel(xd, yd, cpar);
-    let scale = match cpar.chfield {
-        Chfield::Frame => 1.0,
-        _ => 0.5,
-    };
-    let err_px = err * distortion_gain(x, y, cal) / cpar.pix_x.abs().min(cpar.pix_y.abs()) * scale
-        + 1e-12 * (1.0 + u.abs().max(v.abs()) / 1e3);
-    let ok = u.is_finite() && v.is_finite() && err_px <= FAST_PX_BOUND;
-    stats::count(ok).then_some((u, v))
+    point_to_pixel_fast_lanes([pos], [cal], cpar)[0]
+}
+
+/// [`point_to_pixel_fast`] of `N` points, each with its calibration (e.g. one point in
+/// every camera, or two points in one camera), with the refraction iterations in lock step
+/// so that they overlap in the CPU. Each result is exactly [`point_to_pixel_fast`]'s.
+pub fn point_to_pixel_fast_lanes<const N: usize>(
+    pos: [Vec3; N],
+    cals: [&Calibration; N],
+    cpar: &ControlParams,
+) -> [Option<(f64, f64)>; N] {
+    let flat = flat_fast_lanes(pos, cals, &cpar.mm);
+    std::array::from_fn(|l| {
+        let cal = cals[l];
+        let Some(((x, y), err)) = flat[l] else {
+            stats::count(false);
+            return None;
+        };
+        let (xd, yd) = flat_to_dist(x, y, cal);
+        let (u, v) = metric_to_pixel(xd, yd, cpar);
+        let scale = match cpar.chfield {
+            Chfield::Frame => 1.0,
+            _ => 0.5,
+        };
+        let err_px = err * distortion_gain(x, y, cal) / cpar.pix_x.abs().min(cpar.pix_y.abs())
+            * scale
+            + 1e-12 * (1.0 + u.abs().max(v.abs()) / 1e3);
+        let ok = u.is_finite() && v.is_finite() && err_px <= FAST_PX_BOUND;
+        stats::count(ok).then_some((u, v))
+    })
 }
 
 /// Per-thread counters of the fast projections: how many were asked for and how many fell

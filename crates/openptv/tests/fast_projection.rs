@@ -157,3 +157,38 @@ fn fallback_counter_counts() {
     assert!(point_to_pixel_fast([f64::NAN, 2.0, -3.0], &cal, &base).is_none());
     assert_eq!(stats::get(), (2, 1));
 }
+
+#[test]
+fn lanes_equal_the_scalar_fast_projection() {
+    // The lock-step variant must give exactly the scalar function's values, lane by lane.
+    use openptv::projection::point_to_pixel_fast_lanes;
+    let base = read_control_par(&data().join("test_cavity/parameters/ptv.par")).unwrap();
+    let cals: Vec<_> = (1..=4)
+        .map(|c| {
+            let d = data().join("test_cavity/cal");
+            read_calibration(
+                &d.join(format!("cam{c}.tif.ori")),
+                Some(&d.join(format!("cam{c}.tif.addpar"))),
+            )
+            .unwrap()
+        })
+        .collect();
+    let refs = [&cals[0], &cals[1], &cals[2], &cals[3]];
+    let mut rng = Lcg(3);
+    for _ in 0..2000 {
+        let p = [
+            (rng.next() * 2.0 - 1.0) * 60.0,
+            (rng.next() * 2.0 - 1.0) * 60.0,
+            (rng.next() * 2.0 - 1.0) * 30.0,
+        ];
+        let q = [p[0] + 5.0, p[1] - 3.0, p[2] + 1.0];
+        let lanes = point_to_pixel_fast_lanes([p, q, p, q], refs, &base);
+        for (l, (pos, cal)) in [p, q, p, q].iter().zip(refs).enumerate() {
+            assert_eq!(
+                lanes[l],
+                point_to_pixel_fast(*pos, cal, &base),
+                "lane {l} {pos:?}"
+            );
+        }
+    }
+}

@@ -2,7 +2,9 @@
 //! (backward), on the in-memory frame ring.
 
 use crate::error::{Error, Result};
-use crate::projection::{point_to_pixel, point_to_pixel_fast, FAST_PX_BOUND};
+use crate::projection::{
+    point_to_pixel, point_to_pixel_fast, point_to_pixel_fast_lanes, FAST_PX_BOUND,
+};
 use crate::reconstruction::point_position;
 use crate::transforms::{dist_to_flat, pixel_to_metric};
 use crate::vec3::{norm, sub, Vec3};
@@ -65,11 +67,19 @@ impl Tracker<'_> {
             p: [[0.0; 2]; MAX_CAMS],
             err: [0.0; MAX_CAMS],
         };
-        for (cam, cal) in self.cals.iter().enumerate().take(self.ncams()) {
-            let fast = if self.options.fast_projection {
-                point_to_pixel_fast(x, cal, self.cpar)
-            } else {
+        let nc = self.ncams();
+        let mut fast4 = [None; MAX_CAMS];
+        if self.options.fast_projection && nc == MAX_CAMS {
+            let cals = [&self.cals[0], &self.cals[1], &self.cals[2], &self.cals[3]];
+            fast4 = point_to_pixel_fast_lanes([x; MAX_CAMS], cals, self.cpar);
+        }
+        for (cam, cal) in self.cals.iter().enumerate().take(nc) {
+            let fast = if !self.options.fast_projection {
                 None
+            } else if nc == MAX_CAMS {
+                fast4[cam]
+            } else {
+                point_to_pixel_fast(x, cal, self.cpar)
             };
             let ((u, v), e) = match fast {
                 Some(uv) => (uv, FAST_PX_BOUND),
@@ -110,7 +120,6 @@ impl Tracker<'_> {
         let cal = &self.cals[cam];
         let targets = &frm.targets[cam];
         let g = Guard::new(ec, ep, FAST_PX_BOUND);
-        let fast = |x: Vec3| point_to_pixel_fast(x, cal, self.cpar);
         if self.options.fast_search {
             // The diagonal corner pair spanning the largest window (chosen on a pinhole
             // projection; the choice does not affect correctness).
@@ -125,7 +134,9 @@ impl Tracker<'_> {
                 }
             }
             let k = best.1;
-            let pair = [fast(corners[k])?, fast(corners[7 - k])?];
+            let [a, b] =
+                point_to_pixel_fast_lanes([corners[k], corners[7 - k]], [cal; 2], self.cpar);
+            let pair = [a?, b?];
             let q_in = quader_from_corners(pair, p, self.cpar);
             let used = &frm.used[cam];
             if let Some(r) =
@@ -135,9 +146,10 @@ impl Tracker<'_> {
                 return Some(r);
             }
         }
+        let pf = point_to_pixel_fast_lanes(*corners, [cal; 8], self.cpar);
         let mut pc = [(0.0, 0.0); 8];
-        for (k, x) in corners.iter().enumerate() {
-            pc[k] = fast(*x)?;
+        for (k, p) in pf.iter().enumerate() {
+            pc[k] = (*p)?;
         }
         let q = quader_from_corners(pc, p, self.cpar);
         let r = candsearch_in_pix_guarded(
