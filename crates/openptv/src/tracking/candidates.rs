@@ -251,11 +251,13 @@ const GRID_CELL_PX: f64 = 32.0;
 pub struct UsedTargets {
     gw: usize,
     gh: usize,
-    cells: Vec<Vec<Entry>>,
+    /// Cell `c` holds `entries[start[c]..start[c + 1]]` (one contiguous array: the
+    /// searches read few cache lines); empty for the default (no grid).
+    start: Vec<u32>,
+    entries: Vec<Entry>,
 }
 
-/// A used target in a [`UsedTargets`] cell: its index and a copy of its position (pixels),
-/// so that the searches read one contiguous list per cell.
+/// A used target in a [`UsedTargets`] cell: its index and a copy of its position (pixels).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
     j: u32,
@@ -271,19 +273,56 @@ impl UsedTargets {
         let mut u = UsedTargets {
             gw,
             gh,
-            cells: vec![Vec::new(); gw * gh],
+            start: vec![0; gw * gh + 1],
+            entries: Vec::new(),
         };
-        for (j, t) in next.iter().enumerate() {
-            if t.tnr != TR_UNUSED {
-                let c = u.cell_of(t.x, t.y);
-                u.cells[c].push(Entry {
+        let cells: Vec<usize> = next
+            .iter()
+            .map(|t| {
+                if t.tnr != TR_UNUSED {
+                    u.cell_of(t.x, t.y)
+                } else {
+                    usize::MAX
+                }
+            })
+            .collect();
+        for &c in cells.iter().filter(|&&c| c != usize::MAX) {
+            u.start[c + 1] += 1;
+        }
+        for c in 0..gw * gh {
+            u.start[c + 1] += u.start[c];
+        }
+        let mut fill: Vec<u32> = u.start[..gw * gh].to_vec();
+        let dummy = Entry {
+            j: 0,
+            x: 0.0,
+            y: 0.0,
+        };
+        u.entries = vec![dummy; u.start[gw * gh] as usize];
+        // Ascending target index within every cell.
+        for (j, (t, &c)) in next.iter().zip(&cells).enumerate() {
+            if c != usize::MAX {
+                u.entries[fill[c] as usize] = Entry {
                     j: j as u32,
                     x: t.x,
                     y: t.y,
-                });
+                };
+                fill[c] += 1;
             }
         }
         u
+    }
+
+    /// The entries of cell `c`.
+    #[inline]
+    fn cell(&self, c: usize) -> &[Entry] {
+        &self.entries[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+
+    /// Whether there is no grid (the default value).
+    #[inline]
+    fn is_empty(&self) -> bool {
+        self.start.is_empty()
     }
 
     #[inline]
@@ -304,14 +343,17 @@ impl UsedTargets {
 
     /// Target `j` (at `(x, y)`) became used.
     pub fn insert(&mut self, j: usize, x: f64, y: f64) {
-        if self.cells.is_empty() {
+        if self.is_empty() {
             return;
         }
         let c = self.cell_of(x, y);
-        let cell = &mut self.cells[c];
-        let k = cell.partition_point(|e| (e.j as usize) < j);
-        if cell.get(k).map(|e| e.j) != Some(j as u32) {
-            cell.insert(k, Entry { j: j as u32, x, y });
+        let k = self.cell(c).partition_point(|e| (e.j as usize) < j);
+        if self.cell(c).get(k).map(|e| e.j) != Some(j as u32) {
+            let at = self.start[c] as usize + k;
+            self.entries.insert(at, Entry { j: j as u32, x, y });
+            for s in &mut self.start[c + 1..] {
+                *s += 1;
+            }
         }
     }
 }
@@ -330,7 +372,7 @@ pub fn candsearch_in_pix_used(
     q: &Quader,
     cpar: &ControlParams,
 ) -> ([i32; MAX_CANDS], usize) {
-    if !centre_in_image(cx, cy, cpar) || used.cells.is_empty() {
+    if !centre_in_image(cx, cy, cpar) || used.is_empty() {
         return candsearch_in_pix(next, cx, cy, q, cpar);
     }
     let [xmin, xmax, ymin, ymax] = window(cx, cy, q, cpar);
@@ -345,7 +387,7 @@ pub fn candsearch_in_pix_used(
         let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
         let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
         let mut visit = |col: usize, row: usize| {
-            for e in &used.cells[row * used.gw + col] {
+            for e in used.cell(row * used.gw + col) {
                 let (j, t) = (e.j, e);
                 if j < s {
                     continue;
@@ -654,7 +696,7 @@ pub fn candsearch_in_pix_guarded(
     if !centre_test(cx, cy, g.centre, cpar)? {
         return Some([PT_UNUSED; MAX_CANDS]);
     }
-    if used.cells.is_empty() {
+    if used.is_empty() {
         return None;
     }
     let w = window(cx, cy, q, cpar);
@@ -679,7 +721,7 @@ pub fn candsearch_in_pix_guarded(
         let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
         let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
         let mut visit = |col: usize, row: usize| {
-            for e in &used.cells[row * used.gw + col] {
+            for e in used.cell(row * used.gw + col) {
                 if e.j < s {
                     continue;
                 }
