@@ -1243,6 +1243,23 @@ mod equivalence {
                 .collect();
             t.sort_by(|a, b| a.y.total_cmp(&b.y));
             let used = UsedTargets::new(&t, 1280, 1024);
+            // Built incrementally (targets becoming used one by one, in random order): the
+            // same grid.
+            let mut t0 = t.clone();
+            let mut late = Vec::new();
+            for (j, x) in t0.iter_mut().enumerate() {
+                if x.tnr != -1 && rng.next() < 0.5 {
+                    x.tnr = -1;
+                    late.push(j);
+                }
+            }
+            let mut inc = UsedTargets::new(&t0, 1280, 1024);
+            late.reverse();
+            for &j in &late {
+                inc.insert(j, t[j].x, t[j].y);
+                inc.insert(j, t[j].x, t[j].y); // twice: no duplicate
+            }
+            assert_eq!(inc, used, "scene {scene}: incremental grid");
             for _ in 0..50 {
                 let (cx, cy) = (rng.next() * 1400.0 - 60.0, rng.next() * 1100.0 - 40.0);
                 let q = Quader {
