@@ -100,6 +100,158 @@ pub fn multimed_r_nlay(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> f64 {
     }
 }
 
+/// [`multimed_r_nlay_fast`] falls back when an iterate's `|rdiff|` is within this many mm
+/// of liboptv's 0.001 mm stop (or within its running error bound, if larger): there the
+/// exact iteration could stop one step earlier or later.
+pub const MM_STOP_MARGIN: f64 = 1e-9;
+
+/// [`multimed_r_nlay`] without libm: the same fixed-point iterates computed algebraically
+/// (`t = tan(beta1) = rq / (cam_z - z)`, `tan(beta_i) = n t / sqrt(1 + (1 - n^2) t^2)` with
+/// `n = n1/n2` or `n1/n3`), plus a bound on how far its radius can be from the exact one.
+///
+/// Returns `Some((factor, err_mm))`: `factor` differs from [`multimed_r_nlay`]'s by at most
+/// `err_mm / r` (`err_mm` bounds the difference of the iterated radius `rq`, mm; `r` the
+/// point's radial distance). When the 40-step limit is reached with every stop decision
+/// certain, the result is liboptv's 1.0, exactly. Returns `None` ("use the exact function") when the exact
+/// iteration could take a different number of steps: an iterate's `|rdiff|` is within
+/// `max(MM_STOP_MARGIN, bound)` of 0.001 mm, a ray is nearly
+/// grazing (`tan^2(beta1) > 1e4`, or `sin^2(beta2|3) > 0.999`), or anything is not finite.
+///
+/// The bound: at equal `rq` the two evaluations of `rbeta` differ by
+/// `eta <= 16 eps (|(cam_z - d) t| c1 + |z tan3| c3 + |d tan2| c2) + 4 eps (|r| + |rq|)`:
+/// libm's atan/sin/asin/tan are within 1 ulp, and the condition numbers of the
+/// compositions are `c1 = 2 + t^2` for `tan(atan(t))` and `c_i = 1 + (1 + (1 + |1 - n^2|)
+/// t^2) / (1 + (1 - n^2) t^2)` (that is, about `1 / cos^2(beta_i)`) for `tan(asin(..))` and
+/// for the algebraic form with its cancellation. A difference `E`
+/// of `rq` propagates as `E' = |g'| E + eta` with `g'(rq) = 1 - d rbeta / d rq` evaluated
+/// at the iterate (plus 1e-6 for its variation over the ~1e-9 mm between the two iterates),
+/// and the two `rdiff`s differ by at most `(1 + |g'|) E + eta`.
+pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Option<(f64, f64)> {
+    multimed_r_nlay_fast_lanes([cam], mm, [pos])[0]
+}
+
+/// State of one [`multimed_r_nlay_fast`] iteration.
+#[derive(Clone, Copy)]
+struct Lane {
+    r: f64,
+    rq: f64,
+    err: f64,
+    it: u32,
+    inv_h: f64,
+    zd: f64,
+    zout: f64,
+    /// `Some(result)` once the lane has finished.
+    done: Option<Option<(f64, f64)>>,
+}
+
+impl Lane {
+    fn new(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Lane {
+        let (x, y, z) = (pos[0], pos[1], pos[2]);
+        let r = ((x - cam[0]) * (x - cam[0]) + (y - cam[1]) * (y - cam[1])).sqrt();
+        Lane {
+            r,
+            rq: r,
+            err: 0.0,
+            it: 0,
+            inv_h: 1.0 / (cam[2] - z),
+            zd: cam[2] - mm.d,
+            zout: z,
+            done: None,
+        }
+    }
+
+    /// One iteration (see [`multimed_r_nlay_fast`]); sets `done` when it stops.
+    #[inline(always)]
+    fn step(&mut self, mm: &MultimediaParams, n12: f64, n13: f64, k12: f64, k13: f64) {
+        const EPS: f64 = f64::EPSILON;
+        let (r, rq, zout) = (self.r, self.rq, self.zout);
+        let t = rq * self.inv_h;
+        let t2 = t * t;
+        let a2 = 1.0 + k12 * t2;
+        let a3 = 1.0 + k13 * t2;
+        // sin^2(beta_i) = n^2 t^2 / (1 + t^2) <= 0.999  <=>  a_i >= 0.001 (1 + t^2)
+        let lim = 1e-3 * (1.0 + t2);
+        if !(t2 <= 1e4 && a2 >= lim && a3 >= lim) {
+            self.done = Some(None);
+            return;
+        }
+        let (i2, i3) = (1.0 / a2.sqrt(), 1.0 / a3.sqrt());
+        let tan2 = n12 * t * i2;
+        let tan3 = n13 * t * i3;
+        let (u1, u3, u2) = (self.zd * t, zout * tan3, mm.d * tan2);
+        let rbeta = u1 - u3 + u2;
+        let rdiff = r - rbeta;
+        // Condition numbers: tan(atan(t)) ~ 1 + t^2; tan(asin(u)) and the fast form
+        // ~ 1 / (1 - u^2) = (1 + t^2) / a_i (with the cancellation in a_i); 1/a_i = i_i^2.
+        let c1 = 2.0 + t2;
+        let c2 = 1.0 + (1.0 + (1.0 + k12.abs()) * t2) * (i2 * i2);
+        let c3 = 1.0 + (1.0 + (1.0 + k13.abs()) * t2) * (i3 * i3);
+        let eta = 16.0 * EPS * (u1.abs() * c1 + u3.abs() * c3 + u2.abs() * c2)
+            + 4.0 * EPS * (r.abs() + rq.abs());
+        // d rbeta / d rq, and the contraction factor of the fixed-point map
+        // (d tan_i / dt = n / a_i^(3/2)).
+        let drb = (self.zd - zout * n13 * i3 * i3 * i3 + mm.d * n12 * i2 * i2 * i2) * self.inv_h;
+        let lip = (1.0 - drb).abs() + 1e-6;
+        let rdiff_err = (1.0 + lip) * self.err + eta;
+        if !rdiff.is_finite() || (rdiff.abs() - 0.001).abs() <= MM_STOP_MARGIN.max(rdiff_err) {
+            self.done = Some(None);
+            return;
+        }
+        self.rq = rq + rdiff;
+        self.err = lip * self.err + eta;
+        self.it += 1;
+        if !(rdiff.abs() > 0.001 && self.it < 40) {
+            self.done = Some(self.finish());
+        }
+    }
+
+    fn finish(&self) -> Option<(f64, f64)> {
+        if self.it >= 40 {
+            // Every stop decision was the exact one's, so the exact iteration also ran
+            // into the limit and returns liboptv's 1.0.
+            return Some((1.0, 0.0));
+        }
+        if !self.rq.is_finite() || !self.err.is_finite() || self.err >= 1e-6 {
+            return None;
+        }
+        if self.r != 0.0 {
+            Some((self.rq / self.r, self.err))
+        } else {
+            Some((1.0, 0.0))
+        }
+    }
+}
+
+/// [`multimed_r_nlay_fast`] for `N` points at once (each with its own camera), iterated in
+/// lock step so that the independent iterations overlap in the CPU. Each result is
+/// exactly the scalar function's.
+pub fn multimed_r_nlay_fast_lanes<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+        return [Some((1.0, 0.0)); N];
+    }
+    let n12 = mm.n1 / mm.n2;
+    let n13 = mm.n1 / mm.n3;
+    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
+    let mut lanes: [Lane; N] = std::array::from_fn(|l| Lane::new(cam[l], mm, pos[l]));
+    loop {
+        let mut active = false;
+        for lane in lanes.iter_mut() {
+            if lane.done.is_none() {
+                lane.step(mm, n12, n13, k12, k13);
+                active |= lane.done.is_none();
+            }
+        }
+        if !active {
+            break;
+        }
+    }
+    lanes.map(|l| l.done.flatten())
+}
+
 /// Moves along a ray `vertex + t*dir` to height `z` (liboptv's `move_along_ray`).
 pub fn move_along_ray(z: f64, vertex: Vec3, dir: Vec3) -> Vec3 {
     [
@@ -149,5 +301,93 @@ pub fn ray_tracing(x_flat: f64, y_flat: f64, cal: &Calibration, mm: &MultimediaP
     Ray {
         vertex: x,
         dir: out,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// liboptv's iteration count of [`multimed_r_nlay`] (the same loop, counting).
+    fn iterations(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> u32 {
+        let (x, y, z) = (pos[0], pos[1], pos[2]);
+        let r = ((x - cam[0]).powi(2) + (y - cam[1]).powi(2)).sqrt();
+        let mut rq = r;
+        let mut it = 0;
+        loop {
+            let beta1 = (rq / (cam[2] - z)).atan();
+            let s = beta1.sin();
+            let beta2 = (s * mm.n1 / mm.n2).asin();
+            let beta3 = (s * mm.n1 / mm.n3).asin();
+            let rbeta = (cam[2] - mm.d) * beta1.tan() - z * beta3.tan() + mm.d * beta2.tan();
+            let rdiff = r - rbeta;
+            rq += rdiff;
+            it += 1;
+            if !(rdiff.abs() > 0.001 && it < 40) {
+                return it;
+            }
+        }
+    }
+
+    const MM: MultimediaParams = MultimediaParams {
+        n1: 1.0,
+        n2: 1.33,
+        n3: 1.46,
+        d: 6.0,
+    };
+
+    #[test]
+    fn fast_factor_is_within_its_bound() {
+        // Generated ground truth: the libm iteration.
+        let cam = [0.0, 0.0, 600.0];
+        for i in 0..2000 {
+            let x = i as f64 * 0.173;
+            let pos = [x, 0.3 * x, -40.0 + (i % 80) as f64];
+            let exact = multimed_r_nlay(cam, &MM, pos);
+            if let Some((f, err)) = multimed_r_nlay_fast(cam, &MM, pos) {
+                let r = (pos[0].powi(2) + pos[1].powi(2)).sqrt();
+                let tol = if r > 0.0 { err / r } else { 0.0 } + 4.0 * f64::EPSILON;
+                assert!((f - exact).abs() <= tol, "{pos:?}: {f} vs {exact} ({err})");
+                assert!(err < 1e-9, "bound {err} mm");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_falls_back_at_the_stop_threshold() {
+        // Bisect the radius where the exact iteration count changes: there the deciding
+        // |rdiff| crosses 0.001 mm, and the fast path must refuse.
+        let cam = [0.0, 0.0, 600.0];
+        let z = -30.0;
+        let (mut lo, mut hi) = (1.0, 300.0);
+        let it_lo = iterations(cam, &MM, [lo, 0.0, z]);
+        assert_ne!(it_lo, iterations(cam, &MM, [hi, 0.0, z]), "counts differ");
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if iterations(cam, &MM, [mid, 0.0, z]) == it_lo {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        assert!(multimed_r_nlay_fast(cam, &MM, [lo, 0.0, z]).is_none());
+        assert!(multimed_r_nlay_fast(cam, &MM, [hi, 0.0, z]).is_none());
+        // A micrometre away the decision is clear and the fast path is used.
+        assert!(multimed_r_nlay_fast(cam, &MM, [lo - 1e-3, 0.0, z]).is_some());
+        assert!(multimed_r_nlay_fast(cam, &MM, [hi + 1e-3, 0.0, z]).is_some());
+        // A camera 59 mm above the glass seeing a point 240 mm deep and 372 mm off axis
+        // (data/liboptv_fodder burgers cam3): liboptv's iteration runs into its 40-step
+        // limit and returns 1.0; so does the fast one, exactly.
+        let (cam, pos) = (
+            [0.0, 0.0, 58.923154196180576],
+            [371.6357666389546, 0.0, -240.69071145958972],
+        );
+        assert_eq!(multimed_r_nlay(cam, &MM, pos), 1.0);
+        assert_eq!(multimed_r_nlay_fast(cam, &MM, pos), Some((1.0, 0.0)));
+        // Air needs no iteration.
+        assert_eq!(
+            multimed_r_nlay_fast(cam, &MultimediaParams::AIR, [5.0, 0.0, z]),
+            Some((1.0, 0.0))
+        );
     }
 }
