@@ -20,6 +20,7 @@ mod progress;
 mod run;
 mod score;
 mod sequence;
+mod stb;
 mod synth;
 mod track;
 
@@ -51,6 +52,8 @@ enum Command {
     Synth(synth::Args),
     /// Per-frame Iterative Particle Reconstruction (dense seeding): rt_is files.
     Ipr(ipr::Args),
+    /// Shake-The-Box tracking over an image sequence (dense seeding): rt_is, ptv_is, trajectories.
+    Stb(stb::Args),
     /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
     Score(score::Args),
     /// Validate an experiment folder and list every problem found.
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Synth(a) => synth::run(a),
         Command::Score(a) => score::run(a),
         Command::Ipr(a) => ipr::run(a),
+        Command::Stb(a) => stb::run(a),
         Command::Check(a) => check::run(a),
         Command::Convert(a) => convert::run(a),
     })

@@ -41,4 +41,5 @@ pub mod vec3;
 
 pub use error::{Error, Result};
 pub mod score;
+pub mod stb;
 pub mod synth;
