@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use openptv::formats::atomic::write_atomic;
 use openptv::formats::results::{format_links, result_name, write_rt_is, LinkRecord, RtIsRecord};
-use openptv::stb::{frame_rows, run_stb, StbParams};
+use openptv::stb::{frame_rows, run_stb_with, FrameStats, StbParams};
 
 /// Arguments of `openptv stb`.
 #[derive(Debug, clap::Args)]
@@ -47,6 +47,10 @@ pub struct Args {
     /// Largest distance of a shaken prediction from the prediction, object-space pixels.
     #[arg(long, default_value_t = 2.0)]
     pub max_shift_px: f64,
+    /// Points from which a track is predicted and shaken (shorter ones are linked to the
+    /// new IPR particles).
+    #[arg(long, default_value_t = 3)]
+    pub long_len: usize,
     /// Shortest track written, frames.
     #[arg(long, default_value_t = 4)]
     pub min_len: usize,
@@ -79,6 +83,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         link_px: args.link_px,
         max_shift_px: args.max_shift_px,
         min_len: args.min_len.max(1),
+        long_len: args.long_len,
         backward: !args.no_backward,
         ..StbParams::default()
     };
@@ -99,7 +104,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ipr.saturation = sat;
     }
     let t0 = std::time::Instant::now();
-    let res = run_stb(&frames, &exp.cals, &exp.control, &exp.volume, &prm)?;
+    let quiet = crate::ctx::global().quiet;
+    let progress = |s: &FrameStats| {
+        if quiet {
+            return;
+        }
+        eprintln!(
+            "forward frame {}: {} predicted, {} lost, {} new, {} tracked, {} in {:.2} s",
+            first + s.frame as i32,
+            s.predicted,
+            s.lost,
+            s.new_particles,
+            s.tracked,
+            if s.full_ipr { "full IPR" } else { "residual IPR" },
+            s.wall_s
+        );
+    };
+    let res = run_stb_with(&frames, &exp.cals, &exp.control, &exp.volume, &prm, &progress)?;
     let total = t0.elapsed().as_secs_f64();
     let rows = frame_rows(&res.tracks, frames.len());
     let ncols = exp.cals.len().max(4);
@@ -161,6 +182,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.wall_s,
             rows[s.frame].len()
         );
+        if quiet {
+            continue;
+        }
         println!(
             "frame {frame}: {} predicted, {} lost, {} new, {} output, {} in {:.2} s",
             s.predicted,
@@ -175,6 +199,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let back: f64 = res.backward.iter().map(|b| b.wall_s).sum();
     let ext: usize = res.backward.iter().map(|b| b.extended).sum();
     let merged: usize = res.backward.iter().map(|b| b.merged).sum();
+    if quiet {
+        return Ok(());
+    }
     println!(
         "stb: {} tracks over {} frames in {:.2} s (backward pass {:.2} s: {} points added, {} merges) -> {}",
         res.tracks.len(),

@@ -61,7 +61,9 @@ pub struct StbParams {
     /// IPR on the residual of the converged frames. Default: 3 outer loops, 1 reduced
     /// round, otherwise [`IprParams::default`].
     pub residual_ipr: IprParams,
-    /// Points from which a track is long (predicted and shaken). Default 4.
+    /// Points from which a track is long (predicted and shaken). Default 3: the third
+    /// point already had to fall within [`StbParams::link_px`] of the linear prediction
+    /// from the first two.
     pub long_len: usize,
     /// Positions of the polynomial fit of the prediction. Default 5.
     pub fit_points: usize,
@@ -105,7 +107,7 @@ impl Default for StbParams {
                 reduced_loops: 1,
                 ..IprParams::default()
             },
-            long_len: 4,
+            long_len: 3,
             fit_points: 5,
             shake_iterations: 4,
             final_shakes: 1,
@@ -355,6 +357,18 @@ pub fn run_stb(
     vpar: &VolumeParams,
     prm: &StbParams,
 ) -> Result<StbResult> {
+    run_stb_with(frames, cals, cpar, vpar, prm, &|_| {})
+}
+
+/// [`run_stb`], calling `on_frame` after each frame of the forward pass (progress).
+pub fn run_stb_with(
+    frames: &[Vec<Vec<f32>>],
+    cals: &[Calibration],
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    prm: &StbParams,
+    on_frame: &dyn Fn(&FrameStats),
+) -> Result<StbResult> {
     if prm.long_len < 2 || prm.min_len < 1 {
         return Err(Error::invalid("stb", "long_len must be >= 2 and min_len >= 1"));
     }
@@ -362,6 +376,7 @@ pub fn run_stb(
     let mut stats = Vec::with_capacity(frames.len());
     for (t, images) in frames.iter().enumerate() {
         let st = forward_frame(&mut tracks, t, images, cals, cpar, vpar, prm)?;
+        on_frame(&st);
         stats.push(st);
     }
     let mut back = Vec::new();

@@ -1,0 +1,93 @@
+//! End-to-end: `openptv synth` (test_cavity's cameras, a time-resolved sequence) then
+//! `openptv stb` writes rt_is, ptv_is, trajectories.csv and stb_frames.csv that `openptv
+//! score` scores against the generated truth; and a bad frame range fails.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_openptv"));
+    c.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."));
+    c
+}
+
+fn ok(c: &mut Command) -> String {
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// 300 particles over 6 frames at 0.3 mm/frame (~2 px): STB finds at least 97 % of the
+/// particles with at most 2 % ghosts and links with precision >= 0.98, scored by `openptv
+/// score` against synth's truth; every trajectory point is an rt_is row of its frame.
+#[test]
+fn synth_then_stb_then_score() {
+    const MIN_RECALL: f64 = 0.97;
+    const MAX_GHOSTS: f64 = 0.02;
+    const MIN_LINK_PRECISION: f64 = 0.98;
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    let out = dir.path().join("stb");
+    ok(bin().args([
+        "synth",
+        exp.to_str().unwrap(),
+        "--particles",
+        "300",
+        "--frames",
+        "6",
+        "--speed",
+        "0.3",
+    ]));
+    let text = ok(bin().args(["stb", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]));
+    assert!(text.contains("tracks over 6 frames"), "{text}");
+    let traj = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
+    assert!(traj.starts_with("track,frame,x,y,z\n"));
+    let rows: usize = (10000..10006)
+        .map(|f| {
+            openptv::formats::results::read_rt_is(&out.join(format!("rt_is.{f}")))
+                .unwrap()
+                .len()
+        })
+        .sum();
+    assert_eq!(traj.lines().count() - 1, rows);
+    let frames = std::fs::read_to_string(out.join("stb_frames.csv")).unwrap();
+    assert_eq!(frames.lines().count(), 7);
+    let json = dir.path().join("score.json");
+    ok(bin().args([
+        "score",
+        exp.to_str().unwrap(),
+        "--results",
+        out.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let recall = v["scores"]["recall"].as_f64().unwrap();
+    let ghosts = v["scores"]["ghost_fraction"].as_f64().unwrap();
+    let lp = v["scores"]["links"]["precision"].as_f64().unwrap();
+    assert!(
+        recall >= MIN_RECALL && ghosts <= MAX_GHOSTS && lp >= MIN_LINK_PRECISION,
+        "{recall} {ghosts} {lp}"
+    );
+}
+
+#[test]
+fn stb_bad_frame_range_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    ok(bin().args([
+        "synth",
+        exp.to_str().unwrap(),
+        "--particles",
+        "10",
+        "--frames",
+        "1",
+    ]));
+    let o = bin()
+        .args(["stb", exp.to_str().unwrap(), "--first", "5", "--last", "3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("before first frame"));
+}
