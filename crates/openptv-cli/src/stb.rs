@@ -116,11 +116,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.lost,
             s.new_particles,
             s.tracked,
-            if s.full_ipr { "full IPR" } else { "residual IPR" },
+            if s.full_ipr {
+                "full IPR"
+            } else {
+                "residual IPR"
+            },
             s.wall_s
         );
     };
-    let res = run_stb_with(&frames, &exp.cals, &exp.control, &exp.volume, &prm, &progress)?;
+    let res = run_stb_with(
+        &frames,
+        &exp.cals,
+        &exp.control,
+        &exp.volume,
+        &prm,
+        &progress,
+    )?;
     let total = t0.elapsed().as_secs_f64();
     let rows = frame_rows(&res.tracks, frames.len());
     let ncols = exp.cals.len().max(4);
@@ -191,7 +202,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.lost,
             s.new_particles,
             rows[s.frame].len(),
-            if s.full_ipr { "full IPR" } else { "residual IPR" },
+            if s.full_ipr {
+                "full IPR"
+            } else {
+                "residual IPR"
+            },
             s.wall_s
         );
     }

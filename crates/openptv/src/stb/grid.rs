@@ -15,7 +15,11 @@ impl Grid {
     /// Buckets `points` (index = position in the slice); non-finite points are skipped.
     /// `cell` (mm) must be > 0; queries are exact for radii up to `cell`.
     pub fn new(points: &[Vec3], cell: f64) -> Self {
-        let cell = if cell > 0.0 && cell.is_finite() { cell } else { 1.0 };
+        let cell = if cell > 0.0 && cell.is_finite() {
+            cell
+        } else {
+            1.0
+        };
         let mut map: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
         for (i, p) in points.iter().enumerate() {
             if p.iter().all(|v| v.is_finite()) {

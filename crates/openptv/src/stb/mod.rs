@@ -3,19 +3,21 @@
 //!
 //! One forward pass over the frames; per frame `t`, with `I_k` the images:
 //! 1. **Prediction** ([`predict::predict_next`]): every *long* active track (at least
-//!    [`StbParams::long_len`] points) is extrapolated to `t` by a least-squares quadratic
-//!    over its last [`StbParams::fit_points`] positions.
-//! 2. **Shake** the predictions jointly on the original images (the IPR shake,
-//!    [`crate::ipr::shake_all`]). A track ends when its particle is seen by fewer than 2
-//!    cameras, is too dim (intensity below [`StbParams::ghost_fraction`] of the median of
-//!    the shaken predictions), moved farther than [`StbParams::max_shift_px`] from its
-//!    prediction, or duplicates another track's particle (the longer track is kept).
-//! 3. **New particles**: IPR ([`crate::ipr::run_ipr`]) on the residual images (the tracked
-//!    particles subtracted); full IPR with [`StbParams::ipr`] while nothing is tracked (the
-//!    initialisation frames), [`StbParams::residual_ipr`] afterwards. New particles
-//!    dimmer than [`StbParams::new_ghost_fraction`] of the tracked median, or duplicating a
-//!    tracked one, are dropped. Tracked and new particles are then re-shaken together
-//!    ([`StbParams::final_shakes`]).
+//!    [`StbParams::long_len`] points) is extrapolated to `t` by a least-squares polynomial
+//!    (quadratic from 3 points) over its last [`StbParams::fit_points`] positions.
+//! 2. **New particles**: IPR ([`crate::ipr::run_ipr`]) on the residual images, the
+//!    predictions subtracted; full IPR with [`StbParams::ipr`] while nothing is predicted
+//!    (the initialisation frames), [`StbParams::residual_ipr`] afterwards. New particles
+//!    within the duplicate distance of a prediction are dropped.
+//! 3. **Shake** the predictions and the new particles together on the original images
+//!    (the IPR shake, [`crate::ipr::shake_all`], [`StbParams::shake_iterations`]). A track
+//!    ends when its particle is seen by fewer than 2 cameras, is too dim (intensity below
+//!    [`StbParams::ghost_fraction`] of the median), moved farther than
+//!    [`StbParams::max_shift_px`] from its prediction, or duplicates another track's
+//!    particle (the longer track is kept). New particles dimmer than
+//!    [`StbParams::new_ghost_fraction`] of the tracked median, or duplicating a tracked
+//!    one, are dropped. (With [`StbParams::joint_shake`] `false`, OpenLPT's order: the
+//!    predictions are shaken alone first, IPR runs on the residual of the survivors.)
 //! 4. **Linking** short tracks (fewer than `long_len` points) to the new particles: a
 //!    track of 2 or more points is predicted by its own polynomial and linked within
 //!    [`StbParams::link_px`]; a one-point track takes the weighted mean displacement of
@@ -23,8 +25,8 @@
 //!    [`StbParams::neighbour_link_px`], or, without neighbours, the nearest new particle
 //!    within [`StbParams::search_px`]. Candidate pairs are taken by increasing distance
 //!    (one-to-one). Unlinked short tracks are deleted; unclaimed new particles start
-//!    tracks. In the first frames this is the 4-frame linking of the IPR particles of the
-//!    initialisation.
+//!    tracks. In the first frames this is the linking of the IPR particles of the
+//!    initialisation into short tracks.
 //!
 //! With [`StbParams::backward`], a backward pass then extends every track that starts
 //! after the first frame one frame back at a time (prediction by the reversed polynomial,
@@ -69,8 +71,17 @@ pub struct StbParams {
     pub fit_points: usize,
     /// Shake iterations (residual re-render + shake) of the predictions. Default 4.
     pub shake_iterations: usize,
-    /// Joint re-shakes of tracked and new particles after the residual IPR. Default 1.
+    /// Joint re-shakes of tracked and new particles after the residual IPR (only without
+    /// [`StbParams::joint_shake`]). Default 1.
     pub final_shakes: usize,
+    /// Order of a converged frame. `true`: IPR on the residual of the *predictions*, then
+    /// the predictions and the new particles shaken together
+    /// ([`StbParams::shake_iterations`]), then the checks: every particle image is
+    /// modelled while the predictions are shaken, which matters while few particles are
+    /// tracked at high density. `false`: OpenLPT's order (shake the predictions alone,
+    /// check, IPR on the residual of the survivors, [`StbParams::final_shakes`] joint
+    /// re-shakes). Default true.
+    pub joint_shake: bool,
     /// Search radius of a one-point track without neighbouring long tracks, object-space
     /// pixels. Must exceed the largest displacement per frame. Default 8.
     pub search_px: f64,
@@ -111,6 +122,7 @@ impl Default for StbParams {
             fit_points: 5,
             shake_iterations: 4,
             final_shakes: 1,
+            joint_shake: true,
             search_px: 8.0,
             neighbour_px: 40.0,
             neighbour_link_px: 3.0,
@@ -158,7 +170,8 @@ impl Track {
 
     /// The particle at frame index `t`, if the track covers it.
     pub fn at(&self, t: usize) -> Option<&IprParticle> {
-        t.checked_sub(self.start).and_then(|i| self.particles.get(i))
+        t.checked_sub(self.start)
+            .and_then(|i| self.particles.get(i))
     }
 }
 
@@ -181,9 +194,10 @@ pub struct FrameStats {
     pub tracked: usize,
     /// Whether IPR ran on the full images (nothing tracked) or on the residual.
     pub full_ipr: bool,
-    /// Wall time of the prediction + shake, s.
+    /// Wall time of the prediction + shake, s (0 with [`StbParams::joint_shake`]: the
+    /// shake is part of `ipr_s`).
     pub shake_s: f64,
-    /// Wall time of the IPR step (including the joint re-shake), s.
+    /// Wall time of the IPR step and the shakes after it, s.
     pub ipr_s: f64,
     /// Wall time of the whole frame, s.
     pub wall_s: f64,
@@ -267,7 +281,11 @@ pub fn frame_rows(tracks: &[Track], nframes: usize) -> Vec<Vec<FrameRow>> {
 }
 
 /// `images[k] - min(headroom, sum of the particles' images)`: the background stays.
-fn subtract(images: &[Vec<f32>], particles: &[IprParticle], models: &[CameraModel]) -> Vec<Vec<f32>> {
+fn subtract(
+    images: &[Vec<f32>],
+    particles: &[IprParticle],
+    models: &[CameraModel],
+) -> Vec<Vec<f32>> {
     (0..images.len())
         .into_par_iter()
         .map(|k| {
@@ -339,7 +357,10 @@ fn check_shaken(
     let g = Grid::new(&pos, dup_mm);
     let mut taken = vec![false; shaken.len()];
     for i in order {
-        if g.within(&pos, pos[i], dup_mm).iter().any(|&(_, j)| j != i && taken[j]) {
+        if g.within(&pos, pos[i], dup_mm)
+            .iter()
+            .any(|&(_, j)| j != i && taken[j])
+        {
             ok[i] = false;
         } else {
             taken[i] = true;
@@ -370,7 +391,10 @@ pub fn run_stb_with(
     on_frame: &dyn Fn(&FrameStats),
 ) -> Result<StbResult> {
     if prm.long_len < 2 || prm.min_len < 1 {
-        return Err(Error::invalid("stb", "long_len must be >= 2 and min_len >= 1"));
+        return Err(Error::invalid(
+            "stb",
+            "long_len must be >= 2 and min_len >= 1",
+        ));
     }
     let mut tracks: Vec<Track> = Vec::new();
     let mut stats = Vec::with_capacity(frames.len());
@@ -382,7 +406,15 @@ pub fn run_stb_with(
     let mut back = Vec::new();
     if prm.backward && frames.len() >= 2 {
         for t in (0..frames.len() - 1).rev() {
-            back.push(backward_frame(&mut tracks, t, &frames[t], cals, cpar, vpar, prm)?);
+            back.push(backward_frame(
+                &mut tracks,
+                t,
+                &frames[t],
+                cals,
+                cpar,
+                vpar,
+                prm,
+            )?);
         }
     }
     tracks.retain(|tr| tr.len() >= prm.min_len);
@@ -424,77 +456,145 @@ fn forward_frame(
             moved(&tr.particles[tr.len() - 1], pos, cals, cpar)
         })
         .collect();
-    // 2. shake them on the original images, check, append
-    let mut shaken = pred.clone();
-    shake_all(
-        &mut shaken,
-        images,
-        cals,
-        cpar,
-        &setup,
-        &prm.ipr,
-        prm.shake_iterations,
-    );
-    let priority: Vec<usize> = long.iter().map(|&i| tracks[i].len()).collect();
-    let ok = check_shaken(
-        &pred,
-        &shaken,
-        &priority,
-        prm.ghost_fraction,
-        prm.max_shift_px * px,
-        dup_mm,
-    );
-    let mut tracked_idx = Vec::new();
-    let mut lost = 0;
-    for ((&i, p), &k) in long.iter().zip(shaken).zip(&ok) {
-        if k {
-            tracks[i].particles.push(p);
-            tracked_idx.push(i);
-        } else {
-            tracks[i].active = false;
-            lost += 1;
-        }
-    }
-    let shake_s = t0.elapsed().as_secs_f64();
-    // 3. IPR on the residual
-    let t1 = Instant::now();
-    let tracked: Vec<IprParticle> = tracked_idx
-        .iter()
-        .map(|&i| tracks[i].particles[tracks[i].len() - 1].clone())
-        .collect();
-    let full_ipr = tracked.is_empty();
-    let mut new = if full_ipr {
-        let p = IprParams {
-            background: bg.clone(),
-            ..prm.ipr.clone()
-        };
-        run_ipr(images, cals, cpar, vpar, &p)?.particles
-    } else {
-        let base = subtract(images, &tracked, &setup.models);
-        let p = IprParams {
-            background: bg.clone(),
-            ..prm.residual_ipr.clone()
-        };
-        run_ipr(&base, cals, cpar, vpar, &p)?.particles
+    let full_ipr = pred.is_empty();
+    let ipr_params = |base: &IprParams| IprParams {
+        background: bg.clone(),
+        ..base.clone()
     };
-    if tracked.len() >= 50 {
-        let med = median(tracked.iter().map(|p| p.intensity).collect());
-        new.retain(|p| p.intensity >= prm.new_ghost_fraction * med);
-        let tpos: Vec<Vec3> = tracked.iter().map(|p| p.pos).collect();
-        let g = Grid::new(&tpos, dup_mm);
-        new.retain(|p| g.within(&tpos, p.pos, dup_mm).is_empty());
-    }
-    // joint re-shake of tracked and new particles
-    if prm.final_shakes > 0 && !new.is_empty() && !tracked.is_empty() {
-        let mut all = tracked;
-        all.append(&mut new);
-        shake_all(&mut all, images, cals, cpar, &setup, &prm.ipr, prm.final_shakes);
-        new = all.split_off(tracked_idx.len());
-        for (&i, p) in tracked_idx.iter().zip(all) {
-            let n = tracks[i].len();
-            tracks[i].particles[n - 1] = p;
+    let priority: Vec<usize> = long.iter().map(|&i| tracks[i].len()).collect();
+    let (mut tracked_idx, mut lost) = (Vec::new(), 0);
+    let (new, shake_s, t1);
+    if prm.joint_shake {
+        // 2'. IPR on the residual of the predictions, then one joint shake of the
+        // predictions and the new particles (every particle image modelled)
+        let base = subtract(images, &pred, &setup.models);
+        let ip = if full_ipr {
+            &prm.ipr
+        } else {
+            &prm.residual_ipr
+        };
+        t1 = Instant::now();
+        let mut fresh = run_ipr(&base, cals, cpar, vpar, &ipr_params(ip))?.particles;
+        let g = Grid::new(&pred.iter().map(|p| p.pos).collect::<Vec<_>>(), dup_mm);
+        let ppos: Vec<Vec3> = pred.iter().map(|p| p.pos).collect();
+        fresh.retain(|p| g.within(&ppos, p.pos, dup_mm).is_empty());
+        let mut all = pred.clone();
+        all.append(&mut fresh);
+        if !pred.is_empty() {
+            shake_all(
+                &mut all,
+                images,
+                cals,
+                cpar,
+                &setup,
+                &prm.ipr,
+                prm.shake_iterations,
+            );
         }
-        new.retain(|p| seen_by(p) >= 2 && p.intensity > 0.0);
+        let mut fresh = all.split_off(pred.len());
+        let ok = check_shaken(
+            &pred,
+            &all,
+            &priority,
+            prm.ghost_fraction,
+            prm.max_shift_px * px,
+            dup_mm,
+        );
+        for ((&i, p), &k) in long.iter().zip(all).zip(&ok) {
+            if k {
+                tracks[i].particles.push(p);
+                tracked_idx.push(i);
+            } else {
+                tracks[i].active = false;
+                lost += 1;
+            }
+        }
+        if tracked_idx.len() >= 50 {
+            let tracked: Vec<&IprParticle> = tracked_idx
+                .iter()
+                .map(|&i| &tracks[i].particles[tracks[i].len() - 1])
+                .collect();
+            let med = median(tracked.iter().map(|p| p.intensity).collect());
+            let tpos: Vec<Vec3> = tracked.iter().map(|p| p.pos).collect();
+            let g = Grid::new(&tpos, dup_mm);
+            fresh.retain(|p| {
+                p.intensity >= prm.new_ghost_fraction * med
+                    && g.within(&tpos, p.pos, dup_mm).is_empty()
+            });
+        }
+        fresh.retain(|p| seen_by(p) >= 2 && p.intensity > 0.0);
+        new = fresh;
+        shake_s = 0.0;
+    } else {
+        // 2. shake the predictions on the original images, check, append
+        let mut shaken = pred.clone();
+        shake_all(
+            &mut shaken,
+            images,
+            cals,
+            cpar,
+            &setup,
+            &prm.ipr,
+            prm.shake_iterations,
+        );
+        let ok = check_shaken(
+            &pred,
+            &shaken,
+            &priority,
+            prm.ghost_fraction,
+            prm.max_shift_px * px,
+            dup_mm,
+        );
+        for ((&i, p), &k) in long.iter().zip(shaken).zip(&ok) {
+            if k {
+                tracks[i].particles.push(p);
+                tracked_idx.push(i);
+            } else {
+                tracks[i].active = false;
+                lost += 1;
+            }
+        }
+        shake_s = t0.elapsed().as_secs_f64();
+        // 3. IPR on the residual
+        t1 = Instant::now();
+        let tracked: Vec<IprParticle> = tracked_idx
+            .iter()
+            .map(|&i| tracks[i].particles[tracks[i].len() - 1].clone())
+            .collect();
+        let mut fresh = if tracked.is_empty() {
+            run_ipr(images, cals, cpar, vpar, &ipr_params(&prm.ipr))?.particles
+        } else {
+            let base = subtract(images, &tracked, &setup.models);
+            run_ipr(&base, cals, cpar, vpar, &ipr_params(&prm.residual_ipr))?.particles
+        };
+        if tracked.len() >= 50 {
+            let med = median(tracked.iter().map(|p| p.intensity).collect());
+            fresh.retain(|p| p.intensity >= prm.new_ghost_fraction * med);
+            let tpos: Vec<Vec3> = tracked.iter().map(|p| p.pos).collect();
+            let g = Grid::new(&tpos, dup_mm);
+            fresh.retain(|p| g.within(&tpos, p.pos, dup_mm).is_empty());
+        }
+        // joint re-shake of tracked and new particles
+        if prm.final_shakes > 0 && !fresh.is_empty() && !tracked.is_empty() {
+            let mut all = tracked;
+            all.append(&mut fresh);
+            shake_all(
+                &mut all,
+                images,
+                cals,
+                cpar,
+                &setup,
+                &prm.ipr,
+                prm.final_shakes,
+            );
+            fresh = all.split_off(tracked_idx.len());
+            for (&i, p) in tracked_idx.iter().zip(all) {
+                let n = tracks[i].len();
+                tracks[i].particles[n - 1] = p;
+            }
+            fresh.retain(|p| seen_by(p) >= 2 && p.intensity > 0.0);
+        }
+        new = fresh;
     }
     let ipr_s = t1.elapsed().as_secs_f64();
     // 4. link the short tracks to the new particles

@@ -130,7 +130,10 @@ fn frame_rows_link_tracks() {
     assert_eq!((rows[0][0].prev, rows[0][0].next), (-1, 0));
     assert_eq!((rows[1][0].prev, rows[1][0].next), (0, -2));
     assert_eq!((rows[1][1].prev, rows[1][1].next), (-1, 0));
-    assert_eq!((rows[2][0].prev, rows[2][0].next, rows[2][0].track), (1, -2, 1));
+    assert_eq!(
+        (rows[2][0].prev, rows[2][0].next, rows[2][0].track),
+        (1, -2, 1)
+    );
 }
 
 /// A synthetic sequence (`synth`'s default appearance and noise, 1 200 particles, 6 frames,
@@ -195,7 +198,9 @@ fn synthetic_sequence_tracked() {
     let s = score(&inputs, DEFAULT_TOLERANCE_MM).unwrap();
     let l = s.links.as_ref().unwrap();
     assert!(
-        s.recall >= MIN_RECALL && s.ghost_fraction <= MAX_GHOSTS && l.precision >= MIN_LINK_PRECISION,
+        s.recall >= MIN_RECALL
+            && s.ghost_fraction <= MAX_GHOSTS
+            && l.precision >= MIN_LINK_PRECISION,
         "recall {:.4} ghosts {:.4} link precision {:.4}; {:?} {:?}",
         s.recall,
         s.ghost_fraction,
