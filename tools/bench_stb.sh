@@ -12,7 +12,8 @@
 #   default  openptv run (the liboptv-equivalent pipeline), res/ scored;
 #   ipr      openptv ipr on the first IPR_FRAMES frames (all when empty; rt_is only, no
 #            links), scored on those frames;
-#   stb      openptv stb, scored on all frames.
+#   stb      openptv stb, scored on all frames;
+#   stb_long2  (not in the default METHODS) openptv stb --long-len 2.
 # Per method: recall, ghost fraction, position RMS (mm), link precision / recall (from
 # ptv_is), and wall and CPU (user + sys, all threads) seconds per frame of the whole
 # command (/usr/bin/time). For STB also the mean wall per frame of the initialisation
@@ -81,6 +82,10 @@ for c in $CASES; do
         stb)
             timed "$d.time" "$BIN" stb "$exp" --out "$d" > "$d.log" 2>&1
             res=$d ;;
+        stb_long2)
+            # STB with tracks predicted and shaken from 2 points on (--long-len 2)
+            timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 > "$d.log" 2>&1
+            res=$d ;;
         *) echo "unknown method $m" >&2; exit 2 ;;
         esac
         echo "${range[*]}" > "$d.range"
@@ -115,8 +120,8 @@ for c in cases:
         lp = f"{l['precision']:.3f}" if l else "-"
         lr = f"{l['recall']:.3f}" if l else "-"
         extra = ""
-        if m == "stb":
-            rows = [r.split(",") for r in open(os.path.join(work, name, "stb", "stb_frames.csv")).read().split("\n")[1:] if r]
+        if m.startswith("stb"):
+            rows = [r.split(",") for r in open(os.path.join(work, name, m, "stb_frames.csv")).read().split("\n")[1:] if r]
             init = [float(r[10]) for r in rows if r[7] == "1"]
             conv = [float(r[10]) for r in rows if r[7] == "0"]
             med = lambda v: sorted(v)[len(v) // 2] if v else float("nan")
