@@ -13,7 +13,8 @@
 #   ipr      openptv ipr on the first IPR_FRAMES frames (all when empty; rt_is only, no
 #            links), scored on those frames;
 #   stb      openptv stb, scored on all frames;
-#   stb_long2  (not in the default METHODS) openptv stb --long-len 2.
+#   stb_long2  (not in the default METHODS) openptv stb --long-len 2;
+#   stb_long2_s4  (not in the default METHODS) openptv stb --long-len 2 --search-px 4.
 # Per method: recall, ghost fraction, position RMS (mm), link precision / recall (from
 # ptv_is), and wall and CPU (user + sys, all threads) seconds per frame of the whole
 # command (/usr/bin/time). For STB also the mean wall per frame of the initialisation
@@ -85,6 +86,11 @@ for c in $CASES; do
         stb_long2)
             # STB with tracks predicted and shaken from 2 points on (--long-len 2)
             timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 > "$d.log" 2>&1
+            res=$d ;;
+        stb_long2_s4)
+            # and the first link searched within 4 px (the displacement is <= 2.3 px)
+            timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 --search-px 4 \
+                > "$d.log" 2>&1
             res=$d ;;
         *) echo "unknown method $m" >&2; exit 2 ;;
         esac
