@@ -17,19 +17,34 @@ const SCALES: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 /// Appends `x` as `format!("{x:width$.decimals$}")` would (right-aligned, `-` for negative
 /// values including `-0.0`, `decimals` digits after the point).
 pub fn push_fixed(out: &mut String, x: f64, width: usize, decimals: usize) {
-    if let Some(&scale) = SCALES.get(decimals) {
-        if x.is_finite() {
-            let s = x.abs() * scale;
-            if s < 1e9 {
-                let frac = s - s.trunc();
-                if (frac - 0.5).abs() > 1e-6 {
-                    push_scaled(out, x.is_sign_negative(), s.round() as u64, width, decimals);
-                    return;
-                }
-            }
+    match scaled(x, decimals) {
+        Some((negative, k)) => push_scaled(out, negative, k, width, decimals),
+        None => {
+            let _ = write!(out, "{x:width$.decimals$}");
         }
     }
-    let _ = write!(out, "{x:width$.decimals$}");
+}
+
+/// `x` rounded to `decimals` decimals as `core::fmt` rounds it, as (sign bit, `|x| 10^D`
+/// rounded to an integer); `None` where the fast path cannot decide (non-finite, `|x| 10^D
+/// >= 1e9`, within 1e-6 of a tie, more than 9 decimals). The module documentation gives the
+/// bound.
+pub fn scaled(x: f64, decimals: usize) -> Option<(bool, u64)> {
+    let &scale = SCALES.get(decimals)?;
+    if !x.is_finite() {
+        return None;
+    }
+    let s = x.abs() * scale;
+    if s >= 1e9 {
+        return None;
+    }
+    let frac = s - s.trunc();
+    ((frac - 0.5).abs() > 1e-6).then(|| (x.is_sign_negative(), s.round() as u64))
+}
+
+/// `10^decimals` for `decimals <= 9` (exact in `f64`).
+pub fn scale(decimals: usize) -> Option<f64> {
+    SCALES.get(decimals).copied()
 }
 
 /// Appends the decimal digits of `k / 10^decimals`, sign and left padding to `width`.

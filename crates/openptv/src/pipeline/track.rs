@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use crate::camera::Calibration;
 use crate::error::{Error, Result};
 use crate::formats::atomic::write_atomic;
+use crate::formats::fixed;
 use crate::formats::results::{
     format_links, format_rt_is, parse_links, read_rt_is, result_name, LinkRecord, RtIsRecord,
 };
@@ -268,20 +269,13 @@ pub fn as_written(x: f64, decimals: usize) -> Option<f64> {
     if !x.is_finite() {
         return None;
     }
-    const SCALES: [f64; 7] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6];
-    if let Some(&scale) = SCALES.get(decimals) {
-        let s = x * scale;
-        // |s - x * scale| <= |s| 2^-53 < 1.2e-7 below 1e9: a fraction farther than 1e-6
-        // from one half rounds the same as the exact product, and k / scale (k, scale exact
-        // integers < 2^53) is the correctly rounded quotient, as the parser's result.
-        if s.abs() < 1e9 {
-            let frac = (s - s.trunc()).abs();
-            if (frac - 0.5).abs() > 1e-6 {
-                let k = s.round();
-                // "-0.000" parses as -0.0, as k = -0.0 divides to.
-                return Some(k / scale);
-            }
-        }
+    // The digits the writer prints (formats::fixed's rounding), divided back: k and the
+    // scale are exact integers < 2^53, so k / scale is the correctly rounded quotient, as
+    // the parser's result; "-0.000" parses as -0.0, as the signed zero here.
+    if let (Some((negative, k)), Some(scale)) = (fixed::scaled(x, decimals), fixed::scale(decimals))
+    {
+        let v = k as f64 / scale;
+        return Some(if negative { -v } else { v });
     }
     format!("{x:.decimals$}").parse().ok()
 }
