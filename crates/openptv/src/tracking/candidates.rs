@@ -341,6 +341,39 @@ impl UsedTargets {
         self.row(y) * self.gw + self.col(x)
     }
 
+    /// Calls `visit(col, row)` for the cells at Chebyshev distance `r` from cell
+    /// `(ci, cj)` inside the cell range `c0..=c1` x `r0..=r1`: the ring's top and bottom
+    /// rows left to right, then its left and right columns top to bottom.
+    fn visit_ring(
+        &self,
+        (ci, cj): (usize, usize),
+        r: usize,
+        (c0, c1): (usize, usize),
+        (r0, r1): (usize, usize),
+        visit: &mut impl FnMut(usize, usize),
+    ) {
+        let cols = ci.saturating_sub(r).max(c0)..=(ci + r).min(c1);
+        let inner_rows = (cj + 1).saturating_sub(r).max(r0)..=(cj + r).saturating_sub(1).min(r1);
+        let ring_rows = [(cj >= r).then(|| cj - r), (r > 0).then_some(cj + r)];
+        for row in ring_rows.into_iter().flatten() {
+            if row >= r0 && row <= r1 {
+                for col in cols.clone() {
+                    visit(col, row);
+                }
+            }
+        }
+        if r > 0 {
+            let ring_cols = [(ci >= r).then(|| ci - r), Some(ci + r)];
+            for col in ring_cols.into_iter().flatten() {
+                if col >= c0 && col <= c1 {
+                    for row in inner_rows.clone() {
+                        visit(col, row);
+                    }
+                }
+            }
+        }
+    }
+
     /// Target `j` (at `(x, y)`) became used.
     pub fn insert(&mut self, j: usize, x: f64, y: f64) {
         if self.is_empty() {
@@ -356,6 +389,33 @@ impl UsedTargets {
             }
         }
     }
+}
+
+/// Distance (pixels) from the centre `(cx, cy)` to the sides of the visited square of
+/// cells `lo_c..=hi_c` x `lo_r..=hi_r` that lie inside the window's cells `c0..=c1` x
+/// `r0..=r1` (a side beyond them bounds nothing): every unvisited target of the window is
+/// at least this far.
+fn ring_reach(
+    (cx, cy): (f64, f64),
+    (lo_c, hi_c, lo_r, hi_r): (usize, usize, usize, usize),
+    (c0, c1): (usize, usize),
+    (r0, r1): (usize, usize),
+) -> f64 {
+    let cell = GRID_CELL_PX;
+    let mut reach = f64::INFINITY;
+    if lo_c > c0 {
+        reach = reach.min(cx - lo_c as f64 * cell);
+    }
+    if hi_c < c1 {
+        reach = reach.min((hi_c + 1) as f64 * cell - cx);
+    }
+    if lo_r > r0 {
+        reach = reach.min(cy - lo_r as f64 * cell);
+    }
+    if hi_r < r1 {
+        reach = reach.min((hi_r + 1) as f64 * cell - cy);
+    }
+    reach
 }
 
 /// [`candsearch_in_pix`] for **y-sorted** `next`, with the used targets `used` of `next`:
@@ -398,26 +458,7 @@ pub fn candsearch_in_pix_used(
                 }
             }
         };
-        let cols = lo_c.max(c0)..=hi_c.min(c1);
-        let inner_rows = (cj + 1).saturating_sub(r).max(r0)..=(cj + r).saturating_sub(1).min(r1);
-        let ring_rows = [(cj >= r).then(|| cj - r), (r > 0).then_some(cj + r)];
-        for row in ring_rows.into_iter().flatten() {
-            if row >= r0 && row <= r1 {
-                for col in cols.clone() {
-                    visit(col, row);
-                }
-            }
-        }
-        if r > 0 {
-            let ring_cols = [(ci >= r).then(|| ci - r), Some(ci + r)];
-            for col in ring_cols.into_iter().flatten() {
-                if col >= c0 && col <= c1 {
-                    for row in inner_rows.clone() {
-                        visit(col, row);
-                    }
-                }
-            }
-        }
+        used.visit_ring((ci, cj), r, (c0, c1), (r0, r1), &mut visit);
         let covered = lo_c <= c0 && hi_c >= c1 && lo_r <= r0 && hi_r >= r1;
         // Chain over what was found so far, in index order.
         cand.sort_unstable_by_key(|c| c.0);
@@ -432,20 +473,7 @@ pub fn candsearch_in_pix_used(
         if p[3] != PT_UNUSED {
             // Distance from the centre to the sides of the visited square (a side beyond
             // the window's cells bounds nothing).
-            let cell = GRID_CELL_PX;
-            let mut reach = f64::INFINITY;
-            if lo_c > c0 {
-                reach = reach.min(cx - lo_c as f64 * cell);
-            }
-            if hi_c < c1 {
-                reach = reach.min((hi_c + 1) as f64 * cell - cx);
-            }
-            if lo_r > r0 {
-                reach = reach.min(cy - lo_r as f64 * cell);
-            }
-            if hi_r < r1 {
-                reach = reach.min((hi_r + 1) as f64 * cell - cy);
-            }
+            let reach = ring_reach((cx, cy), (lo_c, hi_c, lo_r, hi_r), (c0, c1), (r0, r1));
             if d[3] + INNER_MARGIN_PX < reach {
                 break p;
             }
@@ -738,26 +766,7 @@ pub fn candsearch_in_pix_guarded(
                 }
             }
         };
-        let cols = lo_c.max(c0)..=hi_c.min(c1);
-        let inner_rows = (cj + 1).saturating_sub(r).max(r0)..=(cj + r).saturating_sub(1).min(r1);
-        let ring_rows = [(cj >= r).then(|| cj - r), (r > 0).then_some(cj + r)];
-        for row in ring_rows.into_iter().flatten() {
-            if row >= r0 && row <= r1 {
-                for col in cols.clone() {
-                    visit(col, row);
-                }
-            }
-        }
-        if r > 0 {
-            let ring_cols = [(ci >= r).then(|| ci - r), Some(ci + r)];
-            for col in ring_cols.into_iter().flatten() {
-                if col >= c0 && col <= c1 {
-                    for row in inner_rows.clone() {
-                        visit(col, row);
-                    }
-                }
-            }
-        }
+        used.visit_ring((ci, cj), r, (c0, c1), (r0, r1), &mut visit);
         if band && !inner {
             return None;
         }
@@ -766,20 +775,7 @@ pub fn candsearch_in_pix_guarded(
             break;
         }
         if top.n >= MAX_CANDS {
-            let cell = GRID_CELL_PX;
-            let mut reach = f64::INFINITY;
-            if lo_c > c0 {
-                reach = reach.min(cx - lo_c as f64 * cell);
-            }
-            if hi_c < c1 {
-                reach = reach.min((hi_c + 1) as f64 * cell - cx);
-            }
-            if lo_r > r0 {
-                reach = reach.min(cy - lo_r as f64 * cell);
-            }
-            if hi_r < r1 {
-                reach = reach.min((hi_r + 1) as f64 * cell - cy);
-            }
+            let reach = ring_reach((cx, cy), (lo_c, hi_c, lo_r, hi_r), (c0, c1), (r0, r1));
             if top.d[3].sqrt() + 2.0 * md + INNER_MARGIN_PX < reach {
                 break;
             }
