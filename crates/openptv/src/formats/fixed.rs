@@ -26,9 +26,9 @@ pub fn push_fixed(out: &mut String, x: f64, width: usize, decimals: usize) {
 }
 
 /// `x` rounded to `decimals` decimals as `core::fmt` rounds it, as (sign bit, `|x| 10^D`
-/// rounded to an integer); `None` where the fast path cannot decide (non-finite, `|x| 10^D
-/// >= 1e9`, within 1e-6 of a tie, more than 9 decimals). The module documentation gives the
-/// bound.
+/// rounded to an integer); `None` where the fast path cannot decide: non-finite values,
+/// `|x| 10^D` of 1e9 or more, within 1e-6 of a tie, more than 9 decimals. The module
+/// documentation gives the bound.
 pub fn scaled(x: f64, decimals: usize) -> Option<(bool, u64)> {
     let &scale = SCALES.get(decimals)?;
     if !x.is_finite() {
