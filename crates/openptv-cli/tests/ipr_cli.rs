@@ -1,22 +1,10 @@
 //! End-to-end: `openptv synth` (test_cavity's cameras) then `openptv ipr` writes rt_is files
 //! that `openptv score` scores against the generated truth; and a bad frame range fails.
 
-use std::path::PathBuf;
-use std::process::Command;
-
 use openptv::formats::results::{read_rt_is, result_name};
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_openptv"));
-    c.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."));
-    c
-}
-
-fn ok(c: &mut Command) -> String {
-    let o = c.output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout).unwrap()
-}
+mod common;
+use common::{bin, ok};
 
 /// 300 particles (about 0.0004 ppp in test_cavity's illuminated region): IPR finds at
 /// least 95 % of them with at most 5 % ghosts (the bars of the core's dense-scene test),

@@ -2,20 +2,8 @@
 //! `openptv stb` writes rt_is, ptv_is, trajectories.csv and stb_frames.csv that `openptv
 //! score` scores against the generated truth; and a bad frame range fails.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_openptv"));
-    c.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."));
-    c
-}
-
-fn ok(c: &mut Command) -> String {
-    let o = c.output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout).unwrap()
-}
+mod common;
+use common::{bin, ok};
 
 /// 300 particles over 6 frames at 0.3 mm/frame (~2 px): STB finds at least 97 % of the
 /// particles with at most 2 % ghosts and links with precision >= 0.98, scored by `openptv

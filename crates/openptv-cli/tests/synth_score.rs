@@ -2,23 +2,13 @@
 //! results, scores perfectly with `openptv score`; and the error paths of both.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use openptv::formats::experiment::Experiment;
 use openptv::formats::results::{format_links, result_name, write_rt_is, LinkRecord, RtIsRecord};
 use openptv::formats::truth::{read_truth, truth_path};
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_openptv"));
-    c.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."));
-    c
-}
-
-fn ok(c: &mut Command) -> String {
-    let o = c.output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout).unwrap()
-}
+mod common;
+use common::{bin, ok};
 
 /// Writes the truth of frames `first..=last` as perfect `rt_is` / `ptv_is` results: each
 /// particle's row is its id, so links join equal rows.
