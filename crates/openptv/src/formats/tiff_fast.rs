@@ -138,11 +138,12 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
     }
     let total = row_bytes.checked_mul(h)?;
     // Every byte is written below (the strips cover the image), so a recycled buffer of
-    // the right size is used as it is.
+    // the right size is used as it is. Strips are decoded in place, each writing up to SLACK bytes past its end (into the
+    // next strip's place, decoded later, or the spare tail), so the buffer has SLACK more.
     let mut out = buf;
-    if out.len() != total {
+    if out.len() != total + SLACK {
         out.clear();
-        out.resize(total, 0);
+        out.resize(total + SLACK, 0);
     }
     let mut lzw = Lzw::new();
     for s in 0..nstrips {
@@ -157,9 +158,10 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
             if src.len() >= 2 && src[0] == 0 && src[1] & 1 == 1 {
                 return None;
             }
-            lzw.decode_strip(src, &mut out[start..end])?;
+            lzw.decode_into(src, &mut out[start..], end - start)?;
         }
     }
+    out.truncate(total);
     if bpp == 1 {
         if predictor == 2 {
             for row in out.chunks_exact_mut(row_bytes) {
@@ -214,51 +216,15 @@ fn copy_string(buf: &mut [u8], src: usize, pos: usize, len: usize) {
     }
 }
 
-/// MSB-first reader of 9-12 bit codes from a 64-bit buffer.
-struct Bits<'a> {
-    src: &'a [u8],
-    /// Next byte of `src` to load.
-    at: usize,
-    /// Valid bits at the top of `buf` (bits below may hold copies of the next input bits).
-    n: u32,
-    buf: u64,
-}
-
-impl Bits<'_> {
-    /// The next `width`-bit code; `None` when the input ends first.
-    #[inline(always)]
-    fn code(&mut self, width: u32) -> Option<usize> {
-        if let Some(w) = self.src.get(self.at..self.at + 8) {
-            // Eight bytes at once, every time (a conditional refill mispredicts): the
-            // bytes that fit completely are consumed; the partial one is or-ed in again
-            // (same bits, same place) by the next refill.
-            let word = u64::from_be_bytes(w.try_into().unwrap());
-            self.buf |= word >> self.n;
-            let take = (63 - self.n) / 8;
-            self.at += take as usize;
-            self.n += 8 * take;
-        } else {
-            while self.n < width {
-                // Out of data without an EOI code: the strip is short.
-                let b = *self.src.get(self.at)?;
-                self.buf |= (b as u64) << (56 - self.n);
-                self.at += 1;
-                self.n += 8;
-            }
-        }
-        let code = (self.buf >> (64 - width)) as usize;
-        self.buf <<= width;
-        self.n -= width;
-        Some(code)
-    }
-}
-
 /// Bytes of a string kept in its table head.
 const HEAD_BYTES: usize = 7;
 const HEAD_MASK: u64 = (1 << (8 * HEAD_BYTES)) - 1;
+/// Table size: a power of two above `MAX_CODES` (codes and `next <= MAX_CODES` index it
+/// masked, without bounds checks).
+const TAB: usize = 2 * MAX_CODES;
 
 /// A table head: the first [`HEAD_BYTES`] bytes of a string, little-endian (zero beyond
-/// the string), and `min(len, 255)` in the top byte.
+/// the string), and `min(len, 255)` in the top byte. Never 0 (a string has a byte).
 #[inline(always)]
 fn head(bytes: u64, len: usize) -> u64 {
     bytes | (len.min(255) as u64) << 56
@@ -275,32 +241,81 @@ fn extend(bytes: u64, len: usize, b: u64) -> u64 {
     }
 }
 
+/// The `width`-bit code at bit `bitpos` of `src` (MSB first); `None` when `src` ends
+/// first. Reads byte by byte (used only near a strip's end and for rare codes).
+#[inline(always)]
+fn code_checked(src: &[u8], bitpos: usize, width: u32) -> Option<usize> {
+    if bitpos + width as usize > src.len() * 8 {
+        return None;
+    }
+    let byte = bitpos >> 3;
+    let mut word = 0u64;
+    for k in 0..8 {
+        word = (word << 8) | src.get(byte + k).copied().unwrap_or(0) as u64;
+    }
+    Some(((word << (bitpos & 7)) >> (64 - width)) as usize)
+}
+
+/// The decoder's state between two codes.
+#[derive(Debug, Clone, Copy)]
+struct State {
+    /// Next bit of the strip's data to read.
+    bitpos: usize,
+    /// Current code width (9..=12).
+    width: u32,
+    /// Next table entry.
+    next: usize,
+    /// `next` at which the code width grows ("early change": 511, 1023, 2047).
+    bump: usize,
+    /// Output position.
+    pos: usize,
+    /// Start of the previous code's string in the output.
+    pstart: usize,
+    /// Head of the previous code's string; 0 right after a clear code (no previous string).
+    ph: u64,
+    /// Length of the previous code's string.
+    plen: usize,
+}
+
 /// TIFF LZW (MSB-first, 9-12 bit codes, "early change" width switch at 511/1023/2047).
 ///
-/// A strip is decoded into `buf`; every dictionary string is an (offset, length)
-/// reference into `buf` (a new entry is always the previous string plus one byte, i.e. a
-/// contiguous run of the output) with a copy of its first bytes and length in one word,
-/// so a code of at most [`HEAD_BYTES`] bytes (the most common) costs one 8-byte table
-/// read, one 8-byte store and two table writes, and never reads the output back (no
-/// waiting for recent stores to it); the table heads (32 KiB) stay in the L1 cache.
+/// A strip is decoded straight into its place in the image; every dictionary string is
+/// an (offset, length) reference into the output (a new entry is always the previous
+/// string plus one byte, i.e. a contiguous run of the output) with a copy of its first
+/// bytes and length in one word (its head). The common code (a defined string of at most
+/// [`HEAD_BYTES`] bytes after a string of fewer than [`HEAD_BYTES`]: 99.9 % of
+/// test_cavity's codes) runs in a short loop that keeps the whole state in registers:
+/// the code read at a bit position (no refill chain), one head read, one 8-byte store of
+/// it into the output, one head write for the new entry; everything else (clear codes,
+/// long strings, the KwKwK case, the end of the strip's data, errors) goes through
+/// [`Lzw::slow_code`], which decodes one code the general way.
 struct Lzw {
-    /// Codes < 256: the literal bytes; 256, 257: unused; from 258: strings in `buf`.
-    heads: Vec<u64>,
-    /// Start of each code's string in `buf`, and its length (codes from 258).
-    ranges: Vec<(u32, u32)>,
-    /// The strip being decoded, then [`SLACK`].
+    /// Codes < 256: the literal bytes; 256, 257: unused; from 258: strings in the output.
+    heads: Box<[u64; TAB]>,
+    /// Start of each code's string in the output, and its length (codes from 258 whose
+    /// string is longer than [`HEAD_BYTES`]).
+    ranges: Box<[(u32, u32); TAB]>,
+    /// Scratch output for [`Lzw::decode_strip`].
+    #[cfg(test)]
     buf: Vec<u8>,
 }
 
 impl Lzw {
     fn new() -> Self {
-        let mut heads = vec![0; MAX_CODES + 1];
+        let mut heads: Box<[u64; TAB]> = vec![0u64; TAB]
+            .into_boxed_slice()
+            .try_into()
+            .expect("TAB entries");
         for (c, h) in heads.iter_mut().enumerate().take(256) {
             *h = head(c as u64, 1);
         }
         Lzw {
             heads,
-            ranges: vec![(0, 0); MAX_CODES + 1],
+            ranges: vec![(0u32, 0u32); TAB]
+                .into_boxed_slice()
+                .try_into()
+                .expect("TAB entries"),
+            #[cfg(test)]
             buf: Vec::new(),
         }
     }
@@ -308,94 +323,187 @@ impl Lzw {
     /// Decodes one strip into all of `dst` (data beyond it is ignored); `None` for damaged
     /// data (a code not yet defined, a string code right after a clear code, an EOI code
     /// or the end of the input before `dst` is full).
+    #[cfg(test)]
     fn decode_strip(&mut self, src: &[u8], dst: &mut [u8]) -> Option<()> {
         let end = dst.len();
-        if self.buf.len() < end + SLACK {
-            self.buf.resize(end + SLACK, 0);
+        let mut buf = std::mem::take(&mut self.buf);
+        if buf.len() < end + SLACK {
+            buf.resize(end + SLACK, 0);
         }
-        let (buf, heads, ranges) = (
-            &mut self.buf[..],
-            &mut self.heads[..MAX_CODES + 1],
-            &mut self.ranges[..MAX_CODES + 1],
-        );
-        let mut bits = Bits {
-            src,
-            at: 0,
-            n: 0,
-            buf: 0,
+        let r = self.decode_into(src, &mut buf, end);
+        if r.is_some() {
+            dst.copy_from_slice(&buf[..end]);
+        }
+        self.buf = buf;
+        r
+    }
+
+    /// Decodes one strip into `buf[..end]` (data beyond it is ignored), overwriting up
+    /// to [`SLACK`] bytes after it; `buf.len() >= end + SLACK`. `None` as
+    /// [`Lzw::decode_strip`].
+    fn decode_into(&mut self, src: &[u8], buf: &mut [u8], end: usize) -> Option<()> {
+        if buf.len() < end + SLACK {
+            return None;
+        }
+        let mut s = State {
+            bitpos: 0,
+            width: 9,
+            next: 258,
+            bump: 511,
+            pos: 0,
+            pstart: 0,
+            ph: 0,
+            plen: 0,
         };
-        let mut pos = 0;
-        'fresh: while pos < end {
-            // After a clear code (or at the start): 9-bit codes, no previous string.
-            let mut width: u32 = 9;
-            let mut next: usize = 258;
-            // `next` at which the code width grows ("early change": 511, 1023, 2047).
-            let mut bump: usize = 511;
-            let first = loop {
-                match bits.code(9)? {
-                    CLEAR => continue,
-                    c if c < 256 => break c,
-                    _ => return None,
-                }
-            };
-            buf[pos] = first as u8;
-            // The previous code's string: buf[pstart..pos], its head bytes `pbytes`.
-            let (mut pstart, mut pbytes) = (pos, first as u64);
-            pos += 1;
-            while pos < end {
-                let code = bits.code(width)?;
-                let plen = pos - pstart;
-                let (bytes, len);
-                if code >= next || code == CLEAR || code == EOI {
-                    if code == CLEAR {
-                        continue 'fresh;
+        // The fast loop reads 8 bytes at `bitpos / 8`: up to `src.len() - 8`.
+        let fast_lim = src.len().checked_sub(8);
+        let heads = &mut *self.heads;
+        while s.pos < end {
+            if let (Some(lim), true) = (fast_lim, s.ph != 0) {
+                let State {
+                    mut bitpos,
+                    mut width,
+                    mut next,
+                    mut bump,
+                    mut pos,
+                    mut pstart,
+                    mut ph,
+                    mut plen,
+                } = s;
+                loop {
+                    let byte = bitpos >> 3;
+                    if byte > lim || pos >= end {
+                        break;
                     }
-                    if code != next {
-                        // EOI before the strip is full, or a code not yet defined.
-                        return None;
-                    }
-                    // The KwKwK case: previous string + its first byte, an overlapping
-                    // copy from `pos - plen`.
-                    len = plen + 1;
-                    for k in 0..len {
-                        buf[pos + k] = buf[pstart + k];
-                    }
-                    bytes = extend(pbytes, plen, pbytes & 0xff);
-                } else {
-                    let h = heads[code];
-                    buf[pos..pos + 8].copy_from_slice(&h.to_le_bytes());
-                    bytes = h & HEAD_MASK;
+                    let word = u64::from_be_bytes(src[byte..byte + 8].try_into().unwrap());
+                    let code = ((word << (bitpos & 7)) >> (64 - width)) as usize;
+                    let h = heads[code & (TAB - 1)];
                     let l = (h >> 56) as usize;
-                    len = if l <= HEAD_BYTES {
-                        l
-                    } else {
-                        let (s, l) = ranges[code];
-                        let (s, l) = (s as usize, l as usize);
-                        copy_string(buf, s + HEAD_BYTES, pos + HEAD_BYTES, l - HEAD_BYTES);
-                        l
-                    };
+                    // Codes >= next (KwKwK, errors), CLEAR and EOI (length 0), long
+                    // strings, and entries that become long: the general way.
+                    if code >= next || l.wrapping_sub(1) >= HEAD_BYTES || plen >= HEAD_BYTES {
+                        break;
+                    }
+                    bitpos += width as usize;
+                    buf[pos..pos + 8].copy_from_slice(&h.to_le_bytes());
+                    // New entry: the previous string (fewer than HEAD_BYTES bytes, zero
+                    // beyond) plus this string's first byte; its length one more.
+                    heads[next & (TAB - 1)] = (ph + (1 << 56)) | ((h & 0xff) << (plen * 8));
+                    next += (next < MAX_CODES) as usize;
+                    if next == bump {
+                        width += 1;
+                        bump = if width < 12 {
+                            (1 << width) - 1
+                        } else {
+                            usize::MAX
+                        };
+                    }
+                    ph = h;
+                    plen = l;
+                    pstart = pos;
+                    pos += l;
                 }
-                // New entry: previous string + first byte of this one, contiguous in the
-                // output (once the table is full, into the spare slot MAX_CODES).
-                heads[next] = head(extend(pbytes, plen, bytes & 0xff), plen + 1);
-                ranges[next] = (pstart as u32, plen as u32 + 1);
-                next += (next < MAX_CODES) as usize;
-                if next == bump {
-                    width += 1;
-                    bump = if width < 12 {
-                        (1 << width) - 1
-                    } else {
-                        usize::MAX
-                    };
+                s = State {
+                    bitpos,
+                    width,
+                    next,
+                    bump,
+                    pos,
+                    pstart,
+                    ph,
+                    plen,
+                };
+                if s.pos >= end {
+                    break;
                 }
-                pbytes = bytes;
-                pstart = pos;
-                pos += len;
             }
+            s = Self::slow_code(heads, &mut self.ranges, src, buf, s)?;
         }
-        // More data than the strip holds is dropped (keep what fits).
-        dst.copy_from_slice(&buf[..end]);
         Some(())
+    }
+
+    /// One code, the general way (any code, any position in the strip's data).
+    #[inline(never)]
+    fn slow_code(
+        heads: &mut [u64; TAB],
+        ranges: &mut [(u32, u32); TAB],
+        src: &[u8],
+        buf: &mut [u8],
+        mut s: State,
+    ) -> Option<State> {
+        let pos = s.pos;
+        if s.ph == 0 {
+            // After a clear code (or at the start): 9-bit codes, no previous string.
+            let code = code_checked(src, s.bitpos, 9)?;
+            s.bitpos += 9;
+            if code == CLEAR {
+                return Some(s);
+            }
+            if code >= 256 {
+                return None;
+            }
+            s.width = 9;
+            s.next = 258;
+            s.bump = 511;
+            buf[pos] = code as u8;
+            s.pstart = pos;
+            s.ph = head(code as u64, 1);
+            s.plen = 1;
+            s.pos = pos + 1;
+            return Some(s);
+        }
+        let code = code_checked(src, s.bitpos, s.width)?;
+        s.bitpos += s.width as usize;
+        let (plen, pbytes, next) = (s.plen, s.ph & HEAD_MASK, s.next);
+        let (bytes, len);
+        if code == CLEAR {
+            s.ph = 0;
+            return Some(s);
+        }
+        if code >= next || code == EOI {
+            if code != next {
+                // EOI before the strip is full, or a code not yet defined.
+                return None;
+            }
+            // The KwKwK case: previous string + its first byte, an overlapping copy
+            // from `pos - plen`.
+            len = plen + 1;
+            for k in 0..len {
+                buf[pos + k] = buf[s.pstart + k];
+            }
+            bytes = extend(pbytes, plen, pbytes & 0xff);
+        } else {
+            let h = heads[code];
+            buf[pos..pos + 8].copy_from_slice(&h.to_le_bytes());
+            bytes = h & HEAD_MASK;
+            let l = (h >> 56) as usize;
+            len = if l <= HEAD_BYTES {
+                l
+            } else {
+                let (st, l) = ranges[code];
+                let (st, l) = (st as usize, l as usize);
+                copy_string(buf, st + HEAD_BYTES, pos + HEAD_BYTES, l - HEAD_BYTES);
+                l
+            };
+        }
+        // New entry: previous string + first byte of this one, contiguous in the output
+        // (once the table is full, into the spare slot MAX_CODES).
+        heads[next] = head(extend(pbytes, plen, bytes & 0xff), plen + 1);
+        ranges[next] = (s.pstart as u32, plen as u32 + 1);
+        s.next = next + (next < MAX_CODES) as usize;
+        if s.next == s.bump {
+            s.width += 1;
+            s.bump = if s.width < 12 {
+                (1 << s.width) - 1
+            } else {
+                usize::MAX
+            };
+        }
+        s.ph = head(bytes, len);
+        s.plen = len;
+        s.pstart = pos;
+        s.pos = pos + len;
+        Some(s)
     }
 }
 
@@ -466,9 +574,10 @@ mod tests {
         Some(())
     }
 
-    /// A TIFF-LZW encoder (MSB-first, early change, clear code first and when the table
-    /// is full, EOI last), for test data.
-    fn encode(data: &[u8]) -> Vec<u8> {
+    /// A TIFF-LZW encoder (MSB-first, early change, clear code first and, with `clear`,
+    /// when the table is full (as libtiff); without, it keeps coding with the full table),
+    /// EOI last, for test data.
+    fn encode(data: &[u8], clear: bool) -> Vec<u8> {
         struct W {
             out: Vec<u8>,
             acc: u64,
@@ -525,9 +634,11 @@ mod tests {
                 continue;
             }
             w.put(code_of(&cur, &dict));
-            dict.insert(ext, enc_next);
-            enc_next += 1;
-            if enc_next == MAX_CODES - 2 {
+            if enc_next < MAX_CODES {
+                dict.insert(ext, enc_next);
+                enc_next += 1;
+            }
+            if clear && enc_next == MAX_CODES - 2 {
                 w.put(CLEAR);
                 dict.clear();
                 enc_next = 258;
@@ -585,7 +696,8 @@ mod tests {
         for round in 0..400 {
             let len = 1 + rng.next() as usize % 20000;
             let data = sample(&mut rng, len);
-            let enc = encode(&data);
+            // Every third stream without clear codes: the decoder's table fills up.
+            let enc = encode(&data, round % 3 != 0);
             let mut out = vec![0u8; len];
             assert_eq!(lzw.decode_strip(&enc, &mut out), Some(()), "round {round}");
             assert_eq!(out, data, "round {round}");
