@@ -400,6 +400,7 @@ mod fast_u8 {
 
     /// The whole highpass (see the module); `row` is the row-pass kernel.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn highpass<R: FnMut(&[u8], &mut [u16])>(
         fs: usize,
         src: &[u8],
@@ -497,8 +498,12 @@ fn highpass_u8(
     isa: fast_u8::Isa,
 ) -> Vec<u8> {
     let (imx, imy) = (src.width, src.height);
-    dest.clear();
-    dest.resize(imx * imy, 0);
+    // Every pixel is written (rows 0, 1..=fs, the middle, the last fs): a recycled
+    // buffer of the right size is used as it is.
+    if dest.len() != imx * imy {
+        dest.clear();
+        dest.resize(imx * imy, 0);
+    }
     let divs = fast_u8::Divs::new(2 * fs + 1);
     let (ring, col) = (&mut scratch.ring16, &mut scratch.col);
     match isa {
@@ -739,7 +744,7 @@ mod tests {
                     match kind {
                         0 => state as u8,
                         1 => 255 - (state % 3) as u8,
-                        _ => ((i % imx) / 40 * 8) as u8 | (state % 16 == 0) as u8 * 200,
+                        _ => ((i % imx) / 40 * 8) as u8 | ((state % 16 == 0) as u8 * 200),
                     }
                 })
                 .collect();
@@ -752,6 +757,9 @@ mod tests {
             for isa in isas() {
                 let got = highpass_u8(fs, &img, &mut scratch, Vec::new(), isa);
                 assert_eq!(got, want, "kind {kind}, {isa:?}");
+                // A recycled output buffer's old contents do not matter.
+                let got = highpass_u8(fs, &img, &mut scratch, vec![0xa5; imx * imy], isa);
+                assert_eq!(got, want, "kind {kind}, {isa:?}, recycled");
             }
             let hp = subtract_box_blur(fs, &img).unwrap();
             assert_eq!(hp.data(), &want[..], "kind {kind}, dispatched");
