@@ -173,6 +173,13 @@ struct Scratch {
     mask: Vec<u8>,
 }
 
+thread_local! {
+    /// Each thread's detection buffers between calls of [`detect_frames`] (a few
+    /// megabytes per thread that ran detection; taken while in use, so a nested or
+    /// concurrent use on the same thread just starts with fresh ones).
+    static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
+}
+
 /// [`detect_in_image`] for an 8-bit image without negative or background, with the
 /// worker's buffers (same result).
 fn detect_u8_reusing(
@@ -310,7 +317,9 @@ pub fn detect_frames(
     let done: Vec<Vec<(usize, Result<Vec<Target>>)>> = (0..workers)
         .into_par_iter()
         .map(|_| {
-            let mut scratch = Scratch::default();
+            // The thread's buffers from its previous call (page faults of fresh buffers
+            // are a sizeable part of a short call), or fresh ones; given back at the end.
+            let mut scratch = SCRATCH.with(|s| s.take());
             let mut out = Vec::new();
             loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
@@ -323,6 +332,7 @@ pub fn detect_frames(
                     detect_one(exp, cam, frame, existing, bg, opts, &mut scratch),
                 ));
             }
+            SCRATCH.with(|s| s.set(scratch));
             out
         })
         .collect();
