@@ -37,6 +37,8 @@ pub(crate) struct Selection {
     /// Per camera and flat index: the target is used by an accepted clique.
     used: Vec<Vec<bool>>,
     max_cliques: Option<usize>,
+    /// Use [`MaskSearch`] where it applies (default); `false`: always [`Search`] (tests).
+    pub use_masks: bool,
     pub accepted: Vec<Accepted>,
     /// Accepted cliques per stage, largest size first (sizes `n` down to 2).
     pub counts: Vec<usize>,
@@ -55,6 +57,7 @@ impl Selection {
             num_targets: num_targets.to_vec(),
             used: num_targets.iter().map(|&k| vec![false; k]).collect(),
             max_cliques,
+            use_masks: true,
             accepted: Vec::new(),
             counts: vec![0; n.saturating_sub(1)],
             truncated_stages: 0,
@@ -106,6 +109,7 @@ impl Selection {
                     .par_chunks(CHUNK)
                     .map(|targets| {
                         let mut out = Tuples::default();
+                        let mut m = MaskSearch::new(n, k, c0, lists, &self.used, &self.num_targets);
                         let mut s = Search {
                             n,
                             k,
@@ -118,7 +122,7 @@ impl Selection {
                             out: &mut out,
                         };
                         for &i in targets {
-                            if !self.used[c0][i] {
+                            if !self.used[c0][i] && !(self.use_masks && m.run(i, corrmin, s.out)) {
                                 s.cams.clear();
                                 s.pts.clear();
                                 s.cams.push(c0);
@@ -281,5 +285,176 @@ impl Search<'_> {
             self.out.p[base + c] = p as i32;
         }
         self.out.corr.push(corr);
+    }
+}
+
+/// Largest base-list length handled by [`MaskSearch`] (one bit per candidate).
+const MASK_BITS: usize = 64;
+
+/// The same enumeration as [`Search`] from one base target, with the consistency tests
+/// hoisted: for every later camera the candidates of the base's pair list still allowed
+/// (unused, and in the pair list of every member chosen so far) are a bit mask over the
+/// base list's positions, narrowed once per chosen member. Iterating the set bits in
+/// ascending order visits them in base-list order, so the cliques, their pair terms and
+/// their order are [`Search`]'s. Handles base lists of at most [`MASK_BITS`] candidates
+/// ([`MaskSearch::run`] returns `false` otherwise and [`Search`] is used).
+struct MaskSearch<'a> {
+    n: usize,
+    k: usize,
+    c0: usize,
+    lists: &'a [PairList],
+    used: &'a [Vec<bool>],
+    /// Per camera and flat index: position + 1 in the current base list (0: not in it).
+    pos: Vec<Vec<u8>>,
+    /// Per camera: the current base list (candidates of `(c0, c)` of the base target).
+    base: Vec<&'a [super::Candidate]>,
+    /// `masks[d * n + c]`: allowed base-list positions of camera `c` after `d` members.
+    masks: Vec<u64>,
+    /// `terms[(d * n + c) * MASK_BITS + j]`: (corr, dist) of the pair (member `d`, camera
+    /// `c`'s base candidate `j`), valid where the bit is set in `masks[(d + 1) * n + c]`.
+    terms: Vec<(f64, f64)>,
+    /// Camera and base-list position of each member chosen after the base.
+    chosen: Vec<(usize, usize)>,
+    /// The base target (flat index in camera `c0`).
+    base_target: usize,
+}
+
+impl<'a> MaskSearch<'a> {
+    fn new(
+        n: usize,
+        k: usize,
+        c0: usize,
+        lists: &'a [PairList],
+        used: &'a [Vec<bool>],
+        num_targets: &[usize],
+    ) -> MaskSearch<'a> {
+        MaskSearch {
+            n,
+            k,
+            c0,
+            lists,
+            used,
+            pos: (0..n)
+                .map(|c| {
+                    if c > c0 {
+                        vec![0; num_targets[c]]
+                    } else {
+                        Vec::new()
+                    }
+                })
+                .collect(),
+            base: vec![&[]; n],
+            masks: vec![0; (k + 1) * n],
+            terms: vec![(0.0, 0.0); k * n * MASK_BITS],
+            chosen: Vec::with_capacity(k),
+            base_target: 0,
+        }
+    }
+
+    /// Enumerates the cliques of base target `i` of camera `c0` into `out`; `false` (nothing
+    /// done) when a base list is longer than [`MASK_BITS`].
+    fn run(&mut self, i: usize, corrmin: f64, out: &mut Tuples) -> bool {
+        let (n, c0) = (self.n, self.c0);
+        for c in c0 + 1..n {
+            let list = self.lists[pair_index(n, c0, c)].of(i);
+            if list.len() > MASK_BITS {
+                return false;
+            }
+            self.base[c] = list;
+        }
+        for c in c0 + 1..n {
+            let mut m = 0u64;
+            for (j, cand) in self.base[c].iter().enumerate() {
+                self.pos[c][cand.index] = j as u8 + 1;
+                m |= ((!self.used[c][cand.index]) as u64) << j;
+            }
+            self.masks[n + c] = m;
+        }
+        self.chosen.clear();
+        self.base_target = i;
+        self.extend(1, c0, corrmin, out);
+        for c in c0 + 1..n {
+            for cand in self.base[c] {
+                self.pos[c][cand.index] = 0;
+            }
+        }
+        true
+    }
+
+    /// Chooses member `depth` (members `0..depth` are chosen, the last at `last_cam`).
+    fn extend(&mut self, depth: usize, last_cam: usize, corrmin: f64, out: &mut Tuples) {
+        let (n, k) = (self.n, self.k);
+        for c in last_cam + 1..=n - (k - depth) {
+            let mut bits = self.masks[depth * n + c];
+            while bits != 0 {
+                let j = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                self.chosen.push((c, j));
+                if depth + 1 == k {
+                    self.emit(corrmin, out);
+                } else {
+                    let p = self.base[c][j].index;
+                    let mut any = false;
+                    for c2 in c + 1..n {
+                        let prev = self.masks[depth * n + c2];
+                        let mut m = 0u64;
+                        if prev != 0 {
+                            let t = (depth * n + c2) * MASK_BITS;
+                            for e in self.lists[pair_index(n, c, c2)].of(p) {
+                                let q = self.pos[c2][e.index];
+                                if q != 0 {
+                                    let jj = (q - 1) as usize;
+                                    m |= 1 << jj;
+                                    self.terms[t + jj] = (e.corr, e.dist);
+                                }
+                            }
+                            m &= prev;
+                        }
+                        any |= m != 0;
+                        self.masks[(depth + 1) * n + c2] = m;
+                    }
+                    if any {
+                        self.extend(depth + 1, c, corrmin, out);
+                    }
+                }
+                self.chosen.pop();
+            }
+        }
+    }
+
+    /// [`Search::emit`]: the pair terms summed in lexicographic member order.
+    fn emit(&self, corrmin: f64, out: &mut Tuples) {
+        let (n, k) = (self.n, self.k);
+        let (mut sc, mut sd) = (0.0, 0.0);
+        let mut first = true;
+        for a in 0..k {
+            for b in a + 1..k {
+                let (cb, jb) = self.chosen[b - 1];
+                let (c, d) = if a == 0 {
+                    let e = &self.base[cb][jb];
+                    (e.corr, e.dist)
+                } else {
+                    self.terms[(a * n + cb) * MASK_BITS + jb]
+                };
+                if first {
+                    (sc, sd) = (c, d);
+                    first = false;
+                } else {
+                    sc += c;
+                    sd += d;
+                }
+            }
+        }
+        let corr = sc / sd;
+        if corr <= corrmin {
+            return;
+        }
+        let base = out.p.len();
+        out.p.resize(base + n, -1);
+        out.p[base + self.c0] = self.base_target as i32;
+        for &(c, j) in &self.chosen {
+            out.p[base + c] = self.base[c][j].index as i32;
+        }
+        out.corr.push(corr);
     }
 }

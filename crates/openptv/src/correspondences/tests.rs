@@ -192,6 +192,49 @@ fn triplets_take_leftovers_and_pairs_need_unambiguous_lists() {
 }
 
 #[test]
+fn mask_search_equals_plain_search_on_random_lists() {
+    // Random dense pair lists (ground truth: the plain depth-first search, liboptv's loop
+    // order); some base lists longer than the 64-bit masks, so both paths mix in one run;
+    // repeated scores make tie order visible.
+    let mut rng = Rng(0x5eed);
+    for &(n, m, dens) in &[
+        (4usize, 40usize, 0.15),
+        (3, 100, 0.7),
+        (3, 60, 0.2),
+        (5, 30, 0.3),
+    ] {
+        let counts = vec![m; n];
+        let mut e = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                for i in 0..m {
+                    for j in 0..m {
+                        if rng.next() < dens {
+                            let corr = (1.0 + (rng.next() * 4.0).floor()) * 100.0;
+                            let dist = 0.05 * (1.0 + (rng.next() * 3.0).floor());
+                            e.push((a, b, i, j, corr, dist));
+                        }
+                    }
+                }
+            }
+        }
+        let l = lists(n, &counts, &e);
+        let long = l.iter().any(|l| (0..m).any(|i| l.of(i).len() > 64));
+        assert_eq!(long, m > 64, "n {n} m {m}");
+        for all_cam in [false, true] {
+            let mut a = Selection::new(n, &counts, Limits::LIBOPTV.max_cliques);
+            let mut b = Selection::new(n, &counts, Limits::LIBOPTV.max_cliques);
+            b.use_masks = false;
+            a.run(&l, 33.0, all_cam);
+            b.run(&l, 33.0, all_cam);
+            assert!(a.counts[0] > 0);
+            assert_eq!(a.counts, b.counts, "n {n} m {m}");
+            assert_eq!(a.accepted, b.accepted, "n {n} m {m}");
+        }
+    }
+}
+
+#[test]
 fn greedy_selection_prefers_the_better_score_and_respects_corrmin() {
     // 2 cameras: both cam-0 targets see only cam-1 target 0; the better pair wins.
     let e = [(0, 1, 0, 0, 50.0, 1.0), (0, 1, 1, 0, 80.0, 1.0)];
