@@ -68,12 +68,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     sorted.sort_by(|x, y| x.partial_cmp(y).unwrap());
     let counts: Vec<String> = summary.iter().map(|s| format!("{:?}", s.counts)).collect();
     let trunc: Vec<usize> = summary.iter().map(|s| s.truncated_searches).collect();
+    let fb: Vec<String> = summary
+        .iter()
+        .map(|s| format!("[{}, {}]", s.fallbacks.0, s.fallbacks.1))
+        .collect();
     println!(
-        "{{\"median_s\": {}, \"times_s\": {:?}, \"counts\": [{}], \"truncated_searches\": {:?}, \"threads\": {}}}",
+        "{{\"median_s\": {}, \"times_s\": {:?}, \"counts\": [{}], \"truncated_searches\": {:?}, \"fallbacks\": [{}], \"threads\": {}}}",
         sorted[sorted.len() / 2],
         times,
         counts.join(", "),
         trunc,
+        fb.join(", "),
         rayon::current_num_threads()
     );
     Ok(())

@@ -64,6 +64,23 @@ pub fn flat_image_coord_fast(
     stats::count(fast.is_some()).then_some(fast?.0)
 }
 
+/// [`flat_image_coord_fast`] of two points in one camera (the refraction iterations in lock
+/// step): both flat positions and one bound (mm, per coordinate, the larger of the two) on
+/// their differences from [`flat_image_coord`]'s, or `None` where either cannot be bounded
+/// by [`FAST_FLAT_BOUND_MM`]. A bound of 0 means both are exact (all air).
+pub(crate) fn flat_image_coord_fast_pair(
+    pos: [Vec3; 2],
+    cal: &Calibration,
+    mm: &MultimediaParams,
+) -> Option<([(f64, f64); 2], f64)> {
+    let [a, b] = flat_fast_lanes(pos, [cal, cal], mm);
+    let ((pa, ea), (pb, eb)) = (a?, b?);
+    // All air: the refraction factor is 1.0 in both and the rest is the same arithmetic.
+    let air = mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0;
+    let err = if air { 0.0 } else { ea.max(eb) };
+    (err <= FAST_FLAT_BOUND_MM).then_some(([pa, pb], err))
+}
+
 /// The fast flat projection and its error bound (mm).
 #[inline]
 fn flat_fast_with_err(

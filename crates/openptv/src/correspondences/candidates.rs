@@ -135,6 +135,122 @@ impl Band {
     }
 }
 
+/// The distance (flat mm) of `(x, y)` from the band of segment `seg` as liboptv's search
+/// computes it, `None` where the search would reject the point (or the segment is off the
+/// sensor).
+pub(crate) fn exact_distance(
+    seg: ((f64, f64), (f64, f64)),
+    tol: f64,
+    bounds: &SensorBounds,
+    x: f64,
+    y: f64,
+) -> Option<f64> {
+    Band::new(seg, tol, bounds)?.distance_xy(x, y)
+}
+
+/// Largest margin (flat mm) the guarded search accepts on its tests: far below
+/// [`CELL_SLACK_MM`], so the cells visited around the fast band hold every coordinate that
+/// passes the exact band's tests.
+const GUARD_MAX_MM: f64 = 1e-8;
+
+/// A band from fast end points (within `delta` mm per coordinate of the exact ones), with
+/// the margins that make its decisions certain: `g` for comparisons of coordinates with the
+/// band's (widened) bounding box and the sensor bounds, `ed` for the distance to the line.
+#[derive(Debug, Clone, Copy)]
+struct GuardedBand {
+    band: Band,
+    g: f64,
+    ed: f64,
+}
+
+impl GuardedBand {
+    /// `Err(())`: a decision the margins cannot settle (use the exact end points);
+    /// `Ok(None)`: off the sensor (certainly, as liboptv's -1).
+    ///
+    /// Margins: the exact and fast end points differ by at most `r = sqrt 2 delta`
+    /// (Euclidean); thresholds `xa - tol` etc. by `delta` plus their roundings, covered by
+    /// `g = 2 delta + 1e-12` (coordinates below 1000 mm, 4 ulp of which are 4.5e-13). The
+    /// signed distance of `P` to the line `AB` moves by at most `r (|P - A| + |P - B|) /
+    /// |AB|` to first order when `A` and `B` move by `r`; within the widened bounding box
+    /// `|P - A| + |P - B| <= 2 (L + 2 sqrt 2 tol) + 2 r`, with `L - 2 r` bounding the exact
+    /// length from below and 1 % for the second order (`r <= 1e-3 L` required); both
+    /// evaluations of liboptv's `|y - m x - b| / sqrt(m^2 + 1)` are within `384 eps (|P| +
+    /// |A| + |B|)` of the true distance of their end points (the `m` and `b` roundings,
+    /// with `|b| / sqrt(m^2 + 1) <= |ya| + |xa|`), so `ed` adds `768 eps (mag + tol)`.
+    fn new(
+        seg: ((f64, f64), (f64, f64)),
+        delta: f64,
+        tol: f64,
+        bounds: &SensorBounds,
+    ) -> Result<Option<GuardedBand>, ()> {
+        let ((xa, ya), (xb, yb)) = seg;
+        let mag = xa.abs().max(ya.abs()).max(xb.abs()).max(yb.abs());
+        if !(mag < 1e3 && delta >= 0.0 && tol.is_finite()) {
+            return Err(());
+        }
+        let g = 2.0 * delta + 1e-12;
+        // liboptv's `xa == xb` adjustment must be taken (or not) by both.
+        if (xa - xb).abs() <= g {
+            return Err(());
+        }
+        let (xlo, xhi) = (xa.min(xb), xa.max(xb));
+        let (ylo, yhi) = (ya.min(yb), ya.max(yb));
+        for (v, t) in [
+            (xhi, bounds.xmin),
+            (xlo, bounds.xmax),
+            (yhi, bounds.ymin),
+            (ylo, bounds.ymax),
+        ] {
+            if !((v - t).abs() > g) {
+                return Err(());
+            }
+        }
+        let Some(band) = Band::new(seg, tol, bounds) else {
+            return Ok(None);
+        };
+        let len = (xb - xa).hypot(yb - ya);
+        let r = std::f64::consts::SQRT_2 * delta * (1.0 + 1e-15);
+        if !(r <= 1e-3 * len) {
+            return Err(());
+        }
+        let reach = 2.0 * (len + 2.0 * std::f64::consts::SQRT_2 * tol) + 2.0 * r;
+        let ed = 1.01 * r * reach / (len - 2.0 * r) + 768.0 * f64::EPSILON * (mag + tol);
+        if !(g <= GUARD_MAX_MM && ed <= GUARD_MAX_MM) {
+            return Err(());
+        }
+        Ok(Some(GuardedBand { band, g, ed }))
+    }
+
+    /// [`Band::distance_xy`] with every comparison checked against its margin: `Err(())`
+    /// when one cannot be settled, else the exact band's outcome (the distance being the
+    /// fast band's, within `ed` of the exact one).
+    #[inline]
+    fn distance_xy(&self, x: f64, y: f64) -> Result<Option<f64>, ()> {
+        let (b, g) = (&self.band, self.g);
+        let tol = b.tol;
+        // Each test as liboptv's, in its order; a NaN coordinate fails both alike.
+        for (v, lo, hi) in [(y, b.ya - tol, b.yb + tol), (x, b.xa - tol, b.xb + tol)] {
+            if !((v - lo).abs() > g || v.is_nan()) {
+                return Err(());
+            }
+            if !(v > lo) {
+                return Ok(None);
+            }
+            if !((v - hi).abs() > g) {
+                return Err(());
+            }
+            if !(v < hi) {
+                return Ok(None);
+            }
+        }
+        let d = ((y - b.m * x - b.b) / b.norm).abs();
+        if !((d - tol).abs() > self.ed) {
+            return Err(());
+        }
+        Ok((d < tol).then_some(d))
+    }
+}
+
 /// liboptv's quality ratio of two integer properties (`0/0` is NaN, as in C).
 #[inline]
 fn ratio(a: i32, b: i32) -> f64 {
@@ -189,6 +305,27 @@ fn scan_start(crd: &[FlatCoord], x_from: f64) -> usize {
         dj /= 2;
     }
     (j0 - 12).max(0) as usize
+}
+
+/// [`scan_start`] with every comparison at least `g` from its threshold (`Err(())`
+/// otherwise), so that a threshold within `g / 2` gives the same start.
+fn scan_start_guarded(crd: &[FlatCoord], x_from: f64, g: f64) -> Result<usize, ()> {
+    let num = crd.len() as isize;
+    let mut j0 = num / 2;
+    let mut dj = num / 4;
+    while dj > 1 {
+        let x = crd[j0 as usize].x;
+        if !((x - x_from).abs() > g || x.is_nan()) {
+            return Err(());
+        }
+        if x < x_from {
+            j0 += dj;
+        } else {
+            j0 -= dj;
+        }
+        dj /= 2;
+    }
+    Ok((j0 - 12).max(0) as usize)
 }
 
 /// Outcome of one search: the candidates were appended to the output vector.
@@ -353,6 +490,17 @@ impl CandidateGrid {
     /// tests, from the cells that the band around `band`'s line, clipped to its widened
     /// bounding box, touches.
     fn collect(&self, band: &Band, idx: &mut Vec<(u32, f64)>) {
+        self.visit(band, |j, x, y| {
+            if let Some(d) = band.distance_xy(x, y) {
+                idx.push((j, d));
+            }
+        });
+    }
+
+    /// Calls `f(index, x, y)` for every coordinate in the cells that the band around
+    /// `band`'s line, clipped to its widened bounding box, touches (with
+    /// [`CELL_SLACK_MM`] to spare).
+    fn visit(&self, band: &Band, mut f: impl FnMut(u32, f64, f64)) {
         let s = CELL_SLACK_MM;
         let (tol, m, b) = (band.tol, band.m, band.b);
         let (bx0, bx1) = (band.xa - tol - s, band.xb + tol + s);
@@ -366,9 +514,7 @@ impl CandidateGrid {
         let mut push = |cx: usize, cy: usize| {
             let c = cy * self.nx + cx;
             for &(j, x, y) in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
-                if let Some(d) = band.distance_xy(x, y) {
-                    idx.push((j, d));
-                }
+                f(j, x, y);
             }
         };
         if m.abs() <= 1.0 {
@@ -431,6 +577,63 @@ impl CandidateGrid {
         }
         scratch.sort_unstable_by_key(|e| e.0);
         let first = scan_start(crd, band.xa - band.tol) as u32;
+        self.take(first, reference, vpar, max, out, scratch)
+    }
+
+    /// [`CandidateGrid::find`] for a segment whose end points are within `delta` mm (per
+    /// coordinate) of the exact ones (`flat_image_coord_fast`): `Some((outcome, ed))` when
+    /// every decision of the search is certain, with exactly the exact search's outcome and
+    /// candidates (the same indices and scores; distances within `ed` mm of the exact
+    /// ones); `None` (nothing appended) when one is not: then search with the exact end
+    /// points.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn find_guarded(
+        &self,
+        crd: &[FlatCoord],
+        seg: ((f64, f64), (f64, f64)),
+        delta: f64,
+        reference: &Target,
+        vpar: &VolumeParams,
+        bounds: &SensorBounds,
+        max: Option<usize>,
+        out: &mut Vec<Candidate>,
+        scratch: &mut Vec<(u32, f64)>,
+    ) -> Option<(SearchOutcome, f64)> {
+        let gb = match GuardedBand::new(seg, delta, vpar.eps0, bounds) {
+            Err(()) => return None,
+            Ok(None) => return Some((SearchOutcome::OffSensor, 0.0)),
+            Ok(Some(gb)) => gb,
+        };
+        let max = max.unwrap_or(usize::MAX);
+        scratch.clear();
+        let mut doubt = false;
+        self.visit(&gb.band, |j, x, y| match gb.distance_xy(x, y) {
+            Ok(Some(d)) => scratch.push((j, d)),
+            Ok(None) => {}
+            Err(()) => doubt = true,
+        });
+        if doubt {
+            return None;
+        }
+        if scratch.is_empty() {
+            return Some((SearchOutcome::Complete, gb.ed));
+        }
+        scratch.sort_unstable_by_key(|e| e.0);
+        let first = scan_start_guarded(crd, gb.band.xa - gb.band.tol, gb.g).ok()? as u32;
+        Some((self.take(first, reference, vpar, max, out, scratch), gb.ed))
+    }
+
+    /// The quality tests and the truncation on the geometric candidates `scratch`
+    /// (ascending index), from index `first` on.
+    fn take(
+        &self,
+        first: u32,
+        reference: &Target,
+        vpar: &VolumeParams,
+        max: usize,
+        out: &mut Vec<Candidate>,
+        scratch: &[(u32, f64)],
+    ) -> SearchOutcome {
         let mut count = 0;
         let r = props(reference);
         for &(j, dist) in scratch.iter().filter(|e| e.0 >= first) {

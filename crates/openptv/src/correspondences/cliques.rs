@@ -20,6 +20,33 @@ use super::PairList;
 struct Tuples {
     p: Vec<i32>,
     corr: Vec<f64>,
+    /// Per clique: the sum of its pair distances (for the score's error bound).
+    sd: Vec<f64>,
+    /// A `corrmin` decision was within the score's error bound.
+    doubt: bool,
+}
+
+/// Bound on the difference between a clique score `corr = sc / sd` (`npairs` pair terms,
+/// each distance within `dist_err` mm of the exact one, the correlations exact) and the
+/// exact score; infinite when `sd` is not well above the distances' error. Both sums of
+/// `npairs` non-negative terms round by at most `npairs eps sd` each, the division by
+/// `eps`; `|sc / sd - sc / sd'| <= |corr| E / (sd - E)` for `|sd - sd'| <= E`.
+#[inline]
+fn score_bound(corr: f64, sd: f64, npairs: usize, dist_err: f64) -> f64 {
+    let e = npairs as f64 * (dist_err + 4.0 * f64::EPSILON * sd);
+    if !(sd > 2.0 * e) {
+        return f64::INFINITY;
+    }
+    1.01 * corr.abs() * (e / (sd - e) + 4.0 * f64::EPSILON)
+}
+
+/// Whether the `corrmin` test of a score with error bound `dist_err` on its distances is
+/// certain (a NaN score passes in both; an infinite one has an infinite bound).
+#[inline]
+fn corrmin_certain(corr: f64, sd: f64, npairs: usize, dist_err: f64, corrmin: f64) -> bool {
+    dist_err == 0.0
+        || corr.is_nan()
+        || (corr - corrmin).abs() > score_bound(corr, sd, npairs, dist_err)
 }
 
 /// An accepted clique.
@@ -29,6 +56,9 @@ pub(crate) struct Accepted {
     pub corr: f64,
 }
 
+/// The exact distance of a pair-list entry: `(c1, i, c2, j)` -> mm (NaN if unknown).
+pub(crate) type ExactDist<'a> = &'a (dyn Fn(usize, usize, usize, usize) -> f64 + Sync);
+
 /// State of the selection over the stages of one frame.
 #[derive(Debug)]
 pub(crate) struct Selection {
@@ -37,6 +67,13 @@ pub(crate) struct Selection {
     /// Per camera and flat index: the target is used by an accepted clique.
     used: Vec<Vec<bool>>,
     max_cliques: Option<usize>,
+    /// Bound (mm) on every pair distance's difference from the exact one (0: exact lists).
+    pub dist_err: f64,
+    /// A score decision (`corrmin`, or the order of two scores) was within its bound: the
+    /// result may differ from the exact lists' and must be redone from them.
+    pub doubt: bool,
+    /// Scores recomputed from exact distances to settle their order.
+    pub exact_scores: usize,
     /// Use [`MaskSearch`] where it applies (default); `false`: always [`Search`] (tests).
     pub use_masks: bool,
     pub accepted: Vec<Accepted>,
@@ -57,6 +94,9 @@ impl Selection {
             num_targets: num_targets.to_vec(),
             used: num_targets.iter().map(|&k| vec![false; k]).collect(),
             max_cliques,
+            dist_err: 0.0,
+            doubt: false,
+            exact_scores: 0,
             use_masks: true,
             accepted: Vec::new(),
             counts: vec![0; n.saturating_sub(1)],
@@ -66,18 +106,62 @@ impl Selection {
 
     /// All stages: `n`-cliques (when `n >= 3`), then unless `all_cam` the smaller cliques
     /// down to 3 and the unambiguous pairs; for `n == 2` only the pairs (unless `all_cam`).
+    #[cfg(test)]
     pub fn run(&mut self, lists: &[PairList], corrmin: f64, all_cam: bool) {
+        self.run_with(lists, corrmin, all_cam, None);
+    }
+
+    /// [`Selection::run`]; with inexact distances, `exact(c1, i, c2, j)` gives the exact
+    /// distance of the pair-list entry `j` of target `i` of camera `c1` in camera `c2`
+    /// (NaN if it cannot), used to settle doubtful score orders (see `take_best`).
+    pub fn run_with(
+        &mut self,
+        lists: &[PairList],
+        corrmin: f64,
+        all_cam: bool,
+        exact: Option<ExactDist>,
+    ) {
         let n = self.n;
         for k in (3..=n).rev() {
-            if k == n || !all_cam {
+            if (k == n || !all_cam) && !self.doubt {
                 let cand = self.cliques_of_size(lists, k, corrmin);
-                self.counts[n - k] = self.take_best(cand);
+                self.counts[n - k] = self.take_best(cand, k, lists, exact);
             }
         }
-        if n >= 2 && !all_cam {
+        if n >= 2 && !all_cam && !self.doubt {
             let cand = self.pairs(lists, corrmin);
-            self.counts[n - 2] = self.take_best(cand);
+            self.counts[n - 2] = self.take_best(cand, 2, lists, exact);
         }
+    }
+
+    /// The exact score of clique `p` (pair terms in lexicographic camera order, as
+    /// [`Search::emit`]), the distances from `exact`.
+    fn exact_score(&self, p: &[i32], lists: &[PairList], exact: ExactDist) -> f64 {
+        let n = self.n;
+        let (mut sc, mut sd) = (0.0, 0.0);
+        let mut first = true;
+        for a in 0..n {
+            for b in a + 1..n {
+                if p[a] < 0 || p[b] < 0 {
+                    continue;
+                }
+                let (i, j) = (p[a] as usize, p[b] as usize);
+                let list = &lists[pair_index(n, a, b)];
+                let Some(pos) = list.find(i, j) else {
+                    return f64::NAN;
+                };
+                let c = list.of(i)[pos].corr;
+                let d = exact(a, i, b, j);
+                if first {
+                    (sc, sd) = (c, d);
+                    first = false;
+                } else {
+                    sc += c;
+                    sd += d;
+                }
+            }
+        }
+        sc / sd
     }
 
     fn limit(&mut self, mut t: Tuples) -> Tuples {
@@ -85,6 +169,7 @@ impl Selection {
             if t.corr.len() >= max {
                 self.truncated_stages += 1;
                 t.corr.truncate(max);
+                t.sd.truncate(max);
                 t.p.truncate(max * self.n);
             }
         }
@@ -110,12 +195,14 @@ impl Selection {
                     .map(|targets| {
                         let mut out = Tuples::default();
                         let mut m = MaskSearch::new(n, k, c0, lists, &self.used, &self.num_targets);
+                        m.dist_err = self.dist_err;
                         let mut s = Search {
                             n,
                             k,
                             lists,
                             used: &self.used,
                             corrmin,
+                            dist_err: self.dist_err,
                             cams: Vec::with_capacity(k),
                             pts: Vec::with_capacity(k),
                             terms: vec![(0.0, 0.0); k * k],
@@ -136,6 +223,8 @@ impl Selection {
                 for t in parts {
                     all.p.extend(t.p);
                     all.corr.extend(t.corr);
+                    all.sd.extend(t.sd);
+                    all.doubt |= t.doubt;
                 }
                 if let Some(max) = self.max_cliques {
                     if all.corr.len() >= max {
@@ -164,6 +253,7 @@ impl Selection {
                         continue;
                     }
                     let corr = c.corr / c.dist;
+                    t.doubt |= !corrmin_certain(corr, c.dist, 1, self.dist_err, corrmin);
                     if corr <= corrmin {
                         continue;
                     }
@@ -172,6 +262,7 @@ impl Selection {
                     t.p[base + c1] = i as i32;
                     t.p[base + c2] = c.index as i32;
                     t.corr.push(corr);
+                    t.sd.push(c.dist);
                 }
             }
         }
@@ -180,10 +271,72 @@ impl Selection {
 
     /// liboptv's `take_best_candidates`: sort by descending score (its quicksort), take each
     /// clique none of whose targets is used yet, and mark its targets. Returns the count.
-    fn take_best(&mut self, t: Tuples) -> usize {
+    ///
+    /// With inexact distances (`dist_err > 0`) the order must be certain: no NaN score and
+    /// consecutive scores farther apart than their bounds (then the exact scores are
+    /// distinct and in the same order, and the exact sort gives the same permutation);
+    /// otherwise (or after a doubtful `corrmin` test) `doubt` is set.
+    ///
+    /// Doubtful neighbours are settled once with `exact`: their scores are replaced by the
+    /// exact ones (bound 0) and the order is sorted and checked again.
+    fn take_best(
+        &mut self,
+        mut t: Tuples,
+        k: usize,
+        lists: &[PairList],
+        exact: Option<ExactDist>,
+    ) -> usize {
         let n = self.n;
         let mut order: Vec<u32> = (0..t.corr.len() as u32).collect();
         sort_desc_by_corr(&mut order, &t.corr);
+        self.doubt |= t.doubt;
+        if self.dist_err > 0.0 && !self.doubt {
+            let npairs = k * (k - 1) / 2;
+            let mut is_exact = vec![false; t.corr.len()];
+            for pass in 0..2 {
+                let bound = |i: usize| {
+                    if is_exact[i] {
+                        0.0
+                    } else {
+                        score_bound(t.corr[i], t.sd[i], npairs, self.dist_err)
+                    }
+                };
+                let mut doubtful = Vec::new();
+                let mut prev: Option<(usize, f64, f64)> = None;
+                for &i in &order {
+                    let i = i as usize;
+                    let (c, e) = (t.corr[i], bound(i));
+                    if c.is_nan() {
+                        doubtful.push(i);
+                    }
+                    if let Some((pi, pc, pe)) = prev {
+                        if !(pc - c > pe + e) {
+                            doubtful.push(pi);
+                            doubtful.push(i);
+                        }
+                    }
+                    prev = Some((i, c, e));
+                }
+                if doubtful.is_empty() {
+                    break;
+                }
+                let (Some(exact), 0) = (exact, pass) else {
+                    self.doubt = true;
+                    break;
+                };
+                self.exact_scores += doubtful.len();
+                for i in doubtful {
+                    if !is_exact[i] {
+                        t.corr[i] = self.exact_score(&t.p[i * n..(i + 1) * n], lists, exact);
+                        is_exact[i] = true;
+                    }
+                }
+                for (o, i) in order.iter_mut().zip(0u32..) {
+                    *o = i;
+                }
+                sort_desc_by_corr(&mut order, &t.corr);
+            }
+        }
         let mut taken = 0;
         for &k in &order {
             let p = &t.p[k as usize * n..(k as usize + 1) * n];
@@ -216,6 +369,8 @@ struct Search<'a> {
     lists: &'a [PairList],
     used: &'a [Vec<bool>],
     corrmin: f64,
+    /// [`Selection::dist_err`].
+    dist_err: f64,
     /// Cameras and flat indices of the members chosen so far (base first).
     cams: Vec<usize>,
     pts: Vec<usize>,
@@ -276,9 +431,12 @@ impl Search<'_> {
             }
         }
         let corr = sc / sd;
+        let npairs = k * (k - 1) / 2;
+        self.out.doubt |= !corrmin_certain(corr, sd, npairs, self.dist_err, self.corrmin);
         if corr <= self.corrmin {
             return;
         }
+        self.out.sd.push(sd);
         let base = self.out.p.len();
         self.out.p.resize(base + self.n, -1);
         for (&c, &p) in self.cams.iter().zip(&self.pts) {
@@ -317,6 +475,8 @@ struct MaskSearch<'a> {
     chosen: Vec<(usize, usize)>,
     /// The base target (flat index in camera `c0`).
     base_target: usize,
+    /// [`Selection::dist_err`].
+    dist_err: f64,
 }
 
 impl<'a> MaskSearch<'a> {
@@ -348,6 +508,7 @@ impl<'a> MaskSearch<'a> {
             terms: vec![(0.0, 0.0); k * n * MASK_BITS],
             chosen: Vec::with_capacity(k),
             base_target: 0,
+            dist_err: 0.0,
         }
     }
 
@@ -446,9 +607,11 @@ impl<'a> MaskSearch<'a> {
             }
         }
         let corr = sc / sd;
+        out.doubt |= !corrmin_certain(corr, sd, k * (k - 1) / 2, self.dist_err, corrmin);
         if corr <= corrmin {
             return;
         }
+        out.sd.push(sd);
         let base = out.p.len();
         out.p.resize(base + n, -1);
         out.p[base + self.c0] = self.base_target as i32;

@@ -33,7 +33,7 @@ use rayon::prelude::*;
 use crate::camera::Calibration;
 use crate::multimedia::{move_along_ray, ray_tracing, Ray};
 use crate::params::{ControlParams, VolumeParams};
-use crate::projection::flat_image_coord;
+use crate::projection::{flat_image_coord, flat_image_coord_fast_pair};
 use crate::target::Target;
 use crate::transforms::pixel_to_flat;
 
@@ -121,6 +121,23 @@ pub enum CandidateSearch {
     Scan,
 }
 
+/// How the epipolar segments are projected (same cliques either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EpipolarProjection {
+    /// The guarded fast projection (`flat_image_coord_fast`, no libm in the refraction
+    /// iteration) with a rigorous error bound carried into every decision: a search with a
+    /// test within its bound is redone with the exact end points, and a frame whose clique
+    /// scores are within their bounds of `corrmin` or of each other (or NaN) is redone
+    /// exactly, so the cliques, their order and the candidate lists equal
+    /// [`EpipolarProjection::Exact`]'s; only the scores ([`Clique::corr`]) may differ, by
+    /// less than their bounds (~1e-10 relative), when the frame was not redone. Applies
+    /// with [`CandidateSearch::Grid`] (default). See docs/camera_model.md.
+    #[default]
+    Guarded,
+    /// liboptv's projection (`flat_image_coord`, libm) for every end point.
+    Exact,
+}
+
 /// Options of [`correspondences`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct CorrespondenceOptions {
@@ -128,6 +145,8 @@ pub struct CorrespondenceOptions {
     pub limits: Limits,
     /// Candidate search method.
     pub search: CandidateSearch,
+    /// Epipolar segment projection (default: guarded fast).
+    pub epipolar: EpipolarProjection,
 }
 
 /// One matched particle: a target in two or more cameras.
@@ -154,6 +173,12 @@ pub struct Correspondences {
     pub truncated_searches: usize,
     /// Stages whose candidate cliques were cut at `max_cliques`.
     pub truncated_stages: usize,
+    /// [`EpipolarProjection::Guarded`]: epipolar searches redone with the exact end points
+    /// (a fast one could not be bounded or a test was within its bound).
+    pub epipolar_fallbacks: usize,
+    /// [`EpipolarProjection::Guarded`]: 1 when the frame's selection was redone from exact
+    /// pair lists (a score decision within its bound), else 0.
+    pub selection_fallbacks: usize,
 }
 
 /// Pairwise candidate lists of one camera pair `c1 < c2`: for target `i` of `c1` (index in
@@ -196,8 +221,41 @@ fn epi_segment(
     (a, b)
 }
 
+/// The pair lists of one frame.
+struct Pairs {
+    lists: Vec<PairList>,
+    /// Searches cut at the candidate limit.
+    truncated: usize,
+    /// Guarded searches redone with exact end points.
+    fallbacks: usize,
+    /// Bound (mm) on the difference of every candidate distance from the exact one (0:
+    /// all exact).
+    dist_err: f64,
+    /// The camera rays of the targets of cameras `0..n-1` (`None`: `PT_UNUSED`).
+    rays: Vec<Vec<Option<Ray>>>,
+    /// Per camera, the sensor bounds.
+    bounds: Vec<SensorBounds>,
+}
+
+/// [`epi_segment`] with [`crate::projection::flat_image_coord_fast`]'s arithmetic: the
+/// segment and a bound (mm, per coordinate) on the difference of its end points from the
+/// exact ones, or `None` where the fast projection cannot be bounded.
+fn fast_epi_segment(
+    ray: &Ray,
+    cal2: &Calibration,
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+) -> Option<(((f64, f64), (f64, f64)), f64)> {
+    let (zmin, zmax) = crate::epipolar::depth_limits(ray.vertex[0], vpar);
+    let pa = move_along_ray(zmin, ray.vertex, ray.dir);
+    let pb = move_along_ray(zmax, ray.vertex, ray.dir);
+    let ([a, b], delta) = flat_image_coord_fast_pair([pa, pb], cal2, &cpar.mm)?;
+    Some(((a, b), delta))
+}
+
 /// liboptv's `match_pairs`: the candidate lists of every camera pair, in the order
-/// `(0,1), (0,2), .., (1,2), ..`, and the number of truncated searches.
+/// `(0,1), (0,2), .., (1,2), ..`; `guarded`: with [`EpipolarProjection::Guarded`]'s fast
+/// end points where they can be bounded (grid search only).
 fn match_pairs(
     targets: &[&[Target]],
     flat: &[&[FlatCoord]],
@@ -205,7 +263,8 @@ fn match_pairs(
     cpar: &ControlParams,
     vpar: &VolumeParams,
     opts: &CorrespondenceOptions,
-) -> (Vec<PairList>, usize) {
+    guarded: bool,
+) -> Pairs {
     let n = cals.len();
     let bounds: Vec<SensorBounds> = cals.iter().map(|c| SensorBounds::new(cpar, c)).collect();
     let grids: Vec<Option<CandidateGrid>> = (0..n)
@@ -227,24 +286,55 @@ fn match_pairs(
         .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
         .collect();
     const CHUNK: usize = 256;
-    let mut lists = Vec::with_capacity(pairs.len());
-    let mut truncated = 0;
+    let mut out = Pairs {
+        lists: Vec::with_capacity(pairs.len()),
+        truncated: 0,
+        fallbacks: 0,
+        dist_err: 0.0,
+        rays: Vec::new(),
+        bounds: bounds.clone(),
+    };
     for &(c1, c2) in &pairs {
-        let chunks: Vec<(Vec<usize>, Vec<Candidate>, usize)> = rays[c1]
+        let chunks: Vec<(Vec<usize>, Vec<Candidate>, usize, usize, f64)> = rays[c1]
             .par_chunks(CHUNK)
             .enumerate()
             .map(|(k, chunk)| {
                 let mut lens = Vec::with_capacity(chunk.len());
                 let mut cands = Vec::new();
                 let mut scratch = Vec::new();
-                let mut trunc = 0;
+                let (mut trunc, mut fallbacks, mut dist_err) = (0, 0, 0.0f64);
                 for (off, ray) in chunk.iter().enumerate() {
                     let before = cands.len();
                     if let Some(ray) = ray {
                         let i = k * CHUNK + off;
-                        let seg = epi_segment(ray, &cals[c2], cpar, vpar);
                         let reference = &targets[c1][flat[c1][i].pnr];
                         let max = opts.limits.max_candidates;
+                        if let (true, Some(g)) = (guarded, &grids[c2]) {
+                            let fast = fast_epi_segment(ray, &cals[c2], cpar, vpar);
+                            let found = fast.and_then(|(seg, delta)| {
+                                g.find_guarded(
+                                    flat[c2],
+                                    seg,
+                                    delta,
+                                    reference,
+                                    vpar,
+                                    &bounds[c2],
+                                    max,
+                                    &mut cands,
+                                    &mut scratch,
+                                )
+                            });
+                            if let Some((outcome, ed)) = found {
+                                trunc += (outcome == SearchOutcome::Truncated) as usize;
+                                if cands.len() > before {
+                                    dist_err = dist_err.max(ed);
+                                }
+                                lens.push(cands.len() - before);
+                                continue;
+                            }
+                            fallbacks += 1;
+                        }
+                        let seg = epi_segment(ray, &cals[c2], cpar, vpar);
                         let outcome = match &grids[c2] {
                             Some(g) => g.find(
                                 flat[c2],
@@ -271,7 +361,7 @@ fn match_pairs(
                     }
                     lens.push(cands.len() - before);
                 }
-                (lens, cands, trunc)
+                (lens, cands, trunc, fallbacks, dist_err)
             })
             .collect();
         let mut list = PairList {
@@ -280,17 +370,20 @@ fn match_pairs(
             idx: Vec::new(),
         };
         list.start.push(0);
-        for (lens, cands, trunc) in chunks {
+        for (lens, cands, trunc, fallbacks, dist_err) in chunks {
             for l in lens {
                 list.start.push(list.start.last().unwrap() + l);
             }
             list.cands.extend(cands);
-            truncated += trunc;
+            out.truncated += trunc;
+            out.fallbacks += fallbacks;
+            out.dist_err = out.dist_err.max(dist_err);
         }
         list.idx = list.cands.iter().map(|c| c.index as u32).collect();
-        lists.push(list);
+        out.lists.push(list);
     }
-    (lists, truncated)
+    out.rays = rays;
+    out
 }
 
 /// liboptv's `correspondences` (see the module documentation) on one frame.
@@ -325,10 +418,34 @@ pub fn correspondences(
             ..Default::default()
         };
     }
-    let (lists, truncated_searches) = match_pairs(targets, flat, cals, cpar, vpar, opts);
+    let guarded = opts.epipolar == EpipolarProjection::Guarded;
     let counts_targets: Vec<usize> = flat.iter().map(|f| f.len()).collect();
-    let mut sel = cliques::Selection::new(n, &counts_targets, opts.limits.max_cliques);
-    sel.run(&lists, vpar.corrmin, cpar.all_cam_flag);
+    let select = |pairs: &Pairs| {
+        let mut sel = cliques::Selection::new(n, &counts_targets, opts.limits.max_cliques);
+        sel.dist_err = pairs.dist_err;
+        // The exact distance of a pair-list entry: liboptv's segment and distance formula.
+        let exact = |c1: usize, i: usize, c2: usize, j: usize| {
+            let Some(ray) = pairs.rays[c1][i].as_ref() else {
+                return f64::NAN;
+            };
+            let seg = epi_segment(ray, &cals[c2], cpar, vpar);
+            let f = &flat[c2][j];
+            candidates::exact_distance(seg, vpar.eps0, &pairs.bounds[c2], f.x, f.y)
+                .unwrap_or(f64::NAN)
+        };
+        sel.run_with(&pairs.lists, vpar.corrmin, cpar.all_cam_flag, Some(&exact));
+        sel
+    };
+    let mut pairs = match_pairs(targets, flat, cals, cpar, vpar, opts, guarded);
+    let mut sel = select(&pairs);
+    let epipolar_fallbacks = pairs.fallbacks;
+    let mut selection_fallbacks = 0;
+    if sel.doubt {
+        pairs = match_pairs(targets, flat, cals, cpar, vpar, opts, false);
+        sel = select(&pairs);
+        selection_fallbacks = 1;
+    }
+    let truncated_searches = pairs.truncated;
     let cliques = sel
         .accepted
         .iter()
@@ -358,6 +475,8 @@ pub fn correspondences(
         counts: sel.counts,
         truncated_searches,
         truncated_stages: sel.truncated_stages,
+        epipolar_fallbacks,
+        selection_fallbacks,
     }
 }
 

@@ -68,6 +68,11 @@ pub struct FrameOutput {
     pub truncated_searches: usize,
     /// Clique stages cut at the clique limit.
     pub truncated_stages: usize,
+    /// Guarded epipolar searches redone exactly ([`crate::correspondences::Correspondences::epipolar_fallbacks`]).
+    pub epipolar_fallbacks: usize,
+    /// 1 when the frame's clique selection was redone exactly
+    /// ([`crate::correspondences::Correspondences::selection_fallbacks`]).
+    pub selection_fallbacks: usize,
 }
 
 /// Correspondences and 3D positions of one frame (steps 1-4 of the module documentation).
@@ -140,6 +145,8 @@ pub fn process_frame(
         counts: res.counts,
         truncated_searches: res.truncated_searches,
         truncated_stages: res.truncated_stages,
+        epipolar_fallbacks: res.epipolar_fallbacks,
+        selection_fallbacks: res.selection_fallbacks,
     }
 }
 
@@ -156,6 +163,8 @@ pub struct FrameSummary {
     pub points: usize,
     /// Truncated epipolar searches.
     pub truncated_searches: usize,
+    /// Guarded epipolar searches redone exactly, and 1 when the selection was redone.
+    pub fallbacks: (usize, usize),
 }
 
 impl FrameSummary {
@@ -167,6 +176,7 @@ impl FrameSummary {
             counts: out.counts.clone(),
             points: out.rt_is.len(),
             truncated_searches: out.truncated_searches,
+            fallbacks: (out.epipolar_fallbacks, out.selection_fallbacks),
         }
     }
 }
