@@ -326,3 +326,229 @@ fn single_camera_every_target_is_a_clique_in_x_order() {
         .collect();
     assert!(xs.windows(2).all(|w| w[0] <= w[1]));
 }
+
+/// test_cavity's experiment (parameters, calibrations).
+fn cavity() -> crate::formats::experiment::Experiment {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+    crate::formats::experiment::Experiment::load(&dir).unwrap()
+}
+
+/// Runs match_pairs and correspondences guarded and exact on one scene and checks that the
+/// candidate lists (indices, correlations; distances within the guard's bound) and the
+/// cliques are the same. Returns the guarded run's epipolar fallbacks.
+fn guarded_equals_exact(
+    targets: &[Vec<Target>],
+    flat: &[Vec<FlatCoord>],
+    exp: &crate::formats::experiment::Experiment,
+    vpar: &VolumeParams,
+) -> usize {
+    let t: Vec<&[Target]> = targets.iter().map(|t| t.as_slice()).collect();
+    let f: Vec<&[FlatCoord]> = flat.iter().map(|f| f.as_slice()).collect();
+    let opts = CorrespondenceOptions::default();
+    let g = match_pairs(&t, &f, &exp.cals, &exp.control, vpar, &opts, true);
+    let e = match_pairs(&t, &f, &exp.cals, &exp.control, vpar, &opts, false);
+    assert!(g.dist_err > 0.0 && g.dist_err < 1e-8, "{}", g.dist_err);
+    assert_eq!(e.dist_err, 0.0);
+    assert_eq!(g.truncated, e.truncated);
+    for (lg, le) in g.lists.iter().zip(&e.lists) {
+        assert_eq!(lg.start, le.start);
+        assert_eq!(lg.idx, le.idx);
+        for (a, b) in lg.cands.iter().zip(&le.cands) {
+            assert_eq!(a.corr.to_bits(), b.corr.to_bits());
+            assert!(
+                (a.dist - b.dist).abs() <= g.dist_err,
+                "{} {}",
+                a.dist,
+                b.dist
+            );
+        }
+    }
+    let run = |epipolar| {
+        let o = CorrespondenceOptions {
+            epipolar,
+            ..Default::default()
+        };
+        correspondences(&t, &f, &exp.cals, &exp.control, vpar, &o)
+    };
+    let (rg, re) = (
+        run(EpipolarProjection::Guarded),
+        run(EpipolarProjection::Exact),
+    );
+    assert_eq!(re.epipolar_fallbacks + re.selection_fallbacks, 0);
+    assert_eq!(rg.counts, re.counts);
+    assert!(rg.counts[0] > 0);
+    assert_eq!(rg.cliques.len(), re.cliques.len());
+    for (a, b) in rg.cliques.iter().zip(&re.cliques) {
+        assert_eq!((&a.flat, &a.pnr), (&b.flat, &b.pnr));
+        assert!((a.corr - b.corr).abs() <= 1e-8 * b.corr.abs());
+    }
+    g.fallbacks
+}
+
+#[test]
+fn guarded_epipolar_equals_exact_on_test_cavity() {
+    // Ground truth: the exact (libm) projection, itself byte-identical to liboptv on these
+    // frames (tests/sequence_test_cavity.rs).
+    let exp = cavity();
+    for frame in [10000, 10003] {
+        let targets: Vec<Vec<Target>> = (1..=4)
+            .map(|c| {
+                let p = exp
+                    .dir
+                    .join(format!("reference_liboptv/detect/cam{c}.{frame}_targets"));
+                crate::formats::targets::read_targets(&p).unwrap()
+            })
+            .collect();
+        let flat: Vec<Vec<FlatCoord>> = targets
+            .iter()
+            .zip(&exp.cals)
+            .map(|(t, c)| flat_coords(t, &exp.control, c, MATCHED_COORDS_TOL_MM))
+            .collect();
+        let fb = guarded_equals_exact(&targets, &flat, &exp, &exp.volume);
+        assert!(fb < 10, "{fb} fallbacks");
+    }
+}
+
+#[test]
+fn guarded_epipolar_equals_exact_on_random_scenes() {
+    // Random particles in test_cavity's volume seen by its 4 cameras (exact projections plus
+    // 1e-4 mm noise), as tools/bench_corresp.py's generator, at two band widths.
+    let exp = cavity();
+    let mut rng = Rng(0xc0ffee);
+    for &(n, eps0) in &[(3000usize, 0.01), (1500, 0.05)] {
+        let mut vpar = exp.volume.clone();
+        vpar.eps0 = eps0;
+        let mut targets: Vec<Vec<Target>> = vec![Vec::new(); 4];
+        let mut flat: Vec<Vec<FlatCoord>> = vec![Vec::new(); 4];
+        for _ in 0..n {
+            let p = [
+                rng.next() * 80.0 - 40.0,
+                rng.next() * 80.0 - 30.0,
+                rng.next() * 45.0 - 20.0,
+            ];
+            let (size, sumg) = (
+                6 + (rng.next() * 24.0) as i32,
+                300 + (rng.next() * 2700.0) as i32,
+            );
+            for c in 0..4 {
+                let (x, y) = flat_image_coord(p, &exp.cals[c], &exp.control.mm);
+                let pnr = targets[c].len();
+                targets[c].push(Target {
+                    pnr: pnr as i32,
+                    x: 0.0,
+                    y: 0.0,
+                    n: size,
+                    nx: 4,
+                    ny: 4,
+                    sumg,
+                    tnr: -1,
+                });
+                flat[c].push(FlatCoord {
+                    pnr,
+                    x: x + (rng.next() - 0.5) * 2e-4,
+                    y: y + (rng.next() - 0.5) * 2e-4,
+                });
+            }
+        }
+        for f in flat.iter_mut() {
+            // Shuffle (so that camera indices differ), then liboptv's x sort.
+            for k in (1..f.len()).rev() {
+                f.swap(k, (rng.next() * (k + 1) as f64) as usize);
+            }
+            sort_coords_x(f);
+        }
+        let fb = guarded_equals_exact(&targets, &flat, &exp, &vpar);
+        assert!(fb < n / 100, "{fb} fallbacks");
+    }
+}
+
+#[test]
+fn guarded_search_falls_back_at_a_doubtful_test() {
+    // One coordinate exactly at the band's edge distance (tol) from a horizontal segment:
+    // with a bound of 1e-12 mm on the end points the test is undecidable -> None; 1 um
+    // inside it is certain and gives the exact search's candidate.
+    let targets: Vec<Target> = (0..2)
+        .map(|i| Target {
+            pnr: i,
+            x: 0.0,
+            y: 0.0,
+            n: 10,
+            nx: 3,
+            ny: 3,
+            sumg: 100,
+            tnr: -1,
+        })
+        .collect();
+    let v = vpar(0.25);
+    let seg = ((-2.0, 1.0), (2.0, 1.0));
+    for (y, doubtful) in [(1.25, true), (1.249999, false)] {
+        let crd = vec![
+            FlatCoord {
+                pnr: 0,
+                x: -3.0,
+                y: 0.0,
+            },
+            FlatCoord { pnr: 1, x: 0.5, y },
+        ];
+        let grid = CandidateGrid::new(&crd, &targets, 0.25);
+        let (mut out, mut scratch) = (Vec::new(), Vec::new());
+        let got = grid.find_guarded(
+            &crd,
+            seg,
+            1e-12,
+            &targets[0],
+            &v,
+            &BOUNDS,
+            None,
+            &mut out,
+            &mut scratch,
+        );
+        assert_eq!(got.is_none(), doubtful, "y {y}");
+        if !doubtful {
+            let mut exact = Vec::new();
+            grid.find(
+                &crd,
+                seg,
+                &targets[0],
+                &v,
+                &BOUNDS,
+                None,
+                &mut exact,
+                &mut scratch,
+            );
+            assert_eq!(exact.len(), 1);
+            assert_eq!(out, exact);
+        }
+    }
+}
+
+#[test]
+fn doubtful_score_order_is_settled_exactly_or_flagged() {
+    // Two pairs with equal fast scores (100 / 0.5): with a distance bound they are in doubt.
+    // An exact oracle that separates them settles the order (the better one first); one
+    // that confirms the tie flags the frame for the exact path (liboptv's tie order).
+    let e = [(0, 1, 0, 0, 100.0, 0.5), (0, 1, 1, 1, 100.0, 0.5)];
+    let l = lists(2, &[2, 2], &e);
+    let separate = |_: usize, i: usize, _: usize, _: usize| if i == 1 { 0.4 } else { 0.5 };
+    let tie = |_: usize, _: usize, _: usize, _: usize| 0.5;
+    for (oracle, doubt) in [
+        (&separate as ExactDistFn, false),
+        (&tie as ExactDistFn, true),
+    ] {
+        let mut s = Selection::new(2, &[2, 2], None);
+        s.dist_err = 1e-9;
+        s.run_with(&l, 33.0, false, Some(oracle));
+        assert_eq!(s.exact_scores, 2);
+        assert_eq!(s.doubt, doubt);
+        if !doubt {
+            assert_eq!(s.accepted[0].p, vec![1, 1]);
+            assert_eq!(s.accepted[0].corr, 250.0);
+        }
+    }
+    // Without a bound (exact lists) nothing is checked.
+    let mut s = Selection::new(2, &[2, 2], None);
+    s.run(&l, 33.0, false);
+    assert!(!s.doubt && s.exact_scores == 0);
+}
+
+type ExactDistFn<'a> = &'a (dyn Fn(usize, usize, usize, usize) -> f64 + Sync);
