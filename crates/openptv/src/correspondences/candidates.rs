@@ -148,6 +148,12 @@ pub(crate) fn exact_distance(
     Band::new(seg, tol, bounds)?.distance_xy(x, y)
 }
 
+/// `a > b` (false when either is NaN), the form of every guarded test.
+#[inline]
+fn gt(a: f64, b: f64) -> bool {
+    a > b
+}
+
 /// Largest margin (flat mm) the guarded search accepts on its tests: far below
 /// [`CELL_SLACK_MM`], so the cells visited around the fast band hold every coordinate that
 /// passes the exact band's tests.
@@ -173,7 +179,7 @@ impl GuardedBand {
     /// signed distance of `P` to the line `AB` moves by at most `r (|P - A| + |P - B|) /
     /// |AB|` to first order when `A` and `B` move by `r`; within the widened bounding box
     /// `|P - A| + |P - B| <= 2 (L + 2 sqrt 2 tol) + 2 r`, with `L - 2 r` bounding the exact
-    /// length from below and 1 % for the second order (`r <= 1e-3 L` required); both
+    /// length from below and 1 % for the second order (`r < 1e-3 L` required); both
     /// evaluations of liboptv's `|y - m x - b| / sqrt(m^2 + 1)` are within `384 eps (|P| +
     /// |A| + |B|)` of the true distance of their end points (the `m` and `b` roundings,
     /// with `|b| / sqrt(m^2 + 1) <= |ya| + |xa|`), so `ed` adds `768 eps (mag + tol)`.
@@ -201,7 +207,7 @@ impl GuardedBand {
             (yhi, bounds.ymin),
             (ylo, bounds.ymax),
         ] {
-            if !((v - t).abs() > g) {
+            if !gt((v - t).abs(), g) {
                 return Err(());
             }
         }
@@ -210,7 +216,7 @@ impl GuardedBand {
         };
         let len = (xb - xa).hypot(yb - ya);
         let r = std::f64::consts::SQRT_2 * delta * (1.0 + 1e-15);
-        if !(r <= 1e-3 * len) {
+        if !gt(1e-3 * len, r) {
             return Err(());
         }
         let reach = 2.0 * (len + 2.0 * std::f64::consts::SQRT_2 * tol) + 2.0 * r;
@@ -233,18 +239,18 @@ impl GuardedBand {
             if !((v - lo).abs() > g || v.is_nan()) {
                 return Err(());
             }
-            if !(v > lo) {
+            if !gt(v, lo) {
                 return Ok(None);
             }
-            if !((v - hi).abs() > g) {
+            if !gt((v - hi).abs(), g) {
                 return Err(());
             }
-            if !(v < hi) {
+            if !gt(hi, v) {
                 return Ok(None);
             }
         }
         let d = ((y - b.m * x - b.b) / b.norm).abs();
-        if !((d - tol).abs() > self.ed) {
+        if !gt((d - tol).abs(), self.ed) {
             return Err(());
         }
         Ok((d < tol).then_some(d))

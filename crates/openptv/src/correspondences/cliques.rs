@@ -34,7 +34,7 @@ struct Tuples {
 #[inline]
 fn score_bound(corr: f64, sd: f64, npairs: usize, dist_err: f64) -> f64 {
     let e = npairs as f64 * (dist_err + 4.0 * f64::EPSILON * sd);
-    if !(sd > 2.0 * e) {
+    if sd.partial_cmp(&(2.0 * e)) != Some(std::cmp::Ordering::Greater) {
         return f64::INFINITY;
     }
     1.01 * corr.abs() * (e / (sd - e) + 4.0 * f64::EPSILON)
@@ -209,7 +209,10 @@ impl Selection {
                             out: &mut out,
                         };
                         for &i in targets {
-                            if !self.used[c0][i] && !(self.use_masks && m.run(i, corrmin, s.out)) {
+                            if self.used[c0][i] {
+                                continue;
+                            }
+                            if !(self.use_masks && m.run(i, corrmin, s.out)) {
                                 s.cams.clear();
                                 s.pts.clear();
                                 s.cams.push(c0);
@@ -310,7 +313,7 @@ impl Selection {
                         doubtful.push(i);
                     }
                     if let Some((pi, pc, pe)) = prev {
-                        if !(pc - c > pe + e) {
+                        if (pc - c).partial_cmp(&(pe + e)) != Some(std::cmp::Ordering::Greater) {
                             doubtful.push(pi);
                             doubtful.push(i);
                         }

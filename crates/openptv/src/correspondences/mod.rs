@@ -237,6 +237,13 @@ struct Pairs {
     bounds: Vec<SensorBounds>,
 }
 
+/// An epipolar segment in flat mm: the end points at Zmin and Zmax.
+type Segment = ((f64, f64), (f64, f64));
+
+/// One parallel chunk of a pair list: per target the candidate count, the candidates,
+/// truncated searches, guarded fallbacks and the distance bound.
+type Chunk = (Vec<usize>, Vec<Candidate>, usize, usize, f64);
+
 /// [`epi_segment`] with [`crate::projection::flat_image_coord_fast`]'s arithmetic: the
 /// segment and a bound (mm, per coordinate) on the difference of its end points from the
 /// exact ones, or `None` where the fast projection cannot be bounded.
@@ -245,7 +252,7 @@ fn fast_epi_segment(
     cal2: &Calibration,
     cpar: &ControlParams,
     vpar: &VolumeParams,
-) -> Option<(((f64, f64), (f64, f64)), f64)> {
+) -> Option<(Segment, f64)> {
     let (zmin, zmax) = crate::epipolar::depth_limits(ray.vertex[0], vpar);
     let pa = move_along_ray(zmin, ray.vertex, ray.dir);
     let pb = move_along_ray(zmax, ray.vertex, ray.dir);
@@ -295,7 +302,7 @@ fn match_pairs(
         bounds: bounds.clone(),
     };
     for &(c1, c2) in &pairs {
-        let chunks: Vec<(Vec<usize>, Vec<Candidate>, usize, usize, f64)> = rays[c1]
+        let chunks: Vec<Chunk> = rays[c1]
             .par_chunks(CHUNK)
             .enumerate()
             .map(|(k, chunk)| {

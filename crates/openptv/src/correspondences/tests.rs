@@ -416,7 +416,7 @@ fn guarded_epipolar_equals_exact_on_random_scenes() {
     let exp = cavity();
     let mut rng = Rng(0xc0ffee);
     for &(n, eps0) in &[(3000usize, 0.01), (1500, 0.05)] {
-        let mut vpar = exp.volume.clone();
+        let mut vpar = exp.volume;
         vpar.eps0 = eps0;
         let mut targets: Vec<Vec<Target>> = vec![Vec::new(); 4];
         let mut flat: Vec<Vec<FlatCoord>> = vec![Vec::new(); 4];
