@@ -214,7 +214,7 @@ impl GuardedBand {
         let Some(band) = Band::new(seg, tol, bounds) else {
             return Ok(None);
         };
-        let len = (xb - xa).hypot(yb - ya);
+        let len = ((xb - xa) * (xb - xa) + (yb - ya) * (yb - ya)).sqrt();
         let r = std::f64::consts::SQRT_2 * delta * (1.0 + 1e-15);
         if !gt(1e-3 * len, r) {
             return Err(());

@@ -558,8 +558,14 @@ impl<'a> MaskSearch<'a> {
                     self.emit(corrmin, out);
                 } else {
                     let p = self.base[c][j].index;
+                    // The cameras the next member can come from first: when none has a
+                    // candidate left, the later cameras' masks are not needed.
+                    let next_last = n - (k - depth - 1);
                     let mut any = false;
                     for c2 in c + 1..n {
+                        if c2 > next_last && !any {
+                            break;
+                        }
                         let prev = self.masks[depth * n + c2];
                         let mut m = 0u64;
                         if prev != 0 {
@@ -574,7 +580,9 @@ impl<'a> MaskSearch<'a> {
                             }
                             m &= prev;
                         }
-                        any |= m != 0;
+                        if c2 <= next_last {
+                            any |= m != 0;
+                        }
                         self.masks[(depth + 1) * n + c2] = m;
                     }
                     if any {

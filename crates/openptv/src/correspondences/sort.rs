@@ -52,6 +52,16 @@ pub(crate) fn hoare_sort<T>(
 
 /// liboptv's `quicksort_coord2d_x`: flat coordinates sorted by x, ties in liboptv's order.
 pub fn sort_coords_x(coords: &mut [FlatCoord]) {
+    // With all x distinct and none NaN the ascending order is unique, so any correct sort
+    // gives liboptv's permutation; otherwise replay its quicksort (ties, NaN).
+    if coords.iter().all(|c| !c.x.is_nan()) {
+        let mut fast = coords.to_vec();
+        fast.sort_unstable_by(|a, b| a.x.total_cmp(&b.x));
+        if fast.windows(2).all(|w| w[0].x < w[1].x) {
+            coords.copy_from_slice(&fast);
+            return;
+        }
+    }
     hoare_sort(coords, |c| c.x, |a, b| a < b);
 }
 
@@ -150,6 +160,29 @@ mod tests {
         let mut slow: Vec<(f64, u32)> = (0..5000u32).map(|k| (corr[k as usize], k)).collect();
         hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
         assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn coords_fast_path_equals_quicksort() {
+        // Distinct x (fast path) and x with ties (replayed quicksort) against the plain
+        // Hoare sort (liboptv's qs_coord2d_x).
+        let mut state = 7u64;
+        for levels in [1u64 << 40, 5] {
+            let crd: Vec<FlatCoord> = (0..3000)
+                .map(|pnr| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    let x = ((state >> 11) % levels) as f64 - 2.0;
+                    FlatCoord { pnr, x, y: 0.0 }
+                })
+                .collect();
+            let mut a = crd.clone();
+            let mut b = crd;
+            sort_coords_x(&mut a);
+            hoare_sort(&mut b, |c| c.x, |x, y| x < y);
+            assert_eq!(a, b);
+        }
     }
 
     #[test]
