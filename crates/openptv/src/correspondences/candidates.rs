@@ -234,6 +234,12 @@ impl GuardedBand {
     fn distance_xy(&self, x: f64, y: f64) -> Result<Option<f64>, ()> {
         let (b, g) = (&self.band, self.g);
         let tol = b.tol;
+        // Most visited coordinates are certainly too far from the line: then the exact
+        // tests reject them too, whichever fails first.
+        let d = ((y - b.m * x - b.b) / b.norm).abs();
+        if gt(d - tol, self.ed) {
+            return Ok(None);
+        }
         // Each test as liboptv's, in its order; a NaN coordinate fails both alike.
         for (v, lo, hi) in [(y, b.ya - tol, b.yb + tol), (x, b.xa - tol, b.xb + tol)] {
             if !((v - lo).abs() > g || v.is_nan()) {
@@ -249,7 +255,6 @@ impl GuardedBand {
                 return Ok(None);
             }
         }
-        let d = ((y - b.m * x - b.b) / b.norm).abs();
         if !gt((d - tol).abs(), self.ed) {
             return Err(());
         }
