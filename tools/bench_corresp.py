@@ -17,8 +17,10 @@ Both sides time flat coordinates (MatchedCoords) + correspondences + point posit
 targets in memory, median of --reps runs; liboptv runs the frames one after the other (Python
 loop), openptv-rs with its own parallelism (rayon: frames, camera pairs, target chunks).
 Checked: both give the same clique counts and the same rt_is files.
+CPU time (user + sys): liboptv's per run (median), openptv-rs's per run from the child's
+rusage, (CPU of a REPS-run process - CPU of a 1-run process) / (REPS - 1) (needs --reps >= 2).
 """
-import argparse, json, os, shutil, statistics, subprocess, tempfile, time
+import argparse, json, os, resource, shutil, statistics, subprocess, tempfile, time
 from pathlib import Path
 import numpy as np
 from optv.parameters import ControlParams, VolumeParams
@@ -70,14 +72,25 @@ def write_rt_is(path, pos, sc):
 
 
 def time_optv(frames_targets, vp):
-    ts = []
+    ts, cs = [], []
     for _ in range(a.reps):
         for _, targs in frames_targets:  # correspondences writes tnr: reset
             for t in targs:
                 for x in t:
                     x.set_tnr(-1)
-        t0 = time.perf_counter(); r = optv_frames(frames_targets, vp); ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), r
+        c0 = time.process_time(); t0 = time.perf_counter(); r = optv_frames(frames_targets, vp)
+        ts.append(time.perf_counter() - t0); cs.append(time.process_time() - c0)
+    return statistics.median(ts), statistics.median(cs), r
+
+
+def child_cpu(args):
+    """Runs args; returns (stdout, user + sys CPU seconds of the child)."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    p = subprocess.run(args, capture_output=True, text=True)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(args)} failed: {p.stderr}")
+    return p.stdout, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def time_ours(tdir, first, last, eps0, outdir):
@@ -86,10 +99,12 @@ def time_ours(tdir, first, last, eps0, outdir):
         args += [repr(eps0), str(outdir)]
     else:
         args += [repr(vpar.get_eps0()), str(outdir)]
-    p = subprocess.run(args, capture_output=True, text=True)
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(args)} failed: {p.stderr}")
-    return json.loads(p.stdout)
+    out, cpu = child_cpu(args)
+    one = args[:5] + ["1"] + args[6:]
+    _, cpu1 = child_cpu(one)
+    res = json.loads(out)
+    res["cpu_s"] = (cpu - cpu1) / max(a.reps - 1, 1)
+    return res
 
 
 def synth(n, seed, tdir, frame):
@@ -123,11 +138,11 @@ for n in a.sizes:
     d = tmp / f"n{n}"; d.mkdir(exist_ok=True); o = tmp / f"out{n}"; o.mkdir(exist_ok=True)
     synth(n, n, d, 10001)
     ft = [(10001, [read_targets(str(d / f"cam{k + 1}."), 10001) for k in range(4)])]
-    t_lib, r = time_optv(ft, vp_s)
+    t_lib, c_lib, r = time_optv(ft, vp_s)
     write_rt_is(o / "optv.10001", r[0][2], r[0][3])
     ours = time_ours(d, 10001, 10001, a.eps0, o)
     same = (o / "rt_is.10001").read_text() == (o / "optv.10001").read_text()
-    rows.append((f"synthetic {n}/cam", t_lib, ours["median_s"], r[0][1], ours["counts"][0], ours["truncated_searches"][0], same))
+    rows.append((f"synthetic {n}/cam", t_lib, ours["median_s"], c_lib, ours["cpu_s"], r[0][1], ours["counts"][0], ours["truncated_searches"][0], same))
 
 frames = list(range(10000, 10005))
 d = tmp / "cavity"; d.mkdir(exist_ok=True); o = tmp / "outcav"; o.mkdir(exist_ok=True)
@@ -135,17 +150,18 @@ for f in frames:
     for k in range(4):
         shutil.copy(cav / f"reference_liboptv/detect/cam{k + 1}.{f}_targets", d / f"cam{k + 1}.{f}_targets")
 ft = [(f, [read_targets(str(d / f"cam{k + 1}."), f) for k in range(4)]) for f in frames]
-t_lib, r = time_optv(ft, vpar)
+t_lib, c_lib, r = time_optv(ft, vpar)
 for fr, _, pos, sc in r:
     write_rt_is(o / f"optv.{fr}", pos, sc)
 ours = time_ours(d, frames[0], frames[-1], None, o)
 same = all((o / f"rt_is.{f}").read_text() == (o / f"optv.{f}").read_text() for f in frames)
-rows.append(("test_cavity 5 frames", t_lib, ours["median_s"], [x[1] for x in r][0], ours["counts"][0], sum(ours["truncated_searches"]), same))
+rows.append(("test_cavity 5 frames", t_lib, ours["median_s"], c_lib, ours["cpu_s"], [x[1] for x in r][0], ours["counts"][0], sum(ours["truncated_searches"]), same))
 
 print(f"machine: {os.cpu_count()} cores, openptv-rs threads {ours['threads']}; median of {a.reps} runs; "
       f"synthetic eps0 = {a.eps0} mm")
-print(f"{'case':24s} {'liboptv s':>10s} {'openptv-rs s':>12s} {'ratio':>7s}  cliques (liboptv | ours)   trunc  same rt_is")
-for name, tl, to, cl, co, tr, same in rows:
-    print(f"{name:24s} {tl:10.4f} {to:12.4f} {tl / to:7.1f}  {str(cl):18s} {str(co):18s} {tr:5d}  {same}")
+print(f"load average {open('/proc/loadavg').read().split()[:3]}")
+print(f"{'case':24s} {'liboptv s':>10s} {'openptv-rs s':>12s} {'ratio':>7s} {'CPU lib s':>10s} {'CPU ours s':>10s} {'ratio':>6s}  cliques (liboptv | ours)   trunc  same rt_is")
+for name, tl, to, cpl, cpo, cl, co, tr, same in rows:
+    print(f"{name:24s} {tl:10.4f} {to:12.4f} {tl / to:7.1f} {cpl:10.4f} {cpo:10.4f} {cpl / cpo if cpo > 0 else float('nan'):6.1f}  {str(cl):18s} {str(co):18s} {tr:5d}  {same}")
 if not a.keep:
     shutil.rmtree(tmp)
