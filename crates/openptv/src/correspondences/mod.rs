@@ -3,7 +3,9 @@
 //!
 //! Steps, as liboptv:
 //! 1. **pair lists**: for every camera pair `c1 < c2` and every target of `c1`, the epipolar
-//!    candidates in `c2` ([`candidates`]);
+//!    candidates in `c2` ([`candidates`]; the segments from the guarded fast projection by
+//!    default, with every decision checked against its error bound, see
+//!    [`EpipolarProjection`]);
 //! 2. **cliques** of decreasing size, each stage sorted by its score (liboptv's non-stable
 //!    quicksort, descending) and taken greedily, a clique being rejected when any of its
 //!    targets is already used: all-camera cliques (quadruplets for 4 cameras), then, unless
