@@ -20,6 +20,33 @@ use super::PairList;
 struct Tuples {
     p: Vec<i32>,
     corr: Vec<f64>,
+    /// Per clique: the sum of its pair distances (for the score's error bound).
+    sd: Vec<f64>,
+    /// A `corrmin` decision was within the score's error bound.
+    doubt: bool,
+}
+
+/// Bound on the difference between a clique score `corr = sc / sd` (`npairs` pair terms,
+/// each distance within `dist_err` mm of the exact one, the correlations exact) and the
+/// exact score; infinite when `sd` is not well above the distances' error. Both sums of
+/// `npairs` non-negative terms round by at most `npairs eps sd` each, the division by
+/// `eps`; `|sc / sd - sc / sd'| <= |corr| E / (sd - E)` for `|sd - sd'| <= E`.
+#[inline]
+fn score_bound(corr: f64, sd: f64, npairs: usize, dist_err: f64) -> f64 {
+    let e = npairs as f64 * (dist_err + 4.0 * f64::EPSILON * sd);
+    if sd.partial_cmp(&(2.0 * e)) != Some(std::cmp::Ordering::Greater) {
+        return f64::INFINITY;
+    }
+    1.01 * corr.abs() * (e / (sd - e) + 4.0 * f64::EPSILON)
+}
+
+/// Whether the `corrmin` test of a score with error bound `dist_err` on its distances is
+/// certain (a NaN score passes in both; an infinite one has an infinite bound).
+#[inline]
+fn corrmin_certain(corr: f64, sd: f64, npairs: usize, dist_err: f64, corrmin: f64) -> bool {
+    dist_err == 0.0
+        || corr.is_nan()
+        || (corr - corrmin).abs() > score_bound(corr, sd, npairs, dist_err)
 }
 
 /// An accepted clique.
@@ -29,6 +56,9 @@ pub(crate) struct Accepted {
     pub corr: f64,
 }
 
+/// The exact distance of a pair-list entry: `(c1, i, c2, j)` -> mm (NaN if unknown).
+pub(crate) type ExactDist<'a> = &'a (dyn Fn(usize, usize, usize, usize) -> f64 + Sync);
+
 /// State of the selection over the stages of one frame.
 #[derive(Debug)]
 pub(crate) struct Selection {
@@ -37,6 +67,15 @@ pub(crate) struct Selection {
     /// Per camera and flat index: the target is used by an accepted clique.
     used: Vec<Vec<bool>>,
     max_cliques: Option<usize>,
+    /// Bound (mm) on every pair distance's difference from the exact one (0: exact lists).
+    pub dist_err: f64,
+    /// A score decision (`corrmin`, or the order of two scores) was within its bound: the
+    /// result may differ from the exact lists' and must be redone from them.
+    pub doubt: bool,
+    /// Scores recomputed from exact distances to settle their order.
+    pub exact_scores: usize,
+    /// Use [`MaskSearch`] where it applies (default); `false`: always [`Search`] (tests).
+    pub use_masks: bool,
     pub accepted: Vec<Accepted>,
     /// Accepted cliques per stage, largest size first (sizes `n` down to 2).
     pub counts: Vec<usize>,
@@ -55,6 +94,10 @@ impl Selection {
             num_targets: num_targets.to_vec(),
             used: num_targets.iter().map(|&k| vec![false; k]).collect(),
             max_cliques,
+            dist_err: 0.0,
+            doubt: false,
+            exact_scores: 0,
+            use_masks: true,
             accepted: Vec::new(),
             counts: vec![0; n.saturating_sub(1)],
             truncated_stages: 0,
@@ -63,18 +106,62 @@ impl Selection {
 
     /// All stages: `n`-cliques (when `n >= 3`), then unless `all_cam` the smaller cliques
     /// down to 3 and the unambiguous pairs; for `n == 2` only the pairs (unless `all_cam`).
+    #[cfg(test)]
     pub fn run(&mut self, lists: &[PairList], corrmin: f64, all_cam: bool) {
+        self.run_with(lists, corrmin, all_cam, None);
+    }
+
+    /// [`Selection::run`]; with inexact distances, `exact(c1, i, c2, j)` gives the exact
+    /// distance of the pair-list entry `j` of target `i` of camera `c1` in camera `c2`
+    /// (NaN if it cannot), used to settle doubtful score orders (see `take_best`).
+    pub fn run_with(
+        &mut self,
+        lists: &[PairList],
+        corrmin: f64,
+        all_cam: bool,
+        exact: Option<ExactDist>,
+    ) {
         let n = self.n;
         for k in (3..=n).rev() {
-            if k == n || !all_cam {
+            if (k == n || !all_cam) && !self.doubt {
                 let cand = self.cliques_of_size(lists, k, corrmin);
-                self.counts[n - k] = self.take_best(cand);
+                self.counts[n - k] = self.take_best(cand, k, lists, exact);
             }
         }
-        if n >= 2 && !all_cam {
+        if n >= 2 && !all_cam && !self.doubt {
             let cand = self.pairs(lists, corrmin);
-            self.counts[n - 2] = self.take_best(cand);
+            self.counts[n - 2] = self.take_best(cand, 2, lists, exact);
         }
+    }
+
+    /// The exact score of clique `p` (pair terms in lexicographic camera order, as
+    /// [`Search::emit`]), the distances from `exact`.
+    fn exact_score(&self, p: &[i32], lists: &[PairList], exact: ExactDist) -> f64 {
+        let n = self.n;
+        let (mut sc, mut sd) = (0.0, 0.0);
+        let mut first = true;
+        for a in 0..n {
+            for b in a + 1..n {
+                if p[a] < 0 || p[b] < 0 {
+                    continue;
+                }
+                let (i, j) = (p[a] as usize, p[b] as usize);
+                let list = &lists[pair_index(n, a, b)];
+                let Some(pos) = list.find(i, j) else {
+                    return f64::NAN;
+                };
+                let c = list.of(i)[pos].corr;
+                let d = exact(a, i, b, j);
+                if first {
+                    (sc, sd) = (c, d);
+                    first = false;
+                } else {
+                    sc += c;
+                    sd += d;
+                }
+            }
+        }
+        sc / sd
     }
 
     fn limit(&mut self, mut t: Tuples) -> Tuples {
@@ -82,6 +169,7 @@ impl Selection {
             if t.corr.len() >= max {
                 self.truncated_stages += 1;
                 t.corr.truncate(max);
+                t.sd.truncate(max);
                 t.p.truncate(max * self.n);
             }
         }
@@ -106,19 +194,25 @@ impl Selection {
                     .par_chunks(CHUNK)
                     .map(|targets| {
                         let mut out = Tuples::default();
+                        let mut m = MaskSearch::new(n, k, c0, lists, &self.used, &self.num_targets);
+                        m.dist_err = self.dist_err;
                         let mut s = Search {
                             n,
                             k,
                             lists,
                             used: &self.used,
                             corrmin,
+                            dist_err: self.dist_err,
                             cams: Vec::with_capacity(k),
                             pts: Vec::with_capacity(k),
                             terms: vec![(0.0, 0.0); k * k],
                             out: &mut out,
                         };
                         for &i in targets {
-                            if !self.used[c0][i] {
+                            if self.used[c0][i] {
+                                continue;
+                            }
+                            if !(self.use_masks && m.run(i, corrmin, s.out)) {
                                 s.cams.clear();
                                 s.pts.clear();
                                 s.cams.push(c0);
@@ -132,6 +226,8 @@ impl Selection {
                 for t in parts {
                     all.p.extend(t.p);
                     all.corr.extend(t.corr);
+                    all.sd.extend(t.sd);
+                    all.doubt |= t.doubt;
                 }
                 if let Some(max) = self.max_cliques {
                     if all.corr.len() >= max {
@@ -160,6 +256,7 @@ impl Selection {
                         continue;
                     }
                     let corr = c.corr / c.dist;
+                    t.doubt |= !corrmin_certain(corr, c.dist, 1, self.dist_err, corrmin);
                     if corr <= corrmin {
                         continue;
                     }
@@ -168,6 +265,7 @@ impl Selection {
                     t.p[base + c1] = i as i32;
                     t.p[base + c2] = c.index as i32;
                     t.corr.push(corr);
+                    t.sd.push(c.dist);
                 }
             }
         }
@@ -176,10 +274,72 @@ impl Selection {
 
     /// liboptv's `take_best_candidates`: sort by descending score (its quicksort), take each
     /// clique none of whose targets is used yet, and mark its targets. Returns the count.
-    fn take_best(&mut self, t: Tuples) -> usize {
+    ///
+    /// With inexact distances (`dist_err > 0`) the order must be certain: no NaN score and
+    /// consecutive scores farther apart than their bounds (then the exact scores are
+    /// distinct and in the same order, and the exact sort gives the same permutation);
+    /// otherwise (or after a doubtful `corrmin` test) `doubt` is set.
+    ///
+    /// Doubtful neighbours are settled once with `exact`: their scores are replaced by the
+    /// exact ones (bound 0) and the order is sorted and checked again.
+    fn take_best(
+        &mut self,
+        mut t: Tuples,
+        k: usize,
+        lists: &[PairList],
+        exact: Option<ExactDist>,
+    ) -> usize {
         let n = self.n;
         let mut order: Vec<u32> = (0..t.corr.len() as u32).collect();
         sort_desc_by_corr(&mut order, &t.corr);
+        self.doubt |= t.doubt;
+        if self.dist_err > 0.0 && !self.doubt {
+            let npairs = k * (k - 1) / 2;
+            let mut is_exact = vec![false; t.corr.len()];
+            for pass in 0..2 {
+                let bound = |i: usize| {
+                    if is_exact[i] {
+                        0.0
+                    } else {
+                        score_bound(t.corr[i], t.sd[i], npairs, self.dist_err)
+                    }
+                };
+                let mut doubtful = Vec::new();
+                let mut prev: Option<(usize, f64, f64)> = None;
+                for &i in &order {
+                    let i = i as usize;
+                    let (c, e) = (t.corr[i], bound(i));
+                    if c.is_nan() {
+                        doubtful.push(i);
+                    }
+                    if let Some((pi, pc, pe)) = prev {
+                        if (pc - c).partial_cmp(&(pe + e)) != Some(std::cmp::Ordering::Greater) {
+                            doubtful.push(pi);
+                            doubtful.push(i);
+                        }
+                    }
+                    prev = Some((i, c, e));
+                }
+                if doubtful.is_empty() {
+                    break;
+                }
+                let (Some(exact), 0) = (exact, pass) else {
+                    self.doubt = true;
+                    break;
+                };
+                self.exact_scores += doubtful.len();
+                for i in doubtful {
+                    if !is_exact[i] {
+                        t.corr[i] = self.exact_score(&t.p[i * n..(i + 1) * n], lists, exact);
+                        is_exact[i] = true;
+                    }
+                }
+                for (o, i) in order.iter_mut().zip(0u32..) {
+                    *o = i;
+                }
+                sort_desc_by_corr(&mut order, &t.corr);
+            }
+        }
         let mut taken = 0;
         for &k in &order {
             let p = &t.p[k as usize * n..(k as usize + 1) * n];
@@ -212,6 +372,8 @@ struct Search<'a> {
     lists: &'a [PairList],
     used: &'a [Vec<bool>],
     corrmin: f64,
+    /// [`Selection::dist_err`].
+    dist_err: f64,
     /// Cameras and flat indices of the members chosen so far (base first).
     cams: Vec<usize>,
     pts: Vec<usize>,
@@ -272,14 +434,201 @@ impl Search<'_> {
             }
         }
         let corr = sc / sd;
+        let npairs = k * (k - 1) / 2;
+        self.out.doubt |= !corrmin_certain(corr, sd, npairs, self.dist_err, self.corrmin);
         if corr <= self.corrmin {
             return;
         }
+        self.out.sd.push(sd);
         let base = self.out.p.len();
         self.out.p.resize(base + self.n, -1);
         for (&c, &p) in self.cams.iter().zip(&self.pts) {
             self.out.p[base + c] = p as i32;
         }
         self.out.corr.push(corr);
+    }
+}
+
+/// Largest base-list length handled by [`MaskSearch`] (one bit per candidate).
+const MASK_BITS: usize = 64;
+
+/// The same enumeration as [`Search`] from one base target, with the consistency tests
+/// hoisted: for every later camera the candidates of the base's pair list still allowed
+/// (unused, and in the pair list of every member chosen so far) are a bit mask over the
+/// base list's positions, narrowed once per chosen member. Iterating the set bits in
+/// ascending order visits them in base-list order, so the cliques, their pair terms and
+/// their order are [`Search`]'s. Handles base lists of at most [`MASK_BITS`] candidates
+/// ([`MaskSearch::run`] returns `false` otherwise and [`Search`] is used).
+struct MaskSearch<'a> {
+    n: usize,
+    k: usize,
+    c0: usize,
+    lists: &'a [PairList],
+    used: &'a [Vec<bool>],
+    /// Per camera and flat index: position + 1 in the current base list (0: not in it).
+    pos: Vec<Vec<u8>>,
+    /// Per camera: the current base list (candidates of `(c0, c)` of the base target).
+    base: Vec<&'a [super::Candidate]>,
+    /// `masks[d * n + c]`: allowed base-list positions of camera `c` after `d` members.
+    masks: Vec<u64>,
+    /// `terms[(d * n + c) * MASK_BITS + j]`: (corr, dist) of the pair (member `d`, camera
+    /// `c`'s base candidate `j`), valid where the bit is set in `masks[(d + 1) * n + c]`.
+    terms: Vec<(f64, f64)>,
+    /// Camera and base-list position of each member chosen after the base.
+    chosen: Vec<(usize, usize)>,
+    /// The base target (flat index in camera `c0`).
+    base_target: usize,
+    /// [`Selection::dist_err`].
+    dist_err: f64,
+}
+
+impl<'a> MaskSearch<'a> {
+    fn new(
+        n: usize,
+        k: usize,
+        c0: usize,
+        lists: &'a [PairList],
+        used: &'a [Vec<bool>],
+        num_targets: &[usize],
+    ) -> MaskSearch<'a> {
+        MaskSearch {
+            n,
+            k,
+            c0,
+            lists,
+            used,
+            pos: (0..n)
+                .map(|c| {
+                    if c > c0 {
+                        vec![0; num_targets[c]]
+                    } else {
+                        Vec::new()
+                    }
+                })
+                .collect(),
+            base: vec![&[]; n],
+            masks: vec![0; (k + 1) * n],
+            terms: vec![(0.0, 0.0); k * n * MASK_BITS],
+            chosen: Vec::with_capacity(k),
+            base_target: 0,
+            dist_err: 0.0,
+        }
+    }
+
+    /// Enumerates the cliques of base target `i` of camera `c0` into `out`; `false` (nothing
+    /// done) when a base list is longer than [`MASK_BITS`].
+    fn run(&mut self, i: usize, corrmin: f64, out: &mut Tuples) -> bool {
+        let (n, c0) = (self.n, self.c0);
+        for c in c0 + 1..n {
+            let list = self.lists[pair_index(n, c0, c)].of(i);
+            if list.len() > MASK_BITS {
+                return false;
+            }
+            self.base[c] = list;
+        }
+        for c in c0 + 1..n {
+            let mut m = 0u64;
+            for (j, cand) in self.base[c].iter().enumerate() {
+                self.pos[c][cand.index] = j as u8 + 1;
+                m |= ((!self.used[c][cand.index]) as u64) << j;
+            }
+            self.masks[n + c] = m;
+        }
+        self.chosen.clear();
+        self.base_target = i;
+        self.extend(1, c0, corrmin, out);
+        for c in c0 + 1..n {
+            for cand in self.base[c] {
+                self.pos[c][cand.index] = 0;
+            }
+        }
+        true
+    }
+
+    /// Chooses member `depth` (members `0..depth` are chosen, the last at `last_cam`).
+    fn extend(&mut self, depth: usize, last_cam: usize, corrmin: f64, out: &mut Tuples) {
+        let (n, k) = (self.n, self.k);
+        for c in last_cam + 1..=n - (k - depth) {
+            let mut bits = self.masks[depth * n + c];
+            while bits != 0 {
+                let j = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                self.chosen.push((c, j));
+                if depth + 1 == k {
+                    self.emit(corrmin, out);
+                } else {
+                    let p = self.base[c][j].index;
+                    // The cameras the next member can come from first: when none has a
+                    // candidate left, the later cameras' masks are not needed.
+                    let next_last = n - (k - depth - 1);
+                    let mut any = false;
+                    for c2 in c + 1..n {
+                        if c2 > next_last && !any {
+                            break;
+                        }
+                        let prev = self.masks[depth * n + c2];
+                        let mut m = 0u64;
+                        if prev != 0 {
+                            let t = (depth * n + c2) * MASK_BITS;
+                            for e in self.lists[pair_index(n, c, c2)].of(p) {
+                                let q = self.pos[c2][e.index];
+                                if q != 0 {
+                                    let jj = (q - 1) as usize;
+                                    m |= 1 << jj;
+                                    self.terms[t + jj] = (e.corr, e.dist);
+                                }
+                            }
+                            m &= prev;
+                        }
+                        if c2 <= next_last {
+                            any |= m != 0;
+                        }
+                        self.masks[(depth + 1) * n + c2] = m;
+                    }
+                    if any {
+                        self.extend(depth + 1, c, corrmin, out);
+                    }
+                }
+                self.chosen.pop();
+            }
+        }
+    }
+
+    /// [`Search::emit`]: the pair terms summed in lexicographic member order.
+    fn emit(&self, corrmin: f64, out: &mut Tuples) {
+        let (n, k) = (self.n, self.k);
+        let (mut sc, mut sd) = (0.0, 0.0);
+        let mut first = true;
+        for a in 0..k {
+            for b in a + 1..k {
+                let (cb, jb) = self.chosen[b - 1];
+                let (c, d) = if a == 0 {
+                    let e = &self.base[cb][jb];
+                    (e.corr, e.dist)
+                } else {
+                    self.terms[(a * n + cb) * MASK_BITS + jb]
+                };
+                if first {
+                    (sc, sd) = (c, d);
+                    first = false;
+                } else {
+                    sc += c;
+                    sd += d;
+                }
+            }
+        }
+        let corr = sc / sd;
+        out.doubt |= !corrmin_certain(corr, sd, k * (k - 1) / 2, self.dist_err, corrmin);
+        if corr <= corrmin {
+            return;
+        }
+        out.sd.push(sd);
+        let base = out.p.len();
+        out.p.resize(base + n, -1);
+        out.p[base + self.c0] = self.base_target as i32;
+        for &(c, j) in &self.chosen {
+            out.p[base + c] = self.base[c][j].index as i32;
+        }
+        out.corr.push(corr);
     }
 }
