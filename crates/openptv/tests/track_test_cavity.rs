@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use openptv::formats::experiment::{short_base, Experiment};
 use openptv::formats::results::{parse_links, parse_rt_is};
-use openptv::pipeline::track::{run_track, TrackFiles, TrackRun};
+use openptv::pipeline::track::{run_track, FrameFile, TrackFiles, TrackRun};
 use openptv::tracking::TrackOptions;
 
 /// Positions are written with 3 decimals; a difference beyond one unit of the last digit
@@ -234,4 +234,107 @@ fn fast_projection_changes_nothing_and_rarely_falls_back() {
     );
     assert!(search_fb * 100 < calls / 9, "search fallbacks {search_fb}");
     assert_eq!(counts[1], (0, 0, 0), "exact run uses no fast projection");
+}
+
+/// Removes every `k`-th particle (rows 0, k, 2k, ...) of the sequence step's `rt_is` files
+/// in `files`: the targets it used become unused, later rows are renumbered. The forward
+/// pass then creates many particles from those targets.
+fn thin(files: &TrackFiles, num_cams: usize, k: usize) {
+    use openptv::formats::results::{read_rt_is, write_rt_is};
+    use openptv::formats::targets::{read_targets, write_targets};
+    for f in FIRST..=LAST {
+        let rt = files.out_path(FrameFile::RtIs, f);
+        let recs = read_rt_is(&rt).unwrap();
+        let mut map = vec![-1i32; recs.len()];
+        let mut kept = Vec::new();
+        for (i, r) in recs.into_iter().enumerate() {
+            if i % k != 0 {
+                map[i] = kept.len() as i32;
+                kept.push(r);
+            }
+        }
+        write_rt_is(&rt, &kept).unwrap();
+        for cam in 0..num_cams {
+            let tp = files.targets_in_path(cam, f);
+            let mut t = read_targets(&tp).unwrap();
+            for x in t.iter_mut() {
+                if x.tnr >= 0 {
+                    x.tnr = map.get(x.tnr as usize).copied().unwrap_or(-1);
+                }
+            }
+            write_targets(&tp, &t).unwrap();
+        }
+    }
+}
+
+#[test]
+fn speculation_and_skips_equal_the_plain_loop_with_many_creations() {
+    // Ground truth: the same tracker with `parallel`, `fast_search` and
+    // `fast_projection` off (liboptv's loop as written, exact projections), on inputs with
+    // a third / half / a quarter of the particles removed so that the forward pass creates
+    // hundreds of particles: the default's speculative parallel run (its reuse checks) and
+    // its skipped searches must change nothing, forward and backward, also with other
+    // acceleration limits (the reach of the skip scales with `dacc`).
+    let exp = Experiment::load(&root()).unwrap();
+    let nc = exp.control.num_cams;
+    let plain = TrackOptions {
+        parallel: false,
+        fast_search: false,
+        fast_projection: false,
+        ..TrackOptions::default()
+    };
+    let mut total_added = 0;
+    for (k, dacc_scale, add_fix) in [(3, 1.0, false), (2, 2.0, true), (4, 0.5, false)] {
+        let mut tpar = exp.track.clone();
+        tpar.dacc *= dacc_scale;
+        let mut outputs = Vec::new();
+        for options in [TrackOptions::default(), plain] {
+            let options = TrackOptions {
+                fix_backward_add: add_fix,
+                ..options
+            };
+            let (dir, files) = scratch(&exp);
+            thin(&files, nc, k);
+            let mut run = TrackRun {
+                cpar: &exp.control,
+                vpar: &exp.volume,
+                tpar: &tpar,
+                cals: &exp.cals,
+                first: FIRST,
+                last: LAST,
+                backward: false,
+                options,
+            };
+            let fw = run_track(&run, &files).unwrap();
+            let added: i32 = fw.steps.iter().map(|s| s.added).sum();
+            let mut forward = Vec::new();
+            for f in FIRST..=LAST {
+                for kind in FrameFile::all(nc) {
+                    forward.push(std::fs::read(files.out_path(kind, f)).unwrap());
+                }
+            }
+            run.backward = true;
+            let bw = run_track(&run, &files).unwrap();
+            let mut backward = Vec::new();
+            for f in FIRST..=LAST {
+                for kind in FrameFile::all(nc) {
+                    backward.push(std::fs::read(files.out_path(kind, f)).unwrap());
+                }
+            }
+            outputs.push((added, fw.steps, bw.steps, forward, backward));
+            drop(dir);
+        }
+        let (a, b) = (&outputs[0], &outputs[1]);
+        assert_eq!(a.0, b.0, "k {k}: particles created");
+        assert_eq!(a.1, b.1, "k {k}: forward step statistics");
+        assert_eq!(a.2, b.2, "k {k}: backward step statistics");
+        assert!(a.3 == b.3, "k {k}: forward files identical");
+        assert!(a.4 == b.4, "k {k}: backward files identical");
+        println!(
+            "thinned 1/{k}, dacc x{dacc_scale}: {} particles created",
+            a.0
+        );
+        total_added += a.0;
+    }
+    assert!(total_added > 150, "creations exercised: {total_added}");
 }

@@ -6,6 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use crate::camera::Calibration;
 use crate::error::{Error, Result};
 use crate::formats::atomic::write_atomic;
@@ -373,9 +375,12 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
             format!("{nc} cameras need {nc} target file bases"),
         ));
     }
-    let mut frames = (run.first..=run.last)
+    // The frames are read in parallel; the first failing frame (in frame order) reports.
+    let read: Vec<Result<FrameData>> = (run.first..=run.last)
+        .into_par_iter()
         .map(|f| read_frame(files, f, nc, run.backward))
-        .collect::<Result<Vec<_>>>()?;
+        .collect();
+    let mut frames = read.into_iter().collect::<Result<Vec<_>>>()?;
     let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
     let (summary, written) = if run.backward {
         track_backward(&tracker, &mut frames)?

@@ -391,6 +391,78 @@ impl UsedTargets {
     }
 }
 
+/// Cell size (pixels) of [`UnusedCells`].
+const UNUSED_CELL_PX: f64 = 4.0;
+
+/// Which [`UNUSED_CELL_PX`] cells of one camera's image hold a target that is not used by
+/// a particle (`tnr == -1`), as one bit per cell: a **superset** once targets become used
+/// (the tracker only ever turns unused targets into used ones; [`UnusedCells::mark`] keeps
+/// it a superset otherwise). Targets outside the image go to the nearest border cell. A
+/// rectangle whose cells are all clear holds no unused target, so
+/// [`candsearch_in_pix_rest`]'s answer there is [`PT_UNUSED`] without a scan.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UnusedCells {
+    gw: usize,
+    gh: usize,
+    bits: Vec<u64>,
+}
+
+impl UnusedCells {
+    /// The unused targets of `next` (image `imx` x `imy` pixels).
+    pub fn new(next: &[Target], imx: usize, imy: usize) -> Self {
+        let gw = (imx as f64 / UNUSED_CELL_PX).ceil().max(1.0) as usize;
+        let gh = (imy as f64 / UNUSED_CELL_PX).ceil().max(1.0) as usize;
+        let mut u = UnusedCells {
+            gw,
+            gh,
+            bits: vec![0; (gw * gh).div_ceil(64)],
+        };
+        for t in next.iter().filter(|t| t.tnr == TR_UNUSED) {
+            u.mark(t.x, t.y);
+        }
+        u
+    }
+
+    #[inline]
+    fn col(&self, x: f64) -> usize {
+        // NaN and negative values go to column 0 (`as` saturates), large ones to the last.
+        ((x / UNUSED_CELL_PX).floor().max(0.0) as usize).min(self.gw - 1)
+    }
+
+    #[inline]
+    fn row(&self, y: f64) -> usize {
+        ((y / UNUSED_CELL_PX).floor().max(0.0) as usize).min(self.gh - 1)
+    }
+
+    /// Marks the cell of an unused target at `(x, y)` (pixels).
+    pub fn mark(&mut self, x: f64, y: f64) {
+        if self.bits.is_empty() {
+            return;
+        }
+        let c = self.row(y) * self.gw + self.col(x);
+        self.bits[c / 64] |= 1 << (c % 64);
+    }
+
+    /// Whether an unused target may lie in `[x0, x1] x [y0, y1]` (pixels): `false` only
+    /// when none does. Always `true` without a grid (the default value) and for a NaN
+    /// bound.
+    #[inline]
+    pub fn maybe_any(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> bool {
+        if self.bits.is_empty() || !(x0 <= x1 && y0 <= y1) {
+            return true;
+        }
+        let (c0, c1) = (self.col(x0), self.col(x1));
+        for row in self.row(y0)..=self.row(y1) {
+            for c in row * self.gw + c0..=row * self.gw + c1 {
+                if self.bits[c / 64] & (1 << (c % 64)) != 0 {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
 /// Distance (pixels) from the centre `(cx, cy)` to the sides of the visited square of
 /// cells `lo_c..=hi_c` x `lo_r..=hi_r` that lie inside the window's cells `c0..=c1` x
 /// `r0..=r1` (a side beyond them bounds nothing): every unvisited target of the window is
@@ -814,6 +886,7 @@ pub fn candsearch_in_pix_guarded(
 /// border or the scan start, the two nearest distances within `2 g.dist`).
 pub fn candsearch_in_pix_rest_guarded(
     next: &[Target],
+    unused: &UnusedCells,
     cx: f64,
     cy: f64,
     q: &Quader,
@@ -824,8 +897,13 @@ pub fn candsearch_in_pix_rest_guarded(
         return Some(PT_UNUSED);
     }
     let w = window(cx, cy, q, cpar);
-    let [_, _, ymin, ymax] = w;
+    let [xmin, xmax, ymin, ymax] = w;
     let m = g.edge;
+    if !unused.maybe_any(xmin - m, xmax + m, ymin - m, ymax + m) {
+        // No unused target in the exact window (inside this one) at all: whatever the
+        // scan start, liboptv finds none.
+        return Some(PT_UNUSED);
+    }
     if !scan_start_certain(next, ymin, m) {
         return None;
     }
@@ -1312,12 +1390,22 @@ mod equivalence {
         // make the refusals frequent enough to be exercised.
         let cpar = tests_cpar();
         let mut rng = Lcg(4242);
-        let (mut decided, mut refused) = ([0usize; 3], [0usize; 3]);
+        let (mut decided, mut refused) = ([0usize; 4], [0usize; 3]);
         for scene_no in 0..300 {
             let grid = [1.0, 4.0, 64.0][scene_no % 3];
             let n = 20 + (rng.next() * 1500.0) as usize;
-            let t = scene(&mut rng, n, grid);
+            let mut t = scene(&mut rng, n, grid);
+            if scene_no % 4 >= 2 {
+                // Few unused targets (as in the tracker): the rest search's empty-window
+                // shortcut decides most searches.
+                for (i, x) in t.iter_mut().enumerate() {
+                    if rng.next() < 0.97 {
+                        x.tnr = i as i32;
+                    }
+                }
+            }
             let used = UsedTargets::new(&t, 1280, 1024);
+            let unused = UnusedCells::new(&t, 1280, 1024);
             let e = [0.05, 1e-4, 1e-7][scene_no % 3];
             for _ in 0..40 {
                 let p = [rng.next() * 1400.0 - 60.0, rng.next() * 1100.0 - 40.0];
@@ -1365,12 +1453,33 @@ mod equivalence {
                 };
                 let plain = candsearch_in_pix_rest(&t, p[0], p[1], &q3, &cpar);
                 let g = Guard::new(e, 0.0, 0.0);
-                match candsearch_in_pix_rest_guarded(&t, p_f[0], p_f[1], &q3, &cpar, &g) {
+                let none = UnusedCells::default();
+                let without =
+                    candsearch_in_pix_rest_guarded(&t, &none, p_f[0], p_f[1], &q3, &cpar, &g);
+                match without {
                     Some(r) => {
                         assert_eq!(r, plain, "scene {scene_no} rest");
                         decided[2] += 1;
                     }
                     None => refused[2] += 1,
+                }
+                // With the unused-target cells: the same result, or a decision where the
+                // scan refused (an empty window needs no scan start).
+                match candsearch_in_pix_rest_guarded(&t, &unused, p_f[0], p_f[1], &q3, &cpar, &g) {
+                    Some(r) => {
+                        assert_eq!(r, plain, "scene {scene_no} rest (cells)");
+                        if without.is_none() {
+                            decided[3] += 1;
+                        }
+                    }
+                    None => assert!(without.is_none(), "scene {scene_no}: cells refused"),
+                }
+                if plain != PT_UNUSED {
+                    let tj = &t[plain as usize];
+                    assert!(
+                        unused.maybe_any(tj.x, tj.x, tj.y, tj.y),
+                        "scene {scene_no} cell"
+                    );
                 }
             }
         }
@@ -1380,6 +1489,10 @@ mod equivalence {
                 "{k}: {decided:?} {refused:?}"
             );
         }
+        assert!(
+            decided[3] > 20,
+            "cells decided where the scan refused: {decided:?}"
+        );
     }
 
     #[test]

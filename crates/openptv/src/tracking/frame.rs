@@ -123,6 +123,8 @@ pub(crate) struct Slot {
     pub sorted: Vec<bool>,
     /// Per camera: the targets in use (kept in step with `tnr`).
     pub used: Vec<super::candidates::UsedTargets>,
+    /// Per camera: cells that may hold unused targets (a superset as targets get used).
+    pub unused: Vec<super::candidates::UnusedCells>,
 }
 
 impl Slot {
@@ -138,6 +140,11 @@ impl Slot {
             .iter()
             .map(|t| super::candidates::UsedTargets::new(t, imx, imy))
             .collect();
+        self.unused = self
+            .targets
+            .iter()
+            .map(|t| super::candidates::UnusedCells::new(t, imx, imy))
+            .collect();
     }
 
     fn new(num_cams: usize) -> Self {
@@ -147,6 +154,7 @@ impl Slot {
             targets: vec![Vec::new(); num_cams],
             sorted: vec![true; num_cams],
             used: vec![Default::default(); num_cams],
+            unused: vec![Default::default(); num_cams],
         }
     }
 
@@ -158,6 +166,7 @@ impl Slot {
             targets: Vec::new(),
             sorted: Vec::new(),
             used: Vec::new(),
+            unused: Vec::new(),
         }
     }
 
@@ -282,6 +291,9 @@ impl Slot {
                     t.tnr = n;
                     if n != -1 {
                         self.used[cam].insert(ix as usize, t.x, t.y);
+                    } else if let Some(u) = self.unused.get_mut(cam) {
+                        // tnr = -1: the target is (still) unused.
+                        u.mark(t.x, t.y);
                     }
                 }
                 corres[cam] = ix;

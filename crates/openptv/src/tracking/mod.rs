@@ -18,6 +18,7 @@
 mod backward;
 pub mod candidates;
 pub mod frame;
+mod reach;
 mod track;
 
 pub use backward::track_backward;

@@ -17,6 +17,7 @@ use super::candidates::{
     TR_UNUSED,
 };
 use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
+use super::reach::{within, ParticleGrid, REACH_MARGIN_MM};
 use super::{StepStats, TrackSummary, Tracker, TR_BUFSPACE};
 
 /// Per camera a projected position (pixels) and its error bound (pixels per coordinate:
@@ -142,7 +143,14 @@ impl Tracker<'_> {
             if let Some(r) =
                 candsearch_in_pix_guarded(targets, used, c[0], c[1], &q_in, self.cpar, &g, true)
             {
-                rec.window_grown(cam, c, &q_in, g.edge, self.cpar);
+                rec.used(
+                    cam,
+                    c,
+                    &q_in,
+                    g.edge,
+                    reach(&r, targets, c, g.dist),
+                    self.cpar,
+                );
                 return Some(r);
             }
         }
@@ -162,7 +170,7 @@ impl Tracker<'_> {
             &g,
             false,
         )?;
-        rec.window_grown(cam, c, &q, g.edge, self.cpar);
+        rec.used(cam, c, &q, g.edge, reach(&r, targets, c, g.dist), self.cpar);
         Some(r)
     }
 
@@ -232,7 +240,7 @@ impl Tracker<'_> {
                 if let Some(p) =
                     candsearch_in_pix_inner(targets, &frm.used[cam], c[0], c[1], &q_in, self.cpar)
                 {
-                    rec.window(cam, c, &q_in, self.cpar);
+                    rec.used(cam, c, &q_in, 0.0, reach(&p, targets, c, 0.0), self.cpar);
                     found = Some(p);
                 }
             }
@@ -244,8 +252,11 @@ impl Tracker<'_> {
                         pc,
                         self.cpar,
                     );
-                    rec.window(cam, c, &q, self.cpar);
-                    candsearch_in_pix_used(targets, &frm.used[cam], c[0], c[1], &q, self.cpar).0
+                    let p =
+                        candsearch_in_pix_used(targets, &frm.used[cam], c[0], c[1], &q, self.cpar)
+                            .0;
+                    rec.used(cam, c, &q, 0.0, reach(&p, targets, c, 0.0), self.cpar);
+                    p
                 }
             };
             self.fill(&mut items, cam, p, targets);
@@ -302,10 +313,9 @@ impl Tracker<'_> {
             if proj.err[cam] > 0.0 && sorted {
                 let [u, v] = proj[cam];
                 let g = Guard::new(proj.err[cam], 0.0, 0.0);
-                found = candsearch_in_pix_rest_guarded(targets, u, v, &q, self.cpar, &g);
-                if found.is_some() {
-                    rec.window_grown(cam, proj[cam], &q, g.edge, self.cpar);
-                } else {
+                let unused = &frm.unused[cam];
+                found = candsearch_in_pix_rest_guarded(targets, unused, u, v, &q, self.cpar, &g);
+                if found.is_none() {
                     stats::fallback();
                 }
             }
@@ -313,10 +323,10 @@ impl Tracker<'_> {
                 Some(ix) => ix,
                 None => {
                     let c = self.exact(pos, cam, proj);
-                    rec.window(cam, c, &q, self.cpar);
                     candsearch_in_pix_rest(targets, c[0], c[1], &q, self.cpar)
                 }
             };
+            rec.rest(cam, ix);
             out.philf[cam] = ix;
             if ix != PT_UNUSED {
                 let t = &frm.targets[cam][ix as usize];
@@ -550,13 +560,47 @@ pub(super) fn put_back(ring: &mut Ring, slots: [Slot; 4]) {
     }
 }
 
-/// Search windows of one particle's work (frame 2 or 3 of the ring, camera, clamped
-/// window in pixels), to detect whether targets changed by earlier particles matter.
+/// What one particle's work read from `buf[2]` / `buf[3]` (the frames that earlier
+/// particles' creations change), to decide whether its speculative result still holds
+/// after those changes: a creation turns unused targets into used ones and adds a particle.
 #[derive(Default)]
 pub(crate) struct Recorder {
     on: bool,
     frame: u8,
-    wins: Vec<(u8, u8, [f64; 4])>,
+    /// Searches among used targets (frame, camera, window grown by the centre/corner
+    /// error, window centre, reach): a target that becomes used changes the result only if
+    /// it lies in the window and no farther from the centre than `reach` (the 4th
+    /// candidate's distance plus twice the distance error, or infinite with fewer than 4
+    /// candidates; liboptv's insertion chain keeps the same 4 when every added distance is
+    /// larger than the final 4th, ties included).
+    used: Vec<(u8, u8, [f64; 4], [f64; 2], f64)>,
+    /// Searches for the nearest unused target (frame, camera, the target found): a target
+    /// that becomes used changes the result only if it is the one found.
+    rest: Vec<(u8, u8, i32)>,
+    /// `buf[3]` searches skipped because no reachable particle lay within the radius
+    /// (centre, radius incl. margin): a particle created within it changes that.
+    skipped: Vec<(Vec3, f64)>,
+}
+
+/// The reach (pixels) of a used-target search result `p` around the window centre `c` for
+/// [`Recorder`]: the distance of the 4th candidate plus `2 dist_err` and a margin, or
+/// infinite with fewer than 4.
+fn reach(
+    p: &[i32; MAX_CANDS],
+    targets: &[crate::target::Target],
+    c: [f64; 2],
+    dist_err: f64,
+) -> f64 {
+    match usize::try_from(p[MAX_CANDS - 1])
+        .ok()
+        .and_then(|i| targets.get(i))
+    {
+        Some(t) => {
+            let d = ((c[0] - t.x) * (c[0] - t.x) + (c[1] - t.y) * (c[1] - t.y)).sqrt();
+            d + 2.0 * dist_err + 1e-6
+        }
+        None => f64::INFINITY,
+    }
 }
 
 impl Recorder {
@@ -564,37 +608,73 @@ impl Recorder {
         Recorder::default()
     }
 
+    /// Records a search among used targets: centre `c`, quader `q` (window grown by `m`
+    /// pixels on every side: a window from fast projections then contains the exact one),
+    /// `reach` from [`reach`].
     #[inline]
-    fn window(&mut self, cam: usize, c: [f64; 2], q: &Quader, cpar: &crate::params::ControlParams) {
-        if self.on {
-            let w = super::candidates::window(c[0], c[1], q, cpar);
-            self.wins.push((self.frame, cam as u8, w));
-        }
-    }
-
-    /// Records the window of `c`, `q` grown by `m` pixels on every side (a window from
-    /// fast projections: it then contains the exact one).
-    #[inline]
-    fn window_grown(
+    fn used(
         &mut self,
         cam: usize,
         c: [f64; 2],
         q: &Quader,
         m: f64,
+        reach: f64,
         cpar: &crate::params::ControlParams,
     ) {
         if self.on {
             let [x0, x1, y0, y1] = super::candidates::window(c[0], c[1], q, cpar);
-            self.wins
-                .push((self.frame, cam as u8, [x0 - m, x1 + m, y0 - m, y1 + m]));
+            self.used.push((
+                self.frame,
+                cam as u8,
+                [x0 - m, x1 + m, y0 - m, y1 + m],
+                c,
+                reach,
+            ));
         }
     }
 
-    /// Whether a target at `(x, y)` of `frame`/`cam` lies in a recorded window (closed).
-    fn hits(&self, frame: u8, cam: usize, x: f64, y: f64) -> bool {
-        self.wins.iter().any(|&(f, c, [x0, x1, y0, y1])| {
-            f == frame && c as usize == cam && x >= x0 && x <= x1 && y >= y0 && y <= y1
-        })
+    /// Records a search for the nearest unused target that found `ix` (or `PT_UNUSED`).
+    #[inline]
+    fn rest(&mut self, cam: usize, ix: i32) {
+        if self.on && ix != PT_UNUSED {
+            self.rest.push((self.frame, cam as u8, ix));
+        }
+    }
+
+    /// Records a skipped `buf[3]` search: no reachable particle within `lim` of `c`.
+    #[inline]
+    fn skipped(&mut self, c: Vec3, lim: f64) {
+        if self.on {
+            self.skipped.push((c, lim));
+        }
+    }
+
+    /// Whether target `ix` of `frame`/`cam`, at `(x, y)`, turning from unused to used can
+    /// change a recorded search.
+    fn hits(&self, frame: u8, cam: usize, ix: i32, x: f64, y: f64) -> bool {
+        let cam8 = cam as u8;
+        self.used
+            .iter()
+            .any(|&(f, c, [x0, x1, y0, y1], ctr, reach)| {
+                f == frame
+                    && c == cam8
+                    && x >= x0
+                    && x <= x1
+                    && y >= y0
+                    && y <= y1
+                    && ((ctr[0] - x) * (ctr[0] - x) + (ctr[1] - y) * (ctr[1] - y)).sqrt() <= reach
+            })
+            || self
+                .rest
+                .iter()
+                .any(|&(f, c, j)| f == frame && c == cam8 && j == ix)
+    }
+
+    /// Whether a particle created in `buf[3]` at `p` can change a skipped search.
+    fn hits3(&self, p: &Vec3) -> bool {
+        self.skipped
+            .iter()
+            .any(|(c, lim)| within(p, c, *lim + REACH_MARGIN_MM))
     }
 }
 
@@ -603,11 +683,14 @@ impl Recorder {
 trait Ahead {
     fn b2(&self) -> &Slot;
     fn b3(&self) -> &Slot;
+    /// The positions a search in `buf[3]` can reach ([`ParticleGrid::of_slot`], kept up to
+    /// date with the additions); `None`: no skipping by reach.
+    fn near3(&self) -> Option<&ParticleGrid>;
     /// `add_particle` into `buf[k]` (k = 2, 3); false: not allowed here.
     fn add(&mut self, k: u8, pos: Vec3, philf: &[i32; MAX_CAMS], nc: usize) -> bool;
 }
 
-struct ReadOnly<'a>(&'a Slot, &'a Slot);
+struct ReadOnly<'a>(&'a Slot, &'a Slot, Option<&'a ParticleGrid>);
 
 impl Ahead for ReadOnly<'_> {
     fn b2(&self) -> &Slot {
@@ -616,16 +699,22 @@ impl Ahead for ReadOnly<'_> {
     fn b3(&self) -> &Slot {
         self.1
     }
+    fn near3(&self) -> Option<&ParticleGrid> {
+        self.2
+    }
     fn add(&mut self, _: u8, _: Vec3, _: &[i32; MAX_CAMS], _: usize) -> bool {
         false
     }
 }
 
-/// Mutable frames plus the list of targets whose `tnr` the additions changed.
+/// Mutable frames plus what the additions changed: the targets whose `tnr` they set
+/// (frame 2 or 3, camera, index, position) and the particles created in `buf[3]`.
 struct Writable<'a> {
     b2: &'a mut Slot,
     b3: &'a mut Slot,
-    dirty: Vec<(u8, usize, f64, f64)>,
+    near3: Option<&'a mut ParticleGrid>,
+    dirty: Vec<(u8, usize, i32, f64, f64)>,
+    added3: Vec<Vec3>,
 }
 
 impl Ahead for Writable<'_> {
@@ -635,6 +724,9 @@ impl Ahead for Writable<'_> {
     fn b3(&self) -> &Slot {
         self.b3
     }
+    fn near3(&self) -> Option<&ParticleGrid> {
+        self.near3.as_deref()
+    }
     fn add(&mut self, k: u8, pos: Vec3, philf: &[i32; MAX_CAMS], nc: usize) -> bool {
         let slot = if k == 2 { &mut *self.b2 } else { &mut *self.b3 };
         for (cam, &ix) in philf.iter().enumerate().take(nc) {
@@ -642,10 +734,18 @@ impl Ahead for Writable<'_> {
                 .ok()
                 .and_then(|i| slot.targets[cam].get(i))
             {
-                self.dirty.push((k, cam, t.x, t.y));
+                self.dirty.push((k, cam, ix, t.x, t.y));
             }
         }
         slot.add_particle(pos, philf, nc);
+        if k == 3 {
+            // The new particle's row (and any stale row it replaces: the old position
+            // stays in the grid, a superset) is reachable through its targets.
+            if let Some(g) = self.near3.as_deref_mut() {
+                g.insert(pos);
+            }
+            self.added3.push(pos);
+        }
         true
     }
 }
@@ -739,6 +839,22 @@ fn particle_work<A: Ahead>(
             let lower = tr.cost(d13, a0, g0, q);
             (lower as f32) >= b
         });
+        // A link through `buf[3]` needs `acc = (acc0 + |x4 - x5|) / 2 < dacc` (without a
+        // predecessor `acc = |x4 - x5|`): when no particle the search can return (x4)
+        // lies that near x5, the search cannot give a link and is skipped.
+        let skip = skip
+            || ahead.near3().is_some_and(|g| {
+                let r = if has_prev {
+                    2.0 * tpar.dacc - angle_acc(x1, x2, x3).1
+                } else {
+                    tpar.dacc
+                };
+                let far = !g.any_within(x5, r);
+                if far {
+                    rec.skipped(x5, r + REACH_MARGIN_MM);
+                }
+                far
+            });
         let wn = if skip {
             Cands {
                 items: [FoundPix::default(); MAX_CAMS * MAX_CANDS],
@@ -868,8 +984,12 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
         p.linkdecis.clear();
     }
     let speculate = tr.options.parallel && y_sorted(&b2) && y_sorted(&b3);
+    let mut near3 = tr
+        .options
+        .fast_search
+        .then(|| ParticleGrid::of_slot(&b3, 2.0 * tr.tpar.dacc));
     let spec: Vec<Option<(Work, Recorder)>> = if speculate {
-        let (r2, r3, b0r, t1) = (&b2, &b3, &b0, &b1.targets);
+        let (r2, r3, b0r, t1, g3) = (&b2, &b3, &b0, &b1.targets, near3.as_ref());
         currs
             .par_iter()
             .map(|&c| {
@@ -877,7 +997,7 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
                     on: true,
                     ..Recorder::default()
                 };
-                particle_work(tr, b0r, t1, c, &mut ReadOnly(r2, r3), &mut rec).map(|w| (w, rec))
+                particle_work(tr, b0r, t1, c, &mut ReadOnly(r2, r3, g3), &mut rec).map(|w| (w, rec))
             })
             .collect()
     } else {
@@ -887,7 +1007,9 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     let mut wr = Writable {
         b2: &mut b2,
         b3: &mut b3,
+        near3: near3.as_mut(),
         dirty: Vec::new(),
+        added3: Vec::new(),
     };
     for (h, &c) in currs.iter().enumerate() {
         let reuse = match spec.next() {
@@ -895,7 +1017,8 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
                 if !wr
                     .dirty
                     .iter()
-                    .any(|&(f, cam, x, y)| rec.hits(f, cam, x, y)) =>
+                    .any(|&(f, cam, ix, x, y)| rec.hits(f, cam, ix, x, y))
+                    && !wr.added3.iter().any(|p| rec.hits3(p)) =>
             {
                 Some(w)
             }
