@@ -4,6 +4,7 @@
 //! files once, each atomically — the files liboptv's tracker writes, with the same names
 //! and content.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -13,14 +14,14 @@ use crate::error::{Error, Result};
 use crate::formats::atomic::write_atomic;
 use crate::formats::fixed;
 use crate::formats::results::{
-    format_links, format_rt_is, parse_links, read_rt_is, result_name, LinkRecord, RtIsRecord,
+    format_links, format_rt_is, parse_links, parse_rt_is, result_name, LinkRecord, RtIsRecord,
 };
 use crate::formats::targets::{
-    format_targets, read_targets, targets_read_name, targets_write_name,
+    format_targets, parse_targets, targets_read_name, targets_write_name,
 };
 use crate::formats::tokens::read_text;
 use crate::params::{ControlParams, TrackParams, VolumeParams};
-use crate::pipeline::write::write_files;
+use crate::pipeline::write::write_changed_files;
 use crate::target::Target;
 use crate::tracking::{
     track_backward, track_forward, FrameData, Particle, TrackOptions, TrackSummary, Tracker,
@@ -121,16 +122,34 @@ fn particles_of(recs: &[RtIsRecord]) -> Vec<Particle> {
 }
 
 /// Reads one frame. `links`: also `ptv_is` and `added` (backward).
+#[cfg(test)]
 fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> Result<FrameData> {
+    read_frame_texts(files, frame, num_cams, links).map(|(f, _)| f)
+}
+
+/// [`read_frame`], also returning every file read with its text.
+fn read_frame_texts(
+    files: &TrackFiles,
+    frame: i32,
+    num_cams: usize,
+    links: bool,
+) -> Result<(FrameData, Vec<(PathBuf, String)>)> {
+    let mut texts = Vec::with_capacity(3 + num_cams);
     let rt_path = res_path(&files.res_in, "rt_is", frame);
-    let recs: Vec<RtIsRecord> = read_rt_is(&rt_path)?;
+    let rt_text = read_text(&rt_path)?;
+    let recs: Vec<RtIsRecord> = parse_rt_is(&rt_path, &rt_text)?;
+    texts.push((rt_path.clone(), rt_text));
     let unreadable = recs.is_empty();
     let mut particles = particles_of(&recs);
     if links {
         let lp = res_path(&files.res_in, "ptv_is", frame);
-        let l = parse_links(&lp, &read_text(&lp)?, false)?;
+        let lt = read_text(&lp)?;
+        let l = parse_links(&lp, &lt, false)?;
         let ap = res_path(&files.res_in, "added", frame);
-        let a: Vec<LinkRecord> = parse_links(&ap, &read_text(&ap)?, true)?;
+        let at = read_text(&ap)?;
+        let a: Vec<LinkRecord> = parse_links(&ap, &at, true)?;
+        texts.push((lp.clone(), lt));
+        texts.push((ap.clone(), at));
         for (path, n) in [(&lp, l.len()), (&ap, a.len())] {
             if n != particles.len() {
                 return Err(Error::Parse {
@@ -159,15 +178,18 @@ fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> R
         if unreadable && !tp.exists() {
             targets.push(Vec::new());
         } else {
-            targets.push(read_targets(&tp)?);
+            let text = read_text(&tp)?;
+            targets.push(parse_targets(&tp, &text)?);
+            texts.push((tp, text));
         }
     }
-    Ok(FrameData {
+    let f = FrameData {
         frame,
         particles,
         unreadable,
         targets,
-    })
+    };
+    Ok((f, texts))
 }
 
 /// One of the files the tracker writes per frame.
@@ -376,11 +398,18 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         ));
     }
     // The frames are read in parallel; the first failing frame (in frame order) reports.
-    let read: Vec<Result<FrameData>> = (run.first..=run.last)
+    let read: Vec<Result<(FrameData, Vec<(PathBuf, String)>)>> = (run.first..=run.last)
         .into_par_iter()
-        .map(|f| read_frame(files, f, nc, run.backward))
+        .map(|f| read_frame_texts(files, f, nc, run.backward))
         .collect();
-    let mut frames = read.into_iter().collect::<Result<Vec<_>>>()?;
+    let mut frames = Vec::with_capacity(read.len());
+    // The files as read: one that would be rewritten with the same bytes is left as it is.
+    let mut current = HashMap::new();
+    for r in read {
+        let (f, texts) = r?;
+        frames.push(f);
+        current.extend(texts);
+    }
     let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
     let (summary, written) = if run.backward {
         track_backward(&tracker, &mut frames)?
@@ -393,10 +422,11 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         .filter(|f| written.contains(&f.frame))
         .flat_map(|f| FrameFile::all(nc).map(move |k| (f, k)))
         .collect();
-    write_files(
+    write_changed_files(
         &jobs,
         |&(f, kind)| files.out_path(kind, f.frame),
         |&(f, kind)| format_frame_file(f, kind),
+        &current,
     )?;
     Ok(summary)
 }
