@@ -1,13 +1,15 @@
 //! liboptv's `trackback_c`: the backward pass over forward results, on the in-memory ring.
 
 use crate::error::Result;
-use crate::vec3::sub;
+use crate::vec3::{sub, Vec3};
 
 use super::candidates::{
     angle_acc, motion_ok, pos3d_in_bounds, search_volume_center_moving, sort_links,
 };
 use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
-use super::track::{check_frames, dist, put_back, read_at_end, take4, write_from_start, Recorder};
+use super::track::{
+    check_frames, dist, put_back, read_at_end, take4, write_from_start, Proj, Recorder,
+};
 use super::{StepStats, TrackSummary, Tracker, TR_BUFSPACE};
 
 /// Backward tracking over forward results (`frames` = `first..=last` as
@@ -61,20 +63,12 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     } else {
         [0.0, 0.0]
     };
-    for h in 0..b1.len() {
-        let (x1, next) = {
-            let p = &b1.parts[h];
-            if p.next < 0 || p.prev != PREV_NONE {
-                continue;
-            }
-            (p.x, p.next)
-        };
-        b1.parts[h].decis.clear();
-        b1.parts[h].linkdecis.clear();
+    // The 3-frame links of one particle of buf[1] (x1, its successor's row `next`).
+    let links_of = |x1: Vec3, next: i32, b2: &Slot| -> (Vec3, Vec3, Proj, Vec<(f64, i32)>) {
         let x0 = b0.x(next);
         let x2 = search_volume_center_moving(x0, x1);
         let proj2 = tr.project(x2);
-        let w = tr.sorted_candidates(x2, &proj2, &proj2, &b2, &mut Recorder::off());
+        let w = tr.sorted_candidates(x2, &proj2, &proj2, b2, &mut Recorder::off());
         let mut links: Vec<(f64, i32)> = Vec::new();
         for wi in w.as_slice() {
             let x3 = b2.x(wi.ftnr);
@@ -86,7 +80,39 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
                 }
             }
         }
-        if tpar.add && links.is_empty() {
+        (x0, x2, proj2, links)
+    };
+    let todo: Vec<(usize, Vec3, i32)> = b1.parts[..b1.len()]
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.next >= 0 && p.prev == PREV_NONE)
+        .map(|(h, p)| (h, p.x, p.next))
+        .collect();
+    // A particle is created only inside the y range, which liboptv leaves empty here
+    // (`fix_backward_add` sets it): without creations the particles do not depend on one
+    // another and are worked on in parallel, and the search for unused targets, whose
+    // result could only feed a creation, is skipped.
+    let can_add = tpar.add && y_range[0] < y_range[1];
+    if !can_add && tr.options.parallel {
+        use rayon::prelude::*;
+        let found: Vec<Vec<(f64, i32)>> = todo
+            .par_iter()
+            .map(|&(_, x1, next)| links_of(x1, next, &b2).3)
+            .collect();
+        for (&(h, _, _), links) in todo.iter().zip(found) {
+            let p = &mut b1.parts[h];
+            p.decis.clear();
+            p.linkdecis.clear();
+            for (rr, c) in links {
+                p.register(rr, c);
+            }
+        }
+    }
+    for &(h, x1, _) in todo.iter().filter(|_| can_add || !tr.options.parallel) {
+        b1.parts[h].decis.clear();
+        b1.parts[h].linkdecis.clear();
+        let (x0, x2, proj2, mut links) = links_of(x1, b1.parts[h].next, &b2);
+        if can_add && links.is_empty() {
             let np = tr.assess_new_position(x2, &proj2, &b2, &mut Recorder::off());
             if np.quali >= 2 {
                 let x3 = tr.triangulate(&np);
