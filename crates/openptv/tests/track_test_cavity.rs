@@ -285,7 +285,7 @@ fn speculation_and_skips_equal_the_plain_loop_with_many_creations() {
     };
     let mut total_added = 0;
     for (k, dacc_scale, add_fix) in [(3, 1.0, false), (2, 2.0, true), (4, 0.5, false)] {
-        let mut tpar = exp.track.clone();
+        let mut tpar = exp.track;
         tpar.dacc *= dacc_scale;
         let mut outputs = Vec::new();
         for options in [TrackOptions::default(), plain] {

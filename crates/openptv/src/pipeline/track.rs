@@ -127,13 +127,16 @@ fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> R
     read_frame_texts(files, frame, num_cams, links).map(|(f, _)| f)
 }
 
+/// A frame and every file read for it, with its text.
+type FrameTexts = (FrameData, Vec<(PathBuf, String)>);
+
 /// [`read_frame`], also returning every file read with its text.
 fn read_frame_texts(
     files: &TrackFiles,
     frame: i32,
     num_cams: usize,
     links: bool,
-) -> Result<(FrameData, Vec<(PathBuf, String)>)> {
+) -> Result<FrameTexts> {
     let mut texts = Vec::with_capacity(3 + num_cams);
     let rt_path = res_path(&files.res_in, "rt_is", frame);
     let rt_text = read_text(&rt_path)?;
@@ -398,7 +401,7 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         ));
     }
     // The frames are read in parallel; the first failing frame (in frame order) reports.
-    let read: Vec<Result<(FrameData, Vec<(PathBuf, String)>)>> = (run.first..=run.last)
+    let read: Vec<Result<FrameTexts>> = (run.first..=run.last)
         .into_par_iter()
         .map(|f| read_frame_texts(files, f, nc, run.backward))
         .collect();

@@ -133,7 +133,8 @@ impl ParticleGrid {
     /// up to the rounding of this test (far below the margin). A NaN `r` gives `false`.
     pub(crate) fn any_within(&self, c: Vec3, r: f64) -> bool {
         let lim = r + REACH_MARGIN_MM;
-        if !(lim > 0.0) {
+        // Also a NaN radius: nothing is within it.
+        if lim.is_nan() || lim <= 0.0 {
             return false;
         }
         if self.extra.iter().any(|p| within(p, &c, lim)) {

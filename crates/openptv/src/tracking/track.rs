@@ -573,7 +573,7 @@ pub(crate) struct Recorder {
     /// candidate's distance plus twice the distance error, or infinite with fewer than 4
     /// candidates; liboptv's insertion chain keeps the same 4 when every added distance is
     /// larger than the final 4th, ties included).
-    used: Vec<(u8, u8, [f64; 4], [f64; 2], f64)>,
+    used: Vec<UsedSearch>,
     /// Searches for the nearest unused target (frame, camera, the target found): a target
     /// that becomes used changes the result only if it is the one found.
     rest: Vec<(u8, u8, i32)>,
@@ -581,6 +581,10 @@ pub(crate) struct Recorder {
     /// (centre, radius incl. margin): a particle created within it changes that.
     skipped: Vec<(Vec3, f64)>,
 }
+
+/// A recorded search among used targets: frame, camera, grown window `[x0, x1, y0, y1]`,
+/// window centre, reach (pixels).
+type UsedSearch = (u8, u8, [f64; 4], [f64; 2], f64);
 
 /// The reach (pixels) of a used-target search result `p` around the window centre `c` for
 /// [`Recorder`]: the distance of the 4th candidate plus `2 dist_err` and a margin, or
