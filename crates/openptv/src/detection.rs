@@ -211,33 +211,41 @@ pub fn targ_rec_reusing<T: Pixel>(
             while head < queue.len() {
                 let (wx, wy) = (queue[head].0 as i64, queue[head].1 as i64);
                 head += 1;
-                let gvref = orig[wy as usize * w + wx as usize].to_i64();
-                let lim = gvref + disco;
-                for (xn, yn) in [(wx - 1, wy), (wx + 1, wy), (wx, wy - 1), (wx, wy + 1)] {
-                    if xn >= xmax || yn >= ymax || xn < xmin || yn < ymin {
-                        continue;
-                    }
-                    let k = yn as usize * w + xn as usize;
-                    let g = mask[k].to_i64();
-                    if g > thres
-                        && g <= lim
-                        && lim >= orig[k - w].to_i64()
-                        && lim >= orig[k + w].to_i64()
-                        && lim >= orig[k - 1].to_i64()
-                        && lim >= orig[k + 1].to_i64()
-                    {
-                        sumg += g;
-                        mask[k] = T::default();
-                        xa = xa.min(xn);
-                        xb = xb.max(xn);
-                        ya = ya.min(yn);
-                        yb = yb.max(yn);
-                        queue.push((xn as u32, yn as u32));
-                        xs += xn * (g - thres);
-                        ys += yn * (g - thres);
-                        numpix += 1;
-                    }
+                let kw = wy as usize * w + wx as usize;
+                let lim = orig[kw].to_i64() + disco;
+                // The four neighbours in liboptv's order (left, right, up, down); each needs
+                // only the bound of the coordinate it changes (the other is inside already).
+                macro_rules! visit {
+                    ($inside:expr, $xn:expr, $yn:expr, $k:expr) => {
+                        if $inside {
+                            let k = $k;
+                            let g = mask[k].to_i64();
+                            if g > thres
+                                && g <= lim
+                                && lim >= orig[k - w].to_i64()
+                                && lim >= orig[k + w].to_i64()
+                                && lim >= orig[k - 1].to_i64()
+                                && lim >= orig[k + 1].to_i64()
+                            {
+                                let (xn, yn): (i64, i64) = ($xn, $yn);
+                                sumg += g;
+                                mask[k] = T::default();
+                                xa = xa.min(xn);
+                                xb = xb.max(xn);
+                                ya = ya.min(yn);
+                                yb = yb.max(yn);
+                                queue.push((xn as u32, yn as u32));
+                                xs += xn * (g - thres);
+                                ys += yn * (g - thres);
+                                numpix += 1;
+                            }
+                        }
+                    };
                 }
+                visit!(wx - 1 >= xmin && wx - 1 < xmax, wx - 1, wy, kw - 1);
+                visit!(wx + 1 < xmax && wx + 1 >= xmin, wx + 1, wy, kw + 1);
+                visit!(wy - 1 >= ymin && wy - 1 < ymax, wx, wy - 1, kw - w);
+                visit!(wy + 1 < ymax && wy + 1 >= ymin, wx, wy + 1, kw + w);
             }
             // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
             let nx = xb - xa + 1;
