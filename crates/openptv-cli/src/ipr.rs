@@ -8,9 +8,9 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
-use openptv::formats::image::{read_image_sized, Image};
-use openptv::formats::results::{result_name, write_rt_is, RtIsRecord};
+use openptv::formats::results::result_name;
 use openptv::ipr::{run_ipr, IprParams};
+use openptv::pipeline::dense::{read_frame, write_ipr_frame};
 
 /// Arguments of `openptv ipr`.
 #[derive(Debug, clap::Args)]
@@ -37,15 +37,6 @@ pub struct Args {
     pub outer_loops: usize,
 }
 
-/// Camera image as grey values (f32) and the sensor's largest value, through the core's
-/// image reader (8 or 16 bit, size checked against `ptv.par`).
-fn read_grey(path: &std::path::Path, imx: usize, imy: usize) -> anyhow::Result<(Vec<f32>, f32)> {
-    Ok(match read_image_sized(path, imx, imy)? {
-        Image::U8(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 255.0),
-        Image::U16(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 65535.0),
-    })
-}
-
 /// Runs `openptv ipr`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     // --params (folder or YAML) is a global flag: see ctx.rs.
@@ -62,29 +53,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outer_loops: args.outer_loops,
         ..IprParams::default()
     };
-    let (imx, imy) = (exp.control.imx, exp.control.imy);
     for frame in first..=last {
-        let mut images = Vec::with_capacity(exp.cals.len());
-        for cam in 0..exp.cals.len() {
-            let (px, sat) = read_grey(&exp.image_path(cam, frame), imx, imy)?;
-            prm.saturation = sat;
-            images.push(px);
-        }
+        let (images, sat) = read_frame(&exp, frame)?;
+        prm.saturation = sat;
         let t0 = std::time::Instant::now();
         let res = run_ipr(&images, &exp.cals, &exp.control, &exp.volume, &prm)?;
-        let recs: Vec<RtIsRecord> = res
-            .particles
-            .iter()
-            .map(|p| RtIsRecord {
-                pos: p.pos,
-                p: vec![-1; exp.cals.len().max(4)],
-            })
-            .collect();
+        write_ipr_frame(&out, frame, &res.particles, exp.cals.len())?;
         let path = out.join(result_name("rt_is", frame));
-        write_rt_is(&path, &recs)?;
         println!(
             "frame {frame}: {} particles in {:.2} s -> {}",
-            recs.len(),
+            res.particles.len(),
             t0.elapsed().as_secs_f64(),
             path.display()
         );

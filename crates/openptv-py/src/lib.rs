@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 mod calib;
 mod convert;
 mod corresp;
+mod dense;
 mod detect;
 mod geometry;
 mod io;
@@ -22,6 +23,7 @@ fn _openptv(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     calib::register(m)?;
     corresp::register(m)?;
+    dense::register(m)?;
     detect::register(m)?;
     geometry::register(m)?;
     io::register(m)?;

@@ -4,7 +4,9 @@ The modules ``calibration``, ``parameters``, ``tracking_framebuf``, ``transforms
 ``imgcoord``, ``epipolar``, ``orientation``, ``image_processing``, ``segmentation``, ``correspondences`` and ``tracker`` mirror
 optv's; ``install_as_optv()`` registers
 them as ``optv.*`` so code written for optv runs unchanged. ``openptv.Experiment`` is the
-Pythonic entry point: open an experiment folder and get numpy arrays back.
+Pythonic entry point: open an experiment folder and get numpy arrays back. Beyond optv:
+``ipr`` (per-frame iterative particle reconstruction), ``stb`` (Shake-The-Box tracking) and
+``synth`` (synthetic sequences with ground truth).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import types
 from . import _openptv
 from . import calibration, correspondences, epipolar, errors, image_processing, imgcoord, orientation
 from . import parameters, segmentation, tracker, tracking_framebuf, transforms
+from . import ipr, stb, synth
 from .experiment import Experiment
 
 __version__: str = _openptv.__version__
@@ -28,9 +31,12 @@ __all__ = [
     "image_processing",
     "imgcoord",
     "install_as_optv",
+    "ipr",
     "orientation",
     "parameters",
     "segmentation",
+    "stb",
+    "synth",
     "tracker",
     "tracking_framebuf",
     "transforms",

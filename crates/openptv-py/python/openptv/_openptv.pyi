@@ -30,6 +30,10 @@ __all__ = [
     "flat_to_distorted_arr",
     "format_frame_name",
     "image_coordinates_arr",
+    "ipr_default_params",
+    "ipr_reconstruct",
+    "ipr_run_experiment",
+    "match_points_arr",
     "metric_to_pixel_arr",
     "orient_targets",
     "pixel_to_metric_arr",
@@ -51,6 +55,10 @@ __all__ = [
     "run_track_files",
     "short_base",
     "sortgrid_targets",
+    "stb_default_params",
+    "stb_run",
+    "stb_run_experiment",
+    "synth_sequence",
     "targ_rec_arr",
     "targets_read_name",
     "targets_write_name",
@@ -141,3 +149,43 @@ def read_rt_is(path: _Path) -> tuple[list[list[float]], list[list[int]]]: ...
 def format_frame_name(base: str, frame: int) -> str: ...
 def short_base(base: str) -> str: ...
 def result_name(base: str, frame: int) -> str: ...
+def ipr_default_params() -> dict[str, Any]: ...
+def stb_default_params() -> dict[str, Any]: ...
+def ipr_reconstruct(
+    images: Sequence[npt.NDArray[np.float32]],
+    cals: Sequence[_Vals],
+    control: _Vals,
+    volume: _Vals,
+    params: dict[str, Any] | None = None,
+) -> dict[str, Any]: ...
+def stb_run(
+    frames: Sequence[Sequence[npt.NDArray[np.float32]]],
+    cals: Sequence[_Vals],
+    control: _Vals,
+    volume: _Vals,
+    params: dict[str, Any] | None = None,
+) -> dict[str, Any]: ...
+def ipr_run_experiment(
+    exp_dir: _Path,
+    first: int | None = None,
+    last: int | None = None,
+    out: _Path | None = None,
+    params: dict[str, Any] | None = None,
+) -> dict[int, dict[str, Any]]: ...
+def stb_run_experiment(
+    exp_dir: _Path,
+    first: int | None = None,
+    last: int | None = None,
+    out: _Path | None = None,
+    params: dict[str, Any] | None = None,
+) -> dict[str, Any]: ...
+def synth_sequence(
+    cals: Sequence[_Vals],
+    control: _Vals,
+    volume: _Vals,
+    particles: int,
+    frames: int,
+    seed: int = 1,
+    speed: float | None = None,
+) -> tuple[list[list[npt.NDArray[np.uint8]]], list[_F64]]: ...
+def match_points_arr(truth: _F64, points_: _F64, tol_mm: float) -> tuple[int, float, list[int]]: ...

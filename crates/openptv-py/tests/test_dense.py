@@ -1,0 +1,140 @@
+"""IPR and STB from Python (openptv.ipr, openptv.stb) on synthetic sequences with known
+truth (openptv.synth, the core's synth: reference values are the generated positions),
+and the experiment-folder entry points against the array ones on test_cavity.
+
+Bars as the core's and the CLI's STB tests (crates/openptv/src/stb/tests.rs,
+crates/openptv-cli/tests/stb_cli.rs): recall >= 0.97, ghosts <= 0.02 at this density.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+import openptv
+from conftest import CAVITY
+
+FRAMES = 6
+
+
+@pytest.fixture(scope="module")
+def cavity():
+    return openptv.Experiment(CAVITY)
+
+
+@pytest.fixture(scope="module")
+def seq(cavity):
+    """300 particles in test_cavity's cameras, 6 frames at 0.3 mm/frame (<= 2.3 px)."""
+    return openptv.synth.sequence(
+        cavity.cals, cavity.control, cavity.volume, 300, FRAMES, seed=3, speed=0.3
+    )
+
+
+def test_synth_sequence_shapes_and_motion(cavity, seq):
+    images, truth = seq
+    assert len(images) == FRAMES and len(truth) == FRAMES
+    assert all(len(f) == 4 for f in images)
+    assert images[0][0].dtype == np.uint8 and images[0][0].shape == (1024, 1280)
+    step = np.linalg.norm(truth[1] - truth[0], axis=1)
+    assert 0 < step.max() <= 0.3 + 1e-9
+    # the projections of the truth are bright in the images (particles are rendered there)
+    px = cavity.project(truth[0][:20])
+    vals = [images[0][0][int(y), int(x)] for x, y in px[0]]
+    assert np.median(vals) > 40  # background 20, peaks 60..220
+
+
+def test_params_defaults_and_unknown_names():
+    d = openptv.ipr.default_params()
+    assert d["outer_loops"] == 6 and d["sigma_px"] == [1.2]
+    s = openptv.stb.default_params()
+    assert s["long_len"] == 3 and s["residual_ipr"]["outer_loops"] == 3
+    with pytest.raises(ValueError, match="unknown IPR parameter"):
+        openptv.ipr.reconstruct([np.zeros((4, 4))] * 2, [[0.0] * 19] * 2, [4] * 9, [0] * 12,
+                                not_a_param=1)
+
+
+def test_bad_image_shape(cavity):
+    with pytest.raises(ValueError, match="shape"):
+        openptv.ipr.reconstruct([np.zeros((10, 10), np.uint8)] * 4, cavity.cals,
+                                cavity.control, cavity.volume)
+
+
+def test_ipr_reconstructs_synth_frame(cavity, seq):
+    images, truth = seq
+    rec = openptv.ipr.reconstruct(images[0], cavity.cals, cavity.control, cavity.volume)
+    assert rec.positions.shape == (len(rec), 3)
+    assert rec.pixels.shape == (len(rec), 4, 2) and rec.amplitudes.shape == (len(rec), 4)
+    assert rec.loops and rec.loops[0]["cameras"] == [0, 1, 2, 3]
+    m = openptv.synth.match(truth[0], rec.positions)
+    assert m["recall"] >= 0.97 and m["ghost_fraction"] <= 0.02, m
+    assert m["rms_mm"] < 0.05
+
+
+def test_stb_tracks_synth_sequence(cavity, seq):
+    images, truth = seq
+    res = openptv.stb.run(images, cavity.cals, cavity.control, cavity.volume)
+    assert len(res.frames) == FRAMES and res.tracks
+    assert all(len(t) >= 4 for t in res.tracks)
+    for k in range(FRAMES):
+        m = openptv.synth.match(truth[k], res.positions(k))
+        assert m["recall"] >= 0.97 and m["ghost_fraction"] <= 0.02, (k, m)
+    # links: consecutive points of a track are the same true particle
+    good = total = 0
+    for t in res.tracks:
+        ids = [openptv.synth.match(truth[t.start + j], t.positions[j:j + 1])["truth_of_point"][0]
+               for j in range(len(t))]
+        for a, b in zip(ids, ids[1:]):
+            total += 1
+            good += a >= 0 and a == b
+    assert good / total >= 0.98
+    traj = res.trajectories()
+    assert traj.shape == (sum(len(t) for t in res.tracks), 5)
+
+
+def test_stb_parameters_reach_the_core(cavity, seq):
+    images, _ = seq
+    a = openptv.stb.run(images[:5], cavity.cals, cavity.control, cavity.volume, min_len=5)
+    assert a.tracks and all(len(t) == 5 for t in a.tracks)
+    b = openptv.stb.run(images[:5], cavity.cals, cavity.control, cavity.volume,
+                        backward=False, residual_ipr={"outer_loops": 1})
+    assert b.backward == [] and a.backward
+
+
+@pytest.fixture
+def exp_copy(tmp_path):
+    shutil.copytree(CAVITY, tmp_path / "exp", ignore=shutil.ignore_patterns("reference_liboptv"))
+    return tmp_path / "exp"
+
+
+def test_ipr_experiment_equals_arrays(exp_copy):
+    exp = openptv.Experiment(exp_copy)
+    out = exp_copy / "ipr"
+    got = openptv.ipr.run_experiment(exp_copy, 10000, 10000, out=out, outer_loops=2)
+    images = [exp.read_image(cam, 10000) for cam in range(4)]
+    ref = openptv.ipr.reconstruct(images, exp.cals, exp.control, exp.volume, outer_loops=2)
+    assert np.array_equal(got[10000].positions, ref.positions)
+    rows = np.loadtxt(out / "rt_is.10000", skiprows=1)
+    assert rows.shape[0] == len(ref) > 100
+    np.testing.assert_allclose(rows[:, 1:4], ref.positions, atol=5e-4)  # written %.3f
+
+
+def test_stb_experiment_writes_files(exp_copy):
+    exp = openptv.Experiment(exp_copy)
+    out = exp_copy / "stb"
+    prm = dict(residual_ipr={"outer_loops": 1}, ipr={"outer_loops": 2})
+    res = openptv.stb.run_experiment(exp_copy, 10000, 10003, out=out, **prm)
+    assert res.first == 10000 and len(res.frames) == 4
+    frames = [[exp.read_image(cam, f) for cam in range(4)] for f in range(10000, 10004)]
+    ref = openptv.stb.run(frames, exp.cals, exp.control, exp.volume, **prm)
+    assert len(ref.tracks) == len(res.tracks) > 0
+    for a, b in zip(ref.tracks, res.tracks):
+        assert a.start == b.start and np.array_equal(a.positions, b.positions)
+    for k, f in enumerate(range(10000, 10004)):
+        n = int(open(out / f"rt_is.{f}").readline())
+        assert n == len(res.positions(k))
+        assert int(open(out / f"ptv_is.{f}").readline()) == n
+    csv = np.loadtxt(out / "trajectories.csv", delimiter=",", skiprows=1).reshape(-1, 5)
+    np.testing.assert_allclose(csv, res.trajectories(), atol=5e-5)
+    assert (out / "stb_frames.csv").read_text().startswith("frame,predicted")
