@@ -49,6 +49,16 @@ pub struct Args {
     /// new IPR particles).
     #[arg(long, default_value_t = 3)]
     pub long_len: usize,
+    /// Largest degree of the prediction polynomial (1 linear, 2 quadratic).
+    #[arg(long, default_value_t = 2)]
+    pub fit_degree: usize,
+    /// Scale the shift and link tolerances to the measured reconstruction error: half
+    /// axes max(tolerance, TOL_SIGMAS x the robust spread per world axis); 0 = off.
+    #[arg(long, default_value_t = 0.0)]
+    pub tol_sigmas: f64,
+    /// Outer loops (all cameras) of the residual IPR of the tracked frames.
+    #[arg(long, default_value_t = 3)]
+    pub residual_loops: usize,
     /// Shortest track written, frames.
     #[arg(long, default_value_t = 4)]
     pub min_len: usize,
@@ -72,10 +82,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_shift_px: args.max_shift_px,
         min_len: args.min_len.max(1),
         long_len: args.long_len,
+        fit_degree: args.fit_degree,
+        tol_sigmas: args.tol_sigmas,
         backward: !args.no_backward,
         ..StbParams::default()
     };
     let (frames, sat) = read_frames(&exp, first, last)?;
+    prm.residual_ipr.outer_loops = args.residual_loops;
     for ipr in [&mut prm.ipr, &mut prm.residual_ipr] {
         ipr.sigma_px = vec![args.sigma];
         ipr.peak_threshold = args.threshold;

@@ -108,6 +108,8 @@ fn stb_dict<'py>(py: Python<'py>, p: &StbParams) -> PyResult<Bound<'py, PyDict>>
     d.set_item("residual_ipr", ipr_dict(py, &p.residual_ipr)?)?;
     d.set_item("long_len", p.long_len)?;
     d.set_item("fit_points", p.fit_points)?;
+    d.set_item("fit_degree", p.fit_degree)?;
+    d.set_item("tol_sigmas", p.tol_sigmas)?;
     d.set_item("shake_iterations", p.shake_iterations)?;
     d.set_item("final_shakes", p.final_shakes)?;
     d.set_item("joint_shake", p.joint_shake)?;
@@ -137,6 +139,8 @@ fn stb_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<StbParams> {
             }
             "long_len" => p.long_len = v.extract()?,
             "fit_points" => p.fit_points = v.extract()?,
+            "fit_degree" => p.fit_degree = v.extract()?,
+            "tol_sigmas" => p.tol_sigmas = v.extract()?,
             "shake_iterations" => p.shake_iterations = v.extract()?,
             "final_shakes" => p.final_shakes = v.extract()?,
             "joint_shake" => p.joint_shake = v.extract()?,
@@ -283,6 +287,7 @@ fn stb_result<'py>(py: Python<'py>, r: &StbResult) -> PyResult<Bound<'py, PyDict
         e.set_item("shake_s", s.shake_s)?;
         e.set_item("ipr_s", s.ipr_s)?;
         e.set_item("wall_s", s.wall_s)?;
+        e.set_item("shift_tol_mm", s.shift_tol_mm.to_vec())?;
         frames.append(e)?;
     }
     d.set_item("frames", frames)?;

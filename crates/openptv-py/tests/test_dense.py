@@ -72,9 +72,14 @@ def test_ipr_reconstructs_synth_frame(cavity, seq):
     assert m["rms_mm"] < 0.05
 
 
-def test_stb_tracks_synth_sequence(cavity, seq):
+@pytest.fixture(scope="module")
+def stb_res(cavity, seq):
+    return openptv.stb.run(seq[0], cavity.cals, cavity.control, cavity.volume)
+
+
+def test_stb_tracks_synth_sequence(seq, stb_res):
     images, truth = seq
-    res = openptv.stb.run(images, cavity.cals, cavity.control, cavity.volume)
+    res = stb_res
     assert len(res.frames) == FRAMES and res.tracks
     assert all(len(t) >= 4 for t in res.tracks)
     for k in range(FRAMES):
@@ -97,44 +102,52 @@ def test_stb_parameters_reach_the_core(cavity, seq):
     images, _ = seq
     a = openptv.stb.run(images[:5], cavity.cals, cavity.control, cavity.volume, min_len=5)
     assert a.tracks and all(len(t) == 5 for t in a.tracks)
-    b = openptv.stb.run(images[:5], cavity.cals, cavity.control, cavity.volume,
+    b = openptv.stb.run(images[:3], cavity.cals, cavity.control, cavity.volume,
                         backward=False, residual_ipr={"outer_loops": 1})
     assert b.backward == [] and a.backward
 
 
-@pytest.fixture
-def exp_copy(tmp_path):
-    shutil.copytree(CAVITY, tmp_path / "exp", ignore=shutil.ignore_patterns("reference_liboptv"))
-    return tmp_path / "exp"
+@pytest.fixture(scope="module")
+def synth_exp(tmp_path_factory, seq):
+    """An experiment folder of the synth sequence: test_cavity's parameters and cameras,
+    the synth images as 8-bit TIFF img/camN.FRAME, frames 10000-10005."""
+    iio = pytest.importorskip("imageio.v3")
+    root = tmp_path_factory.mktemp("synth") / "exp"
+    shutil.copytree(CAVITY, root, ignore=shutil.ignore_patterns("reference_liboptv", "img"))
+    (root / "img").mkdir()
+    for k, frame in enumerate(seq[0]):
+        for cam, img in enumerate(frame):
+            iio.imwrite(root / "img" / f"cam{cam + 1}.{10000 + k}", img, extension=".tif")
+    return root
 
 
-def test_ipr_experiment_equals_arrays(exp_copy):
-    exp = openptv.Experiment(exp_copy)
-    out = exp_copy / "ipr"
-    got = openptv.ipr.run_experiment(exp_copy, 10000, 10000, out=out, outer_loops=2)
+def test_ipr_experiment_equals_arrays(synth_exp, seq):
+    exp = openptv.Experiment(synth_exp)
+    out = synth_exp / "ipr"
+    got = openptv.ipr.run_experiment(synth_exp, 10000, 10000, out=out)
     images = [exp.read_image(cam, 10000) for cam in range(4)]
-    ref = openptv.ipr.reconstruct(images, exp.cals, exp.control, exp.volume, outer_loops=2)
+    assert all(np.array_equal(a, b) for a, b in zip(images, seq[0][0]))
+    ref = openptv.ipr.reconstruct(images, exp.cals, exp.control, exp.volume)
     assert np.array_equal(got[10000].positions, ref.positions)
     rows = np.loadtxt(out / "rt_is.10000", skiprows=1)
-    assert rows.shape[0] == len(ref) > 100
+    assert rows.shape[0] == len(ref) > 250
     np.testing.assert_allclose(rows[:, 1:4], ref.positions, atol=5e-4)  # written %.3f
 
 
-def test_stb_experiment_writes_files(exp_copy):
-    exp = openptv.Experiment(exp_copy)
-    out = exp_copy / "stb"
-    prm = dict(residual_ipr={"outer_loops": 1}, ipr={"outer_loops": 2})
-    res = openptv.stb.run_experiment(exp_copy, 10000, 10003, out=out, **prm)
-    assert res.first == 10000 and len(res.frames) == 4
-    frames = [[exp.read_image(cam, f) for cam in range(4)] for f in range(10000, 10004)]
-    ref = openptv.stb.run(frames, exp.cals, exp.control, exp.volume, **prm)
-    assert len(ref.tracks) == len(res.tracks) > 0
+def test_stb_experiment_writes_files(synth_exp, stb_res):
+    out = synth_exp / "stb"
+    last = 10000 + FRAMES - 1
+    res = openptv.stb.run_experiment(synth_exp, 10000, last, out=out)
+    assert res.first == 10000 and len(res.frames) == FRAMES
+    ref = stb_res  # the same images through the array entry point
+    assert len(ref.tracks) == len(res.tracks) > 250
     for a, b in zip(ref.tracks, res.tracks):
         assert a.start == b.start and np.array_equal(a.positions, b.positions)
-    for k, f in enumerate(range(10000, 10004)):
+    for k, f in enumerate(range(10000, last + 1)):
         n = int(open(out / f"rt_is.{f}").readline())
         assert n == len(res.positions(k))
         assert int(open(out / f"ptv_is.{f}").readline()) == n
     csv = np.loadtxt(out / "trajectories.csv", delimiter=",", skiprows=1).reshape(-1, 5)
     np.testing.assert_allclose(csv, res.trajectories(), atol=5e-5)
     assert (out / "stb_frames.csv").read_text().startswith("frame,predicted")
+

@@ -8,7 +8,7 @@
 //! * STB only: `ptv_is.FRAME` (the same rows with liboptv's prev/next links, -1 / -2 =
 //!   none), `trajectories.csv` (`track,frame,x,y,z`, world mm, 4 decimals, one line per
 //!   track point) and `stb_frames.csv` (per frame of the forward pass what it did, wall
-//!   seconds, and the rows written).
+//!   seconds, the rows written and the shift tolerance's half axes in mm).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -134,13 +134,13 @@ pub fn write_stb(
     }
     write_atomic(&out.join("trajectories.csv"), csv.as_bytes())?;
     let mut fcsv = String::from(
-        "frame,predicted,lost,new_particles,linked,started,tracked,full_ipr,shake_s,ipr_s,wall_s,output\n",
+        "frame,predicted,lost,new_particles,linked,started,tracked,full_ipr,shake_s,ipr_s,wall_s,output,tol_x_mm,tol_y_mm,tol_z_mm\n",
     );
     for s in &res.frames {
         let frame = first + s.frame as i32;
         let _ = writeln!(
             fcsv,
-            "{frame},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{}",
+            "{frame},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{},{:.4},{:.4},{:.4}",
             s.predicted,
             s.lost,
             s.new_particles,
@@ -151,7 +151,10 @@ pub fn write_stb(
             s.shake_s,
             s.ipr_s,
             s.wall_s,
-            rows.get(s.frame).map_or(0, Vec::len)
+            rows.get(s.frame).map_or(0, Vec::len),
+            s.shift_tol_mm[0],
+            s.shift_tol_mm[1],
+            s.shift_tol_mm[2]
         );
     }
     write_atomic(&out.join("stb_frames.csv"), fcsv.as_bytes())?;

@@ -52,7 +52,7 @@ use crate::params::{ControlParams, VolumeParams};
 use crate::projection::point_to_pixel;
 use crate::vec3::{norm, sub, Vec3};
 use grid::Grid;
-use predict::{predict_next, predict_prev};
+use predict::{predict_next_deg, predict_prev_deg};
 
 /// Parameters of STB.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,6 +69,18 @@ pub struct StbParams {
     pub long_len: usize,
     /// Positions of the polynomial fit of the prediction. Default 5.
     pub fit_points: usize,
+    /// Largest degree of the prediction polynomial (1: linear, 2: quadratic;
+    /// [`predict::predict_next_deg`]). With noisy positions (few cameras, parallel lines
+    /// of sight) a line over 5 points extrapolates with about 1 x the position noise, a
+    /// parabola with 2.3 x. Default 2.
+    pub fit_degree: usize,
+    /// Tolerances scaled to the measured reconstruction error: when > 0, the shift check
+    /// ([`StbParams::max_shift_px`]) and the link radius of tracks of 2 or more points
+    /// ([`StbParams::link_px`]) become per-axis ellipsoids with half axes
+    /// `max(tolerance, tol_sigmas * s_a)`, `s_a` the robust spread (1.4826 x median
+    /// absolute value) along world axis `a` of the shaken-minus-predicted offsets of the
+    /// tracks kept in the previous frame (at least 50). 0 = fixed spheres. Default 0.
+    pub tol_sigmas: f64,
     /// Shake iterations (residual re-render + shake) of the predictions. Default 4.
     pub shake_iterations: usize,
     /// Joint re-shakes of tracked and new particles after the residual IPR (only without
@@ -120,6 +132,8 @@ impl Default for StbParams {
             },
             long_len: 3,
             fit_points: 5,
+            fit_degree: 2,
+            tol_sigmas: 0.0,
             shake_iterations: 4,
             final_shakes: 1,
             joint_shake: true,
@@ -201,6 +215,9 @@ pub struct FrameStats {
     pub ipr_s: f64,
     /// Wall time of the whole frame, s.
     pub wall_s: f64,
+    /// Half axes (world x, y, z, mm) of the shift check used in this frame (all equal
+    /// to `max_shift_px` in mm unless [`StbParams::tol_sigmas`] > 0).
+    pub shift_tol_mm: Vec3,
 }
 
 /// What the backward pass did at one frame.
@@ -323,15 +340,45 @@ fn moved(p: &IprParticle, pos: Vec3, cals: &[Calibration], cpar: &ControlParams)
     q
 }
 
+/// Whether offset `d` (mm) lies in the ellipsoid of half axes `tol` (mm, per world axis);
+/// with equal half axes exactly the sphere test `|d| <= tol`.
+fn within_tol(d: Vec3, tol: Vec3) -> bool {
+    if tol[0] == tol[1] && tol[1] == tol[2] {
+        return norm(d) <= tol[0];
+    }
+    (0..3).map(|a| (d[a] / tol[a]).powi(2)).sum::<f64>() <= 1.0
+}
+
+/// Per-axis robust spread (1.4826 x the median absolute value, mm) of offsets; `None`
+/// for fewer than 50.
+fn robust_spread(offsets: &[Vec3]) -> Option<Vec3> {
+    if offsets.len() < 50 {
+        return None;
+    }
+    Some(std::array::from_fn(|a| {
+        1.4826 * median(offsets.iter().map(|d| d[a].abs()).collect())
+    }))
+}
+
+/// The half axes `max(base_mm, sigmas * spread_a)` (the sphere `base_mm` without a
+/// spread or with `sigmas` <= 0).
+fn scaled_tol(base_mm: f64, sigmas: f64, spread: Option<Vec3>) -> Vec3 {
+    match spread {
+        Some(s) if sigmas > 0.0 => std::array::from_fn(|a| base_mm.max(sigmas * s[a])),
+        _ => [base_mm; 3],
+    }
+}
+
 /// Checks of shaken predictions: per prediction, whether it survives (seen by 2 or more
-/// cameras, intensity above `ghost_fraction` x the median, within `max_shift_mm` of
-/// its prediction, not a duplicate of a higher-priority one within `dup_mm`).
+/// cameras, intensity above `ghost_fraction` x the median, within the ellipsoid
+/// `max_shift_mm` (half axes per world axis) of its prediction, not a duplicate of a
+/// higher-priority one within `dup_mm`).
 fn check_shaken(
     pred: &[IprParticle],
     shaken: &[IprParticle],
     priority: &[usize],
     ghost_fraction: f64,
-    max_shift_mm: f64,
+    max_shift_mm: Vec3,
     dup_mm: f64,
 ) -> Vec<bool> {
     let med = median(shaken.iter().map(|p| p.intensity).collect());
@@ -342,7 +389,7 @@ fn check_shaken(
             seen_by(b) >= 2
                 && b.intensity > ghost_fraction * med
                 && b.intensity > 0.0
-                && norm(sub(a.pos, b.pos)) <= max_shift_mm
+                && within_tol(sub(b.pos, a.pos), max_shift_mm)
         })
         .collect();
     // duplicates: higher priority (longer track), then brighter, then index
@@ -398,8 +445,9 @@ pub fn run_stb_with(
     }
     let mut tracks: Vec<Track> = Vec::new();
     let mut stats = Vec::with_capacity(frames.len());
+    let mut spread = None;
     for (t, images) in frames.iter().enumerate() {
-        let st = forward_frame(&mut tracks, t, images, cals, cpar, vpar, prm)?;
+        let st = forward_frame(&mut tracks, &mut spread, t, images, cals, cpar, vpar, prm)?;
         on_frame(&st);
         stats.push(st);
     }
@@ -408,6 +456,7 @@ pub fn run_stb_with(
         for t in (0..frames.len() - 1).rev() {
             back.push(backward_frame(
                 &mut tracks,
+                spread,
                 t,
                 &frames[t],
                 cals,
@@ -426,9 +475,13 @@ pub fn run_stb_with(
     })
 }
 
-/// One frame of the forward pass (module documentation, steps 1-4).
+/// One frame of the forward pass (module documentation, steps 1-4). `spread`: the
+/// robust spread of the shaken-minus-predicted offsets of the previous frame's kept
+/// tracks ([`StbParams::tol_sigmas`]), updated with this frame's.
+#[allow(clippy::too_many_arguments)]
 fn forward_frame(
     tracks: &mut Vec<Track>,
+    spread: &mut Option<Vec3>,
     t: usize,
     images: &[Vec<f32>],
     cals: &[Calibration],
@@ -441,6 +494,8 @@ fn forward_frame(
     let px = setup.mm_per_px;
     let bg: Vec<f32> = setup.models.iter().map(|m| m.background).collect();
     let dup_mm = prm.ipr.duplicate_px * px;
+    let shift_tol = scaled_tol(prm.max_shift_px * px, prm.tol_sigmas, *spread);
+    let link_tol = scaled_tol(prm.link_px * px, prm.tol_sigmas, *spread);
     // 1. predict the long active tracks
     let long: Vec<usize> = (0..tracks.len())
         .filter(|&i| {
@@ -452,7 +507,8 @@ fn forward_frame(
         .par_iter()
         .map(|&i| {
             let tr = &tracks[i];
-            let pos = predict_next(&tr.positions(), prm.fit_points).unwrap_or([f64::NAN; 3]);
+            let pos = predict_next_deg(&tr.positions(), prm.fit_points, prm.fit_degree)
+                .unwrap_or([f64::NAN; 3]);
             moved(&tr.particles[tr.len() - 1], pos, cals, cpar)
         })
         .collect();
@@ -463,6 +519,7 @@ fn forward_frame(
     };
     let priority: Vec<usize> = long.iter().map(|&i| tracks[i].len()).collect();
     let (mut tracked_idx, mut lost) = (Vec::new(), 0);
+    let mut offsets: Vec<Vec3> = Vec::new();
     let (new, shake_s, t1);
     if prm.joint_shake {
         // 2'. IPR on the residual of the predictions, then one joint shake of the
@@ -497,11 +554,12 @@ fn forward_frame(
             &all,
             &priority,
             prm.ghost_fraction,
-            prm.max_shift_px * px,
+            shift_tol,
             dup_mm,
         );
-        for ((&i, p), &k) in long.iter().zip(all).zip(&ok) {
+        for (((&i, p), &k), q) in long.iter().zip(all).zip(&ok).zip(&pred) {
             if k {
+                offsets.push(sub(p.pos, q.pos));
                 tracks[i].particles.push(p);
                 tracked_idx.push(i);
             } else {
@@ -542,11 +600,12 @@ fn forward_frame(
             &shaken,
             &priority,
             prm.ghost_fraction,
-            prm.max_shift_px * px,
+            shift_tol,
             dup_mm,
         );
-        for ((&i, p), &k) in long.iter().zip(shaken).zip(&ok) {
+        for (((&i, p), &k), q) in long.iter().zip(shaken).zip(&ok).zip(&pred) {
             if k {
+                offsets.push(sub(p.pos, q.pos));
                 tracks[i].particles.push(p);
                 tracked_idx.push(i);
             } else {
@@ -618,23 +677,26 @@ fn forward_frame(
     let nb_r = prm.neighbour_px * px;
     let nb_grid = Grid::new(&nb_pos, nb_r);
     let new_pos: Vec<Vec3> = new.iter().map(|p| p.pos).collect();
-    let rmax = prm.search_px.max(prm.link_px).max(prm.neighbour_link_px) * px;
+    let link_r = link_tol[0].max(link_tol[1]).max(link_tol[2]);
+    let rmax = (prm.search_px.max(prm.neighbour_link_px) * px).max(link_r);
     let new_grid = Grid::new(&new_pos, rmax);
     let mut pairs: Vec<(f64, usize, usize)> = short
         .par_iter()
         .flat_map_iter(|&i| {
             let tr = &tracks[i];
             let pts = tr.positions();
-            let (pred, r) = if pts.len() >= 2 {
+            let (pred, r, ell) = if pts.len() >= 2 {
                 (
-                    predict_next(&pts, prm.fit_points).unwrap_or(pts[pts.len() - 1]),
-                    prm.link_px * px,
+                    predict_next_deg(&pts, prm.fit_points, prm.fit_degree)
+                        .unwrap_or(pts[pts.len() - 1]),
+                    link_r,
+                    true,
                 )
             } else {
                 let x = pts[0];
                 let near = nb_grid.within(&nb_pos, x, nb_r);
                 if near.is_empty() {
-                    (x, prm.search_px * px)
+                    (x, prm.search_px * px, false)
                 } else {
                     let l2 = (0.3 * nb_r).powi(2);
                     let (mut w, mut v) = (0.0, [0.0; 3]);
@@ -648,12 +710,15 @@ fn forward_frame(
                     (
                         [x[0] + v[0] / w, x[1] + v[1] / w, x[2] + v[2] / w],
                         prm.neighbour_link_px * px,
+                        false,
                     )
                 }
             };
+            let new_pos = &new_pos;
             new_grid
-                .within(&new_pos, pred, r)
+                .within(new_pos, pred, r)
                 .into_iter()
+                .filter(move |&(_, j)| !ell || within_tol(sub(new_pos[j], pred), link_tol))
                 .map(move |(d2, j)| (d2, i, j))
         })
         .collect();
@@ -692,6 +757,9 @@ fn forward_frame(
     // failed short tracks are deleted
     tracks.retain(|tr| tr.active || tr.len() >= prm.min_len);
     let tracked_n = tracks.iter().filter(|tr| tr.at(t).is_some()).count();
+    if let Some(sp) = robust_spread(&offsets) {
+        *spread = Some(sp);
+    }
     Ok(FrameStats {
         frame: t,
         predicted: long.len(),
@@ -704,6 +772,7 @@ fn forward_frame(
         shake_s,
         ipr_s,
         wall_s: t0.elapsed().as_secs_f64(),
+        shift_tol_mm: shift_tol,
     })
 }
 
@@ -711,8 +780,10 @@ fn forward_frame(
 /// shaken on `images` (frame `t`) with the particles tracked at `t` subtracted, checked
 /// as in the forward pass, and prepended. A prediction that lands within the duplicate
 /// distance of the last point of a track ending at `t` merges the two tracks.
+#[allow(clippy::too_many_arguments)]
 fn backward_frame(
     tracks: &mut Vec<Track>,
+    spread: Option<Vec3>,
     t: usize,
     images: &[Vec<f32>],
     cals: &[Calibration],
@@ -724,6 +795,7 @@ fn backward_frame(
     let setup = IprSetup::new(images, cals, cpar, vpar, &prm.ipr)?;
     let px = setup.mm_per_px;
     let dup_mm = prm.ipr.duplicate_px * px;
+    let shift_tol = scaled_tol(prm.max_shift_px * px, prm.tol_sigmas, spread);
     let cand: Vec<usize> = (0..tracks.len())
         .filter(|&i| tracks[i].start == t + 1 && tracks[i].len() >= 2)
         .collect();
@@ -738,7 +810,8 @@ fn backward_frame(
         .par_iter()
         .map(|&i| {
             let tr = &tracks[i];
-            let pos = predict_prev(&tr.positions(), prm.fit_points).unwrap_or([f64::NAN; 3]);
+            let pos = predict_prev_deg(&tr.positions(), prm.fit_points, prm.fit_degree)
+                .unwrap_or([f64::NAN; 3]);
             moved(&tr.particles[0], pos, cals, cpar)
         })
         .collect();
@@ -785,7 +858,7 @@ fn backward_frame(
         &shaken,
         &priority,
         prm.ghost_fraction,
-        prm.max_shift_px * px,
+        shift_tol,
         dup_mm,
     );
     // and not onto a fixed particle
