@@ -60,6 +60,66 @@ fn synth_then_stb_then_score() {
     );
 }
 
+fn scores(exp: &std::path::Path, res: &std::path::Path, json: &std::path::Path) -> (f64, f64) {
+    ok(bin().args([
+        "score",
+        exp.to_str().unwrap(),
+        "--results",
+        res.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    (
+        v["scores"]["recall"].as_f64().unwrap(),
+        v["scores"]["ghost_fraction"].as_f64().unwrap(),
+    )
+}
+
+/// The 3-camera one-plane rig (parallel epipolar lines, positions noisy along the depth)
+/// at 1 200 particles over 12 frames: STB with the dense settings (linear prediction,
+/// tolerances scaled to the measured error, 6 residual IPR loops, tracks predicted from
+/// 2 points) recalls more and keeps fewer ghosts than single-frame IPR on the same images
+/// (docs/stb.md: 0.71 / 0.09 against 0.59 / 0.27), scored by `openptv score` against
+/// synth's truth. Before these settings STB recalled 0.24 here.
+#[test]
+fn plane3_dense_stb_beats_ipr() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    ok(bin().args([
+        "synth",
+        exp.to_str().unwrap(),
+        "--rig",
+        "plane3",
+        "--particles",
+        "1200",
+        "--frames",
+        "12",
+        "--speed",
+        "0.3",
+    ]));
+    let (ipr, stb) = (dir.path().join("ipr"), dir.path().join("stb"));
+    ok(bin().args(["ipr", exp.to_str().unwrap(), "--out", ipr.to_str().unwrap()]));
+    ok(bin().args([
+        "stb",
+        exp.to_str().unwrap(),
+        "--out",
+        stb.to_str().unwrap(),
+        "--fit-degree",
+        "1",
+        "--tol-sigmas",
+        "3",
+        "--residual-loops",
+        "6",
+        "--long-len",
+        "2",
+    ]));
+    let (ri, gi) = scores(&exp, &ipr, &dir.path().join("ipr.json"));
+    let (rs, gs) = scores(&exp, &stb, &dir.path().join("stb.json"));
+    assert!(rs > ri + 0.05 && gs < gi, "stb {rs} {gs} ipr {ri} {gi}");
+}
+
 #[test]
 fn stb_bad_frame_range_fails() {
     let dir = tempfile::tempdir().unwrap();

@@ -191,7 +191,10 @@ fn setup(
 }
 
 /// One frame's images (one (imy, imx) float32 array per camera) as the core's flat rows.
-fn frame_images(images: &[PyReadonlyArray2<'_, f32>], cpar: &ControlParams) -> PyResult<Vec<Vec<f32>>> {
+fn frame_images(
+    images: &[PyReadonlyArray2<'_, f32>],
+    cpar: &ControlParams,
+) -> PyResult<Vec<Vec<f32>>> {
     images
         .iter()
         .enumerate()
@@ -422,7 +425,11 @@ fn stb_run_experiment<'py>(
     let sat_given = |k: &str| {
         params
             .and_then(|d| d.get_item(k).ok().flatten())
-            .and_then(|v| v.downcast::<PyDict>().ok().map(|x| x.contains("saturation")))
+            .and_then(|v| {
+                v.downcast::<PyDict>()
+                    .ok()
+                    .map(|x| x.contains("saturation"))
+            })
             .and_then(|r| r.ok())
             .unwrap_or(false)
     };

@@ -151,7 +151,9 @@ mod tests {
             }
         }
         let acc = 0.04;
-        let pts: Vec<Vec3> = (0..5).map(|i| [0.5 * acc * (i * i) as f64, 0.0, 0.0]).collect();
+        let pts: Vec<Vec3> = (0..5)
+            .map(|i| [0.5 * acc * (i * i) as f64, 0.0, 0.0])
+            .collect();
         let p = predict_next_deg(&pts, 5, 1).unwrap();
         assert!((p[0] - 0.5 * acc * 18.0).abs() < TOL_MM, "{p:?}");
         assert_eq!(predict_next_deg(&pts, 5, 0), Some(pts[4]));

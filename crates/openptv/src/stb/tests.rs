@@ -64,6 +64,7 @@ fn prediction_shaken_back_to_truth_through_refraction() {
     let mut tracks = vec![tr];
     let st = forward_frame(
         &mut tracks,
+        &mut None,
         4,
         &images,
         &exp.cals,
@@ -94,6 +95,7 @@ fn ghost_track_ends() {
     let mut tracks = vec![real, ghost];
     let st = forward_frame(
         &mut tracks,
+        &mut None,
         4,
         &images,
         &exp.cals,
@@ -209,4 +211,40 @@ fn synthetic_sequence_tracked() {
         res.backward
     );
     assert_eq!(res.tracks, run(1).tracks);
+}
+
+/// The tolerance ellipsoid: equal half axes are the sphere test; unequal ones accept
+/// (d_x/a)^2 + (d_y/b)^2 + (d_z/c)^2 <= 1. Values by hand.
+#[test]
+fn tolerance_ellipsoid() {
+    assert!(within_tol([0.3, 0.4, 0.0], [0.5; 3]));
+    assert!(!within_tol([0.3, 0.41, 0.0], [0.5; 3]));
+    // 0.1 / 0.2 squared = 0.25, 0.6 / 0.8 squared = 0.5625: sum 0.8125 inside
+    assert!(within_tol([0.1, 0.0, 0.6], [0.2, 0.2, 0.8]));
+    // 0.15 / 0.2 squared = 0.5625 + 0.5625 > 1: outside, although |d| < 0.8
+    assert!(!within_tol([0.15, 0.0, 0.6], [0.2, 0.2, 0.8]));
+}
+
+/// The spread is 1.4826 x the median absolute offset per axis (the standard deviation
+/// for Gaussian offsets); under 50 offsets there is none; the scaled tolerance never
+/// falls below the base and is the base sphere when disabled.
+#[test]
+fn spread_and_scaled_tolerance() {
+    let offs: Vec<Vec3> = (0..101)
+        .map(|i| {
+            let u = (i as f64 - 50.0) / 50.0; // -1..1, median |u| = 0.5
+            [0.1 * u, 0.2 * u, 1.0 * u]
+        })
+        .collect();
+    let s = robust_spread(&offs).unwrap();
+    for (a, want) in [0.05, 0.1, 0.5].iter().enumerate() {
+        assert!((s[a] - 1.4826 * want).abs() < 1e-12, "{s:?}");
+    }
+    assert_eq!(robust_spread(&offs[..49]), None);
+    let t = scaled_tol(0.3, 3.0, Some(s));
+    assert_eq!(t[0], 0.3);
+    assert!((t[1] - 0.3f64.max(3.0 * 1.4826 * 0.1)).abs() < 1e-12);
+    assert!((t[2] - 3.0 * 1.4826 * 0.5).abs() < 1e-12);
+    assert_eq!(scaled_tol(0.3, 0.0, Some(s)), [0.3; 3]);
+    assert_eq!(scaled_tol(0.3, 3.0, None), [0.3; 3]);
 }
