@@ -14,7 +14,13 @@
 #            links), scored on those frames;
 #   stb      openptv stb, scored on all frames;
 #   stb_long2  (not in the default METHODS) openptv stb --long-len 2;
-#   stb_long2_s4  (not in the default METHODS) openptv stb --long-len 2 --search-px 4.
+#   stb_long2_s4  (not in the default METHODS) openptv stb --long-len 2 --search-px 4;
+#   stb_dense  (not in the default METHODS) openptv stb --long-len 2 --search-px 4
+#            --fit-degree 1 --residual-loops 6 (docs/stb.md, "dense settings").
+# Rig "crop" (CASES "crop:N"): test_cavity's cameras and parameters with criteria.par's
+# X_lay cut to -20..20 mm (the observation box 38 x 38 x 43 mm instead of 77 x 77 x 43,
+# the same depth), illuminated region 199 847 px, so 0.05 ppp is N = 9 992: the dense case
+# at a quarter of the cost.
 # Per method: recall, ghost fraction, position RMS (mm), link precision / recall (from
 # ptv_is), and wall and CPU (user + sys, all threads) seconds per frame of the whole
 # command (/usr/bin/time). For STB also the mean wall per frame of the initialisation
@@ -57,7 +63,15 @@ for c in $CASES; do
     exp=$WORK/$name/exp
     if [ ! -f "$exp/truth/synth.json" ]; then
         rm -rf "$WORK/$name"; mkdir -p "$WORK/$name"
-        if [ "$rig" = cavity ]; then src=(--cameras data/test_cavity); else src=(--rig "$rig"); fi
+        if [ "$rig" = cavity ]; then src=(--cameras data/test_cavity)
+        elif [ "$rig" = crop ]; then
+            # test_cavity with X_lay -20..20 mm (criteria.par's first and fourth lines)
+            crop=$WORK/crop_cameras
+            rm -rf "$crop"; mkdir -p "$crop"
+            cp -r data/test_cavity/cal data/test_cavity/parameters "$crop/"
+            sed -i '1s/.*/-20/; 4s/.*/20/' "$crop/parameters/criteria.par"
+            src=(--cameras "$crop")
+        else src=(--rig "$rig"); fi
         "$BIN" synth "$exp" --particles "$n" --frames "$FRAMES" --speed "$SPEED" \
             --seed "$SEED" "${src[@]}" > /dev/null
     fi
@@ -92,6 +106,11 @@ for c in $CASES; do
             timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 --search-px 4 \
                 > "$d.log" 2>&1
             res=$d ;;
+        stb_dense)
+            # and linear prediction, 6 residual IPR loops (docs/stb.md)
+            timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 --search-px 4 \
+                --fit-degree 1 --residual-loops 6 > "$d.log" 2>&1
+            res=$d ;;
         *) echo "unknown method $m" >&2; exit 2 ;;
         esac
         echo "${range[*]}" > "$d.range"
@@ -107,13 +126,13 @@ echo "== $FRAMES-frame synth sequences, speed $SPEED mm/frame, seed $SEED; work 
 python3 - "$WORK" "$CASES" "$METHODS" <<'PY'
 import json, os, sys
 work, cases, methods = sys.argv[1], sys.argv[2].split(), sys.argv[3].split()
-AREA = 733911  # test_cavity's illuminated region, px (docs/ipr.md)
+AREA = {"cavity": 733911, "crop": 199847}  # illuminated region, px (docs/ipr.md, docs/stb.md)
 print("| case | N | ppp | method | frames | recall | ghosts | RMS mm | link precision | link recall | wall s/frame | cpu s/frame | load |")
 print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 for c in cases:
     rig, n = c.split(":")
     name = f"{rig}_{n}"
-    ppp = f"{int(n) / AREA:.4f}" if rig == "cavity" else "-"
+    ppp = f"{int(n) / AREA[rig]:.4f}" if rig in AREA else "-"
     for m in methods:
         f = os.path.join(work, name, f"score_{m}.json")
         if not os.path.exists(f):
