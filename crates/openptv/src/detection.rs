@@ -213,8 +213,9 @@ pub fn targ_rec_reusing<T: Pixel>(
                 head += 1;
                 let kw = wy as usize * w + wx as usize;
                 let lim = orig[kw].to_i64() + disco;
-                // The four neighbours in liboptv's order (left, right, up, down); each needs
-                // only the bound of the coordinate it changes (the other is inside already).
+                // The four neighbours in liboptv's order (left, right, up, down). Queued
+                // pixels lie inside the window, so each neighbour needs only the one bound
+                // its step can cross.
                 macro_rules! visit {
                     ($inside:expr, $xn:expr, $yn:expr, $k:expr) => {
                         if $inside {
@@ -242,10 +243,10 @@ pub fn targ_rec_reusing<T: Pixel>(
                         }
                     };
                 }
-                visit!(wx - 1 >= xmin && wx - 1 < xmax, wx - 1, wy, kw - 1);
-                visit!(wx + 1 < xmax && wx + 1 >= xmin, wx + 1, wy, kw + 1);
-                visit!(wy - 1 >= ymin && wy - 1 < ymax, wx, wy - 1, kw - w);
-                visit!(wy + 1 < ymax && wy + 1 >= ymin, wx, wy + 1, kw + w);
+                visit!(wx > xmin, wx - 1, wy, kw - 1);
+                visit!(wx + 1 < xmax, wx + 1, wy, kw + 1);
+                visit!(wy > ymin, wx, wy - 1, kw - w);
+                visit!(wy + 1 < ymax, wx, wy + 1, kw + w);
             }
             // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
             let nx = xb - xa + 1;
@@ -432,5 +433,126 @@ mod tests {
         let sorted: Vec<f64> = t.iter().map(|t| t.y).collect();
         assert_eq!(sorted, vec![0.5, 1.0, 1.0, 2.0, 3.0, 4.0, 5.0, 9.0]);
         assert!(t.iter().enumerate().all(|(k, t)| t.pnr == k as i32));
+    }
+
+    /// The growth loop before its neighbours were unrolled (every neighbour checked against
+    /// all four window bounds, as liboptv's C loop does), kept as the reference for the
+    /// unrolled one: the blob of the peak at `(j, i)` as (numpix, sumg, xs, ys, bbox).
+    #[allow(clippy::too_many_arguments)]
+    fn grow_reference(
+        orig: &[u8],
+        mask: &mut [u8],
+        w: usize,
+        (xmin, xmax, ymin, ymax): (i64, i64, i64, i64),
+        thres: i64,
+        disco: i64,
+        j: i64,
+        i: i64,
+    ) -> (i64, i64, i64, i64, (i64, i64, i64, i64)) {
+        let gv = mask[i as usize * w + j as usize] as i64;
+        mask[i as usize * w + j as usize] = 0;
+        let (mut n, mut sumg, mut xs, mut ys) = (1, gv, j * (gv - thres), i * (gv - thres));
+        let mut bb = (j, j, i, i);
+        let mut queue = std::collections::VecDeque::from([(j, i)]);
+        while let Some((wx, wy)) = queue.pop_front() {
+            let lim = orig[wy as usize * w + wx as usize] as i64 + disco;
+            for (xn, yn) in [(wx - 1, wy), (wx + 1, wy), (wx, wy - 1), (wx, wy + 1)] {
+                if xn >= xmax || yn >= ymax || xn < xmin || yn < ymin {
+                    continue;
+                }
+                let k = yn as usize * w + xn as usize;
+                let g = mask[k] as i64;
+                let o = |k: usize| orig[k] as i64;
+                if g > thres
+                    && g <= lim
+                    && lim >= o(k - w)
+                    && lim >= o(k + w)
+                    && lim >= o(k - 1)
+                    && lim >= o(k + 1)
+                {
+                    mask[k] = 0;
+                    (n, sumg) = (n + 1, sumg + g);
+                    (xs, ys) = (xs + xn * (g - thres), ys + yn * (g - thres));
+                    bb = (bb.0.min(xn), bb.1.max(xn), bb.2.min(yn), bb.3.max(yn));
+                    queue.push_back((xn, yn));
+                }
+            }
+        }
+        (n, sumg, xs, ys, bb)
+    }
+
+    /// Random blobby 8-bit images and random sub-windows (touching the image border or not):
+    /// `targ_rec_window` finds exactly the blobs of the reference growth loop above, in the
+    /// same order (size limits wide open so every blob is a target).
+    #[test]
+    fn unrolled_growth_equals_reference_on_random_windows() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move |n: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % n
+        };
+        for case in 0..200 {
+            let (w, h) = (8 + rnd(40) as usize, 8 + rnd(40) as usize);
+            let mut d: Vec<u8> = (0..w * h).map(|_| rnd(12) as u8).collect();
+            for _ in 0..rnd(30) {
+                let (cx, cy, a) = (rnd(w as u64) as i64, rnd(h as u64) as i64, 20 + rnd(230));
+                for (k, v) in d.iter_mut().enumerate() {
+                    let (x, y) = ((k % w) as i64, (k / w) as i64);
+                    let r2 = (x - cx).pow(2) + (y - cy).pow(2);
+                    let add = (a as i64 - 25 * r2).max(0);
+                    *v = (*v as i64 + add).min(255) as u8;
+                }
+            }
+            let win = SearchWindow {
+                xmin: rnd(6) as i64 - 2,
+                xmax: w as i64 - rnd(6) as i64 + 2,
+                ymin: rnd(6) as i64 - 2,
+                ymax: h as i64 - rnd(6) as i64 + 2,
+            };
+            let (thres, disco) = (10 + rnd(20) as i64, rnd(40) as i64);
+            let mut tp = tpar(thres as i32, disco as i32, 100_000, 0);
+            tp.sumg_min = -1;
+            let img = GreyImage::new(w, h, d.clone()).unwrap();
+            let opts = TargRecOptions {
+                fake_target_when_empty: false,
+            };
+            let got = targ_rec_window(&img, &tp, 0, win, &opts).unwrap();
+            // Reference: liboptv's scan with the reference growth.
+            let b = (
+                win.xmin.max(1),
+                win.xmax.min(w as i64 - 1),
+                win.ymin.max(1),
+                win.ymax.min(h as i64 - 1),
+            );
+            let mut mask = d.clone();
+            let mut want = vec![];
+            for i in b.2..b.3 {
+                for j in b.0..b.1 {
+                    let idx = i as usize * w + j as usize;
+                    let gv = mask[idx];
+                    let nb = [idx - 1, idx + 1, idx - w, idx + w, idx - w - 1, idx + w - 1];
+                    let nb2 = [idx - w + 1, idx + w + 1];
+                    if (gv as i64) <= thres || nb.iter().chain(&nb2).any(|&k| gv < mask[k]) {
+                        continue;
+                    }
+                    want.push(grow_reference(&d, &mut mask, w, b, thres, disco, j, i));
+                }
+            }
+            assert_eq!(got.len(), want.len(), "case {case}: number of targets");
+            for (t, &(n, sumg, xs, ys, bb)) in got.iter().zip(&want) {
+                let weight = (sumg - n * thres) as f64;
+                assert_eq!(
+                    (t.n as i64, t.sumg as i64, t.nx as i64, t.ny as i64),
+                    (n, sumg, bb.1 - bb.0 + 1, bb.3 - bb.2 + 1),
+                    "case {case}"
+                );
+                assert_eq!(
+                    (t.x, t.y),
+                    (xs as f64 / weight + 0.5, ys as f64 / weight + 0.5)
+                );
+            }
+        }
     }
 }
