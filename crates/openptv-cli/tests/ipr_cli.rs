@@ -4,7 +4,7 @@
 use openptv::formats::results::{read_rt_is, result_name};
 
 mod common;
-use common::{bin, ok};
+use common::{assert_bad_frame_range_fails, bin, ok, score, synth};
 
 /// 300 particles (about 0.0004 ppp in test_cavity's illuminated region): IPR finds at
 /// least 95 % of them with at most 5 % ghosts (the bars of the core's dense-scene test),
@@ -16,14 +16,7 @@ fn synth_then_ipr_then_score() {
     let dir = tempfile::tempdir().unwrap();
     let exp = dir.path().join("exp");
     let out = dir.path().join("ipr");
-    ok(bin().args([
-        "synth",
-        exp.to_str().unwrap(),
-        "--particles",
-        "300",
-        "--frames",
-        "1",
-    ]));
+    synth(&exp, &["--particles", "300", "--frames", "1"]);
     let text = ok(bin().args(["ipr", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]));
     assert!(text.contains("particles"), "{text}");
     let first = std::fs::read_dir(&out).unwrap().count();
@@ -42,19 +35,9 @@ fn synth_then_ipr_then_score() {
         .unwrap();
     let recs = read_rt_is(&out.join(result_name("rt_is", frame))).unwrap();
     assert!(recs.iter().all(|r| r.p.iter().all(|&p| p == -1)));
-    let json = dir.path().join("score.json");
-    ok(bin().args([
-        "score",
-        exp.to_str().unwrap(),
-        "--results",
-        out.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let recall = v["scores"]["recall"].as_f64().unwrap();
-    let ghosts = v["scores"]["ghost_fraction"].as_f64().unwrap();
+    let s = score(&exp, &out, &dir.path().join("score.json"));
+    let recall = s["recall"].as_f64().unwrap();
+    let ghosts = s["ghost_fraction"].as_f64().unwrap();
     assert!(
         recall >= MIN_RECALL && ghosts <= MAX_GHOSTS,
         "{recall} {ghosts}"
@@ -63,20 +46,5 @@ fn synth_then_ipr_then_score() {
 
 #[test]
 fn ipr_bad_frame_range_fails() {
-    let dir = tempfile::tempdir().unwrap();
-    let exp = dir.path().join("exp");
-    ok(bin().args([
-        "synth",
-        exp.to_str().unwrap(),
-        "--particles",
-        "10",
-        "--frames",
-        "1",
-    ]));
-    let o = bin()
-        .args(["ipr", exp.to_str().unwrap(), "--first", "5", "--last", "3"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("before first frame"));
+    assert_bad_frame_range_fails("ipr");
 }

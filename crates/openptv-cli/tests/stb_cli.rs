@@ -3,7 +3,7 @@
 //! score` scores against the generated truth; and a bad frame range fails.
 
 mod common;
-use common::{bin, ok};
+use common::{assert_bad_frame_range_fails, bin, ok, score, synth};
 
 /// 300 particles over 6 frames at 0.3 mm/frame (~2 px): STB finds at least 97 % of the
 /// particles with at most 2 % ghosts and links with precision >= 0.98, scored by `openptv
@@ -16,16 +16,10 @@ fn synth_then_stb_then_score() {
     let dir = tempfile::tempdir().unwrap();
     let exp = dir.path().join("exp");
     let out = dir.path().join("stb");
-    ok(bin().args([
-        "synth",
-        exp.to_str().unwrap(),
-        "--particles",
-        "300",
-        "--frames",
-        "6",
-        "--speed",
-        "0.3",
-    ]));
+    synth(
+        &exp,
+        &["--particles", "300", "--frames", "6", "--speed", "0.3"],
+    );
     let text = ok(bin().args(["stb", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]));
     assert!(text.contains("tracks over 6 frames"), "{text}");
     let traj = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
@@ -40,40 +34,22 @@ fn synth_then_stb_then_score() {
     assert_eq!(traj.lines().count() - 1, rows);
     let frames = std::fs::read_to_string(out.join("stb_frames.csv")).unwrap();
     assert_eq!(frames.lines().count(), 7);
-    let json = dir.path().join("score.json");
-    ok(bin().args([
-        "score",
-        exp.to_str().unwrap(),
-        "--results",
-        out.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let recall = v["scores"]["recall"].as_f64().unwrap();
-    let ghosts = v["scores"]["ghost_fraction"].as_f64().unwrap();
-    let lp = v["scores"]["links"]["precision"].as_f64().unwrap();
+    let s = score(&exp, &out, &dir.path().join("score.json"));
+    let recall = s["recall"].as_f64().unwrap();
+    let ghosts = s["ghost_fraction"].as_f64().unwrap();
+    let lp = s["links"]["precision"].as_f64().unwrap();
     assert!(
         recall >= MIN_RECALL && ghosts <= MAX_GHOSTS && lp >= MIN_LINK_PRECISION,
         "{recall} {ghosts} {lp}"
     );
 }
 
+/// Recall and ghost fraction of the results in `res`, scored by `openptv score`.
 fn scores(exp: &std::path::Path, res: &std::path::Path, json: &std::path::Path) -> (f64, f64) {
-    ok(bin().args([
-        "score",
-        exp.to_str().unwrap(),
-        "--results",
-        res.to_str().unwrap(),
-        "--json",
-        json.to_str().unwrap(),
-    ]));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    let s = score(exp, res, json);
     (
-        v["scores"]["recall"].as_f64().unwrap(),
-        v["scores"]["ghost_fraction"].as_f64().unwrap(),
+        s["recall"].as_f64().unwrap(),
+        s["ghost_fraction"].as_f64().unwrap(),
     )
 }
 
@@ -87,18 +63,19 @@ fn scores(exp: &std::path::Path, res: &std::path::Path, json: &std::path::Path) 
 fn plane3_dense_stb_beats_ipr() {
     let dir = tempfile::tempdir().unwrap();
     let exp = dir.path().join("exp");
-    ok(bin().args([
-        "synth",
-        exp.to_str().unwrap(),
-        "--rig",
-        "plane3",
-        "--particles",
-        "1200",
-        "--frames",
-        "12",
-        "--speed",
-        "0.3",
-    ]));
+    synth(
+        &exp,
+        &[
+            "--rig",
+            "plane3",
+            "--particles",
+            "1200",
+            "--frames",
+            "12",
+            "--speed",
+            "0.3",
+        ],
+    );
     let (ipr, stb) = (dir.path().join("ipr"), dir.path().join("stb"));
     ok(bin().args(["ipr", exp.to_str().unwrap(), "--out", ipr.to_str().unwrap()]));
     ok(bin().args([
@@ -122,20 +99,5 @@ fn plane3_dense_stb_beats_ipr() {
 
 #[test]
 fn stb_bad_frame_range_fails() {
-    let dir = tempfile::tempdir().unwrap();
-    let exp = dir.path().join("exp");
-    ok(bin().args([
-        "synth",
-        exp.to_str().unwrap(),
-        "--particles",
-        "10",
-        "--frames",
-        "1",
-    ]));
-    let o = bin()
-        .args(["stb", exp.to_str().unwrap(), "--first", "5", "--last", "3"])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("before first frame"));
+    assert_bad_frame_range_fails("stb");
 }

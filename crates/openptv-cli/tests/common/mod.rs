@@ -1,6 +1,7 @@
-//! Helpers shared by the end-to-end CLI tests.
+//! Helpers shared by the end-to-end CLI tests (each test crate uses a subset of them).
+#![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The `openptv` binary under test, run from the repository root (so `data/...` paths work).
@@ -15,4 +16,40 @@ pub fn ok(c: &mut Command) -> String {
     let o = c.output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8(o.stdout).unwrap()
+}
+
+/// `openptv synth EXP ARGS...`, asserted to succeed.
+pub fn synth(exp: &Path, args: &[&str]) {
+    ok(bin().arg("synth").arg(exp).args(args));
+}
+
+/// `openptv score EXP --results RES --json JSON`, asserted to succeed; returns the JSON
+/// report's `scores` object.
+pub fn score(exp: &Path, res: &Path, json: &Path) -> serde_json::Value {
+    ok(bin()
+        .arg("score")
+        .arg(exp)
+        .arg("--results")
+        .arg(res)
+        .arg("--json")
+        .arg(json));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    v["scores"].clone()
+}
+
+/// `openptv SUBCOMMAND` on a 1-frame synth experiment with `--first 5 --last 3` fails and
+/// says why.
+pub fn assert_bad_frame_range_fails(subcommand: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    synth(&exp, &["--particles", "10", "--frames", "1"]);
+    let o = bin()
+        .arg(subcommand)
+        .arg(&exp)
+        .args(["--first", "5", "--last", "3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("before first frame"));
 }
