@@ -475,6 +475,33 @@ pub fn run_stb_with(
     })
 }
 
+/// Steps 2 / 2' of a forward frame: each shaken prediction `shaken[n]` of track
+/// `long[n]` that passed the checks (`ok[n]`) is appended to its track, its shift from
+/// the prediction `pred[n]` recorded in `offsets` and the track in `tracked_idx`; the
+/// others end their track. Returns the number of tracks ended.
+fn accept_shaken(
+    tracks: &mut [Track],
+    long: &[usize],
+    shaken: Vec<IprParticle>,
+    ok: &[bool],
+    pred: &[IprParticle],
+    offsets: &mut Vec<Vec3>,
+    tracked_idx: &mut Vec<usize>,
+) -> usize {
+    let mut lost = 0;
+    for (((&i, p), &k), q) in long.iter().zip(shaken).zip(ok).zip(pred) {
+        if k {
+            offsets.push(sub(p.pos, q.pos));
+            tracks[i].particles.push(p);
+            tracked_idx.push(i);
+        } else {
+            tracks[i].active = false;
+            lost += 1;
+        }
+    }
+    lost
+}
+
 /// One frame of the forward pass (module documentation, steps 1-4). `spread`: the
 /// robust spread of the shaken-minus-predicted offsets of the previous frame's kept
 /// tracks ([`StbParams::tol_sigmas`]), updated with this frame's.
@@ -532,8 +559,8 @@ fn forward_frame(
         };
         t1 = Instant::now();
         let mut fresh = run_ipr(&base, cals, cpar, vpar, &ipr_params(ip))?.particles;
-        let g = Grid::new(&pred.iter().map(|p| p.pos).collect::<Vec<_>>(), dup_mm);
         let ppos: Vec<Vec3> = pred.iter().map(|p| p.pos).collect();
+        let g = Grid::new(&ppos, dup_mm);
         fresh.retain(|p| g.within(&ppos, p.pos, dup_mm).is_empty());
         let mut all = pred.clone();
         all.append(&mut fresh);
@@ -557,16 +584,15 @@ fn forward_frame(
             shift_tol,
             dup_mm,
         );
-        for (((&i, p), &k), q) in long.iter().zip(all).zip(&ok).zip(&pred) {
-            if k {
-                offsets.push(sub(p.pos, q.pos));
-                tracks[i].particles.push(p);
-                tracked_idx.push(i);
-            } else {
-                tracks[i].active = false;
-                lost += 1;
-            }
-        }
+        lost += accept_shaken(
+            tracks,
+            &long,
+            all,
+            &ok,
+            &pred,
+            &mut offsets,
+            &mut tracked_idx,
+        );
         if tracked_idx.len() >= 50 {
             let tracked: Vec<&IprParticle> = tracked_idx
                 .iter()
@@ -603,16 +629,15 @@ fn forward_frame(
             shift_tol,
             dup_mm,
         );
-        for (((&i, p), &k), q) in long.iter().zip(shaken).zip(&ok).zip(&pred) {
-            if k {
-                offsets.push(sub(p.pos, q.pos));
-                tracks[i].particles.push(p);
-                tracked_idx.push(i);
-            } else {
-                tracks[i].active = false;
-                lost += 1;
-            }
-        }
+        lost += accept_shaken(
+            tracks,
+            &long,
+            shaken,
+            &ok,
+            &pred,
+            &mut offsets,
+            &mut tracked_idx,
+        );
         shake_s = t0.elapsed().as_secs_f64();
         // 3. IPR on the residual
         t1 = Instant::now();

@@ -244,6 +244,13 @@ pub fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
 /// Cell size (pixels) of [`UsedTargets`]' grid.
 const GRID_CELL_PX: f64 = 32.0;
 
+/// The index of the `size`-pixel cell holding coordinate `v` (pixels) along an axis of `n`
+/// cells: NaN and negative values go to cell 0 (`as` saturates), large ones to the last.
+#[inline]
+fn cell_index(v: f64, size: f64, n: usize) -> usize {
+    ((v / size).floor().max(0.0) as usize).min(n - 1)
+}
+
 /// The targets of one camera that belong to a particle (`tnr != -1`), bucketed in a grid of
 /// [`GRID_CELL_PX`] cells (each cell's target indices ascending), for
 /// [`candsearch_in_pix_used`].
@@ -327,13 +334,12 @@ impl UsedTargets {
 
     #[inline]
     fn col(&self, x: f64) -> usize {
-        // NaN and negative values go to column 0 (`as` saturates), large ones to the last.
-        ((x / GRID_CELL_PX).floor().max(0.0) as usize).min(self.gw - 1)
+        cell_index(x, GRID_CELL_PX, self.gw)
     }
 
     #[inline]
     fn row(&self, y: f64) -> usize {
-        ((y / GRID_CELL_PX).floor().max(0.0) as usize).min(self.gh - 1)
+        cell_index(y, GRID_CELL_PX, self.gh)
     }
 
     #[inline]
@@ -425,13 +431,12 @@ impl UnusedCells {
 
     #[inline]
     fn col(&self, x: f64) -> usize {
-        // NaN and negative values go to column 0 (`as` saturates), large ones to the last.
-        ((x / UNUSED_CELL_PX).floor().max(0.0) as usize).min(self.gw - 1)
+        cell_index(x, UNUSED_CELL_PX, self.gw)
     }
 
     #[inline]
     fn row(&self, y: f64) -> usize {
-        ((y / UNUSED_CELL_PX).floor().max(0.0) as usize).min(self.gh - 1)
+        cell_index(y, UNUSED_CELL_PX, self.gh)
     }
 
     /// Marks the cell of an unused target at `(x, y)` (pixels).
