@@ -419,20 +419,10 @@ impl Search<'_> {
     /// Scores the complete clique (pair terms summed in lexicographic order) and keeps it.
     fn emit(&mut self) {
         let k = self.k;
-        let (mut sc, mut sd) = (0.0, 0.0);
-        let mut first = true;
-        for a in 0..k {
-            for b in a + 1..k {
-                let (c, d) = self.terms[a * k + b];
-                if first {
-                    (sc, sd) = (c, d);
-                    first = false;
-                } else {
-                    sc += c;
-                    sd += d;
-                }
-            }
-        }
+        let (sc, sd) = sum_terms(
+            (0..k).flat_map(|a| (a + 1..k).map(move |b| (a, b))),
+            |a, b| self.terms[a * k + b],
+        );
         let corr = sc / sd;
         let npairs = k * (k - 1) / 2;
         self.out.doubt |= !corrmin_certain(corr, sd, npairs, self.dist_err, self.corrmin);
@@ -597,26 +587,18 @@ impl<'a> MaskSearch<'a> {
     /// [`Search::emit`]: the pair terms summed in lexicographic member order.
     fn emit(&self, corrmin: f64, out: &mut Tuples) {
         let (n, k) = (self.n, self.k);
-        let (mut sc, mut sd) = (0.0, 0.0);
-        let mut first = true;
-        for a in 0..k {
-            for b in a + 1..k {
+        let (sc, sd) = sum_terms(
+            (0..k).flat_map(|a| (a + 1..k).map(move |b| (a, b))),
+            |a, b| {
                 let (cb, jb) = self.chosen[b - 1];
-                let (c, d) = if a == 0 {
+                if a == 0 {
                     let e = &self.base[cb][jb];
                     (e.corr, e.dist)
                 } else {
                     self.terms[(a * n + cb) * MASK_BITS + jb]
-                };
-                if first {
-                    (sc, sd) = (c, d);
-                    first = false;
-                } else {
-                    sc += c;
-                    sd += d;
                 }
-            }
-        }
+            },
+        );
         let corr = sc / sd;
         out.doubt |= !corrmin_certain(corr, sd, k * (k - 1) / 2, self.dist_err, corrmin);
         if corr <= corrmin {
@@ -631,4 +613,24 @@ impl<'a> MaskSearch<'a> {
         }
         out.corr.push(corr);
     }
+}
+
+/// liboptv's sums of a clique's pair correlations and pair distances, over the member
+/// pairs `(a, b)` in the given (lexicographic) order: the first pair's terms start the sums
+/// (not `0.0 +`, which would turn a `-0.0` term into `+0.0`), the others are added left to
+/// right, so both sums are bit-equal to the C loop's.
+#[inline]
+fn sum_terms(
+    pairs: impl Iterator<Item = (usize, usize)>,
+    term: impl Fn(usize, usize) -> (f64, f64),
+) -> (f64, f64) {
+    let mut sums: Option<(f64, f64)> = None;
+    for (a, b) in pairs {
+        let (c, d) = term(a, b);
+        sums = Some(match sums {
+            None => (c, d),
+            Some((sc, sd)) => (sc + c, sd + d),
+        });
+    }
+    sums.unwrap_or((0.0, 0.0))
 }
