@@ -137,14 +137,13 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
         return None;
     }
     let total = row_bytes.checked_mul(h)?;
-    // Every byte is written below (the strips cover the image), so a recycled buffer of
-    // the right size is used as it is. Strips are decoded in place, each writing up to SLACK bytes past its end (into the
+    // Every byte is written below (the strips cover the image), so a recycled buffer is
+    // used as it is. Strips are decoded in place, each writing up to SLACK bytes past its end (into the
     // next strip's place, decoded later, or the spare tail), so the buffer has SLACK more.
+    // A recycled buffer keeps its (stale) contents: `resize` writes only the bytes it adds
+    // (the pipeline's recycled buffers hold `total` bytes: just the slack is written).
     let mut out = buf;
-    if out.len() != total + SLACK {
-        out.clear();
-        out.resize(total + SLACK, 0);
-    }
+    out.resize(total + SLACK, 0);
     let mut lzw = Lzw::new();
     for s in 0..nstrips {
         let (off, cnt) = (offsets[s] as usize, counts[s] as usize);
