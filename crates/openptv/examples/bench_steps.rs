@@ -6,9 +6,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use openptv::detection::{
-    sort_targets_y, targ_rec_reusing, SearchWindow, TargRecOptions, TargRecScratch,
-};
+use openptv::detection::{sort_targets_y, targ_rec_reusing, SearchWindow, TargRecOptions};
 use openptv::formats::experiment::Experiment;
 use openptv::formats::image::decode_image;
 use openptv::formats::tiff_fast;
@@ -36,8 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut best = vec![[f64::MAX; 3]; files.len()];
     let mut count = 0;
     // The buffers the pipeline's workers reuse (pipeline::detect).
-    let (mut pool, mut blur) = (Vec::new(), BlurScratch::default());
-    let mut mask = TargRecScratch::default();
+    let (mut pool, mut blur, mut mask) = (Vec::new(), BlurScratch::default(), Vec::new());
     let opts = TargRecOptions::default();
     for _ in 0..reps {
         count = 0;

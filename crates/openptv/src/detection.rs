@@ -104,42 +104,17 @@ pub fn targ_rec_window<T: Pixel>(
     window: SearchWindow,
     opts: &TargRecOptions,
 ) -> Result<Vec<Target>> {
-    targ_rec_reusing(img, tpar, cam, window, opts, &mut TargRecScratch::default())
+    targ_rec_reusing(img, tpar, cam, window, opts, &mut Vec::new())
 }
 
-/// Working buffers of [`targ_rec_reusing`], kept between images to spare their
-/// allocation and page faults (contents are rebuilt on every call).
-#[derive(Debug, Default)]
-pub struct TargRecScratch<T> {
-    /// liboptv's working copy of the image: grey values, 0 where a blob took the pixel.
-    mask: Vec<T>,
-    /// Per pixel, the growth key (see [`targ_rec_reusing`]).
-    key: Vec<T>,
-    /// The blob's FIFO queue: (pixel index, row).
-    queue: Vec<(usize, usize)>,
-}
-
-/// [`targ_rec_window`] with reusable buffers.
-///
-/// The blob growth is liboptv's, with its neighbour test precomputed per pixel. liboptv
-/// takes the 4-neighbour `k` of a blob pixel `p` when `mask[k] > thres`,
-/// `mask[k] <= orig[p] + disco` and `orig[p] + disco >= orig` of each of `k`'s four
-/// neighbours, `k` inside the window. `mask[k]` is `orig[k]` until a blob takes `k` (then
-/// 0), so for a pixel not yet taken the test is `orig[p] >= m5(k) - disco` with `m5(k)`
-/// the maximum of `orig` over `k` and its four neighbours, and `orig[k] > thres`, `k` in
-/// the window. Blob pixels have `orig[p] > thres`, so with
-/// `key[k] = clamp(m5(k) - disco - 1, thres, MAX)` for such pixels, `MAX` for the others
-/// and for taken ones, the test is `orig[p] > key[k]`: one load and one comparison per
-/// neighbour (and `MAX` never passes). The test of a pair `(p, k)` depends only on the
-/// two pixels and on whether `k` is taken, so the pixels a blob gets, and with them its
-/// integer sums, do not depend on the visiting order (which is still liboptv's FIFO order).
+/// [`targ_rec_window`] with a reusable buffer for liboptv's working copy of the image.
 pub fn targ_rec_reusing<T: Pixel>(
     img: &GreyImage<T>,
     tpar: &TargetParams,
     cam: usize,
     window: SearchWindow,
     opts: &TargRecOptions,
-    scratch: &mut TargRecScratch<T>,
+    mask: &mut Vec<T>,
 ) -> Result<Vec<Target>> {
     let thres = *tpar.gvthres.get(cam).ok_or_else(|| {
         Error::invalid(
@@ -177,250 +152,131 @@ pub fn targ_rec_reusing<T: Pixel>(
     if ymax >= imy {
         ymax = imy - 1;
     }
-    let mut targets = Vec::new();
-    // No grey value exceeds a threshold at or above the type's maximum; an empty window
-    // has no peaks.
-    let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
-    let (Some(thres_t), true, true) = (thres_t, xmin < xmax, ymin < ymax) else {
-        if opts.fake_target_when_empty {
-            targets.push(fake_target());
-        }
-        return Ok(targets);
-    };
-    // Inside the image from here: 1 <= xmin < xmax <= imx - 1, likewise y.
-    let (x0, x1, y0, y1) = (xmin as usize, xmax as usize, ymin as usize, ymax as usize);
 
     let orig = img.data();
+    mask.clear();
+    mask.extend_from_slice(orig);
     let w = imx as usize;
-    let TargRecScratch { mask, key, queue } = scratch;
-    let n = orig.len();
-    let tmax = T::from_i64_wrapping(T::MAX as i64);
-    // Every element below `filled` rows is written before it is read, so recycled
-    // buffers of the right size are used as they are.
-    for b in [&mut *mask, &mut *key] {
-        if b.len() != n {
-            b.clear();
-            b.resize(n, tmax);
-        }
-    }
-    let (mask, key) = (&mut mask[..n], &mut key[..n]);
-    // `mask` and `key` are filled a few rows ahead of their use (the scan of row `i` reads
-    // rows up to `i + 1`, a blob pixel's growth up to the row below it), so the rows in
-    // use stay in the cache instead of three whole images passing through it.
-    let rows = KeyRows::new(w, (x0, x1, y0, y1), thres_t, disco);
-    let h = imy as usize;
-    let mut filled = 0;
-    const AHEAD: usize = 8;
+    let mut targets = Vec::new();
+    let mut queue: Vec<(u32, u32)> = Vec::new();
 
-    for i in y0..y1 {
-        if filled < i + 2 {
-            filled = rows.fill(orig, mask, key, filled, (i + 2 + AHEAD).min(h));
-        }
-        let row = i * w;
-        let mut c0 = x0;
-        while c0 < x1 {
-            // 16 pixels at a time: skipped when none is above the threshold, else
-            // liboptv's peak test on all of them at once (branch-free). A blob changes
-            // `mask`, so after each one the rest of the 16 are tested again: `cand` always
-            // holds the test's result on the current `mask`.
-            let c1 = (c0 + 16).min(x1);
-            let m = mask[row + c0..row + c1]
-                .iter()
-                .fold(T::default(), |a, &b| a.max(b));
-            if m <= thres_t {
-                c0 = c1;
-                continue;
-            }
-            let mut cand = [0u8; 16];
-            peaks(mask, w, i, (c0, c1), thres_t, &mut cand);
-            let mut q = 0;
-            while c0 + q < c1 {
-                if cand[q] == 0 {
-                    q += 1;
+    // No grey value exceeds a threshold at or above the type's maximum.
+    let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
+    const SKIP: usize = 16;
+    for i in ymin.max(0)..ymax {
+        let Some(thres_t) = thres_t else { break };
+        let row = i as usize * w;
+        let (x0, x1) = (xmin.max(0) as usize, xmax.max(0) as usize);
+        let mut jj = x0;
+        while jj < x1 {
+            // Skip runs of 16 pixels none of which exceeds the threshold.
+            if jj + SKIP <= x1 {
+                let m = mask[row + jj..row + jj + SKIP]
+                    .iter()
+                    .fold(T::default(), |a, &b| a.max(b));
+                if m <= thres_t {
+                    jj += SKIP;
                     continue;
                 }
-                let j = c0 + q;
-                let idx = row + j;
-                // A peak: grow its blob. The growth only collects the blob's pixels (in
-                // liboptv's FIFO order); sums and bounding box follow from the list.
-                key[idx] = tmax;
-                queue.clear();
-                queue.push((idx, i));
-                let mut head = 0;
-                while let Some(&(kp, yp)) = queue.get(head) {
-                    head += 1;
-                    let gp = orig[kp];
-                    // The four neighbours in liboptv's order (left, right, up, down); the
-                    // keys of pixels outside the window are MAX, and the window lies at
-                    // least one pixel inside the image, so every neighbour index is in range.
-                    macro_rules! visit {
-                        ($k:expr, $yn:expr) => {
-                            let k = $k;
-                            if gp > key[k] {
-                                key[k] = tmax;
-                                queue.push((k, $yn));
-                            }
-                        };
-                    }
-                    visit!(kp - 1, yp);
-                    visit!(kp + 1, yp);
-                    visit!(kp - w, yp - 1);
-                    if yp + 1 >= filled {
-                        filled = rows.fill(orig, mask, key, filled, (yp + 2 + AHEAD).min(h));
-                    }
-                    visit!(kp + w, yp + 1);
-                }
-                let blob = &queue[..];
-                let (mut xa, mut xb, mut ya, mut yb) = (j, j, i, i);
-                let (mut sumg, mut xs, mut ys) = (0i64, 0i64, 0i64);
-                for &(k, y) in blob {
-                    mask[k] = T::default();
-                    let g = orig[k].to_i64();
-                    let x = k - y * w;
-                    sumg += g;
-                    xs += x as i64 * (g - thres);
-                    ys += y as i64 * (g - thres);
-                    xa = xa.min(x);
-                    xb = xb.max(x);
-                    ya = ya.min(y);
-                    yb = yb.max(y);
-                }
-                let numpix = blob.len() as i64;
-                // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
-                let nx = (xb - xa + 1) as i64;
-                let ny = (yb - ya + 1) as i64;
-                if numpix >= tpar.nnmin as i64
-                    && numpix <= tpar.nnmax as i64
-                    && nx >= tpar.nxmin as i64
-                    && nx <= tpar.nxmax as i64
-                    && ny >= tpar.nymin as i64
-                    && ny <= tpar.nymax as i64
-                    && sumg > tpar.sumg_min as i64
-                {
-                    let weight = (sumg - numpix * thres) as f64;
-                    targets.push(Target {
-                        pnr: targets.len() as i32,
-                        x: xs as f64 / weight + 0.5,
-                        y: ys as f64 / weight + 0.5,
-                        n: numpix as i32,
-                        nx: nx as i32,
-                        ny: ny as i32,
-                        sumg: sumg as i32,
-                        tnr: CORRES_NONE,
-                    });
-                }
-                q += 1;
-                if c0 + q < c1 {
-                    peaks(mask, w, i, (c0 + q, c1), thres_t, &mut cand[q..]);
-                }
             }
-            c0 = c1;
+            let j = jj as i64;
+            jj += 1;
+            let idx = row + j as usize;
+            let gv = mask[idx];
+            if gv <= thres_t {
+                continue;
+            }
+            if !(gv >= mask[idx - 1]
+                && gv >= mask[idx + 1]
+                && gv >= mask[idx - w]
+                && gv >= mask[idx + w]
+                && gv >= mask[idx - w - 1]
+                && gv >= mask[idx + w - 1]
+                && gv >= mask[idx - w + 1]
+                && gv >= mask[idx + w + 1])
+            {
+                continue;
+            }
+            // A peak: grow its blob.
+            let gv = gv.to_i64();
+            let mut sumg = gv;
+            mask[idx] = T::default();
+            let (mut xa, mut xb, mut ya, mut yb) = (j, j, i, i);
+            let mut xs = j * (gv - thres);
+            let mut ys = i * (gv - thres);
+            let mut numpix: i64 = 1;
+            queue.clear();
+            queue.push((j as u32, i as u32));
+            let mut head = 0;
+            while head < queue.len() {
+                let (wx, wy) = (queue[head].0 as i64, queue[head].1 as i64);
+                head += 1;
+                let kw = wy as usize * w + wx as usize;
+                let lim = orig[kw].to_i64() + disco;
+                // The four neighbours in liboptv's order (left, right, up, down). Queued
+                // pixels lie inside the window, so each neighbour needs only the one bound
+                // its step can cross.
+                macro_rules! visit {
+                    ($inside:expr, $xn:expr, $yn:expr, $k:expr) => {
+                        if $inside {
+                            let k = $k;
+                            let g = mask[k].to_i64();
+                            if g > thres
+                                && g <= lim
+                                && lim >= orig[k - w].to_i64()
+                                && lim >= orig[k + w].to_i64()
+                                && lim >= orig[k - 1].to_i64()
+                                && lim >= orig[k + 1].to_i64()
+                            {
+                                let (xn, yn): (i64, i64) = ($xn, $yn);
+                                sumg += g;
+                                mask[k] = T::default();
+                                xa = xa.min(xn);
+                                xb = xb.max(xn);
+                                ya = ya.min(yn);
+                                yb = yb.max(yn);
+                                queue.push((xn as u32, yn as u32));
+                                xs += xn * (g - thres);
+                                ys += yn * (g - thres);
+                                numpix += 1;
+                            }
+                        }
+                    };
+                }
+                visit!(wx > xmin, wx - 1, wy, kw - 1);
+                visit!(wx + 1 < xmax, wx + 1, wy, kw + 1);
+                visit!(wy > ymin, wx, wy - 1, kw - w);
+                visit!(wy + 1 < ymax, wx, wy + 1, kw + w);
+            }
+            // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
+            let nx = xb - xa + 1;
+            let ny = yb - ya + 1;
+            if numpix >= tpar.nnmin as i64
+                && numpix <= tpar.nnmax as i64
+                && nx >= tpar.nxmin as i64
+                && nx <= tpar.nxmax as i64
+                && ny >= tpar.nymin as i64
+                && ny <= tpar.nymax as i64
+                && sumg > tpar.sumg_min as i64
+            {
+                let weight = (sumg - numpix * thres) as f64;
+                targets.push(Target {
+                    pnr: targets.len() as i32,
+                    x: xs as f64 / weight + 0.5,
+                    y: ys as f64 / weight + 0.5,
+                    n: numpix as i32,
+                    nx: nx as i32,
+                    ny: ny as i32,
+                    sumg: sumg as i32,
+                    tnr: CORRES_NONE,
+                });
+            }
         }
     }
     if targets.is_empty() && opts.fake_target_when_empty {
         targets.push(fake_target());
     }
     Ok(targets)
-}
-
-/// liboptv's peak test on row `i`, columns `x0..x1`, of `mask` into `out` (1 for a
-/// pixel above `thres` and `>=` its 8 neighbours, else 0); all of them inside the image.
-#[inline]
-fn peaks<T: Pixel>(
-    mask: &[T],
-    w: usize,
-    i: usize,
-    (x0, x1): (usize, usize),
-    thres: T,
-    out: &mut [u8],
-) {
-    let n = x1 - x0;
-    let (r, u, d) = (i * w + x0, (i - 1) * w + x0, (i + 1) * w + x0);
-    let c = &mask[r..r + n];
-    let (l, rt) = (&mask[r - 1..r - 1 + n], &mask[r + 1..r + 1 + n]);
-    let (ul, uc, ur) = (
-        &mask[u - 1..u - 1 + n],
-        &mask[u..u + n],
-        &mask[u + 1..u + 1 + n],
-    );
-    let (dl, dc, dr) = (
-        &mask[d - 1..d - 1 + n],
-        &mask[d..d + n],
-        &mask[d + 1..d + 1 + n],
-    );
-    let out = &mut out[..n];
-    for x in 0..n {
-        let v = c[x];
-        out[x] = ((v > thres)
-            & (v >= l[x])
-            & (v >= rt[x])
-            & (v >= ul[x])
-            & (v >= uc[x])
-            & (v >= ur[x])
-            & (v >= dl[x])
-            & (v >= dc[x])
-            & (v >= dr[x])) as u8;
-    }
-}
-
-/// The working rows of [`targ_rec_reusing`]: `mask`, a copy of the image (blobs zero it
-/// where they take a pixel), and the growth keys: inside the window `[x0, x1) × [y0, y1)`
-/// (at least one pixel inside the image on every side), for a pixel above `thres`,
-/// `clamp(m5 - disco - 1, thres, MAX)` with `m5` the maximum grey of the pixel and its
-/// four neighbours; `MAX` everywhere else.
-struct KeyRows<T> {
-    w: usize,
-    window: (usize, usize, usize, usize),
-    thres: T,
-    /// `m5 - (disco + 1)` in saturating steps: one of `add`, `sub` is 0, the result is
-    /// clamped to `[0, MAX]` by the saturation, then raised to `thres`.
-    add: u16,
-    sub: u16,
-}
-
-impl<T: Pixel> KeyRows<T> {
-    fn new(w: usize, window: (usize, usize, usize, usize), thres: T, disco: i64) -> Self {
-        let d1 = disco.saturating_add(1);
-        KeyRows {
-            w,
-            window,
-            thres,
-            sub: d1.clamp(0, T::MAX as i64) as u16,
-            add: (-d1).clamp(0, T::MAX as i64) as u16,
-        }
-    }
-
-    /// Writes rows `r0..r1` of `mask` and `key`; returns `r1`.
-    #[inline(never)]
-    fn fill(&self, orig: &[T], mask: &mut [T], key: &mut [T], r0: usize, r1: usize) -> usize {
-        let (w, (x0, x1, y0, y1), thres) = (self.w, self.window, self.thres);
-        let tmax = T::from_i64_wrapping(T::MAX as i64);
-        mask[r0 * w..r1 * w].copy_from_slice(&orig[r0 * w..r1 * w]);
-        for i in r0..r1 {
-            let r = i * w;
-            let kr = &mut key[r..r + w];
-            if i < y0 || i >= y1 {
-                kr.fill(tmax);
-                continue;
-            }
-            kr[..x0].fill(tmax);
-            kr[x1..].fill(tmax);
-            let c = &orig[r + x0..r + x1];
-            let (l, rt) = (&orig[r + x0 - 1..r + x1 - 1], &orig[r + x0 + 1..r + x1 + 1]);
-            let (u, d) = (&orig[r - w + x0..r - w + x1], &orig[r + w + x0..r + w + x1]);
-            for (((((k, &c), &l), &rt), &u), &d) in
-                kr[x0..x1].iter_mut().zip(c).zip(l).zip(rt).zip(u).zip(d)
-            {
-                let m5 = c.max(l).max(rt).max(u).max(d);
-                let v = m5
-                    .saturating_add_u16(self.add)
-                    .saturating_sub_u16(self.sub)
-                    .max(thres);
-                *k = if c > thres { v } else { tmax };
-            }
-        }
-        r1
-    }
 }
 
 /// optv's `TargetArray.sort_y()`: liboptv's `quicksort_target_y` (a Hoare quicksort with
@@ -579,9 +435,9 @@ mod tests {
         assert!(t.iter().enumerate().all(|(k, t)| t.pnr == k as i32));
     }
 
-    /// The growth loop as liboptv's C loop has it (every neighbour checked against all four
-    /// window bounds and its four neighbours), kept as the reference for the precomputed
-    /// keys of `targ_rec_reusing`: the blob of the peak at `(j, i)` as (numpix, sumg, xs, ys, bbox).
+    /// The growth loop before its neighbours were unrolled (every neighbour checked against
+    /// all four window bounds, as liboptv's C loop does), kept as the reference for the
+    /// unrolled one: the blob of the peak at `(j, i)` as (numpix, sumg, xs, ys, bbox).
     #[allow(clippy::too_many_arguments)]
     fn grow_reference(
         orig: &[u8],
@@ -631,7 +487,7 @@ mod tests {
     /// limits wide open so every blob is a target); the 16-bit path likewise on the same
     /// image scaled to 16 bits.
     #[test]
-    fn keyed_growth_equals_reference_on_random_windows() {
+    fn unrolled_growth_equals_reference_on_random_windows() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
         let mut rnd = move |n: u64| {
             seed ^= seed << 13;

@@ -25,10 +25,6 @@ pub trait Pixel: Copy + Default + Ord + Debug + Send + Sync + 'static {
     fn to_i32(self) -> i32;
     /// `v` stored into the type as C's assignment to an unsigned type does (modulo 2^bits).
     fn from_i64_wrapping(v: i64) -> Self;
-    /// `self + v`, saturating at [`Pixel::MAX`].
-    fn saturating_add_u16(self, v: u16) -> Self;
-    /// `self - v`, saturating at 0.
-    fn saturating_sub_u16(self, v: u16) -> Self;
 }
 
 impl Pixel for u8 {
@@ -45,14 +41,6 @@ impl Pixel for u8 {
     fn from_i64_wrapping(v: i64) -> Self {
         v as u8
     }
-    #[inline(always)]
-    fn saturating_add_u16(self, v: u16) -> Self {
-        self.saturating_add(v.min(255) as u8)
-    }
-    #[inline(always)]
-    fn saturating_sub_u16(self, v: u16) -> Self {
-        self.saturating_sub(v.min(255) as u8)
-    }
 }
 
 impl Pixel for u16 {
@@ -68,14 +56,6 @@ impl Pixel for u16 {
     #[inline(always)]
     fn from_i64_wrapping(v: i64) -> Self {
         v as u16
-    }
-    #[inline(always)]
-    fn saturating_add_u16(self, v: u16) -> Self {
-        self.saturating_add(v)
-    }
-    #[inline(always)]
-    fn saturating_sub_u16(self, v: u16) -> Self {
-        self.saturating_sub(v)
     }
 }
 

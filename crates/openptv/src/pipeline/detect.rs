@@ -12,9 +12,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use crate::detection::{
-    sort_targets_y, targ_rec, targ_rec_reusing, SearchWindow, TargRecOptions, TargRecScratch,
-};
+use crate::detection::{sort_targets_y, targ_rec, targ_rec_reusing, SearchWindow, TargRecOptions};
 use crate::error::{Error, Result};
 use crate::formats::experiment::{format_frame_name, short_base, Experiment};
 use crate::formats::image::{read_image_sized, read_image_sized_reusing, Image};
@@ -172,7 +170,7 @@ struct Scratch {
     bytes: Vec<u8>,
     pool: Vec<Vec<u8>>,
     blur: BlurScratch,
-    targ: TargRecScratch<u8>,
+    mask: Vec<u8>,
 }
 
 thread_local! {
@@ -202,7 +200,7 @@ fn detect_u8_reusing(
         g
     };
     let window = SearchWindow::full(hp.width(), hp.height());
-    let mut t = targ_rec_reusing(&hp, tpar, cam, window, &opts.targ_rec, &mut s.targ)?;
+    let mut t = targ_rec_reusing(&hp, tpar, cam, window, &opts.targ_rec, &mut s.mask)?;
     s.pool.push(hp.into_data());
     sort_targets_y(&mut t);
     Ok(t)
