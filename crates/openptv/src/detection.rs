@@ -158,7 +158,9 @@ pub fn targ_rec_reusing<T: Pixel>(
     mask.extend_from_slice(orig);
     let w = imx as usize;
     let mut targets = Vec::new();
-    let mut queue: Vec<(u32, u32)> = Vec::new();
+    // Spans of the blob being grown whose up/down neighbours are still to be tested:
+    // (first column, last column, row).
+    let mut spans: Vec<(i64, i64, i64)> = Vec::new();
 
     // No grey value exceeds a threshold at or above the type's maximum.
     let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
@@ -205,48 +207,85 @@ pub fn targ_rec_reusing<T: Pixel>(
             let mut xs = j * (gv - thres);
             let mut ys = i * (gv - thres);
             let mut numpix: i64 = 1;
-            queue.clear();
-            queue.push((j as u32, i as u32));
-            let mut head = 0;
-            while head < queue.len() {
-                let (wx, wy) = (queue[head].0 as i64, queue[head].1 as i64);
-                head += 1;
-                let kw = wy as usize * w + wx as usize;
-                let lim = orig[kw].to_i64() + disco;
-                // The four neighbours in liboptv's order (left, right, up, down). Queued
-                // pixels lie inside the window, so each neighbour needs only the one bound
-                // its step can cross.
-                macro_rules! visit {
-                    ($inside:expr, $xn:expr, $yn:expr, $k:expr) => {
-                        if $inside {
-                            let k = $k;
-                            let g = mask[k].to_i64();
-                            if g > thres
-                                && g <= lim
-                                && lim >= orig[k - w].to_i64()
-                                && lim >= orig[k + w].to_i64()
-                                && lim >= orig[k - 1].to_i64()
-                                && lim >= orig[k + 1].to_i64()
-                            {
-                                let (xn, yn): (i64, i64) = ($xn, $yn);
-                                sumg += g;
-                                mask[k] = T::default();
-                                xa = xa.min(xn);
-                                xb = xb.max(xn);
-                                ya = ya.min(yn);
-                                yb = yb.max(yn);
-                                queue.push((xn as u32, yn as u32));
-                                xs += xn * (g - thres);
-                                ys += yn * (g - thres);
-                                numpix += 1;
-                            }
+            // The blob is the set of pixels reachable from the peak over liboptv's growth
+            // test. The test of a pair (p, k) depends only on `orig` around p and k and on
+            // whether k is still free (`mask[k]` is `orig[k]` until a blob takes k, then
+            // 0), so that set, and with it every integer sum below, does not depend on the
+            // order of the visits: it is grown here by spans (runs of one row), whose
+            // left/right tests follow each other along the row and predict well, instead
+            // of liboptv's pixel-by-pixel FIFO. Every pixel taken has all four of its
+            // tests made after it is taken (left/right by the span's extension, up/down
+            // when its span is popped; a neighbour taken meanwhile needs none), which is
+            // what the FIFO guarantees too.
+            // Whether the free pixel `k` joins from a blob pixel of grey limit `lim`.
+            macro_rules! joins {
+                ($lim:expr, $k:expr) => {{
+                    let (lim, k): (i64, usize) = ($lim, $k);
+                    let g = mask[k].to_i64();
+                    g > thres
+                        && g <= lim
+                        && lim >= orig[k - w].to_i64()
+                        && lim >= orig[k + w].to_i64()
+                        && lim >= orig[k - 1].to_i64()
+                        && lim >= orig[k + 1].to_i64()
+                }};
+            }
+            macro_rules! take {
+                ($k:expr, $xn:expr, $yn:expr) => {{
+                    let (k, xn, yn): (usize, i64, i64) = ($k, $xn, $yn);
+                    let g = mask[k].to_i64();
+                    sumg += g;
+                    mask[k] = T::default();
+                    xa = xa.min(xn);
+                    xb = xb.max(xn);
+                    ya = ya.min(yn);
+                    yb = yb.max(yn);
+                    xs += xn * (g - thres);
+                    ys += yn * (g - thres);
+                    numpix += 1;
+                }};
+            }
+            let lim_at = |x: i64, y: i64| orig[y as usize * w + x as usize].to_i64() + disco;
+            // Extends the span of the taken pixel (x, y) left and right; its ends.
+            macro_rules! extend {
+                ($x:expr, $y:expr) => {{
+                    let (x, y): (i64, i64) = ($x, $y);
+                    let row = y as usize * w;
+                    let mut l = x;
+                    while l > xmin && joins!(lim_at(l, y), row + l as usize - 1) {
+                        take!(row + l as usize - 1, l - 1, y);
+                        l -= 1;
+                    }
+                    let mut r = x;
+                    while r + 1 < xmax && joins!(lim_at(r, y), row + r as usize + 1) {
+                        take!(row + r as usize + 1, r + 1, y);
+                        r += 1;
+                    }
+                    (l, r)
+                }};
+            }
+            let (l, r) = extend!(j, i);
+            spans.clear();
+            spans.push((l, r, i));
+            while let Some((l, r, y)) = spans.pop() {
+                for ny in [y - 1, y + 1] {
+                    if ny < ymin || ny >= ymax {
+                        continue;
+                    }
+                    let nrow = ny as usize * w;
+                    let mut x = l;
+                    while x <= r {
+                        if joins!(lim_at(x, y), nrow + x as usize) {
+                            take!(nrow + x as usize, x, ny);
+                            let (l2, r2) = extend!(x, ny);
+                            spans.push((l2, r2, ny));
+                            // Pixels up to r2 in row ny are taken: nothing to test there.
+                            x = r2 + 1;
+                        } else {
+                            x += 1;
                         }
-                    };
+                    }
                 }
-                visit!(wx > xmin, wx - 1, wy, kw - 1);
-                visit!(wx + 1 < xmax, wx + 1, wy, kw + 1);
-                visit!(wy > ymin, wx, wy - 1, kw - w);
-                visit!(wy + 1 < ymax, wx, wy + 1, kw + w);
             }
             // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
             let nx = xb - xa + 1;
