@@ -3,7 +3,8 @@
 //!
 //! `targ_rec` thresholds the image, starts a blob at every local maximum (a pixel above
 //! the camera's grey threshold and `>=` its 8 neighbours), grows it over 4-connected
-//! neighbours in FIFO order (left, right, up, down) while the discontinuity criterion holds
+//! neighbours (liboptv: in FIFO order left, right, up, down; here by row spans, which
+//! gives the same pixels) while the discontinuity criterion holds
 //! (this is what splits touching particles), then accepts the blob by its pixel count,
 //! bounding box and grey sum. The centroid weights are `gv - threshold` and the pixel centre
 //! is at `i + 0.5` (**pixel** coordinates: origin at the top-left image corner, y down).
@@ -94,8 +95,9 @@ pub fn fake_target() -> Target {
 
 /// [`targ_rec`] in a sub-window (liboptv's `xmin, xmax, ymin, ymax` arguments).
 ///
-/// Differences from the C code, none of which changes a result it defines: the pixel
-/// queue is unbounded (liboptv's holds 2048 pixels and overflows its stack beyond), and a
+/// Differences from the C code, none of which changes a result it defines: blobs grow by
+/// row spans instead of a pixel FIFO (the same pixels, see `targ_rec_reusing`), without
+/// a size limit (liboptv's queue holds 2048 pixels and overflows its stack beyond), and a
 /// negative grey threshold is rejected (liboptv's u8 arithmetic wraps there).
 pub fn targ_rec_window<T: Pixel>(
     img: &GreyImage<T>,
@@ -159,8 +161,10 @@ pub fn targ_rec_reusing<T: Pixel>(
     let w = imx as usize;
     let mut targets = Vec::new();
     // Spans of the blob being grown whose up/down neighbours are still to be tested:
-    // (first column, last column, row).
-    let mut spans: Vec<(i64, i64, i64)> = Vec::new();
+    // (first column, last column, row), and the same of the span it grew from (all of
+    // whose pixels are taken; an empty range for the peak's span).
+    type Span = (i64, i64, i64);
+    let mut spans: Vec<(Span, Span)> = Vec::new();
 
     // No grey value exceeds a threshold at or above the type's maximum.
     let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
@@ -266,8 +270,8 @@ pub fn targ_rec_reusing<T: Pixel>(
             }
             let (l, r) = extend!(j, i);
             spans.clear();
-            spans.push((l, r, i));
-            while let Some((l, r, y)) = spans.pop() {
+            spans.push(((l, r, i), (1, 0, i)));
+            while let Some(((l, r, y), (pl, pr, py))) = spans.pop() {
                 for ny in [y - 1, y + 1] {
                     if ny < ymin || ny >= ymax {
                         continue;
@@ -275,10 +279,15 @@ pub fn targ_rec_reusing<T: Pixel>(
                     let nrow = ny as usize * w;
                     let mut x = l;
                     while x <= r {
+                        // Above or below the span it grew from: all taken.
+                        if ny == py && x >= pl && x <= pr {
+                            x = pr + 1;
+                            continue;
+                        }
                         if joins!(lim_at(x, y), nrow + x as usize) {
                             take!(nrow + x as usize, x, ny);
                             let (l2, r2) = extend!(x, ny);
-                            spans.push((l2, r2, ny));
+                            spans.push(((l2, r2, ny), (l, r, y)));
                             // Pixels up to r2 in row ny are taken: nothing to test there.
                             x = r2 + 1;
                         } else {
