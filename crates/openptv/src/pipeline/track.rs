@@ -6,6 +6,7 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use rayon::prelude::*;
 
@@ -21,10 +22,11 @@ use crate::formats::targets::{
 };
 use crate::formats::tokens::read_text;
 use crate::params::{ControlParams, TrackParams, VolumeParams};
-use crate::pipeline::write::write_changed_files;
+use crate::pipeline::write::{with_file_sink, IO_THREADS};
 use crate::target::Target;
 use crate::tracking::{
-    track_backward, track_forward, FrameData, Particle, TrackOptions, TrackSummary, Tracker,
+    track_backward_with, track_forward_with, FrameData, Particle, TrackOptions, TrackSummary,
+    Tracker,
 };
 
 /// Where the tracking step reads and writes.
@@ -414,23 +416,28 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         current.extend(texts);
     }
     let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
-    let (summary, written) = if run.backward {
-        track_backward(&tracker, &mut frames)?
-    } else {
-        let s = track_forward(&tracker, &mut frames)?;
-        (s, run.first..=run.last)
-    };
-    let jobs: Vec<(&FrameData, FrameFile)> = frames
-        .iter()
-        .filter(|f| written.contains(&f.frame))
-        .flat_map(|f| FrameFile::all(nc).map(move |k| (f, k)))
-        .collect();
-    write_changed_files(
-        &jobs,
-        |&(f, kind)| files.out_path(kind, f.frame),
-        |&(f, kind)| format_frame_file(f, kind),
-        &current,
-    )?;
+    // Every frame is handed to the I/O threads as soon as the tracker is done with it
+    // (formatted there and written while the tracker works on the later frames).
+    let kinds: Vec<FrameFile> = FrameFile::all(nc).collect();
+    let (summary, written) = with_file_sink(&current, IO_THREADS, |sink| {
+        let mut done = |f: &FrameData| {
+            let f = Arc::new(f.clone());
+            let at = (f.frame - run.first) as usize * kinds.len();
+            for (k, &kind) in kinds.iter().enumerate() {
+                let fk = Arc::clone(&f);
+                sink.write_with(at + k, files.out_path(kind, f.frame), move || {
+                    format_frame_file(&fk, kind)
+                });
+            }
+        };
+        if run.backward {
+            track_backward_with(&tracker, &mut frames, &mut done).map(|(s, _)| s)
+        } else {
+            track_forward_with(&tracker, &mut frames, &mut done)
+        }
+    });
+    let summary = summary?;
+    written?;
     Ok(summary)
 }
 
@@ -587,5 +594,53 @@ mod tests {
         assert!(parse_targets(Path::new("x"), &format_targets(&bad[0])).is_err());
         // A camera without targets.
         assert!(reread_sequence_frame(1, &[], &t[..1], 2).is_none());
+    }
+
+    #[test]
+    fn frames_are_handed_over_once_final_and_in_order() {
+        // data/test_cavity's sequence-step outputs (the reference inputs of
+        // tests/track_test_cavity.rs): every frame handed to `done` must be exactly the
+        // frame the tracker returns at the end, else a streamed write would be wrong.
+        use crate::formats::experiment::Experiment;
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        let exp = Experiment::load(&root).unwrap();
+        let refd = root.join("reference_liboptv");
+        let nc = exp.control.num_cams;
+        let files = TrackFiles {
+            res_in: refd.join("sequence"),
+            res_out: PathBuf::new(),
+            targets_in: (1..=nc)
+                .map(|c| refd.join(format!("detect/cam{c}.")))
+                .collect(),
+            targets_out: Vec::new(),
+        };
+        let (first, last) = (10000, 10004);
+        let mut frames: Vec<FrameData> = (first..=last)
+            .map(|f| read_frame(&files, f, nc, false).unwrap())
+            .collect();
+        let input = frames.clone();
+        let tr = Tracker::new(
+            &exp.control,
+            &exp.volume,
+            &exp.track,
+            &exp.cals,
+            TrackOptions::default(),
+        );
+        let mut seen = Vec::new();
+        track_forward_with(&tr, &mut frames, &mut |f| seen.push(f.clone())).unwrap();
+        assert_eq!(seen, frames, "forward: every frame once, final, in order");
+        assert_ne!(frames, input, "the tracker changed the frames");
+        let mut plain = input;
+        crate::tracking::track_forward(&tr, &mut plain).unwrap();
+        assert_eq!(plain, frames);
+
+        let forward = frames.clone();
+        let mut seen = Vec::new();
+        let (_, range) =
+            track_backward_with(&tr, &mut frames, &mut |f| seen.push(f.clone())).unwrap();
+        assert_eq!(range, first..=last - 1);
+        let expected: Vec<FrameData> = frames[..frames.len() - 1].iter().rev().cloned().collect();
+        assert_eq!(seen, expected, "backward: last-1 down to first, final");
+        assert_ne!(frames, forward, "the backward pass changed the frames");
     }
 }

@@ -20,6 +20,17 @@ pub fn track_backward(
     tr: &Tracker,
     frames: &mut [FrameData],
 ) -> Result<(TrackSummary, std::ops::RangeInclusive<i32>)> {
+    track_backward_with(tr, frames, &mut |_| {})
+}
+
+/// [`track_backward`], calling `done` with every rewritten frame as soon as it is final
+/// (from `last - 1` down to `first`; each frame once, exactly the frames of the returned
+/// range).
+pub fn track_backward_with(
+    tr: &Tracker,
+    frames: &mut [FrameData],
+    done: &mut dyn FnMut(&FrameData),
+) -> Result<(TrackSummary, std::ops::RangeInclusive<i32>)> {
     check_frames(tr, frames)?;
     let first = frames[0].frame;
     let last = first + frames.len() as i32 - 1;
@@ -42,14 +53,14 @@ pub fn track_backward(
         summary.nlinks += st.links as i64;
         summary.steps.push(st);
         ring.next();
-        write_from_start(&ring, frames, step);
+        write_from_start(&ring, frames, step, done);
         if step > first + 2 {
             read_at_end(tr, &mut ring, frames, step - 3, true);
         }
         step -= 1;
     }
     ring.next();
-    write_from_start(&ring, frames, step);
+    write_from_start(&ring, frames, step, done);
     Ok((summary, step.max(first)..=last - 1))
 }
 

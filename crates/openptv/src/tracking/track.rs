@@ -414,13 +414,21 @@ pub(super) fn read_at_end(
     }
 }
 
-pub(super) fn write_from_start(ring: &Ring, frames: &mut [FrameData], f: i32) {
+/// Stores `buf[0]` as frame `f` (liboptv's `fb_write_frame_from_start`), which is then
+/// final: the tracker never changes it again. Calls `done` with it.
+pub(super) fn write_from_start(
+    ring: &Ring,
+    frames: &mut [FrameData],
+    f: i32,
+    done: &mut dyn FnMut(&FrameData),
+) {
     let first = frames[0].frame;
     if let Some(d) = usize::try_from(f - first)
         .ok()
         .and_then(|i| frames.get_mut(i))
     {
         *d = ring.buf(0).store(f);
+        done(d);
     }
 }
 
@@ -509,6 +517,17 @@ pub(super) fn check_frames(tr: &Tracker, frames: &[FrameData]) -> Result<()> {
 /// `Tracker.full_forward()`: every frame is rewritten in place with its links (`prev`,
 /// `next`), the particles the tracker created (prio 2) and the updated target `tnr`s.
 pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSummary> {
+    track_forward_with(tr, frames, &mut |_| {})
+}
+
+/// [`track_forward`], calling `done` with every frame as soon as it is final (in frame
+/// order; each frame once): its content is then what the result files hold, so that it
+/// can be written while the tracker works on the later frames.
+pub fn track_forward_with(
+    tr: &Tracker,
+    frames: &mut [FrameData],
+    done: &mut dyn FnMut(&FrameData),
+) -> Result<TrackSummary> {
     check_frames(tr, frames)?;
     let first = frames[0].frame;
     let last = first + frames.len() as i32 - 1;
@@ -530,7 +549,7 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
         summary.nlinks += st.links as i64;
         summary.steps.push(st);
         ring.next();
-        write_from_start(&ring, frames, step);
+        write_from_start(&ring, frames, step, done);
         if step < last - 2 {
             read_at_end(tr, &mut ring, frames, step + 3, false);
         } else if tr.options.fix_stale_lookahead {
@@ -541,7 +560,7 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
         }
     }
     ring.next();
-    write_from_start(&ring, frames, last);
+    write_from_start(&ring, frames, last, done);
     Ok(summary)
 }
 
