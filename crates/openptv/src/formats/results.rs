@@ -15,6 +15,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::atomic::write_atomic;
+use super::fast_table;
 use super::fixed::{push_fixed, push_int};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
@@ -103,6 +104,14 @@ fn float(path: &Path, line: usize, s: &str, what: &str) -> Result<f64> {
 /// count is checked: a file whose header promises more records than it holds is an error,
 /// except the `-1` / `0` headers of empty frames).
 pub fn parse_rt_is(path: &Path, text: &str) -> Result<Vec<RtIsRecord>> {
+    match fast_rt_is(text) {
+        Some(r) => Ok(r),
+        None => general_rt_is(path, text),
+    }
+}
+
+/// [`parse_rt_is`] for any content, with the error messages.
+fn general_rt_is(path: &Path, text: &str) -> Result<Vec<RtIsRecord>> {
     let (n, rows) = records(path, text)?;
     let mut out = Vec::with_capacity(rows.len());
     for (line, f) in rows {
@@ -135,6 +144,59 @@ pub fn parse_rt_is(path: &Path, text: &str) -> Result<Vec<RtIsRecord>> {
         ));
     }
     Ok(out)
+}
+
+/// The header of a result file for the fast readers: one plain integer alone on the
+/// first non-empty line.
+fn fast_header(lines: &mut fast_table::Lines<'_>) -> Option<i64> {
+    let head = lines.next_row()??;
+    if head.len != 1 {
+        return None;
+    }
+    head.int(0).map(i64::from)
+}
+
+/// [`parse_rt_is`] for plain content (see [`fast_table`]): the same records, or `None`
+/// (then the general reader decides, and reports any error).
+fn fast_rt_is(text: &str) -> Option<Vec<RtIsRecord>> {
+    let mut lines = fast_table::Lines::new(text);
+    let n = fast_header(&mut lines)?;
+    let mut out = Vec::with_capacity(text.len() / 48);
+    let mut r = fast_table::Row::new();
+    while lines.fill(&mut r)? {
+        if r.len < 5 || r.len > fast_table::MAX_FIELDS {
+            return None;
+        }
+        r.int(0)?;
+        let pos = [r.float(1)?, r.float(2)?, r.float(3)?];
+        let p = (4..r.len).map(|i| r.int(i)).collect::<Option<Vec<i32>>>()?;
+        out.push(RtIsRecord { pos, p });
+    }
+    if n > 0 && (out.len() as i64) < n {
+        return None;
+    }
+    Some(out)
+}
+
+/// [`parse_links`] for plain content (see [`fast_table`]): the same records, or `None`.
+fn fast_links(text: &str, with_prio: bool) -> Option<Vec<LinkRecord>> {
+    let mut lines = fast_table::Lines::new(text);
+    fast_header(&mut lines)?;
+    let need = if with_prio { 6 } else { 5 };
+    let mut out = Vec::with_capacity(text.len() / 40);
+    let mut r = fast_table::Row::new();
+    while lines.fill(&mut r)? {
+        if r.len < need {
+            return None;
+        }
+        out.push(LinkRecord {
+            prev: r.int(0)?,
+            next: r.int(1)?,
+            pos: [r.float(2)?, r.float(3)?, r.float(4)?],
+            prio: if with_prio { r.int(5)? } else { 4 },
+        });
+    }
+    Some(out)
 }
 
 /// Reads an `rt_is` file.
@@ -170,6 +232,14 @@ pub fn write_rt_is(path: &Path, recs: &[RtIsRecord]) -> Result<()> {
 
 /// Parses `ptv_is` (`with_prio == false`) or `added` (`with_prio == true`) content.
 pub fn parse_links(path: &Path, text: &str, with_prio: bool) -> Result<Vec<LinkRecord>> {
+    match fast_links(text, with_prio) {
+        Some(r) => Ok(r),
+        None => general_links(path, text, with_prio),
+    }
+}
+
+/// [`parse_links`] for any content, with the error messages.
+fn general_links(path: &Path, text: &str, with_prio: bool) -> Result<Vec<LinkRecord>> {
     let (_, rows) = records(path, text)?;
     let need = if with_prio { 6 } else { 5 };
     rows.into_iter()
@@ -260,6 +330,64 @@ mod tests {
         let a = parse_links(Path::new("added.818"), added, true).unwrap();
         assert_eq!(a[0].prio, 0);
         assert_eq!(format_links(1, &a, true), added);
+    }
+
+    #[test]
+    fn fast_readers_equal_the_general_ones_on_test_cavity() {
+        let refd =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity/reference_liboptv");
+        for dir in ["sequence", "forward", "backward"] {
+            for f in 10000..=10004 {
+                let p = refd.join(dir).join(format!("rt_is.{f}"));
+                let text = std::fs::read_to_string(&p).unwrap();
+                let fast = fast_rt_is(&text).expect("plain content takes the fast path");
+                assert_eq!(fast, general_rt_is(&p, &text).unwrap(), "{}", p.display());
+                if dir == "sequence" {
+                    continue;
+                }
+                for (kind, prio) in [("ptv_is", false), ("added", true)] {
+                    let p = refd.join(dir).join(format!("{kind}.{f}"));
+                    let text = std::fs::read_to_string(&p).unwrap();
+                    let fast = fast_links(&text, prio).expect("plain content: fast path");
+                    assert_eq!(fast, general_links(&p, &text, prio).unwrap());
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fast_readers_equal_the_general_ones_or_decline(
+            text in crate::formats::fast_table::gen::table(3..10)
+        ) {
+            let p = Path::new("r");
+            if let Some(fast) = fast_rt_is(&text) {
+                proptest::prop_assert_eq!(Some(fast), general_rt_is(p, &text).ok());
+            }
+            for prio in [false, true] {
+                if let Some(fast) = fast_links(&text, prio) {
+                    proptest::prop_assert_eq!(Some(fast), general_links(p, &text, prio).ok());
+                }
+            }
+        }
+
+        #[test]
+        fn fast_readers_take_plain_tables(
+            rt in crate::formats::fast_table::gen::plain_table("ifffiiii"),
+            ptv in crate::formats::fast_table::gen::plain_table("iifff"),
+            added in crate::formats::fast_table::gen::plain_table("iifffi"),
+        ) {
+            let p = Path::new("r");
+            let fast = fast_rt_is(&rt);
+            proptest::prop_assert!(fast.is_some());
+            proptest::prop_assert_eq!(fast, general_rt_is(p, &rt).ok());
+            let fast = fast_links(&ptv, false);
+            proptest::prop_assert!(fast.is_some());
+            proptest::prop_assert_eq!(fast, general_links(p, &ptv, false).ok());
+            let fast = fast_links(&added, true);
+            proptest::prop_assert!(fast.is_some());
+            proptest::prop_assert_eq!(fast, general_links(p, &added, true).ok());
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::atomic::write_atomic;
+use super::fast_table;
 use super::fixed::{push_fixed, push_int};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
@@ -36,6 +37,14 @@ pub fn targets_write_name(base: &str, frame: i32) -> String {
 
 /// Parses `_targets` content.
 pub fn parse_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
+    match fast_targets(text) {
+        Some(t) => Ok(t),
+        None => general_targets(path, text),
+    }
+}
+
+/// [`parse_targets`] for any content, with the error messages.
+fn general_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -56,7 +65,8 @@ pub fn parse_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
             head.trim(),
         )
     })?;
-    let mut out = Vec::with_capacity(n);
+    // A record takes at least 16 bytes: no huge allocation for a lying header.
+    let mut out = Vec::with_capacity(n.min(text.len() / 16));
     for k in 0..n {
         let Some((i, line)) = lines.next() else {
             return Err(err(
@@ -92,6 +102,40 @@ pub fn parse_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
         });
     }
     Ok(out)
+}
+
+/// [`parse_targets`] for plain content (see [`fast_table`]): the same targets, or `None`
+/// (then the general reader decides, and reports any error).
+fn fast_targets(text: &str) -> Option<Vec<Target>> {
+    let mut lines = fast_table::Lines::new(text);
+    let head = lines.next_row()??;
+    let h = head.field(0);
+    if head.len != 1 || !h.iter().all(u8::is_ascii_digit) {
+        return None;
+    }
+    let n = fast_table::int(h)? as usize;
+    let mut out = Vec::with_capacity(n.min(text.len() / 16));
+    let mut r = fast_table::Row::new();
+    for _ in 0..n {
+        if !lines.fill(&mut r)? {
+            return None;
+        }
+        if r.len < 8 {
+            return None;
+        }
+        out.push(Target {
+            pnr: r.int(0)?,
+            x: r.float(1)?,
+            y: r.float(2)?,
+            n: r.int(3)?,
+            nx: r.int(4)?,
+            ny: r.int(5)?,
+            sumg: r.int(6)?,
+            tnr: r.int(7)?,
+        });
+    }
+    // Like the general reader, whatever follows the n records is not read.
+    Some(out)
 }
 
 /// Reads a `_targets` file.
@@ -143,6 +187,43 @@ mod tests {
         assert_eq!(t[0].sumg, 828903);
         assert_eq!(t[1].x, 796.0);
         assert_eq!(format_targets(&t), SAMPLE);
+    }
+
+    #[test]
+    fn fast_reader_equals_the_general_one_on_test_cavity() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/test_cavity/reference_liboptv/detect");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.to_string_lossy().ends_with("_targets") {
+                let text = std::fs::read_to_string(&p).unwrap();
+                let fast = fast_targets(&text).expect("plain content takes the fast path");
+                assert_eq!(fast, general_targets(&p, &text).unwrap(), "{}", p.display());
+                n += 1;
+            }
+        }
+        assert_eq!(n, 20);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn fast_reader_equals_the_general_one_or_declines(
+            text in crate::formats::fast_table::gen::table(6..11)
+        ) {
+            if let Some(fast) = fast_targets(&text) {
+                proptest::prop_assert_eq!(Some(fast), general_targets(Path::new("t"), &text).ok());
+            }
+        }
+
+        #[test]
+        fn fast_reader_takes_plain_tables(
+            text in crate::formats::fast_table::gen::plain_table("iffiiiii")
+        ) {
+            let fast = fast_targets(&text);
+            proptest::prop_assert!(fast.is_some());
+            proptest::prop_assert_eq!(fast, general_targets(Path::new("t"), &text).ok());
+        }
     }
 
     #[test]
