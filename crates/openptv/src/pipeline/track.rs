@@ -175,18 +175,30 @@ fn read_frame_texts(
             p.prio = a.prio;
         }
     }
+    // The cameras' files in parallel too (a frame holds most of the work, and there are
+    // few frames per thread); the first failing camera reports.
+    let read: Vec<Result<(Vec<Target>, Option<(PathBuf, String)>)>> = files
+        .targets_in
+        .par_iter()
+        .take(num_cams)
+        .map(|base| {
+            let tp = targets_in_path(base, frame);
+            // liboptv does not read the targets of an unreadable frame; a missing file is
+            // then no error.
+            if unreadable && !tp.exists() {
+                Ok((Vec::new(), None))
+            } else {
+                let text = read_text(&tp)?;
+                let t = parse_targets(&tp, &text)?;
+                Ok((t, Some((tp, text))))
+            }
+        })
+        .collect();
     let mut targets = Vec::with_capacity(num_cams);
-    for base in files.targets_in.iter().take(num_cams) {
-        let tp = targets_in_path(base, frame);
-        // liboptv does not read the targets of an unreadable frame; a missing file is then
-        // no error.
-        if unreadable && !tp.exists() {
-            targets.push(Vec::new());
-        } else {
-            let text = read_text(&tp)?;
-            targets.push(parse_targets(&tp, &text)?);
-            texts.push((tp, text));
-        }
+    for r in read {
+        let (t, text) = r?;
+        targets.push(t);
+        texts.extend(text);
     }
     let f = FrameData {
         frame,
