@@ -52,9 +52,21 @@ pub fn distort_brown_affine(x: f64, y: f64, ap: &AddedPar) -> (f64, f64) {
     let rad = 1.0 + ap.k1 * r2 + ap.k2 * r4 + ap.k3 * r6;
     let xd = x * rad + ap.p1 * (r2 + 2.0 * x * x) + 2.0 * ap.p2 * x * y;
     let yd = y * rad + ap.p2 * (r2 + 2.0 * y * y) + 2.0 * ap.p1 * x * y;
-    let x1 = ap.scx * (xd - ap.she.sin() * yd);
-    let y1 = ap.scx * ap.she.cos() * yd;
+    let (sin_she, cos_she) = shear_sin_cos(ap.she);
+    let x1 = ap.scx * (xd - sin_she * yd);
+    let y1 = ap.scx * cos_she * yd;
     (x1, y1)
+}
+
+/// `(she.sin(), she.cos())`, without the libm calls for the usual `she = ±0`, where they
+/// are exactly `(she, 1)` (sine keeps the zero's sign).
+#[inline]
+fn shear_sin_cos(she: f64) -> (f64, f64) {
+    if she == 0.0 {
+        (she, 1.0)
+    } else {
+        (she.sin(), she.cos())
+    }
 }
 
 /// optv 0.3.2's `correct_brown_affin`: damped fixed-point inversion of
@@ -172,7 +184,8 @@ pub fn distort_brown_affine_classic(x: f64, y: f64, ap: &AddedPar) -> (f64, f64)
     let radial = ap.k1 * r * r + ap.k2 * r * r * r * r + ap.k3 * r * r * r * r * r * r;
     let xd = x + x * radial + ap.p1 * (r * r + 2.0 * x * x) + 2.0 * ap.p2 * x * y;
     let yd = y + y * radial + ap.p2 * (r * r + 2.0 * y * y) + 2.0 * ap.p1 * xd * y;
-    (ap.scx * xd - ap.she.sin() * yd, ap.she.cos() * yd)
+    let (sin_she, cos_she) = shear_sin_cos(ap.she);
+    (ap.scx * xd - sin_she * yd, cos_she * yd)
 }
 
 /// The classic `correct_brown_affine_exact`: fixed-point iteration on the radius with a
@@ -255,4 +268,39 @@ pub fn pixel_to_flat(
 ) -> (f64, f64) {
     let (xm, ym) = pixel_to_metric(x_pix, y_pix, cpar);
     dist_to_flat(xm, ym, cal, tol)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::AddedPar;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn zero_shear_shortcut_is_exact(
+            x in -20.0f64..20.0, y in -20.0f64..20.0,
+            k1 in -1e-3f64..1e-3, p1 in -1e-3f64..1e-3, scx in 0.9f64..1.1,
+            negative_zero in any::<bool>(),
+        ) {
+            let she = if negative_zero { -0.0 } else { 0.0 };
+            let ap = AddedPar { k1, k2: k1 * 1e-3, k3: 0.0, p1, p2: -p1, scx, she };
+            // The formulas as written before the shortcut, with libm's sin / cos.
+            let r = (x * x + y * y).sqrt();
+            let r2 = r * r;
+            let (r4, r6) = (r2 * r2, r2 * r2 * r2);
+            let rad = 1.0 + ap.k1 * r2 + ap.k2 * r4 + ap.k3 * r6;
+            let xd = x * rad + ap.p1 * (r2 + 2.0 * x * x) + 2.0 * ap.p2 * x * y;
+            let yd = y * rad + ap.p2 * (r2 + 2.0 * y * y) + 2.0 * ap.p1 * x * y;
+            let want = (ap.scx * (xd - she.sin() * yd), ap.scx * she.cos() * yd);
+            let got = distort_brown_affine(x, y, &ap);
+            prop_assert_eq!((got.0.to_bits(), got.1.to_bits()), (want.0.to_bits(), want.1.to_bits()));
+            let radial = ap.k1 * r * r + ap.k2 * r * r * r * r + ap.k3 * r * r * r * r * r * r;
+            let xd = x + x * radial + ap.p1 * (r * r + 2.0 * x * x) + 2.0 * ap.p2 * x * y;
+            let yd = y + y * radial + ap.p2 * (r * r + 2.0 * y * y) + 2.0 * ap.p1 * xd * y;
+            let want = (ap.scx * xd - she.sin() * yd, she.cos() * yd);
+            let got = distort_brown_affine_classic(x, y, &ap);
+            prop_assert_eq!((got.0.to_bits(), got.1.to_bits()), (want.0.to_bits(), want.1.to_bits()));
+        }
+    }
 }

@@ -246,9 +246,11 @@ const GRID_CELL_PX: f64 = 32.0;
 
 /// The index of the `size`-pixel cell holding coordinate `v` (pixels) along an axis of `n`
 /// cells: NaN and negative values go to cell 0 (`as` saturates), large ones to the last.
+/// (`floor` is not needed: `as` truncates, which is `floor` for the non-negative values
+/// left by `max(0.0)`; without SSE4.1 `floor` is a libm call.)
 #[inline]
 fn cell_index(v: f64, size: f64, n: usize) -> usize {
-    ((v / size).floor().max(0.0) as usize).min(n - 1)
+    ((v / size).max(0.0) as usize).min(n - 1)
 }
 
 /// The targets of one camera that belong to a particle (`tnr != -1`), bucketed in a grid of
@@ -1162,6 +1164,46 @@ mod tests {
 
     // Expected values: liboptv tests/check_track.c (spec liboptv.md §5.14, §6.1).
     const ANGLE_TOL_GON: f64 = 1e-6;
+
+    #[test]
+    fn cell_index_equals_the_floor_definition() {
+        let floor_def =
+            |v: f64, size: f64, n: usize| ((v / size).floor().max(0.0) as usize).min(n - 1);
+        let mut vals = vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -1e300,
+            1e300,
+            -0.0,
+            0.0,
+            -31.9,
+            -32.0,
+            -0.5,
+            0.5,
+            31.999999,
+            32.0,
+            32.000001,
+            64.0,
+            1279.9,
+            1280.0,
+            4096.0,
+        ];
+        let mut x = 0.123f64;
+        for _ in 0..2000 {
+            x = (x * 9301.0 + 49297.0) % 233280.0;
+            vals.push(x / 233280.0 * 3000.0 - 500.0);
+        }
+        for v in vals {
+            for (size, n) in [(32.0, 40), (4.0, 320), (3.0, 1)] {
+                assert_eq!(
+                    cell_index(v, size, n),
+                    floor_def(v, size, n),
+                    "{v} {size} {n}"
+                );
+            }
+        }
+    }
 
     fn target(pnr: i32, x: f64, y: f64, tnr: i32) -> Target {
         Target {
