@@ -132,6 +132,10 @@ fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> R
 /// A frame and every file read for it, with its text.
 type FrameTexts = (FrameData, Vec<(PathBuf, String)>);
 
+/// One camera's targets of a frame and the file read for them, with its text (none for an
+/// unreadable frame's missing file).
+type CamTargets = (Vec<Target>, Option<(PathBuf, String)>);
+
 /// [`read_frame`], also returning every file read with its text.
 fn read_frame_texts(
     files: &TrackFiles,
@@ -177,7 +181,7 @@ fn read_frame_texts(
     }
     // The cameras' files in parallel too (a frame holds most of the work, and there are
     // few frames per thread); the first failing camera reports.
-    let read: Vec<Result<(Vec<Target>, Option<(PathBuf, String)>)>> = files
+    let read: Vec<Result<CamTargets>> = files
         .targets_in
         .par_iter()
         .take(num_cams)
