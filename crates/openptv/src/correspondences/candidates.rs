@@ -405,7 +405,7 @@ const CELL_SLACK_MM: f64 = 1e-7;
 
 /// A uniform grid over one camera's x-sorted flat coordinates, giving [`find_candidate`]'s
 /// result while visiting only the cells crossed by the epipolar band.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct CandidateGrid {
     x0: f64,
     y0: f64,
@@ -417,12 +417,23 @@ pub struct CandidateGrid {
     items: Vec<(u32, f64, f64)>,
     /// Blob statistics of the target behind each coordinate, in coordinate order.
     props: Vec<Props>,
+    /// Build scratch: cell of each coordinate.
+    fill: Vec<u32>,
+    /// Build scratch: next free slot per cell.
+    next: Vec<u32>,
 }
 
 impl CandidateGrid {
     /// Builds the grid for `crd` (x-sorted; `pnr` indexing `targets`), sized for band
     /// half-width `tol` (flat mm).
     pub fn new(crd: &[FlatCoord], targets: &[Target], tol: f64) -> CandidateGrid {
+        let mut g = CandidateGrid::default();
+        g.rebuild(crd, targets, tol);
+        g
+    }
+
+    /// [`CandidateGrid::new`] in place, reusing the grid's buffers.
+    pub fn rebuild(&mut self, crd: &[FlatCoord], targets: &[Target], tol: f64) {
         let finite = || crd.iter().filter(|c| c.x.is_finite() && c.y.is_finite());
         let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for c in finite() {
@@ -432,17 +443,13 @@ impl CandidateGrid {
             ymax = ymax.max(c.y);
         }
         let n = finite().count();
+        self.start.clear();
+        self.items.clear();
+        self.props.clear();
         if n == 0 {
-            return CandidateGrid {
-                x0: 0.0,
-                y0: 0.0,
-                h: 1.0,
-                nx: 1,
-                ny: 1,
-                start: vec![0, 0],
-                items: Vec::new(),
-                props: Vec::new(),
-            };
+            (self.x0, self.y0, self.h, self.nx, self.ny) = (0.0, 0.0, 1.0, 1, 1);
+            self.start.extend([0, 0]);
+            return;
         }
         let (w, hgt) = (xmax - xmin, ymax - ymin);
         // Cells about as wide as the band and holding about one target each.
@@ -455,35 +462,36 @@ impl CandidateGrid {
             h *= 2.0;
         }
         let (nx, ny) = dims(h);
-        let mut grid = CandidateGrid {
-            x0: xmin,
-            y0: ymin,
-            h,
-            nx,
-            ny,
-            start: vec![0; nx * ny + 1],
-            items: Vec::new(),
-            props: crd.iter().map(|c| props(&targets[c.pnr])).collect(),
+        (self.x0, self.y0, self.h, self.nx, self.ny) = (xmin, ymin, h, nx, ny);
+        self.start.resize(nx * ny + 1, 0);
+        self.props
+            .extend(crd.iter().map(|c| props(&targets[c.pnr])));
+        let mut fill = std::mem::take(&mut self.fill);
+        let cell = |c: &FlatCoord| {
+            (c.x.is_finite() && c.y.is_finite()).then(|| self.cy(c.y) * nx + self.cx(c.x))
         };
-        let cells: Vec<Option<usize>> = crd
-            .iter()
-            .map(|c| (c.x.is_finite() && c.y.is_finite()).then(|| grid.cy(c.y) * nx + grid.cx(c.x)))
-            .collect();
-        for c in cells.iter().flatten() {
-            grid.start[c + 1] += 1;
+        fill.clear();
+        fill.extend(crd.iter().map(|c| cell(c).map_or(u32::MAX, |k| k as u32)));
+        for &c in fill.iter().filter(|&&c| c != u32::MAX) {
+            self.start[c as usize + 1] += 1;
         }
         for k in 0..nx * ny {
-            grid.start[k + 1] += grid.start[k];
+            self.start[k + 1] += self.start[k];
         }
-        let mut fill = grid.start.clone();
-        grid.items = vec![(0, 0.0, 0.0); n];
-        for (j, c) in cells.iter().enumerate() {
-            if let Some(c) = c {
-                grid.items[fill[*c] as usize] = (j as u32, crd[j].x, crd[j].y);
-                fill[*c] += 1;
+        // `fill[j]` becomes the slot of coordinate `j` (cells in order, indices ascending).
+        let mut next = std::mem::take(&mut self.next);
+        next.clear();
+        next.extend_from_slice(&self.start[..nx * ny]);
+        self.items.resize(n, (0, 0.0, 0.0));
+        for (j, c) in fill.iter().enumerate() {
+            if *c != u32::MAX {
+                let slot = &mut next[*c as usize];
+                self.items[*slot as usize] = (j as u32, crd[j].x, crd[j].y);
+                *slot += 1;
             }
         }
-        grid
+        self.fill = fill;
+        self.next = next;
     }
 
     #[inline]

@@ -26,6 +26,36 @@ struct Tuples {
     doubt: bool,
 }
 
+impl Tuples {
+    fn clear(&mut self) {
+        self.p.clear();
+        self.corr.clear();
+        self.sd.clear();
+        self.doubt = false;
+    }
+
+    fn append(&mut self, t: &Tuples) {
+        self.p.extend_from_slice(&t.p);
+        self.corr.extend_from_slice(&t.corr);
+        self.sd.extend_from_slice(&t.sd);
+        self.doubt |= t.doubt;
+    }
+}
+
+/// Reusable buffers of a [`Selection`] (kept between frames by the caller).
+#[derive(Debug, Default)]
+pub(crate) struct Buffers {
+    /// The candidate cliques of the current stage.
+    cand: Tuples,
+    /// Per parallel chunk of base targets: its cliques and its mask-search state.
+    parts: Vec<(Tuples, MaskState)>,
+    /// [`Selection::take_best`]'s order and sort scratch.
+    order: Vec<u32>,
+    sort: super::sort::SortScratch,
+    is_exact: Vec<bool>,
+    doubtful: Vec<usize>,
+}
+
 /// Bound on the difference between a clique score `corr = sc / sd` (`npairs` pair terms,
 /// each distance within `dist_err` mm of the exact one, the correlations exact) and the
 /// exact score; infinite when `sd` is not well above the distances' error. Both sums of
@@ -80,6 +110,7 @@ pub(crate) struct Selection {
     /// Accepted cliques per stage, largest size first (sizes `n` down to 2).
     pub counts: Vec<usize>,
     pub truncated_stages: usize,
+    bufs: Buffers,
 }
 
 #[inline]
@@ -88,8 +119,20 @@ fn pair_index(n: usize, a: usize, b: usize) -> usize {
 }
 
 impl Selection {
+    #[cfg(test)]
     pub fn new(n: usize, num_targets: &[usize], max_cliques: Option<usize>) -> Selection {
+        Self::with_buffers(n, num_targets, max_cliques, Buffers::default())
+    }
+
+    /// [`Selection::new`] reusing `bufs` (from [`Selection::into_buffers`]).
+    pub fn with_buffers(
+        n: usize,
+        num_targets: &[usize],
+        max_cliques: Option<usize>,
+        bufs: Buffers,
+    ) -> Selection {
         Selection {
+            bufs,
             n,
             num_targets: num_targets.to_vec(),
             used: num_targets.iter().map(|&k| vec![false; k]).collect(),
@@ -102,6 +145,11 @@ impl Selection {
             counts: vec![0; n.saturating_sub(1)],
             truncated_stages: 0,
         }
+    }
+
+    /// The buffers, for the next [`Selection::with_buffers`].
+    pub fn into_buffers(self) -> Buffers {
+        self.bufs
     }
 
     /// All stages: `n`-cliques (when `n >= 3`), then unless `all_cam` the smaller cliques
@@ -124,13 +172,13 @@ impl Selection {
         let n = self.n;
         for k in (3..=n).rev() {
             if (k == n || !all_cam) && !self.doubt {
-                let cand = self.cliques_of_size(lists, k, corrmin);
-                self.counts[n - k] = self.take_best(cand, k, lists, exact);
+                self.cliques_of_size(lists, k, corrmin);
+                self.counts[n - k] = self.take_best(k, lists, exact);
             }
         }
         if n >= 2 && !all_cam && !self.doubt {
-            let cand = self.pairs(lists, corrmin);
-            self.counts[n - 2] = self.take_best(cand, 2, lists, exact);
+            self.pairs(lists, corrmin);
+            self.counts[n - 2] = self.take_best(2, lists, exact);
         }
     }
 
@@ -164,7 +212,9 @@ impl Selection {
         sc / sd
     }
 
-    fn limit(&mut self, mut t: Tuples) -> Tuples {
+    /// Cuts the candidate cliques at the clique limit.
+    fn limit(&mut self) {
+        let t = &mut self.bufs.cand;
         if let Some(max) = self.max_cliques {
             if t.corr.len() >= max {
                 self.truncated_stages += 1;
@@ -173,12 +223,11 @@ impl Selection {
                 t.p.truncate(max * self.n);
             }
         }
-        t
     }
 
     /// Candidate cliques of exactly `k >= 3` cameras with score `> corrmin` (NaN passes),
-    /// using only targets not yet used.
-    fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) -> Tuples {
+    /// using only targets not yet used, into `bufs.cand`.
+    fn cliques_of_size(&mut self, lists: &[PairList], k: usize, corrmin: f64) {
         /// Base targets between checks of the clique limit: liboptv stops enumerating when
         /// its scratch array is full, so we stop after the first block that reaches the
         /// limit instead of enumerating everything and truncating.
@@ -186,15 +235,31 @@ impl Selection {
         /// Base targets per parallel task (one reused search state each).
         const CHUNK: usize = 64;
         let n = self.n;
-        let mut all = Tuples::default();
+        let mut all = std::mem::take(&mut self.bufs.cand);
+        all.clear();
+        let mut parts = std::mem::take(&mut self.bufs.parts);
         'cams: for c0 in 0..=(n - k) {
-            let base: Vec<usize> = (0..self.num_targets[c0]).collect();
-            for block in base.chunks(BLOCK) {
-                let parts: Vec<Tuples> = block
-                    .par_chunks(CHUNK)
-                    .map(|targets| {
-                        let mut out = Tuples::default();
-                        let mut m = MaskSearch::new(n, k, c0, lists, &self.used, &self.num_targets);
+            let num = self.num_targets[c0];
+            for b0 in (0..num).step_by(BLOCK) {
+                let b1 = (b0 + BLOCK).min(num);
+                let nchunks = (b1 - b0).div_ceil(CHUNK);
+                if parts.len() < nchunks {
+                    parts.resize_with(nchunks, Default::default);
+                }
+                parts[..nchunks]
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(ch, (out, state))| {
+                        out.clear();
+                        let mut m = MaskSearch::new(
+                            n,
+                            k,
+                            c0,
+                            lists,
+                            &self.used,
+                            &self.num_targets,
+                            std::mem::take(state),
+                        );
                         m.dist_err = self.dist_err;
                         let mut s = Search {
                             n,
@@ -203,16 +268,20 @@ impl Selection {
                             used: &self.used,
                             corrmin,
                             dist_err: self.dist_err,
-                            cams: Vec::with_capacity(k),
-                            pts: Vec::with_capacity(k),
-                            terms: vec![(0.0, 0.0); k * k],
-                            out: &mut out,
+                            cams: Vec::new(),
+                            pts: Vec::new(),
+                            terms: Vec::new(),
+                            out,
                         };
-                        for &i in targets {
+                        let first = b0 + ch * CHUNK;
+                        for i in first..(first + CHUNK).min(b1) {
                             if self.used[c0][i] {
                                 continue;
                             }
                             if !(self.use_masks && m.run(i, corrmin, s.out)) {
+                                if s.terms.is_empty() {
+                                    s.terms = vec![(0.0, 0.0); k * k];
+                                }
                                 s.cams.clear();
                                 s.pts.clear();
                                 s.cams.push(c0);
@@ -220,14 +289,10 @@ impl Selection {
                                 s.extend(c0);
                             }
                         }
-                        out
-                    })
-                    .collect();
-                for t in parts {
-                    all.p.extend(t.p);
-                    all.corr.extend(t.corr);
-                    all.sd.extend(t.sd);
-                    all.doubt |= t.doubt;
+                        *state = m.into_state();
+                    });
+                for (t, _) in &parts[..nchunks] {
+                    all.append(t);
                 }
                 if let Some(max) = self.max_cliques {
                     if all.corr.len() >= max {
@@ -236,14 +301,17 @@ impl Selection {
                 }
             }
         }
-        self.limit(all)
+        self.bufs.parts = parts;
+        self.bufs.cand = all;
+        self.limit();
     }
 
     /// Unambiguous pairs: a target whose pair list holds exactly one candidate, both unused,
     /// score `corr / dist > corrmin` (NaN passes).
-    fn pairs(&mut self, lists: &[PairList], corrmin: f64) -> Tuples {
+    fn pairs(&mut self, lists: &[PairList], corrmin: f64) {
         let n = self.n;
-        let mut t = Tuples::default();
+        let mut t = std::mem::take(&mut self.bufs.cand);
+        t.clear();
         for c1 in 0..n {
             for c2 in c1 + 1..n {
                 let list = &lists[pair_index(n, c1, c2)];
@@ -269,7 +337,8 @@ impl Selection {
                 }
             }
         }
-        self.limit(t)
+        self.bufs.cand = t;
+        self.limit();
     }
 
     /// liboptv's `take_best_candidates`: sort by descending score (its quicksort), take each
@@ -282,20 +351,20 @@ impl Selection {
     ///
     /// Doubtful neighbours are settled once with `exact`: their scores are replaced by the
     /// exact ones (bound 0) and the order is sorted and checked again.
-    fn take_best(
-        &mut self,
-        mut t: Tuples,
-        k: usize,
-        lists: &[PairList],
-        exact: Option<ExactDist>,
-    ) -> usize {
+    fn take_best(&mut self, k: usize, lists: &[PairList], exact: Option<ExactDist>) -> usize {
         let n = self.n;
-        let mut order: Vec<u32> = (0..t.corr.len() as u32).collect();
-        sort_desc_by_corr(&mut order, &t.corr);
+        let mut t = std::mem::take(&mut self.bufs.cand);
+        let mut order = std::mem::take(&mut self.bufs.order);
+        order.clear();
+        order.extend(0..t.corr.len() as u32);
+        sort_desc_by_corr(&mut order, &t.corr, &mut self.bufs.sort);
         self.doubt |= t.doubt;
         if self.dist_err > 0.0 && !self.doubt {
             let npairs = k * (k - 1) / 2;
-            let mut is_exact = vec![false; t.corr.len()];
+            let mut is_exact = std::mem::take(&mut self.bufs.is_exact);
+            is_exact.clear();
+            is_exact.resize(t.corr.len(), false);
+            let mut doubtful = std::mem::take(&mut self.bufs.doubtful);
             for pass in 0..2 {
                 let bound = |i: usize| {
                     if is_exact[i] {
@@ -304,7 +373,7 @@ impl Selection {
                         score_bound(t.corr[i], t.sd[i], npairs, self.dist_err)
                     }
                 };
-                let mut doubtful = Vec::new();
+                doubtful.clear();
                 let mut prev: Option<(usize, f64, f64)> = None;
                 for &i in &order {
                     let i = i as usize;
@@ -328,7 +397,7 @@ impl Selection {
                     break;
                 };
                 self.exact_scores += doubtful.len();
-                for i in doubtful {
+                for &i in &doubtful {
                     if !is_exact[i] {
                         t.corr[i] = self.exact_score(&t.p[i * n..(i + 1) * n], lists, exact);
                         is_exact[i] = true;
@@ -337,8 +406,10 @@ impl Selection {
                 for (o, i) in order.iter_mut().zip(0u32..) {
                     *o = i;
                 }
-                sort_desc_by_corr(&mut order, &t.corr);
+                sort_desc_by_corr(&mut order, &t.corr, &mut self.bufs.sort);
             }
+            self.bufs.is_exact = is_exact;
+            self.bufs.doubtful = doubtful;
         }
         let mut taken = 0;
         for &k in &order {
@@ -361,6 +432,8 @@ impl Selection {
             });
             taken += 1;
         }
+        self.bufs.cand = t;
+        self.bufs.order = order;
         taken
     }
 }
@@ -472,7 +545,17 @@ struct MaskSearch<'a> {
     dist_err: f64,
 }
 
+/// The owned buffers of a [`MaskSearch`], reused between searches.
+#[derive(Debug, Default)]
+pub(crate) struct MaskState {
+    pos: Vec<Vec<u8>>,
+    masks: Vec<u64>,
+    terms: Vec<(f64, f64)>,
+    chosen: Vec<(usize, usize)>,
+}
+
 impl<'a> MaskSearch<'a> {
+    /// A search over `lists` with the buffers of `state` (see [`MaskSearch::into_state`]).
     fn new(
         n: usize,
         k: usize,
@@ -480,28 +563,50 @@ impl<'a> MaskSearch<'a> {
         lists: &'a [PairList],
         used: &'a [Vec<bool>],
         num_targets: &[usize],
+        state: MaskState,
     ) -> MaskSearch<'a> {
+        let MaskState {
+            mut pos,
+            mut masks,
+            mut terms,
+            mut chosen,
+        } = state;
+        pos.resize_with(n, Vec::new);
+        for (c, p) in pos.iter_mut().enumerate() {
+            // All zero: `run` resets the entries it sets.
+            p.clear();
+            if c > c0 {
+                p.resize(num_targets[c], 0);
+            }
+        }
+        masks.clear();
+        masks.resize((k + 1) * n, 0);
+        // Entries are read only where written first (see `terms`).
+        terms.resize(k * n * MASK_BITS, (0.0, 0.0));
+        chosen.clear();
         MaskSearch {
             n,
             k,
             c0,
             lists,
             used,
-            pos: (0..n)
-                .map(|c| {
-                    if c > c0 {
-                        vec![0; num_targets[c]]
-                    } else {
-                        Vec::new()
-                    }
-                })
-                .collect(),
+            pos,
             base: vec![&[]; n],
-            masks: vec![0; (k + 1) * n],
-            terms: vec![(0.0, 0.0); k * n * MASK_BITS],
-            chosen: Vec::with_capacity(k),
+            masks,
+            terms,
+            chosen,
             base_target: 0,
             dist_err: 0.0,
+        }
+    }
+
+    /// The buffers, for the next [`MaskSearch::new`].
+    fn into_state(self) -> MaskState {
+        MaskState {
+            pos: self.pos,
+            masks: self.masks,
+            terms: self.terms,
+            chosen: self.chosen,
         }
     }
 

@@ -242,9 +242,66 @@ struct Pairs {
 /// An epipolar segment in flat mm: the end points at Zmin and Zmax.
 type Segment = ((f64, f64), (f64, f64));
 
-/// One parallel chunk of a pair list: per target the candidate count, the candidates,
-/// truncated searches, guarded fallbacks and the distance bound.
-type Chunk = (Vec<usize>, Vec<Candidate>, usize, usize, f64);
+/// The reusable buffers of one parallel chunk of a pair list's searches.
+#[derive(Debug, Default)]
+struct ChunkBuf {
+    /// Per target of the chunk, its candidate count.
+    lens: Vec<usize>,
+    /// The chunk's candidates, target after target.
+    cands: Vec<Candidate>,
+    /// [`CandidateGrid::find`]'s scratch.
+    scratch: Vec<(u32, f64)>,
+    /// Searches cut at the candidate limit.
+    trunc: usize,
+    /// Guarded searches redone exactly.
+    fallbacks: usize,
+    /// Bound (mm) on the candidate distances.
+    dist_err: f64,
+}
+
+/// Buffers of one frame's correspondences, kept between frames (in [`WORKSPACES`]) so that
+/// the large per-frame vectors are allocated once per concurrently processed frame instead
+/// of once per frame (their memory would otherwise be returned to the system and faulted
+/// in again on every frame). Contents never carry over: every user clears what it fills.
+#[derive(Debug, Default)]
+struct Workspace {
+    lists: Vec<PairList>,
+    rays: Vec<Vec<Option<Ray>>>,
+    chunks: Vec<ChunkBuf>,
+    grids: Vec<CandidateGrid>,
+    selection: cliques::Buffers,
+}
+
+/// Idle workspaces (at most [`MAX_IDLE_WORKSPACES`]).
+static WORKSPACES: std::sync::Mutex<Vec<Workspace>> = std::sync::Mutex::new(Vec::new());
+/// Workspaces kept idle at most (one per frame processed at the same time).
+const MAX_IDLE_WORKSPACES: usize = 8;
+
+impl Workspace {
+    /// An idle workspace, or a new one.
+    fn take() -> Workspace {
+        WORKSPACES
+            .lock()
+            .ok()
+            .and_then(|mut v| v.pop())
+            .unwrap_or_default()
+    }
+
+    /// Returns the workspace to the idle ones (dropped when enough are idle).
+    fn give_back(self) {
+        if let Ok(mut v) = WORKSPACES.lock() {
+            if v.len() < MAX_IDLE_WORKSPACES {
+                v.push(self);
+            }
+        }
+    }
+
+    /// Takes back the lists and rays of `p`.
+    fn recycle(&mut self, p: Pairs) {
+        self.lists = p.lists;
+        self.rays = p.rays;
+    }
+}
 
 /// [`epi_segment`] with [`crate::projection::flat_image_coord_fast`]'s arithmetic: the
 /// segment and a bound (mm, per coordinate) on the difference of its end points from the
@@ -265,6 +322,7 @@ fn fast_epi_segment(
 /// liboptv's `match_pairs`: the candidate lists of every camera pair, in the order
 /// `(0,1), (0,2), .., (1,2), ..`; `guarded`: with [`EpipolarProjection::Guarded`]'s fast
 /// end points where they can be bounded (grid search only).
+#[cfg(test)]
 fn match_pairs(
     targets: &[&[Target]],
     flat: &[&[FlatCoord]],
@@ -274,51 +332,88 @@ fn match_pairs(
     opts: &CorrespondenceOptions,
     guarded: bool,
 ) -> Pairs {
+    let mut ws = Workspace::default();
+    match_pairs_in(targets, flat, cals, cpar, vpar, opts, guarded, &mut ws)
+}
+
+/// [`match_pairs`] with the buffers of `ws` (its lists and rays move into the result).
+#[allow(clippy::too_many_arguments)]
+fn match_pairs_in(
+    targets: &[&[Target]],
+    flat: &[&[FlatCoord]],
+    cals: &[Calibration],
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    opts: &CorrespondenceOptions,
+    guarded: bool,
+    ws: &mut Workspace,
+) -> Pairs {
     let n = cals.len();
     let bounds: Vec<SensorBounds> = cals.iter().map(|c| SensorBounds::new(cpar, c)).collect();
-    let grids: Vec<Option<CandidateGrid>> = (0..n)
-        .into_par_iter()
-        .map(|c| {
-            (opts.search == CandidateSearch::Grid && c > 0)
-                .then(|| CandidateGrid::new(flat[c], targets[c], vpar.eps0))
-        })
-        .collect();
-    let rays: Vec<Vec<Option<Ray>>> = (0..n.saturating_sub(1))
-        .map(|c| {
+    let use_grid = opts.search == CandidateSearch::Grid;
+    if use_grid {
+        ws.grids.resize_with(n, CandidateGrid::default);
+        ws.grids
+            .par_iter_mut()
+            .enumerate()
+            .skip(1)
+            .for_each(|(c, g)| g.rebuild(flat[c], targets[c], vpar.eps0));
+    }
+    let grid = |c: usize| use_grid.then(|| &ws.grids[c]);
+    let mut rays = std::mem::take(&mut ws.rays);
+    rays.resize_with(n.saturating_sub(1), Vec::new);
+    for (c, r) in rays.iter_mut().enumerate() {
+        r.clear();
+        r.par_extend(
             flat[c]
                 .par_iter()
-                .map(|f| (f.x != PT_UNUSED).then(|| ray_tracing(f.x, f.y, &cals[c], &cpar.mm)))
-                .collect()
-        })
-        .collect();
+                .map(|f| (f.x != PT_UNUSED).then(|| ray_tracing(f.x, f.y, &cals[c], &cpar.mm))),
+        );
+    }
     let pairs: Vec<(usize, usize)> = (0..n)
         .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
         .collect();
     const CHUNK: usize = 256;
+    let mut lists = std::mem::take(&mut ws.lists);
+    lists.resize_with(pairs.len(), PairList::default);
+    lists.truncate(pairs.len());
     let mut out = Pairs {
-        lists: Vec::with_capacity(pairs.len()),
+        lists: Vec::new(),
         truncated: 0,
         fallbacks: 0,
         dist_err: 0.0,
         rays: Vec::new(),
         bounds: bounds.clone(),
     };
-    for &(c1, c2) in &pairs {
-        let chunks: Vec<Chunk> = rays[c1]
+    for (&(c1, c2), list) in pairs.iter().zip(lists.iter_mut()) {
+        let nchunks = rays[c1].len().div_ceil(CHUNK);
+        if ws.chunks.len() < nchunks {
+            ws.chunks.resize_with(nchunks, ChunkBuf::default);
+        }
+        let g2 = grid(c2);
+        rays[c1]
             .par_chunks(CHUNK)
+            .zip(ws.chunks[..nchunks].par_iter_mut())
             .enumerate()
-            .map(|(k, chunk)| {
-                let mut lens = Vec::with_capacity(chunk.len());
-                let mut cands = Vec::new();
-                let mut scratch = Vec::new();
-                let (mut trunc, mut fallbacks, mut dist_err) = (0, 0, 0.0f64);
+            .for_each(|(k, (chunk, buf))| {
+                let ChunkBuf {
+                    lens,
+                    cands,
+                    scratch,
+                    trunc,
+                    fallbacks,
+                    dist_err,
+                } = buf;
+                lens.clear();
+                cands.clear();
+                (*trunc, *fallbacks, *dist_err) = (0, 0, 0.0);
                 for (off, ray) in chunk.iter().enumerate() {
                     let before = cands.len();
                     if let Some(ray) = ray {
                         let i = k * CHUNK + off;
                         let reference = &targets[c1][flat[c1][i].pnr];
                         let max = opts.limits.max_candidates;
-                        if let (true, Some(g)) = (guarded, &grids[c2]) {
+                        if let (true, Some(g)) = (guarded, g2) {
                             let fast = fast_epi_segment(ray, &cals[c2], cpar, vpar);
                             let found = fast.and_then(|(seg, delta)| {
                                 g.find_guarded(
@@ -329,22 +424,22 @@ fn match_pairs(
                                     vpar,
                                     &bounds[c2],
                                     max,
-                                    &mut cands,
-                                    &mut scratch,
+                                    cands,
+                                    scratch,
                                 )
                             });
                             if let Some((outcome, ed)) = found {
-                                trunc += (outcome == SearchOutcome::Truncated) as usize;
+                                *trunc += (outcome == SearchOutcome::Truncated) as usize;
                                 if cands.len() > before {
-                                    dist_err = dist_err.max(ed);
+                                    *dist_err = dist_err.max(ed);
                                 }
                                 lens.push(cands.len() - before);
                                 continue;
                             }
-                            fallbacks += 1;
+                            *fallbacks += 1;
                         }
                         let seg = epi_segment(ray, &cals[c2], cpar, vpar);
-                        let outcome = match &grids[c2] {
+                        let outcome = match g2 {
                             Some(g) => g.find(
                                 flat[c2],
                                 seg,
@@ -352,8 +447,8 @@ fn match_pairs(
                                 vpar,
                                 &bounds[c2],
                                 max,
-                                &mut cands,
-                                &mut scratch,
+                                cands,
+                                scratch,
                             ),
                             None => find_candidate(
                                 flat[c2],
@@ -363,34 +458,32 @@ fn match_pairs(
                                 vpar,
                                 &bounds[c2],
                                 max,
-                                &mut cands,
+                                cands,
                             ),
                         };
-                        trunc += (outcome == SearchOutcome::Truncated) as usize;
+                        *trunc += (outcome == SearchOutcome::Truncated) as usize;
                     }
                     lens.push(cands.len() - before);
                 }
-                (lens, cands, trunc, fallbacks, dist_err)
-            })
-            .collect();
-        let mut list = PairList {
-            start: Vec::with_capacity(flat[c1].len() + 1),
-            cands: Vec::new(),
-            idx: Vec::new(),
-        };
+            });
+        list.start.clear();
+        list.cands.clear();
+        list.idx.clear();
         list.start.push(0);
-        for (lens, cands, trunc, fallbacks, dist_err) in chunks {
-            for l in lens {
-                list.start.push(list.start.last().unwrap() + l);
+        let mut total = 0;
+        for b in &ws.chunks[..nchunks] {
+            for &l in &b.lens {
+                total += l;
+                list.start.push(total);
             }
-            list.cands.extend(cands);
-            out.truncated += trunc;
-            out.fallbacks += fallbacks;
-            out.dist_err = out.dist_err.max(dist_err);
+            list.cands.extend_from_slice(&b.cands);
+            out.truncated += b.trunc;
+            out.fallbacks += b.fallbacks;
+            out.dist_err = out.dist_err.max(b.dist_err);
         }
-        list.idx = list.cands.iter().map(|c| c.index as u32).collect();
-        out.lists.push(list);
+        list.idx.extend(list.cands.iter().map(|c| c.index as u32));
     }
+    out.lists = lists;
     out.rays = rays;
     out
 }
@@ -409,6 +502,22 @@ pub fn correspondences(
     cpar: &ControlParams,
     vpar: &VolumeParams,
     opts: &CorrespondenceOptions,
+) -> Correspondences {
+    let mut ws = Workspace::take();
+    let result = correspondences_in(targets, flat, cals, cpar, vpar, opts, &mut ws);
+    ws.give_back();
+    result
+}
+
+/// [`correspondences`] with the buffers of `ws`.
+fn correspondences_in(
+    targets: &[&[Target]],
+    flat: &[&[FlatCoord]],
+    cals: &[Calibration],
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    opts: &CorrespondenceOptions,
+    ws: &mut Workspace,
 ) -> Correspondences {
     let n = cals.len();
     if n == 1 {
@@ -429,8 +538,13 @@ pub fn correspondences(
     }
     let guarded = opts.epipolar == EpipolarProjection::Guarded;
     let counts_targets: Vec<usize> = flat.iter().map(|f| f.len()).collect();
-    let select = |pairs: &Pairs| {
-        let mut sel = cliques::Selection::new(n, &counts_targets, opts.limits.max_cliques);
+    let select = |pairs: &Pairs, bufs: &mut cliques::Buffers| {
+        let mut sel = cliques::Selection::with_buffers(
+            n,
+            &counts_targets,
+            opts.limits.max_cliques,
+            std::mem::take(bufs),
+        );
         sel.dist_err = pairs.dist_err;
         // The exact distance of a pair-list entry: liboptv's segment and distance formula.
         let exact = |c1: usize, i: usize, c2: usize, j: usize| {
@@ -445,13 +559,15 @@ pub fn correspondences(
         sel.run_with(&pairs.lists, vpar.corrmin, cpar.all_cam_flag, Some(&exact));
         sel
     };
-    let mut pairs = match_pairs(targets, flat, cals, cpar, vpar, opts, guarded);
-    let mut sel = select(&pairs);
+    let mut pairs = match_pairs_in(targets, flat, cals, cpar, vpar, opts, guarded, ws);
+    let mut sel = select(&pairs, &mut ws.selection);
     let epipolar_fallbacks = pairs.fallbacks;
     let mut selection_fallbacks = 0;
     if sel.doubt {
-        pairs = match_pairs(targets, flat, cals, cpar, vpar, opts, false);
-        sel = select(&pairs);
+        ws.selection = sel.into_buffers();
+        ws.recycle(pairs);
+        pairs = match_pairs_in(targets, flat, cals, cpar, vpar, opts, false, ws);
+        sel = select(&pairs, &mut ws.selection);
         selection_fallbacks = 1;
     }
     let truncated_searches = pairs.truncated;
@@ -479,14 +595,17 @@ pub fn correspondences(
             corr: p.corr,
         })
         .collect();
-    Correspondences {
+    let result = Correspondences {
         cliques,
-        counts: sel.counts,
+        counts: std::mem::take(&mut sel.counts),
         truncated_searches,
         truncated_stages: sel.truncated_stages,
         epipolar_fallbacks,
         selection_fallbacks,
-    }
+    };
+    ws.selection = sel.into_buffers();
+    ws.recycle(pairs);
+    result
 }
 
 /// Sets `tnr` of every target used by a clique to the clique's row (0-based), as liboptv;

@@ -65,26 +65,36 @@ pub fn sort_coords_x(coords: &mut [FlatCoord]) {
     hoare_sort(coords, |c| c.x, |a, b| a < b);
 }
 
+/// Reusable buffer of [`sort_desc_by_corr`].
+#[derive(Debug, Default)]
+pub(crate) struct SortScratch {
+    pairs: Vec<(f64, u32)>,
+}
+
 /// liboptv's `quicksort_con` on a permutation: `order` (indices into `corr`) sorted by
 /// descending `corr`, ties in liboptv's order (sorting the indices with the same comparisons
 /// and swaps gives the permutation liboptv applies to its tuples).
-pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64]) {
-    let mut pairs: Vec<(f64, u32)> = order.iter().map(|&k| (corr[k as usize], k)).collect();
+pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64], scratch: &mut SortScratch) {
+    let pairs = &mut scratch.pairs;
+    pairs.clear();
+    pairs.extend(order.iter().map(|&k| (corr[k as usize], k)));
     // With all keys distinct and none NaN, the descending order is unique, so any correct
     // sort gives liboptv's permutation; otherwise replay its quicksort (ties, NaN).
-    let mut fast = pairs.clone();
-    if fast.iter().all(|p| !p.0.is_nan()) {
-        fast.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-        if fast.windows(2).all(|w| w[0].0 > w[1].0) {
-            for (o, p) in order.iter_mut().zip(fast) {
+    if pairs.iter().all(|p| !p.0.is_nan()) {
+        pairs.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        if pairs.windows(2).all(|w| w[0].0 > w[1].0) {
+            for (o, p) in order.iter_mut().zip(pairs.iter()) {
                 *o = p.1;
             }
             return;
         }
+        // Ties: start again from the given order.
+        pairs.clear();
+        pairs.extend(order.iter().map(|&k| (corr[k as usize], k)));
     }
     // Sort (key, index) pairs: the same comparisons and swaps, without the indirection.
-    hoare_sort(&mut pairs, |p| p.0, |a, b| a > b);
-    for (o, p) in order.iter_mut().zip(pairs) {
+    hoare_sort(pairs, |p| p.0, |a, b| a > b);
+    for (o, p) in order.iter_mut().zip(pairs.iter()) {
         *o = p.1;
     }
 }
@@ -156,7 +166,7 @@ mod tests {
             })
             .collect();
         let mut fast: Vec<u32> = (0..5000).collect();
-        sort_desc_by_corr(&mut fast, &corr);
+        sort_desc_by_corr(&mut fast, &corr, &mut SortScratch::default());
         let mut slow: Vec<(f64, u32)> = (0..5000u32).map(|k| (corr[k as usize], k)).collect();
         hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
         assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
@@ -189,7 +199,7 @@ mod tests {
     fn descending_by_corr() {
         let corr = [1.0, 5.0, 3.0, 5.0, 0.5];
         let mut order: Vec<u32> = (0..5).collect();
-        sort_desc_by_corr(&mut order, &corr);
+        sort_desc_by_corr(&mut order, &corr, &mut SortScratch::default());
         let sorted: Vec<f64> = order.iter().map(|&k| corr[k as usize]).collect();
         assert_eq!(sorted, vec![5.0, 5.0, 3.0, 1.0, 0.5]);
     }

@@ -552,3 +552,65 @@ fn doubtful_score_order_is_settled_exactly_or_flagged() {
 }
 
 type ExactDistFn<'a> = &'a (dyn Fn(usize, usize, usize, usize) -> f64 + Sync);
+
+#[test]
+fn reused_workspace_gives_the_fresh_result() {
+    // One workspace through test_cavity frames of different sizes (full frames, a frame cut
+    // to its first 300 targets per camera, 3 and 2 of its cameras), each compared with a
+    // fresh workspace's result (ground truth: the unpooled computation): stale contents
+    // of the reused buffers (grids, pair lists, clique buffers, mask states) would change
+    // cliques, scores or counts.
+    let exp = cavity();
+    let load = |frame: i32, keep: usize, cams: usize| {
+        let targets: Vec<Vec<Target>> = (1..=cams)
+            .map(|c| {
+                let p = exp
+                    .dir
+                    .join(format!("reference_liboptv/detect/cam{c}.{frame}_targets"));
+                let mut t = crate::formats::targets::read_targets(&p).unwrap();
+                t.truncate(keep);
+                t
+            })
+            .collect();
+        let flat: Vec<Vec<FlatCoord>> = targets
+            .iter()
+            .zip(&exp.cals)
+            .map(|(t, c)| flat_coords(t, &exp.control, c, MATCHED_COORDS_TOL_MM))
+            .collect();
+        (targets, flat)
+    };
+    let mut ws = Workspace::default();
+    for &(frame, keep, cams, exact) in &[
+        (10000, usize::MAX, 4, false),
+        (10001, 300, 4, false),
+        (10002, usize::MAX, 3, true),
+        (10003, usize::MAX, 4, false),
+        (10004, 500, 2, false),
+        (10000, usize::MAX, 4, true),
+    ] {
+        let (targets, flat) = load(frame, keep, cams);
+        let t: Vec<&[Target]> = targets.iter().map(|t| t.as_slice()).collect();
+        let f: Vec<&[FlatCoord]> = flat.iter().map(|f| f.as_slice()).collect();
+        let opts = CorrespondenceOptions {
+            epipolar: if exact {
+                EpipolarProjection::Exact
+            } else {
+                EpipolarProjection::Guarded
+            },
+            ..Default::default()
+        };
+        let cals = &exp.cals[..cams];
+        let reused = correspondences_in(&t, &f, cals, &exp.control, &exp.volume, &opts, &mut ws);
+        let fresh = correspondences_in(
+            &t,
+            &f,
+            cals,
+            &exp.control,
+            &exp.volume,
+            &opts,
+            &mut Workspace::default(),
+        );
+        assert!(fresh.cliques.len() > 10, "frame {frame}");
+        assert_eq!(reused, fresh, "frame {frame} keep {keep} cams {cams}");
+    }
+}
