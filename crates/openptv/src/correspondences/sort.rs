@@ -65,40 +65,106 @@ pub fn sort_coords_x(coords: &mut [FlatCoord]) {
     hoare_sort(coords, |c| c.x, |a, b| a < b);
 }
 
-/// Reusable buffer of [`sort_desc_by_corr`].
+/// Reusable buffers of [`sort_desc_by_corr`].
 #[derive(Debug, Default)]
 pub(crate) struct SortScratch {
     pairs: Vec<(f64, u32)>,
+    keys: Vec<(u64, u32)>,
+    tmp: Vec<(u64, u32)>,
 }
+
+/// A key whose ascending unsigned order is the descending order of `v` by
+/// [`f64::total_cmp`] (IEEE total order: sign bit set: all bits flipped, else the sign bit
+/// flipped; then complemented for descending).
+#[inline]
+fn desc_key(v: f64) -> u64 {
+    let b = v.to_bits();
+    !(if b >> 63 == 1 { !b } else { b | 1 << 63 })
+}
+
+/// Stable LSD radix sort of `keys` by their `u64` (8-bit digits; a digit that all keys
+/// share is skipped). `tmp` is scratch.
+fn radix_sort(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>) {
+    let n = keys.len();
+    let mut hist = [[0u32; 256]; 8];
+    for &(k, _) in keys.iter() {
+        for (d, h) in hist.iter_mut().enumerate() {
+            h[((k >> (8 * d)) & 0xff) as usize] += 1;
+        }
+    }
+    tmp.clear();
+    tmp.resize(n, (0, 0));
+    for (d, h) in hist.iter().enumerate() {
+        if h.iter().any(|&c| c as usize == n) {
+            continue;
+        }
+        let mut next = [0u32; 256];
+        let mut sum = 0;
+        for (o, &c) in next.iter_mut().zip(h) {
+            *o = sum;
+            sum += c;
+        }
+        for &e in keys.iter() {
+            let slot = &mut next[((e.0 >> (8 * d)) & 0xff) as usize];
+            tmp[*slot as usize] = e;
+            *slot += 1;
+        }
+        std::mem::swap(keys, tmp);
+    }
+}
+
+/// Below this many entries [`sort_desc_by_corr`] uses the comparison sort, above it the
+/// radix sort (same order whenever the keys are distinct).
+const RADIX_MIN: usize = 256;
 
 /// liboptv's `quicksort_con` on a permutation: `order` (indices into `corr`) sorted by
 /// descending `corr`, ties in liboptv's order (sorting the indices with the same comparisons
 /// and swaps gives the permutation liboptv applies to its tuples).
 pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64], scratch: &mut SortScratch) {
+    // With all keys distinct and none NaN, the descending order is unique, so any correct
+    // sort gives liboptv's permutation; otherwise replay its quicksort (ties, NaN).
+    if order.iter().all(|&k| !corr[k as usize].is_nan()) {
+        if order.len() >= RADIX_MIN {
+            let keys = &mut scratch.keys;
+            keys.clear();
+            keys.extend(order.iter().map(|&k| (desc_key(corr[k as usize]), k)));
+            radix_sort(keys, &mut scratch.tmp);
+            if keys
+                .windows(2)
+                .all(|w| corr[w[0].1 as usize] > corr[w[1].1 as usize])
+            {
+                for (o, e) in order.iter_mut().zip(keys.iter()) {
+                    *o = e.1;
+                }
+                return;
+            }
+        } else {
+            let pairs = &mut scratch.pairs;
+            pairs.clear();
+            pairs.extend(order.iter().map(|&k| (corr[k as usize], k)));
+            pairs.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+            if pairs.windows(2).all(|w| w[0].0 > w[1].0) {
+                for (o, p) in order.iter_mut().zip(pairs.iter()) {
+                    *o = p.1;
+                }
+                return;
+            }
+        }
+    }
+    replay(order, corr, scratch)
+}
+
+/// [`sort_desc_by_corr`]'s replay of liboptv's quicksort on `(key, index)` pairs (the same
+/// comparisons and swaps, without the indirection).
+fn replay(order: &mut [u32], corr: &[f64], scratch: &mut SortScratch) {
     let pairs = &mut scratch.pairs;
     pairs.clear();
     pairs.extend(order.iter().map(|&k| (corr[k as usize], k)));
-    // With all keys distinct and none NaN, the descending order is unique, so any correct
-    // sort gives liboptv's permutation; otherwise replay its quicksort (ties, NaN).
-    if pairs.iter().all(|p| !p.0.is_nan()) {
-        pairs.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-        if pairs.windows(2).all(|w| w[0].0 > w[1].0) {
-            for (o, p) in order.iter_mut().zip(pairs.iter()) {
-                *o = p.1;
-            }
-            return;
-        }
-        // Ties: start again from the given order.
-        pairs.clear();
-        pairs.extend(order.iter().map(|&k| (corr[k as usize], k)));
-    }
-    // Sort (key, index) pairs: the same comparisons and swaps, without the indirection.
     hoare_sort(pairs, |p| p.0, |a, b| a > b);
     for (o, p) in order.iter_mut().zip(pairs.iter()) {
         *o = p.1;
     }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,6 +236,63 @@ mod tests {
         let mut slow: Vec<(f64, u32)> = (0..5000u32).map(|k| (corr[k as usize], k)).collect();
         hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
         assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn radix_path_equals_quicksort_with_signs_zeros_and_ties() {
+        // Ground truth: the Hoare replay (liboptv's qs_con). Keys of both signs, -0.0 and
+        // +0.0 (equal as f64: a tie), subnormals, huge values; distinct sets take the radix
+        // path, sets with ties must come out in the replay's order too.
+        let mut state = 4242u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            state >> 11
+        };
+        for (n, levels) in [(300usize, 0u64), (3000, 0), (3000, 50), (257, 3)] {
+            let mut corr: Vec<f64> = (0..n)
+                .map(|_| {
+                    let r = next();
+                    let v = if levels > 0 {
+                        (r % levels) as f64 - (levels / 2) as f64
+                    } else {
+                        (r as f64 - (1u64 << 52) as f64) * 1e-3
+                    };
+                    match r % 97 {
+                        0 => v * 1e-310,
+                        1 => v * 1e290,
+                        _ => v,
+                    }
+                })
+                .collect();
+            if levels == 0 {
+                corr[7] = 0.0;
+                corr[11] = f64::MIN_POSITIVE / 8.0;
+                corr[13] = -f64::MIN_POSITIVE / 8.0;
+            } else {
+                corr[7] = -0.0;
+                corr[11] = 0.0;
+            }
+            let mut fast: Vec<u32> = (0..n as u32).rev().collect();
+            sort_desc_by_corr(&mut fast, &corr, &mut SortScratch::default());
+            let mut slow: Vec<(f64, u32)> =
+                (0..n as u32).rev().map(|k| (corr[k as usize], k)).collect();
+            hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
+            let slow: Vec<u32> = slow.iter().map(|p| p.1).collect();
+            assert_eq!(fast, slow, "n {n} levels {levels}");
+            if levels == 0 {
+                assert!(slow
+                    .windows(2)
+                    .all(|w| corr[w[0] as usize] > corr[w[1] as usize]));
+                let mut keys: Vec<(u64, u32)> = (0..n as u32)
+                    .map(|k| (desc_key(corr[k as usize]), k))
+                    .collect();
+                radix_sort(&mut keys, &mut Vec::new());
+                let via_radix: Vec<u32> = keys.iter().map(|e| e.1).collect();
+                assert_eq!(via_radix, slow, "radix n {n}");
+            }
+        }
     }
 
     #[test]
