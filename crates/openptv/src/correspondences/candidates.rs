@@ -167,6 +167,8 @@ struct GuardedBand {
     band: Band,
     g: f64,
     ed: f64,
+    /// `|y - m x - b|` above this: certainly `d - tol > ed` (rejected without the division).
+    rej: f64,
 }
 
 impl GuardedBand {
@@ -224,7 +226,10 @@ impl GuardedBand {
         if !(g <= GUARD_MAX_MM && ed <= GUARD_MAX_MM) {
             return Err(());
         }
-        Ok(Some(GuardedBand { band, g, ed }))
+        // |num| > rej >= (tol + ed) norm (1 + 1e-9) (1 - 4 eps) gives fl(|num| / norm) - tol
+        // > ed + (tol + ed) 1e-9 / 2, so the rounded difference still exceeds ed.
+        let rej = (tol + ed) * band.norm * (1.0 + 1e-9);
+        Ok(Some(GuardedBand { band, g, ed, rej }))
     }
 
     /// [`Band::distance_xy`] with every comparison checked against its margin: `Err(())`
@@ -236,7 +241,11 @@ impl GuardedBand {
         let tol = b.tol;
         // Most visited coordinates are certainly too far from the line: then the exact
         // tests reject them too, whichever fails first.
-        let d = ((y - b.m * x - b.b) / b.norm).abs();
+        let num = y - b.m * x - b.b;
+        if gt(num.abs(), self.rej) {
+            return Ok(None);
+        }
+        let d = (num / b.norm).abs();
         if gt(d - tol, self.ed) {
             return Ok(None);
         }

@@ -665,12 +665,18 @@ impl<'a> MaskSearch<'a> {
                         let mut m = 0u64;
                         if prev != 0 {
                             let t = (depth * n + c2) * MASK_BITS;
-                            for e in self.lists[pair_index(n, c, c2)].of(p) {
-                                let q = self.pos[c2][e.index];
+                            // The indices are contiguous (`idx`); a candidate's terms are
+                            // read only when it is in the base list.
+                            let list = &self.lists[pair_index(n, c, c2)];
+                            let (lo, hi) = (list.start[p], list.start[p + 1]);
+                            let pos = &self.pos[c2];
+                            let terms = &mut self.terms[t..t + MASK_BITS];
+                            for (e, &j) in list.cands[lo..hi].iter().zip(&list.idx[lo..hi]) {
+                                let q = pos[j as usize];
                                 if q != 0 {
                                     let jj = (q - 1) as usize;
                                     m |= 1 << jj;
-                                    self.terms[t + jj] = (e.corr, e.dist);
+                                    terms[jj] = (e.corr, e.dist);
                                 }
                             }
                             m &= prev;

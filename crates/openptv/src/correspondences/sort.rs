@@ -71,6 +71,7 @@ pub(crate) struct SortScratch {
     pairs: Vec<(f64, u32)>,
     keys: Vec<(u64, u32)>,
     tmp: Vec<(u64, u32)>,
+    counts: Vec<u32>,
 }
 
 /// A key whose ascending unsigned order is the descending order of `v` by
@@ -82,40 +83,59 @@ fn desc_key(v: f64) -> u64 {
     !(if b >> 63 == 1 { !b } else { b | 1 << 63 })
 }
 
-/// Stable LSD radix sort of `keys` by their `u64` (8-bit digits; a digit that all keys
-/// share is skipped). `tmp` is scratch.
-fn radix_sort(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>) {
+/// Sorts `keys` by their `u64` (not stable): one counting pass distributes them into about
+/// `len / 2` buckets of equal key ranges, each bucket is then sorted by comparison (a few
+/// keys on average). `tmp` and `counts` are scratch.
+fn bucket_sort(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>, counts: &mut Vec<u32>) {
     let n = keys.len();
-    let mut hist = [[0u32; 256]; 8];
+    let (mut kmin, mut kmax) = (u64::MAX, 0u64);
     for &(k, _) in keys.iter() {
-        for (d, h) in hist.iter_mut().enumerate() {
-            h[((k >> (8 * d)) & 0xff) as usize] += 1;
-        }
+        kmin = kmin.min(k);
+        kmax = kmax.max(k);
+    }
+    if n < 2 || kmin == kmax {
+        return;
+    }
+    let nb_log = (n / 2)
+        .next_power_of_two()
+        .clamp(256, 1 << 16)
+        .trailing_zeros();
+    let range_bits = 64 - (kmax - kmin).leading_zeros();
+    let shift = range_bits.saturating_sub(nb_log);
+    let nb = (((kmax - kmin) >> shift) + 1) as usize;
+    counts.clear();
+    counts.resize(nb + 1, 0);
+    for &(k, _) in keys.iter() {
+        counts[(((k - kmin) >> shift) + 1) as usize] += 1;
+    }
+    for b in 0..nb {
+        counts[b + 1] += counts[b];
     }
     tmp.clear();
     tmp.resize(n, (0, 0));
-    for (d, h) in hist.iter().enumerate() {
-        if h.iter().any(|&c| c as usize == n) {
-            continue;
-        }
-        let mut next = [0u32; 256];
-        let mut sum = 0;
-        for (o, &c) in next.iter_mut().zip(h) {
-            *o = sum;
-            sum += c;
-        }
+    {
+        // `counts[b]` runs from bucket b's start; afterwards it is bucket b + 1's start.
+        let (starts, _) = counts.split_at_mut(nb);
         for &e in keys.iter() {
-            let slot = &mut next[((e.0 >> (8 * d)) & 0xff) as usize];
+            let slot = &mut starts[((e.0 - kmin) >> shift) as usize];
             tmp[*slot as usize] = e;
             *slot += 1;
         }
-        std::mem::swap(keys, tmp);
     }
+    let mut lo = 0;
+    for &hi in &counts[..nb] {
+        let hi = hi as usize;
+        if hi - lo > 1 {
+            tmp[lo..hi].sort_unstable_by_key(|e| e.0);
+        }
+        lo = hi;
+    }
+    std::mem::swap(keys, tmp);
 }
 
 /// Below this many entries [`sort_desc_by_corr`] uses the comparison sort, above it the
-/// radix sort (same order whenever the keys are distinct).
-const RADIX_MIN: usize = 256;
+/// bucket sort (same order whenever the keys are distinct).
+const BUCKET_MIN: usize = 256;
 
 /// liboptv's `quicksort_con` on a permutation: `order` (indices into `corr`) sorted by
 /// descending `corr`, ties in liboptv's order (sorting the indices with the same comparisons
@@ -124,11 +144,11 @@ pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64], scratch: &mut S
     // With all keys distinct and none NaN, the descending order is unique, so any correct
     // sort gives liboptv's permutation; otherwise replay its quicksort (ties, NaN).
     if order.iter().all(|&k| !corr[k as usize].is_nan()) {
-        if order.len() >= RADIX_MIN {
+        if order.len() >= BUCKET_MIN {
             let keys = &mut scratch.keys;
             keys.clear();
             keys.extend(order.iter().map(|&k| (desc_key(corr[k as usize]), k)));
-            radix_sort(keys, &mut scratch.tmp);
+            bucket_sort(keys, &mut scratch.tmp, &mut scratch.counts);
             if keys
                 .windows(2)
                 .all(|w| corr[w[0].1 as usize] > corr[w[1].1 as usize])
@@ -239,9 +259,9 @@ mod tests {
     }
 
     #[test]
-    fn radix_path_equals_quicksort_with_signs_zeros_and_ties() {
+    fn bucket_path_equals_quicksort_with_signs_zeros_and_ties() {
         // Ground truth: the Hoare replay (liboptv's qs_con). Keys of both signs, -0.0 and
-        // +0.0 (equal as f64: a tie), subnormals, huge values; distinct sets take the radix
+        // +0.0 (equal as f64: a tie), subnormals, huge values; distinct sets take the bucket
         // path, sets with ties must come out in the replay's order too.
         let mut state = 4242u64;
         let mut next = || {
@@ -288,9 +308,9 @@ mod tests {
                 let mut keys: Vec<(u64, u32)> = (0..n as u32)
                     .map(|k| (desc_key(corr[k as usize]), k))
                     .collect();
-                radix_sort(&mut keys, &mut Vec::new());
-                let via_radix: Vec<u32> = keys.iter().map(|e| e.1).collect();
-                assert_eq!(via_radix, slow, "radix n {n}");
+                bucket_sort(&mut keys, &mut Vec::new(), &mut Vec::new());
+                let via_bucket: Vec<u32> = keys.iter().map(|e| e.1).collect();
+                assert_eq!(via_bucket, slow, "bucket n {n}");
             }
         }
     }
