@@ -421,15 +421,52 @@ pub struct CandidateGrid {
     h: f64,
     nx: usize,
     ny: usize,
-    /// `items[start[c]..start[c+1]]` = indices (ascending) of the coordinates in cell `c`.
+    /// `items[start[c]..start[c+1]]` = (index, x, y) of the coordinates in cell `c = cy nx +
+    /// cx` (row by row), indices ascending.
     start: Vec<u32>,
     items: Vec<(u32, f64, f64)>,
+    /// The same with the cells column by column (`c = cx ny + cy`): the cells of one column
+    /// are contiguous.
+    cstart: Vec<u32>,
+    citems: Vec<(u32, f64, f64)>,
     /// Blob statistics of the target behind each coordinate, in coordinate order.
     props: Vec<Props>,
     /// Build scratch: cell of each coordinate.
     fill: Vec<u32>,
     /// Build scratch: next free slot per cell.
     next: Vec<u32>,
+}
+
+/// Counting sort of the coordinates into cells: `cells[j]` is coordinate `j`'s cell
+/// (`u32::MAX`: none), giving `items[start[c]..start[c + 1]]` = (index, x, y) of cell `c`'s
+/// coordinates, indices ascending. `next` is scratch.
+fn bucket(
+    cells: &[u32],
+    ncells: usize,
+    crd: &[FlatCoord],
+    start: &mut Vec<u32>,
+    items: &mut Vec<(u32, f64, f64)>,
+    next: &mut Vec<u32>,
+) {
+    start.clear();
+    start.resize(ncells + 1, 0);
+    for &c in cells.iter().filter(|&&c| c != u32::MAX) {
+        start[c as usize + 1] += 1;
+    }
+    for k in 0..ncells {
+        start[k + 1] += start[k];
+    }
+    next.clear();
+    next.extend_from_slice(&start[..ncells]);
+    items.clear();
+    items.resize(start[ncells] as usize, (0, 0.0, 0.0));
+    for (j, &c) in cells.iter().enumerate() {
+        if c != u32::MAX {
+            let slot = &mut next[c as usize];
+            items[*slot as usize] = (j as u32, crd[j].x, crd[j].y);
+            *slot += 1;
+        }
+    }
 }
 
 impl CandidateGrid {
@@ -454,10 +491,13 @@ impl CandidateGrid {
         let n = finite().count();
         self.start.clear();
         self.items.clear();
+        self.cstart.clear();
+        self.citems.clear();
         self.props.clear();
         if n == 0 {
             (self.x0, self.y0, self.h, self.nx, self.ny) = (0.0, 0.0, 1.0, 1, 1);
             self.start.extend([0, 0]);
+            self.cstart.extend([0, 0]);
             return;
         }
         let (w, hgt) = (xmax - xmin, ymax - ymin);
@@ -472,7 +512,6 @@ impl CandidateGrid {
         }
         let (nx, ny) = dims(h);
         (self.x0, self.y0, self.h, self.nx, self.ny) = (xmin, ymin, h, nx, ny);
-        self.start.resize(nx * ny + 1, 0);
         self.props
             .extend(crd.iter().map(|c| props(&targets[c.pnr])));
         let mut fill = std::mem::take(&mut self.fill);
@@ -481,24 +520,28 @@ impl CandidateGrid {
         };
         fill.clear();
         fill.extend(crd.iter().map(|c| cell(c).map_or(u32::MAX, |k| k as u32)));
-        for &c in fill.iter().filter(|&&c| c != u32::MAX) {
-            self.start[c as usize + 1] += 1;
-        }
-        for k in 0..nx * ny {
-            self.start[k + 1] += self.start[k];
-        }
-        // `fill[j]` becomes the slot of coordinate `j` (cells in order, indices ascending).
         let mut next = std::mem::take(&mut self.next);
-        next.clear();
-        next.extend_from_slice(&self.start[..nx * ny]);
-        self.items.resize(n, (0, 0.0, 0.0));
-        for (j, c) in fill.iter().enumerate() {
-            if *c != u32::MAX {
-                let slot = &mut next[*c as usize];
-                self.items[*slot as usize] = (j as u32, crd[j].x, crd[j].y);
-                *slot += 1;
-            }
+        bucket(
+            &fill,
+            nx * ny,
+            crd,
+            &mut self.start,
+            &mut self.items,
+            &mut next,
+        );
+        // The same cells numbered column by column.
+        for c in fill.iter_mut().filter(|c| **c != u32::MAX) {
+            let (cy, cx) = (*c as usize / nx, *c as usize % nx);
+            *c = (cx * ny + cy) as u32;
         }
+        bucket(
+            &fill,
+            nx * ny,
+            crd,
+            &mut self.cstart,
+            &mut self.citems,
+            &mut next,
+        );
         self.fill = fill;
         self.next = next;
     }
@@ -539,14 +582,10 @@ impl CandidateGrid {
             return;
         }
         let half = tol * (m * m + 1.0).sqrt();
-        let mut push = |cx: usize, cy: usize| {
-            let c = cy * self.nx + cx;
-            for &(j, x, y) in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
-                f(j, x, y);
-            }
-        };
+        let (nx, ny) = (self.nx, self.ny);
         if m.abs() <= 1.0 {
-            // Walk the columns; in each, the rows the band covers (vertical half-width `half`).
+            // Walk the columns; in each, the rows the band covers (vertical half-width
+            // `half`), contiguous in the column-major cells.
             let w = half + s + s * m.abs();
             for cx in self.cx(bx0)..=self.cx(bx1) {
                 let xl = (self.x0 + cx as f64 * self.h - s).max(bx0);
@@ -557,8 +596,10 @@ impl CandidateGrid {
                 if lo > hi || hi < self.y0 || lo > gy1 {
                     continue;
                 }
-                for cy in self.cy(lo)..=self.cy(hi) {
-                    push(cx, cy);
+                let (c0, c1) = (cx * ny + self.cy(lo), cx * ny + self.cy(hi));
+                let range = self.cstart[c0] as usize..self.cstart[c1 + 1] as usize;
+                for &(j, x, y) in &self.citems[range] {
+                    f(j, x, y);
                 }
             }
         } else {
@@ -573,8 +614,10 @@ impl CandidateGrid {
                 if lo > hi || hi < self.x0 || lo > gx1 {
                     continue;
                 }
-                for cx in self.cx(lo)..=self.cx(hi) {
-                    push(cx, cy);
+                let (c0, c1) = (cy * nx + self.cx(lo), cy * nx + self.cx(hi));
+                let range = self.start[c0] as usize..self.start[c1 + 1] as usize;
+                for &(j, x, y) in &self.items[range] {
+                    f(j, x, y);
                 }
             }
         }
