@@ -4,6 +4,7 @@
 usage (repository root):
   cargo build --release -p openptv --example corresp_bench
   /work/venv-optv/bin/python tools/bench_corresp.py [--reps 5] [--sizes 1000 5000 20000]
+      [--exe OTHER_BUILD/examples/corresp_bench]
 
 1. Synthetic scenes: N random 3D points in test_cavity's observation volume
    (x -40..40, y -30..50, z -20..25 mm) projected with optv into its 4 cameras, kept when
@@ -39,7 +40,10 @@ ap.add_argument("--reps", type=int, default=5)
 ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
 ap.add_argument("--eps0", type=float, default=0.01)
 ap.add_argument("--keep", help="keep the generated files in this folder")
+ap.add_argument("--exe", help="openptv-rs driver to time (default: this checkout's corresp_bench)")
 a = ap.parse_args()
+if a.exe:
+    exe = Path(a.exe).resolve()
 
 os.chdir(cav)
 cpar = ControlParams(4); cpar.read_control_par("parameters/ptv.par")
