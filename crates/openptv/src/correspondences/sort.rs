@@ -125,12 +125,28 @@ fn bucket_sort(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>, counts: &m
     let mut lo = 0;
     for &hi in &counts[..nb] {
         let hi = hi as usize;
-        if hi - lo > 1 {
-            tmp[lo..hi].sort_unstable_by_key(|e| e.0);
+        match hi - lo {
+            0 | 1 => {}
+            2..=16 => insertion_sort(&mut tmp[lo..hi]),
+            _ => tmp[lo..hi].sort_unstable_by_key(|e| e.0),
         }
         lo = hi;
     }
     std::mem::swap(keys, tmp);
+}
+
+/// Sorts a few keys in place by their `u64` (inline: most buckets hold one to three).
+#[inline]
+fn insertion_sort(v: &mut [(u64, u32)]) {
+    for i in 1..v.len() {
+        let e = v[i];
+        let mut j = i;
+        while j > 0 && v[j - 1].0 > e.0 {
+            v[j] = v[j - 1];
+            j -= 1;
+        }
+        v[j] = e;
+    }
 }
 
 /// Below this many entries [`sort_desc_by_corr`] uses the comparison sort, above it the
@@ -149,9 +165,12 @@ pub(crate) fn sort_desc_by_corr(order: &mut [u32], corr: &[f64], scratch: &mut S
             keys.clear();
             keys.extend(order.iter().map(|&k| (desc_key(corr[k as usize]), k)));
             bucket_sort(keys, &mut scratch.tmp, &mut scratch.counts);
+            // Strictly increasing keys are strictly decreasing scores, except -0.0 and
+            // +0.0 (two keys, one f64 value: a tie).
+            let zero = (desc_key(0.0), desc_key(-0.0));
             if keys
                 .windows(2)
-                .all(|w| corr[w[0].1 as usize] > corr[w[1].1 as usize])
+                .all(|w| w[0].0 < w[1].0 && !(w[0].0 == zero.0 && w[1].0 == zero.1))
             {
                 for (o, e) in order.iter_mut().zip(keys.iter()) {
                     *o = e.1;
@@ -312,6 +331,22 @@ mod tests {
                 let via_bucket: Vec<u32> = keys.iter().map(|e| e.1).collect();
                 assert_eq!(via_bucket, slow, "bucket n {n}");
             }
+        }
+    }
+
+    #[test]
+    fn signed_zeros_are_a_tie_on_the_bucket_path() {
+        // 400 distinct scores plus -0.0 and +0.0: distinct keys but equal f64 values, so
+        // the order must be the Hoare replay's (ground truth), whichever zero comes first.
+        for (a, b) in [(0.0, -0.0), (-0.0, 0.0)] {
+            let mut corr: Vec<f64> = (0..400).map(|k| (k as f64 - 200.5) * 0.37).collect();
+            corr[17] = a;
+            corr[301] = b;
+            let mut fast: Vec<u32> = (0..400).collect();
+            sort_desc_by_corr(&mut fast, &corr, &mut SortScratch::default());
+            let mut slow: Vec<(f64, u32)> = (0..400u32).map(|k| (corr[k as usize], k)).collect();
+            hoare_sort(&mut slow, |p| p.0, |x, y| x > y);
+            assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
         }
     }
 
