@@ -25,6 +25,11 @@
 //! [`Limits::LIBOPTV`] (the default) and reported in [`Correspondences`], and lifted by
 //! [`Limits::NONE`]. liboptv's other fixed sizes (target arrays of `nmax`) are not limits
 //! here.
+//!
+//! Buffers: the large per-frame vectors (pair lists, rays, grids, clique buffers) come from
+//! a small process-wide pool of workspaces and go back to it after the frame, so that a
+//! sequence allocates them once per concurrently processed frame; every user clears what
+//! it fills, so nothing carries over between frames.
 
 pub mod candidates;
 mod cliques;
