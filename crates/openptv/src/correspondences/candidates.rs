@@ -167,6 +167,8 @@ struct GuardedBand {
     band: Band,
     g: f64,
     ed: f64,
+    /// `|y - m x - b|` above this: certainly `d - tol > ed` (rejected without the division).
+    rej: f64,
 }
 
 impl GuardedBand {
@@ -224,7 +226,10 @@ impl GuardedBand {
         if !(g <= GUARD_MAX_MM && ed <= GUARD_MAX_MM) {
             return Err(());
         }
-        Ok(Some(GuardedBand { band, g, ed }))
+        // |num| > rej >= (tol + ed) norm (1 + 1e-9) (1 - 4 eps) gives fl(|num| / norm) - tol
+        // > ed + (tol + ed) 1e-9 / 2, so the rounded difference still exceeds ed.
+        let rej = (tol + ed) * band.norm * (1.0 + 1e-9);
+        Ok(Some(GuardedBand { band, g, ed, rej }))
     }
 
     /// [`Band::distance_xy`] with every comparison checked against its margin: `Err(())`
@@ -236,7 +241,11 @@ impl GuardedBand {
         let tol = b.tol;
         // Most visited coordinates are certainly too far from the line: then the exact
         // tests reject them too, whichever fails first.
-        let d = ((y - b.m * x - b.b) / b.norm).abs();
+        let num = y - b.m * x - b.b;
+        if gt(num.abs(), self.rej) {
+            return Ok(None);
+        }
+        let d = (num / b.norm).abs();
         if gt(d - tol, self.ed) {
             return Ok(None);
         }
@@ -405,24 +414,72 @@ const CELL_SLACK_MM: f64 = 1e-7;
 
 /// A uniform grid over one camera's x-sorted flat coordinates, giving [`find_candidate`]'s
 /// result while visiting only the cells crossed by the epipolar band.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct CandidateGrid {
     x0: f64,
     y0: f64,
     h: f64,
     nx: usize,
     ny: usize,
-    /// `items[start[c]..start[c+1]]` = indices (ascending) of the coordinates in cell `c`.
+    /// `items[start[c]..start[c+1]]` = (index, x, y) of the coordinates in cell `c = cy nx +
+    /// cx` (row by row), indices ascending.
     start: Vec<u32>,
     items: Vec<(u32, f64, f64)>,
+    /// The same with the cells column by column (`c = cx ny + cy`): the cells of one column
+    /// are contiguous.
+    cstart: Vec<u32>,
+    citems: Vec<(u32, f64, f64)>,
     /// Blob statistics of the target behind each coordinate, in coordinate order.
     props: Vec<Props>,
+    /// Build scratch: cell of each coordinate.
+    fill: Vec<u32>,
+    /// Build scratch: next free slot per cell.
+    next: Vec<u32>,
+}
+
+/// Counting sort of the coordinates into cells: `cells[j]` is coordinate `j`'s cell
+/// (`u32::MAX`: none), giving `items[start[c]..start[c + 1]]` = (index, x, y) of cell `c`'s
+/// coordinates, indices ascending. `next` is scratch.
+fn bucket(
+    cells: &[u32],
+    ncells: usize,
+    crd: &[FlatCoord],
+    start: &mut Vec<u32>,
+    items: &mut Vec<(u32, f64, f64)>,
+    next: &mut Vec<u32>,
+) {
+    start.clear();
+    start.resize(ncells + 1, 0);
+    for &c in cells.iter().filter(|&&c| c != u32::MAX) {
+        start[c as usize + 1] += 1;
+    }
+    for k in 0..ncells {
+        start[k + 1] += start[k];
+    }
+    next.clear();
+    next.extend_from_slice(&start[..ncells]);
+    items.clear();
+    items.resize(start[ncells] as usize, (0, 0.0, 0.0));
+    for (j, &c) in cells.iter().enumerate() {
+        if c != u32::MAX {
+            let slot = &mut next[c as usize];
+            items[*slot as usize] = (j as u32, crd[j].x, crd[j].y);
+            *slot += 1;
+        }
+    }
 }
 
 impl CandidateGrid {
     /// Builds the grid for `crd` (x-sorted; `pnr` indexing `targets`), sized for band
     /// half-width `tol` (flat mm).
     pub fn new(crd: &[FlatCoord], targets: &[Target], tol: f64) -> CandidateGrid {
+        let mut g = CandidateGrid::default();
+        g.rebuild(crd, targets, tol);
+        g
+    }
+
+    /// [`CandidateGrid::new`] in place, reusing the grid's buffers.
+    pub fn rebuild(&mut self, crd: &[FlatCoord], targets: &[Target], tol: f64) {
         let finite = || crd.iter().filter(|c| c.x.is_finite() && c.y.is_finite());
         let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         for c in finite() {
@@ -432,17 +489,16 @@ impl CandidateGrid {
             ymax = ymax.max(c.y);
         }
         let n = finite().count();
+        self.start.clear();
+        self.items.clear();
+        self.cstart.clear();
+        self.citems.clear();
+        self.props.clear();
         if n == 0 {
-            return CandidateGrid {
-                x0: 0.0,
-                y0: 0.0,
-                h: 1.0,
-                nx: 1,
-                ny: 1,
-                start: vec![0, 0],
-                items: Vec::new(),
-                props: Vec::new(),
-            };
+            (self.x0, self.y0, self.h, self.nx, self.ny) = (0.0, 0.0, 1.0, 1, 1);
+            self.start.extend([0, 0]);
+            self.cstart.extend([0, 0]);
+            return;
         }
         let (w, hgt) = (xmax - xmin, ymax - ymin);
         // Cells about as wide as the band and holding about one target each.
@@ -455,35 +511,39 @@ impl CandidateGrid {
             h *= 2.0;
         }
         let (nx, ny) = dims(h);
-        let mut grid = CandidateGrid {
-            x0: xmin,
-            y0: ymin,
-            h,
-            nx,
-            ny,
-            start: vec![0; nx * ny + 1],
-            items: Vec::new(),
-            props: crd.iter().map(|c| props(&targets[c.pnr])).collect(),
+        (self.x0, self.y0, self.h, self.nx, self.ny) = (xmin, ymin, h, nx, ny);
+        self.props
+            .extend(crd.iter().map(|c| props(&targets[c.pnr])));
+        let mut fill = std::mem::take(&mut self.fill);
+        let cell = |c: &FlatCoord| {
+            (c.x.is_finite() && c.y.is_finite()).then(|| self.cy(c.y) * nx + self.cx(c.x))
         };
-        let cells: Vec<Option<usize>> = crd
-            .iter()
-            .map(|c| (c.x.is_finite() && c.y.is_finite()).then(|| grid.cy(c.y) * nx + grid.cx(c.x)))
-            .collect();
-        for c in cells.iter().flatten() {
-            grid.start[c + 1] += 1;
+        fill.clear();
+        fill.extend(crd.iter().map(|c| cell(c).map_or(u32::MAX, |k| k as u32)));
+        let mut next = std::mem::take(&mut self.next);
+        bucket(
+            &fill,
+            nx * ny,
+            crd,
+            &mut self.start,
+            &mut self.items,
+            &mut next,
+        );
+        // The same cells numbered column by column.
+        for c in fill.iter_mut().filter(|c| **c != u32::MAX) {
+            let (cy, cx) = (*c as usize / nx, *c as usize % nx);
+            *c = (cx * ny + cy) as u32;
         }
-        for k in 0..nx * ny {
-            grid.start[k + 1] += grid.start[k];
-        }
-        let mut fill = grid.start.clone();
-        grid.items = vec![(0, 0.0, 0.0); n];
-        for (j, c) in cells.iter().enumerate() {
-            if let Some(c) = c {
-                grid.items[fill[*c] as usize] = (j as u32, crd[j].x, crd[j].y);
-                fill[*c] += 1;
-            }
-        }
-        grid
+        bucket(
+            &fill,
+            nx * ny,
+            crd,
+            &mut self.cstart,
+            &mut self.citems,
+            &mut next,
+        );
+        self.fill = fill;
+        self.next = next;
     }
 
     #[inline]
@@ -522,14 +582,10 @@ impl CandidateGrid {
             return;
         }
         let half = tol * (m * m + 1.0).sqrt();
-        let mut push = |cx: usize, cy: usize| {
-            let c = cy * self.nx + cx;
-            for &(j, x, y) in &self.items[self.start[c] as usize..self.start[c + 1] as usize] {
-                f(j, x, y);
-            }
-        };
+        let (nx, ny) = (self.nx, self.ny);
         if m.abs() <= 1.0 {
-            // Walk the columns; in each, the rows the band covers (vertical half-width `half`).
+            // Walk the columns; in each, the rows the band covers (vertical half-width
+            // `half`), contiguous in the column-major cells.
             let w = half + s + s * m.abs();
             for cx in self.cx(bx0)..=self.cx(bx1) {
                 let xl = (self.x0 + cx as f64 * self.h - s).max(bx0);
@@ -540,8 +596,10 @@ impl CandidateGrid {
                 if lo > hi || hi < self.y0 || lo > gy1 {
                     continue;
                 }
-                for cy in self.cy(lo)..=self.cy(hi) {
-                    push(cx, cy);
+                let (c0, c1) = (cx * ny + self.cy(lo), cx * ny + self.cy(hi));
+                let range = self.cstart[c0] as usize..self.cstart[c1 + 1] as usize;
+                for &(j, x, y) in &self.citems[range] {
+                    f(j, x, y);
                 }
             }
         } else {
@@ -556,8 +614,10 @@ impl CandidateGrid {
                 if lo > hi || hi < self.x0 || lo > gx1 {
                     continue;
                 }
-                for cx in self.cx(lo)..=self.cx(hi) {
-                    push(cx, cy);
+                let (c0, c1) = (cy * nx + self.cx(lo), cy * nx + self.cx(hi));
+                let range = self.start[c0] as usize..self.start[c1 + 1] as usize;
+                for &(j, x, y) in &self.items[range] {
+                    f(j, x, y);
                 }
             }
         }
