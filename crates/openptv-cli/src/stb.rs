@@ -7,12 +7,15 @@
 //! * `ptv_is.FRAME`: the same rows with prev/next links (liboptv's format; -1 / -2 for
 //!   no link), so `openptv score` computes link precision and recall;
 //! * `trajectories.csv`: `track,frame,x,y,z` (world mm), one line per track point;
-//! * `stb_frames.csv`: per frame of the forward pass what it did and its wall time.
+//! * `stb_frames.csv`: per frame of the forward pass what it did and its wall time;
+//! * `stb_passes.csv` (with `--passes` > 1): the same per frame of each later pass;
+//! * `stb_points.csv` (with `--points-csv`): per track point its intensity, width and
+//!   per-camera amplitudes.
 
 use std::path::PathBuf;
 
 use anyhow::bail;
-use openptv::pipeline::dense::{read_frames, write_stb};
+use openptv::pipeline::dense::{read_frames, write_stb, write_stb_points};
 use openptv::stb::{run_stb_with, FrameStats, StbParams};
 
 /// Arguments of `openptv stb`.
@@ -65,6 +68,17 @@ pub struct Args {
     /// Skip the backward pass.
     #[arg(long)]
     pub no_backward: bool,
+    /// Tracking passes, alternating in direction (2: forward, then STB backward in time
+    /// from the converged last frames; 3: and forward again).
+    #[arg(long, default_value_t = 1)]
+    pub passes: usize,
+    /// Frames of the previous pass kept at the start of a later pass.
+    #[arg(long, default_value_t = 5)]
+    pub pass_window: usize,
+    /// Also write stb_points.csv (per track point: intensity, width, per-camera
+    /// amplitudes; diagnostics).
+    #[arg(long)]
+    pub points_csv: bool,
 }
 
 /// Runs `openptv stb`.
@@ -85,6 +99,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         fit_degree: args.fit_degree,
         tol_sigmas: args.tol_sigmas,
         backward: !args.no_backward,
+        passes: args.passes,
+        pass_window: args.pass_window,
         ..StbParams::default()
     };
     let (frames, sat) = read_frames(&exp, first, last)?;
@@ -101,7 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return;
         }
         eprintln!(
-            "forward frame {}: {} predicted, {} lost, {} new, {} tracked, {} in {:.2} s",
+            "pass frame {}: {} predicted, {} lost, {} new, {} tracked, {} in {:.2} s",
             first + s.frame as i32,
             s.predicted,
             s.lost,
@@ -125,6 +141,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     let total = t0.elapsed().as_secs_f64();
     let rows = write_stb(&out, first, frames.len(), exp.cals.len(), &res)?;
+    if args.points_csv {
+        write_stb_points(&out, first, exp.cals.len(), &res)?;
+    }
     if !quiet {
         for s in &res.frames {
             println!(

@@ -122,6 +122,8 @@ fn stb_dict<'py>(py: Python<'py>, p: &StbParams) -> PyResult<Bound<'py, PyDict>>
     d.set_item("new_ghost_fraction", p.new_ghost_fraction)?;
     d.set_item("min_len", p.min_len)?;
     d.set_item("backward", p.backward)?;
+    d.set_item("passes", p.passes)?;
+    d.set_item("pass_window", p.pass_window)?;
     Ok(d)
 }
 
@@ -153,6 +155,8 @@ fn stb_from(d: Option<&Bound<'_, PyDict>>) -> PyResult<StbParams> {
             "new_ghost_fraction" => p.new_ghost_fraction = v.extract()?,
             "min_len" => p.min_len = v.extract()?,
             "backward" => p.backward = v.extract()?,
+            "passes" => p.passes = v.extract()?,
+            "pass_window" => p.pass_window = v.extract()?,
             _ => return Err(unknown("STB", &key)),
         }
     }

@@ -158,5 +158,57 @@ pub fn write_stb(
         );
     }
     write_atomic(&out.join("stb_frames.csv"), fcsv.as_bytes())?;
+    if !res.passes.is_empty() {
+        let mut pcsv = String::from(
+            "pass,frame,predicted,lost,new_particles,linked,started,tracked,ipr_s,wall_s\n",
+        );
+        for (p, pass) in res.passes.iter().enumerate() {
+            for s in pass {
+                let _ = writeln!(
+                    pcsv,
+                    "{},{},{},{},{},{},{},{},{:.3},{:.3}",
+                    p + 2,
+                    first + s.frame as i32,
+                    s.predicted,
+                    s.lost,
+                    s.new_particles,
+                    s.linked,
+                    s.started,
+                    s.tracked,
+                    s.ipr_s,
+                    s.wall_s
+                );
+            }
+        }
+        write_atomic(&out.join("stb_passes.csv"), pcsv.as_bytes())?;
+    }
     Ok(rows.iter().map(Vec::len).collect())
+}
+
+/// Writes `stb_points.csv` (diagnostics): per output track point `track,frame,intensity,
+/// width,amp_1..amp_N` (the shake's intensity and per-camera peak amplitudes, grey values
+/// above the background, 0 where a camera does not see it; width relative to the
+/// camera's sigma), tracks as in `trajectories.csv`.
+pub fn write_stb_points(out: &Path, first: i32, ncams: usize, res: &StbResult) -> Result<()> {
+    let mut csv = String::from("track,frame,intensity,width");
+    for k in 1..=ncams {
+        let _ = write!(csv, ",amp_{k}");
+    }
+    csv.push('\n');
+    for (i, tr) in res.tracks.iter().enumerate() {
+        for (j, p) in tr.particles.iter().enumerate() {
+            let _ = write!(
+                csv,
+                "{i},{},{:.2},{:.3}",
+                first + (tr.start + j) as i32,
+                p.intensity,
+                p.width
+            );
+            for k in 0..ncams {
+                let _ = write!(csv, ",{:.2}", p.amp.get(k).copied().unwrap_or(0.0));
+            }
+            csv.push('\n');
+        }
+    }
+    write_atomic(&out.join("stb_points.csv"), csv.as_bytes())
 }

@@ -119,6 +119,18 @@ pub struct StbParams {
     pub min_len: usize,
     /// Run the backward pass. Default true.
     pub backward: bool,
+    /// Tracking passes over the sequence, alternating in direction (1: the forward pass
+    /// only). Pass 2 runs STB backward in time from the last frames, pass 3 forward again
+    /// from the first, ...: each later pass starts from the previous pass's tracks within
+    /// its first [`StbParams::pass_window`] frames (the converged end of the previous
+    /// pass), keeps them there, and redoes every other frame with prediction, residual
+    /// IPR and linking (the tracks of the previous pass outside the window are
+    /// discarded), so the start-up frames of one pass get the converged state of the
+    /// previous one. Default 1.
+    pub passes: usize,
+    /// Frames of the previous pass kept at the start of a later pass (at least 2,
+    /// clamped to the sequence). Default 5.
+    pub pass_window: usize,
 }
 
 impl Default for StbParams {
@@ -146,6 +158,8 @@ impl Default for StbParams {
             new_ghost_fraction: 0.3,
             min_len: 4,
             backward: true,
+            passes: 1,
+            pass_window: 5,
         }
     }
 }
@@ -243,6 +257,9 @@ pub struct StbResult {
     pub tracks: Vec<Track>,
     /// One entry per frame of the forward pass.
     pub frames: Vec<FrameStats>,
+    /// Per later pass ([`StbParams::passes`] > 1): one entry per frame it redid, `frame`
+    /// being the frame index in the sequence (pass 2 runs from the last frames down).
+    pub passes: Vec<Vec<FrameStats>>,
     /// One entry per frame of the backward pass (last-but-one frame first).
     pub backward: Vec<BackStats>,
 }
@@ -437,10 +454,10 @@ pub fn run_stb_with(
     prm: &StbParams,
     on_frame: &dyn Fn(&FrameStats),
 ) -> Result<StbResult> {
-    if prm.long_len < 2 || prm.min_len < 1 {
+    if prm.long_len < 2 || prm.min_len < 1 || prm.passes < 1 || prm.pass_window < 2 {
         return Err(Error::invalid(
             "stb",
-            "long_len must be >= 2 and min_len >= 1",
+            "long_len and pass_window must be >= 2, min_len and passes >= 1",
         ));
     }
     let mut tracks: Vec<Track> = Vec::new();
@@ -450,6 +467,41 @@ pub fn run_stb_with(
         let st = forward_frame(&mut tracks, &mut spread, t, images, cals, cpar, vpar, prm)?;
         on_frame(&st);
         stats.push(st);
+    }
+    let n = frames.len();
+    let win = prm.pass_window.min(n);
+    let mut later = Vec::new();
+    for pass in 1..prm.passes {
+        if win >= n {
+            break;
+        }
+        // pass order: odd passes run backward in time. `tracks` is in real time here.
+        let backward_in_time = pass % 2 == 1;
+        let order: Vec<&Vec<Vec<f32>>> = if backward_in_time {
+            frames.iter().rev().collect()
+        } else {
+            frames.iter().collect()
+        };
+        let mut pt = if backward_in_time {
+            reverse_tracks(window_tracks(&tracks, n - win, n - 1, n - win), n)
+        } else {
+            window_tracks(&tracks, 0, win - 1, win - 1)
+        };
+        let mut st = Vec::with_capacity(n - win);
+        for (t, images) in order.iter().enumerate().skip(win) {
+            let mut s = forward_frame(&mut pt, &mut spread, t, images, cals, cpar, vpar, prm)?;
+            if backward_in_time {
+                s.frame = n - 1 - t;
+            }
+            on_frame(&s);
+            st.push(s);
+        }
+        tracks = if backward_in_time {
+            reverse_tracks(pt, n)
+        } else {
+            pt
+        };
+        later.push(st);
     }
     let mut back = Vec::new();
     if prm.backward && frames.len() >= 2 {
@@ -471,8 +523,44 @@ pub fn run_stb_with(
     Ok(StbResult {
         tracks,
         frames: stats,
+        passes: later,
         backward: back,
     })
+}
+
+/// The tracks cut to the frames `lo..=hi` (those without a point there dropped), active
+/// when they cover frame `active_at` (where the next pass continues from).
+fn window_tracks(tracks: &[Track], lo: usize, hi: usize, active_at: usize) -> Vec<Track> {
+    tracks
+        .iter()
+        .filter_map(|tr| {
+            let a = tr.start.max(lo);
+            let b = tr.end().min(hi);
+            if tr.is_empty() || a > b {
+                return None;
+            }
+            let particles = tr.particles[a - tr.start..=b - tr.start].to_vec();
+            Some(Track {
+                start: a,
+                active: a <= active_at && active_at <= b,
+                particles,
+            })
+        })
+        .collect()
+}
+
+/// The tracks in reversed time over `n` frames (frame index `t` -> `n - 1 - t`, points
+/// reversed); applied twice it is the identity.
+fn reverse_tracks(tracks: Vec<Track>, n: usize) -> Vec<Track> {
+    tracks
+        .into_iter()
+        .map(|mut tr| {
+            let end = tr.end();
+            tr.particles.reverse();
+            tr.start = n - 1 - end;
+            tr
+        })
+        .collect()
 }
 
 /// Steps 2 / 2' of a forward frame: each shaken prediction `shaken[n]` of track

@@ -138,18 +138,15 @@ fn frame_rows_link_tracks() {
     );
 }
 
-/// A synthetic sequence (`synth`'s default appearance and noise, 1 200 particles, 6 frames,
-/// largest speed 0.3 mm/frame ~ 2.3 px) is tracked: recall >= 0.97, ghosts <= 0.02, link
-/// precision >= 0.98, scored as `openptv score` does. Truth: the generated paths.
-/// Bitwise the same with 1 and 2 threads.
-#[test]
-fn synthetic_sequence_tracked() {
-    const MIN_RECALL: f64 = 0.97;
-    const MAX_GHOSTS: f64 = 0.02;
-    const MIN_LINK_PRECISION: f64 = 0.98;
-    let exp = cavity();
+/// A synthetic sequence in test_cavity (`synth`'s default appearance and noise, seed 5,
+/// largest speed 0.3 mm/frame ~ 2.3 px): the truth per frame and the images.
+fn synth_sequence(
+    exp: &Experiment,
+    n: usize,
+    nframes: usize,
+) -> (Vec<Vec<synth::TruthParticle>>, Vec<Vec<Vec<f32>>>) {
     let (cals, cpar) = (&exp.cals, &exp.control);
-    let mut sp = SynthParams::new(1200, 6, 5);
+    let mut sp = SynthParams::new(n, nframes, 5);
     sp.max_speed = 0.3;
     let bounds = synth::observation_box(&exp.volume, cals, cpar).unwrap();
     let paths = synth::particle_paths(&sp, &bounds).unwrap();
@@ -157,7 +154,7 @@ fn synthetic_sequence_tracked() {
         .iter()
         .map(|p| synth::truth_frame(p, cals, cpar))
         .collect();
-    let frames: Vec<Vec<Vec<f32>>> = truth
+    let frames = truth
         .iter()
         .enumerate()
         .map(|(f, tr)| {
@@ -172,15 +169,13 @@ fn synthetic_sequence_tracked() {
                 .collect()
         })
         .collect();
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| run_stb(&frames, cals, cpar, &exp.volume, &StbParams::default()).unwrap())
-    };
-    let res = run(2);
-    let rows = frame_rows(&res.tracks, frames.len());
+    (truth, frames)
+}
+
+/// `openptv score`'s scores of the tracks (rows and links as written to `ptv_is`) over
+/// the frames of `truth`.
+fn score_tracks(tracks: &[Track], truth: &[Vec<synth::TruthParticle>]) -> crate::score::Scores {
+    let rows = frame_rows(tracks, truth.len());
     let links: Vec<LinkFrame> = rows
         .iter()
         .map(|r| LinkFrame {
@@ -189,7 +184,7 @@ fn synthetic_sequence_tracked() {
             next: r.iter().map(|x| x.next).collect(),
         })
         .collect();
-    let inputs: Vec<FrameInput> = (0..frames.len())
+    let inputs: Vec<FrameInput> = (0..truth.len())
         .map(|f| FrameInput {
             frame: f as i32,
             truth: &truth[f],
@@ -197,7 +192,30 @@ fn synthetic_sequence_tracked() {
             links: Some(&links[f]),
         })
         .collect();
-    let s = score(&inputs, DEFAULT_TOLERANCE_MM).unwrap();
+    score(&inputs, DEFAULT_TOLERANCE_MM).unwrap()
+}
+
+/// A synthetic sequence (`synth`'s default appearance and noise, 1 200 particles, 6 frames,
+/// largest speed 0.3 mm/frame ~ 2.3 px) is tracked: recall >= 0.97, ghosts <= 0.02, link
+/// precision >= 0.98, scored as `openptv score` does. Truth: the generated paths.
+/// Bitwise the same with 1 and 2 threads.
+#[test]
+fn synthetic_sequence_tracked() {
+    const MIN_RECALL: f64 = 0.97;
+    const MAX_GHOSTS: f64 = 0.02;
+    const MIN_LINK_PRECISION: f64 = 0.98;
+    let exp = cavity();
+    let (truth, frames) = synth_sequence(&exp, 1200, 6);
+    let (cals, cpar) = (&exp.cals, &exp.control);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_stb(&frames, cals, cpar, &exp.volume, &StbParams::default()).unwrap())
+    };
+    let res = run(2);
+    let s = score_tracks(&res.tracks, &truth);
     let l = s.links.as_ref().unwrap();
     assert!(
         s.recall >= MIN_RECALL
@@ -247,4 +265,101 @@ fn spread_and_scaled_tolerance() {
     assert!((t[2] - 3.0 * 1.4826 * 0.5).abs() < 1e-12);
     assert_eq!(scaled_tol(0.3, 0.0, Some(s)), [0.3; 3]);
     assert_eq!(scaled_tol(0.3, 3.0, None), [0.3; 3]);
+}
+
+fn dummy_track(start: usize, xs: &[f64]) -> Track {
+    Track {
+        start,
+        particles: xs
+            .iter()
+            .map(|&x| IprParticle {
+                pos: [x, 0.0, 0.0],
+                pix: Vec::new(),
+                amp: Vec::new(),
+                intensity: 1.0,
+                width: 1.0,
+            })
+            .collect(),
+        active: false,
+    }
+}
+
+/// Window cut and time reversal of the later passes, by hand: a track over frames 1-4 of
+/// a 6-frame sequence cut to frames 3-5 keeps its points 3 and 4 and is active when it
+/// covers the frame the pass continues from; reversed (t -> 5 - t) it starts at 1 with
+/// its points in reverse order; reversing twice is the identity.
+#[test]
+fn pass_window_and_reversal() {
+    let tracks = vec![
+        dummy_track(1, &[1.0, 2.0, 3.0, 4.0]),
+        dummy_track(0, &[10.0, 11.0]),
+        dummy_track(4, &[24.0, 25.0]),
+    ];
+    let w = window_tracks(&tracks, 3, 5, 3);
+    assert_eq!(w.len(), 2, "the track over frames 0-1 has no point in 3-5");
+    assert_eq!((w[0].start, w[0].active), (3, true));
+    assert_eq!(w[0].positions(), vec![[3.0, 0.0, 0.0], [4.0, 0.0, 0.0]]);
+    assert_eq!((w[1].start, w[1].active), (4, false));
+    let w2 = window_tracks(&tracks, 0, 2, 2);
+    assert_eq!((w2[0].start, w2[0].len(), w2[0].active), (1, 2, true));
+    assert_eq!((w2[1].start, w2[1].len(), w2[1].active), (0, 2, false));
+    let r = reverse_tracks(w.clone(), 6);
+    assert_eq!((r[0].start, r[0].end()), (1, 2));
+    assert_eq!(r[0].positions(), vec![[4.0, 0.0, 0.0], [3.0, 0.0, 0.0]]);
+    assert_eq!((r[1].start, r[1].end()), (0, 1));
+    assert_eq!(reverse_tracks(r, 6), w);
+}
+
+/// Two passes (forward, then STB backward in time from the last 3 frames) on a denser
+/// synthetic sequence (4 000 particles ~ 0.0055 ppp, 8 frames; truth: the generated
+/// paths) keep the bars of the one-pass test (recall >= 0.97, ghosts <= 0.02, link
+/// precision >= 0.98), recall at least the one pass's over all frames and in the first
+/// frame (where the forward pass has only its start-up), and are deterministic (1 and 2
+/// threads bitwise equal).
+#[test]
+fn second_pass_backward_in_time() {
+    let exp = cavity();
+    let (truth, frames) = synth_sequence(&exp, 4000, 8);
+    let run = |passes: usize, threads: usize| {
+        let prm = StbParams {
+            passes,
+            pass_window: 3,
+            ..StbParams::default()
+        };
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_stb(&frames, &exp.cals, &exp.control, &exp.volume, &prm).unwrap())
+    };
+    let one = run(1, 2);
+    let two = run(2, 2);
+    assert_eq!(two.passes.len(), 1);
+    assert_eq!(two.passes[0].len(), 5);
+    assert_eq!(
+        two.passes[0][0].frame, 4,
+        "pass 2 starts below the window (frames 5-7)"
+    );
+    assert_eq!(two.passes[0][4].frame, 0);
+    let (s1, s2) = (
+        score_tracks(&one.tracks, &truth),
+        score_tracks(&two.tracks, &truth),
+    );
+    let l2 = s2.links.as_ref().unwrap();
+    assert!(
+        s2.recall >= 0.97 && s2.ghost_fraction <= 0.02 && l2.precision >= 0.98,
+        "two passes: recall {:.4} ghosts {:.4} link precision {:.4}",
+        s2.recall,
+        s2.ghost_fraction,
+        l2.precision
+    );
+    assert!(s2.recall >= s1.recall, "{} < {}", s2.recall, s1.recall);
+    let (f1, f2) = (&s1.per_frame[0], &s2.per_frame[0]);
+    assert!(
+        f2.matched >= f1.matched,
+        "frame 0: {} < {} matched",
+        f2.matched,
+        f1.matched
+    );
+    assert_eq!(two.tracks, run(2, 1).tracks);
 }
