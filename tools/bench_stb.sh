@@ -17,6 +17,9 @@
 #   stb_long2_s4  (not in the default METHODS) openptv stb --long-len 2 --search-px 4;
 #   stb_dense  (not in the default METHODS) openptv stb --long-len 2 --search-px 4
 #            --fit-degree 1 --residual-loops 6 (docs/stb.md, "dense settings").
+#   stb_dense_p3, stb_dense_p5  (not in the default METHODS) the dense settings with
+#            --passes 3 / --passes 5 (forward, backward-in-time, forward, ... STB passes,
+#            each started from the previous pass's converged end; docs/stb.md).
 # Rig "crop" (CASES "crop:N"): test_cavity's cameras and parameters with criteria.par's
 # X_lay cut to -20..20 mm (the observation box 38 x 38 x 43 mm instead of 77 x 77 x 43,
 # the same depth), illuminated region 199 847 px, so 0.05 ppp is N = 9 992: the dense case
@@ -110,6 +113,11 @@ for c in $CASES; do
             # and linear prediction, 6 residual IPR loops (docs/stb.md)
             timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 --search-px 4 \
                 --fit-degree 1 --residual-loops 6 > "$d.log" 2>&1
+            res=$d ;;
+        stb_dense_p3|stb_dense_p5)
+            # the dense settings with 3 / 5 alternating passes
+            timed "$d.time" "$BIN" stb "$exp" --out "$d" --long-len 2 --search-px 4 \
+                --fit-degree 1 --residual-loops 6 --passes "${m##*_p}" > "$d.log" 2>&1
             res=$d ;;
         *) echo "unknown method $m" >&2; exit 2 ;;
         esac

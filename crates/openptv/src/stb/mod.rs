@@ -28,6 +28,12 @@
 //!    tracks. In the first frames this is the linking of the IPR particles of the
 //!    initialisation into short tracks.
 //!
+//! With [`StbParams::passes`] > 1, further passes alternate in direction: pass 2 runs the
+//! same steps backward in time, starting from the first pass's tracks within its last
+//! [`StbParams::pass_window`] frames (converged there) and redoing every earlier frame;
+//! pass 3 runs forward again from pass 2's first frames, and so on. Each pass's start-up
+//! thus gets the converged state of the one before instead of a cold start.
+//!
 //! With [`StbParams::backward`], a backward pass then extends every track that starts
 //! after the first frame one frame back at a time (prediction by the reversed polynomial,
 //! shaken on that frame's images with the particles already tracked there subtracted,
