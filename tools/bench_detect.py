@@ -10,6 +10,9 @@ usage:
   /work/venv-optv/bin/python tools/bench_detect.py [EXP_DIR] [--first F --last L] [--reps N]
 
 Reported: median wall seconds per repetition (all images) of each side and their ratio,
+for openptv-rs both the first call in a fresh process ("cold": its thread pool started and
+its buffers faulted in inside the timing) and a second call in the same process ("warm":
+like liboptv's side, which is timed in a Python process that has already run it once),
 the median CPU seconds (all threads; the fair figure on a machine shared with other work,
 where wall times mostly measure the other load) and their ratio, the machine's core count
 and load average; also openptv-rs single-threaded per-step times.
@@ -54,15 +57,16 @@ def liboptv_once():
     return time.perf_counter() - t0, time.process_time() - c0, count
 
 def ours_once():
-    r = subprocess.run([a.bin, str(exp), str(a.first), str(a.last), "1"],
+    r = subprocess.run([a.bin, str(exp), str(a.first), str(a.last), "2"],
                        check=True, capture_output=True, text=True)
     return json.loads(r.stdout)
 
 liboptv_once(); ours_once()  # warm-up (page cache, lazy imports)
-lib, ours, single, lib_cpu, ours_cpu = [], [], [], [], []
+lib, ours, single, lib_cpu, ours_cpu, warm, warm_cpu = [], [], [], [], [], [], []
 for rep in range(a.reps):
     t, c, n_lib = liboptv_once(); lib.append(t); lib_cpu.append(c)
     o = ours_once(); ours.append(o["wall"][0]); ours_cpu.append(o["cpu"][0])
+    warm.append(o["wall"][1]); warm_cpu.append(o["cpu"][1])
     single.append(o["single"])
     assert o["targets"] == n_lib, (o["targets"], n_lib)
 ml, mo = statistics.median(lib), statistics.median(ours)
@@ -70,14 +74,19 @@ n_img = (a.last - a.first + 1) * n_cams
 print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; "
       f"{n_img} images, {n_lib} targets, {a.reps} repetitions (medians)")
 print(f"liboptv 0.3.2 : {ml * 1e3:8.1f} ms  ({ml / n_img * 1e3:.2f} ms/image, 1 thread)")
+mw = statistics.median(warm)
 print(f"openptv-rs    : {mo * 1e3:8.1f} ms  ({mo / n_img * 1e3:.2f} ms/image, "
-      f"{o['threads']} threads)")
-print(f"ratio liboptv / openptv-rs (wall): {ml / mo:.2f}x")
+      f"{o['threads']} threads; first call in a fresh process)")
+print(f"openptv-rs    : {mw * 1e3:8.1f} ms  ({mw / n_img * 1e3:.2f} ms/image, "
+      f"{o['threads']} threads; second call, warm like liboptv's side)")
+print(f"ratio liboptv / openptv-rs (wall): {ml / mo:.2f}x cold, {ml / mw:.2f}x warm")
 cl, co = statistics.median(lib_cpu), statistics.median(ours_cpu)
 print(f"CPU time: liboptv {cl * 1e3:.1f} ms, openptv-rs {co * 1e3:.1f} ms (all threads); "
-      f"ratio {cl / co:.2f}x per core")
+      f"ratio {cl / co:.2f}x per core; warm {statistics.median(warm_cpu) * 1e3:.1f} ms, "
+      f"{cl / statistics.median(warm_cpu):.2f}x")
 for k in ["read", "highpass", "targets"]:
     v = statistics.median(s[k] for s in single)
     print(f"  openptv-rs single-thread {k:9s} {v / n_img * 1e3:.2f} ms/image")
 print("all wall times (s): liboptv", " ".join(f"{v:.3f}" for v in lib),
-      "| openptv-rs", " ".join(f"{v:.3f}" for v in ours))
+      "| openptv-rs", " ".join(f"{v:.3f}" for v in ours),
+      "| openptv-rs warm", " ".join(f"{v:.3f}" for v in warm))
