@@ -19,7 +19,7 @@ use openptv::ipr::{run_ipr, IprParams, IprParticle, IprResult};
 use openptv::params::{ControlParams, VolumeParams};
 use openptv::pipeline::dense::{read_frame, read_frames, write_ipr_frame, write_stb};
 use openptv::score::match_points;
-use openptv::stb::{run_stb, StbParams, StbResult};
+use openptv::stb::{run_stb, FrameStats, StbParams, StbResult};
 use openptv::synth::{self, SynthParams};
 use openptv::vec3::Vec3;
 use pyo3::exceptions::PyValueError;
@@ -265,8 +265,9 @@ fn ipr_result<'py>(py: Python<'py>, r: &IprResult) -> PyResult<Bound<'py, PyDict
 }
 
 /// An STB result: `tracks` (list of dicts: `start` frame index, `positions` (len, 3) mm,
-/// `intensity` (len,)), `frames` (forward-pass stats per frame), `backward` (per frame of
-/// the backward pass).
+/// `intensity` (len,)), `frames` (forward-pass stats per frame), `passes` (per later pass
+/// of `passes > 1`, its stats per frame in the order it ran), `backward` (per frame of the
+/// shake-only backward pass).
 fn stb_result<'py>(py: Python<'py>, r: &StbResult) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let tracks = PyList::empty(py);
@@ -282,22 +283,18 @@ fn stb_result<'py>(py: Python<'py>, r: &StbResult) -> PyResult<Bound<'py, PyDict
     d.set_item("tracks", tracks)?;
     let frames = PyList::empty(py);
     for s in &r.frames {
-        let e = PyDict::new(py);
-        e.set_item("frame", s.frame)?;
-        e.set_item("predicted", s.predicted)?;
-        e.set_item("lost", s.lost)?;
-        e.set_item("new_particles", s.new_particles)?;
-        e.set_item("linked", s.linked)?;
-        e.set_item("started", s.started)?;
-        e.set_item("tracked", s.tracked)?;
-        e.set_item("full_ipr", s.full_ipr)?;
-        e.set_item("shake_s", s.shake_s)?;
-        e.set_item("ipr_s", s.ipr_s)?;
-        e.set_item("wall_s", s.wall_s)?;
-        e.set_item("shift_tol_mm", s.shift_tol_mm.to_vec())?;
-        frames.append(e)?;
+        frames.append(frame_stats(py, s)?)?;
     }
     d.set_item("frames", frames)?;
+    let passes = PyList::empty(py);
+    for pass in &r.passes {
+        let l = PyList::empty(py);
+        for s in pass {
+            l.append(frame_stats(py, s)?)?;
+        }
+        passes.append(l)?;
+    }
+    d.set_item("passes", passes)?;
     let back = PyList::empty(py);
     for s in &r.backward {
         let e = PyDict::new(py);
@@ -310,6 +307,24 @@ fn stb_result<'py>(py: Python<'py>, r: &StbResult) -> PyResult<Bound<'py, PyDict
     }
     d.set_item("backward", back)?;
     Ok(d)
+}
+
+/// One frame's statistics of a forward-running or later STB pass as a dict.
+fn frame_stats<'py>(py: Python<'py>, s: &FrameStats) -> PyResult<Bound<'py, PyDict>> {
+    let e = PyDict::new(py);
+    e.set_item("frame", s.frame)?;
+    e.set_item("predicted", s.predicted)?;
+    e.set_item("lost", s.lost)?;
+    e.set_item("new_particles", s.new_particles)?;
+    e.set_item("linked", s.linked)?;
+    e.set_item("started", s.started)?;
+    e.set_item("tracked", s.tracked)?;
+    e.set_item("full_ipr", s.full_ipr)?;
+    e.set_item("shake_s", s.shake_s)?;
+    e.set_item("ipr_s", s.ipr_s)?;
+    e.set_item("wall_s", s.wall_s)?;
+    e.set_item("shift_tol_mm", s.shift_tol_mm.to_vec())?;
+    Ok(e)
 }
 
 /// IPR of one frame: `images` one (imy, imx) float32 array per camera (grey values).

@@ -107,6 +107,23 @@ def test_stb_parameters_reach_the_core(cavity, seq):
     assert b.backward == [] and a.backward
 
 
+def test_stb_passes(cavity, seq, stb_res):
+    """Multi-pass STB from Python: pass 2 runs backward over the frames below its window,
+    keeps the bars on every frame and recalls at least what one pass does (the core's
+    `second_pass_backward_in_time` on a smaller case)."""
+    images, truth = seq
+    res = openptv.stb.run(images, cavity.cals, cavity.control, cavity.volume,
+                          passes=2, pass_window=3)
+    assert [[s["frame"] for s in p] for p in res.passes] == [[2, 1, 0]]
+    assert stb_res.passes == []
+    rec = []
+    for r in (stb_res, res):
+        ms = [openptv.synth.match(truth[k], r.positions(k)) for k in range(FRAMES)]
+        rec.append(sum(m["recall"] for m in ms))
+        assert all(m["recall"] >= 0.97 and m["ghost_fraction"] <= 0.02 for m in ms), ms
+    assert rec[1] >= rec[0], rec
+
+
 @pytest.fixture(scope="module")
 def synth_exp(tmp_path_factory, seq):
     """An experiment folder of the synth sequence: test_cavity's parameters and cameras,

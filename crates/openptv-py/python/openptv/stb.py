@@ -52,18 +52,22 @@ class Track:
 class StbResult:
     """The output tracks (at least ``min_len`` points, by start frame), the forward pass's
     per-frame statistics (``frames``: predicted, lost, new_particles, linked, started,
-    tracked, full_ipr, shake_s, ipr_s, wall_s), the backward pass's (``backward``) and the
-    frame number of frame index 0 (``first``; 0 for the array entry point)."""
+    tracked, full_ipr, shake_s, ipr_s, wall_s), those of each later pass of ``passes > 1``
+    (``passes``: one list per pass, frames in the order the pass ran them), the shake-only
+    backward pass's (``backward``) and the frame number of frame index 0 (``first``; 0 for
+    the array entry point)."""
 
     tracks: list[Track]
     frames: list[dict[str, Any]] = field(default_factory=list)
     backward: list[dict[str, Any]] = field(default_factory=list)
     first: int = 0
+    passes: list[list[dict[str, Any]]] = field(default_factory=list)
 
     @classmethod
     def _from(cls, d: dict[str, Any]) -> "StbResult":
         tracks = [Track(int(t["start"]), t["positions"], t["intensity"]) for t in d["tracks"]]
-        return cls(tracks, list(d["frames"]), list(d["backward"]), int(d.get("first", 0)))
+        return cls(tracks, list(d["frames"]), list(d["backward"]), int(d.get("first", 0)),
+                   [list(p) for p in d.get("passes", [])])
 
     def positions(self, index: int) -> np.ndarray:
         """The (n, 3) positions of the tracks covering frame index ``index``, in track
