@@ -281,18 +281,10 @@ fn stb_result<'py>(py: Python<'py>, r: &StbResult) -> PyResult<Bound<'py, PyDict
         tracks.append(e)?;
     }
     d.set_item("tracks", tracks)?;
-    let frames = PyList::empty(py);
-    for s in &r.frames {
-        frames.append(frame_stats(py, s)?)?;
-    }
-    d.set_item("frames", frames)?;
+    d.set_item("frames", frame_stats_list(py, &r.frames)?)?;
     let passes = PyList::empty(py);
     for pass in &r.passes {
-        let l = PyList::empty(py);
-        for s in pass {
-            l.append(frame_stats(py, s)?)?;
-        }
-        passes.append(l)?;
+        passes.append(frame_stats_list(py, pass)?)?;
     }
     d.set_item("passes", passes)?;
     let back = PyList::empty(py);
@@ -307,6 +299,15 @@ fn stb_result<'py>(py: Python<'py>, r: &StbResult) -> PyResult<Bound<'py, PyDict
     }
     d.set_item("backward", back)?;
     Ok(d)
+}
+
+/// The per-frame statistics of one STB pass as a list of dicts ([`frame_stats`]).
+fn frame_stats_list<'py>(py: Python<'py>, stats: &[FrameStats]) -> PyResult<Bound<'py, PyList>> {
+    let l = PyList::empty(py);
+    for s in stats {
+        l.append(frame_stats(py, s)?)?;
+    }
+    Ok(l)
 }
 
 /// One frame's statistics of a forward-running or later STB pass as a dict.

@@ -63,9 +63,15 @@ pub fn read_frames(exp: &Experiment, first: i32, last: i32) -> Result<(Vec<Vec<V
     Ok((frames, sat))
 }
 
-/// Camera columns of the `rt_is` rows (liboptv writes at least 4).
-fn rt_is_cols(ncams: usize) -> usize {
-    ncams.max(4)
+/// `rt_is` rows of positions (world mm) without camera targets: the camera columns
+/// (liboptv writes at least 4) are -1.
+fn rt_is_rows(positions: impl Iterator<Item = [f64; 3]>, ncams: usize) -> Vec<RtIsRecord> {
+    positions
+        .map(|pos| RtIsRecord {
+            pos,
+            p: vec![-1; ncams.max(4)],
+        })
+        .collect()
 }
 
 /// Writes `out/rt_is.FRAME` with the particles' positions (camera columns -1).
@@ -75,13 +81,7 @@ pub fn write_ipr_frame(
     particles: &[IprParticle],
     ncams: usize,
 ) -> Result<()> {
-    let recs: Vec<RtIsRecord> = particles
-        .iter()
-        .map(|p| RtIsRecord {
-            pos: p.pos,
-            p: vec![-1; rt_is_cols(ncams)],
-        })
-        .collect();
+    let recs = rt_is_rows(particles.iter().map(|p| p.pos), ncams);
     write_rt_is(&out.join(result_name("rt_is", frame)), &recs)
 }
 
@@ -97,13 +97,7 @@ pub fn write_stb(
     let rows = frame_rows(&res.tracks, nframes);
     for (k, r) in rows.iter().enumerate() {
         let frame = first + k as i32;
-        let recs: Vec<RtIsRecord> = r
-            .iter()
-            .map(|x| RtIsRecord {
-                pos: x.pos,
-                p: vec![-1; rt_is_cols(ncams)],
-            })
-            .collect();
+        let recs = rt_is_rows(r.iter().map(|x| x.pos), ncams);
         write_rt_is(&out.join(result_name("rt_is", frame)), &recs)?;
         let links: Vec<LinkRecord> = r
             .iter()
