@@ -253,6 +253,13 @@ fn cell_index(v: f64, size: f64, n: usize) -> usize {
     ((v / size).max(0.0) as usize).min(n - 1)
 }
 
+/// Columns and rows of a grid of `size`-pixel cells over an `imx` x `imy` pixel image
+/// (at least one each).
+fn grid_dims(imx: usize, imy: usize, size: f64) -> (usize, usize) {
+    let n = |len: usize| (len as f64 / size).ceil().max(1.0) as usize;
+    (n(imx), n(imy))
+}
+
 /// The targets of one camera that belong to a particle (`tnr != -1`), bucketed in a grid of
 /// [`GRID_CELL_PX`] cells (each cell's target indices ascending), for
 /// [`candsearch_in_pix_used`].
@@ -277,8 +284,7 @@ struct Entry {
 impl UsedTargets {
     /// The used targets of `next` (pixel coordinates; image `imx` x `imy` pixels).
     pub fn new(next: &[Target], imx: usize, imy: usize) -> Self {
-        let gw = (imx as f64 / GRID_CELL_PX).ceil().max(1.0) as usize;
-        let gh = (imy as f64 / GRID_CELL_PX).ceil().max(1.0) as usize;
+        let (gw, gh) = grid_dims(imx, imy, GRID_CELL_PX);
         let mut u = UsedTargets {
             gw,
             gh,
@@ -418,8 +424,7 @@ pub struct UnusedCells {
 impl UnusedCells {
     /// The unused targets of `next` (image `imx` x `imy` pixels).
     pub fn new(next: &[Target], imx: usize, imy: usize) -> Self {
-        let gw = (imx as f64 / UNUSED_CELL_PX).ceil().max(1.0) as usize;
-        let gh = (imy as f64 / UNUSED_CELL_PX).ceil().max(1.0) as usize;
+        let (gw, gh) = grid_dims(imx, imy, UNUSED_CELL_PX);
         let mut u = UnusedCells {
             gw,
             gh,
