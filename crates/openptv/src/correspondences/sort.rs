@@ -259,6 +259,16 @@ mod tests {
         }
     }
 
+    /// `order` (indices into `corr`) sorted by descending `corr` by [`sort_desc_by_corr`],
+    /// and by the Hoare replay of liboptv's `qs_con` (the ground truth).
+    fn desc_fast_and_replayed(order: Vec<u32>, corr: &[f64]) -> (Vec<u32>, Vec<u32>) {
+        let mut slow: Vec<(f64, u32)> = order.iter().map(|&k| (corr[k as usize], k)).collect();
+        hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
+        let mut fast = order;
+        sort_desc_by_corr(&mut fast, corr, &mut SortScratch::default());
+        (fast, slow.iter().map(|p| p.1).collect())
+    }
+
     #[test]
     fn fast_path_equals_quicksort_for_distinct_keys() {
         let mut state = 99u64;
@@ -270,11 +280,8 @@ mod tests {
                 (state >> 11) as f64
             })
             .collect();
-        let mut fast: Vec<u32> = (0..5000).collect();
-        sort_desc_by_corr(&mut fast, &corr, &mut SortScratch::default());
-        let mut slow: Vec<(f64, u32)> = (0..5000u32).map(|k| (corr[k as usize], k)).collect();
-        hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
-        assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
+        let (fast, slow) = desc_fast_and_replayed((0..5000).collect(), &corr);
+        assert_eq!(fast, slow);
     }
 
     #[test]
@@ -313,12 +320,7 @@ mod tests {
                 corr[7] = -0.0;
                 corr[11] = 0.0;
             }
-            let mut fast: Vec<u32> = (0..n as u32).rev().collect();
-            sort_desc_by_corr(&mut fast, &corr, &mut SortScratch::default());
-            let mut slow: Vec<(f64, u32)> =
-                (0..n as u32).rev().map(|k| (corr[k as usize], k)).collect();
-            hoare_sort(&mut slow, |p| p.0, |a, b| a > b);
-            let slow: Vec<u32> = slow.iter().map(|p| p.1).collect();
+            let (fast, slow) = desc_fast_and_replayed((0..n as u32).rev().collect(), &corr);
             assert_eq!(fast, slow, "n {n} levels {levels}");
             if levels == 0 {
                 assert!(slow
@@ -342,11 +344,8 @@ mod tests {
             let mut corr: Vec<f64> = (0..400).map(|k| (k as f64 - 200.5) * 0.37).collect();
             corr[17] = a;
             corr[301] = b;
-            let mut fast: Vec<u32> = (0..400).collect();
-            sort_desc_by_corr(&mut fast, &corr, &mut SortScratch::default());
-            let mut slow: Vec<(f64, u32)> = (0..400u32).map(|k| (corr[k as usize], k)).collect();
-            hoare_sort(&mut slow, |p| p.0, |x, y| x > y);
-            assert_eq!(fast, slow.iter().map(|p| p.1).collect::<Vec<_>>());
+            let (fast, slow) = desc_fast_and_replayed((0..400).collect(), &corr);
+            assert_eq!(fast, slow);
         }
     }
 

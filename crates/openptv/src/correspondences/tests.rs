@@ -385,25 +385,39 @@ fn guarded_equals_exact(
     g.fallbacks
 }
 
+/// liboptv's detected targets of test_cavity `frame` (reference_liboptv/detect), the first
+/// `keep` per camera of cameras 1..=`cams`, and their flat coordinates.
+fn cavity_frame(
+    exp: &crate::formats::experiment::Experiment,
+    frame: i32,
+    keep: usize,
+    cams: usize,
+) -> (Vec<Vec<Target>>, Vec<Vec<FlatCoord>>) {
+    let targets: Vec<Vec<Target>> = (1..=cams)
+        .map(|c| {
+            let p = exp
+                .dir
+                .join(format!("reference_liboptv/detect/cam{c}.{frame}_targets"));
+            let mut t = crate::formats::targets::read_targets(&p).unwrap();
+            t.truncate(keep);
+            t
+        })
+        .collect();
+    let flat: Vec<Vec<FlatCoord>> = targets
+        .iter()
+        .zip(&exp.cals)
+        .map(|(t, c)| flat_coords(t, &exp.control, c, MATCHED_COORDS_TOL_MM))
+        .collect();
+    (targets, flat)
+}
+
 #[test]
 fn guarded_epipolar_equals_exact_on_test_cavity() {
     // Ground truth: the exact (libm) projection, itself byte-identical to liboptv on these
     // frames (tests/sequence_test_cavity.rs).
     let exp = cavity();
     for frame in [10000, 10003] {
-        let targets: Vec<Vec<Target>> = (1..=4)
-            .map(|c| {
-                let p = exp
-                    .dir
-                    .join(format!("reference_liboptv/detect/cam{c}.{frame}_targets"));
-                crate::formats::targets::read_targets(&p).unwrap()
-            })
-            .collect();
-        let flat: Vec<Vec<FlatCoord>> = targets
-            .iter()
-            .zip(&exp.cals)
-            .map(|(t, c)| flat_coords(t, &exp.control, c, MATCHED_COORDS_TOL_MM))
-            .collect();
+        let (targets, flat) = cavity_frame(&exp, frame, usize::MAX, 4);
         let fb = guarded_equals_exact(&targets, &flat, &exp, &exp.volume);
         assert!(fb < 10, "{fb} fallbacks");
     }
@@ -561,24 +575,6 @@ fn reused_workspace_gives_the_fresh_result() {
     // of the reused buffers (grids, pair lists, clique buffers, mask states) would change
     // cliques, scores or counts.
     let exp = cavity();
-    let load = |frame: i32, keep: usize, cams: usize| {
-        let targets: Vec<Vec<Target>> = (1..=cams)
-            .map(|c| {
-                let p = exp
-                    .dir
-                    .join(format!("reference_liboptv/detect/cam{c}.{frame}_targets"));
-                let mut t = crate::formats::targets::read_targets(&p).unwrap();
-                t.truncate(keep);
-                t
-            })
-            .collect();
-        let flat: Vec<Vec<FlatCoord>> = targets
-            .iter()
-            .zip(&exp.cals)
-            .map(|(t, c)| flat_coords(t, &exp.control, c, MATCHED_COORDS_TOL_MM))
-            .collect();
-        (targets, flat)
-    };
     let mut ws = Workspace::default();
     for &(frame, keep, cams, exact) in &[
         (10000, usize::MAX, 4, false),
@@ -588,7 +584,7 @@ fn reused_workspace_gives_the_fresh_result() {
         (10004, 500, 2, false),
         (10000, usize::MAX, 4, true),
     ] {
-        let (targets, flat) = load(frame, keep, cams);
+        let (targets, flat) = cavity_frame(&exp, frame, keep, cams);
         let t: Vec<&[Target]> = targets.iter().map(|t| t.as_slice()).collect();
         let f: Vec<&[FlatCoord]> = flat.iter().map(|f| f.as_slice()).collect();
         let opts = CorrespondenceOptions {
