@@ -18,12 +18,8 @@ use crate::{ctx, progress};
 pub struct Args {
     /// Experiment folder (holds `parameters/`, `cal/`, images).
     pub exp_dir: PathBuf,
-    /// First frame whose images are checked [default: sequence.par's first].
-    #[arg(long, value_name = "N")]
-    pub first: Option<i32>,
-    /// Last frame whose images are checked [default: sequence.par's last].
-    #[arg(long, value_name = "N")]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
 }
 
 /// All problems of the folder, as printable lines.
@@ -149,8 +145,13 @@ fn images(dir: &Path, ps: &ParameterSet, args: &Args, out: &mut Vec<String>) {
         ctx::say("note: pft_version.par asks for existing _targets files; images not checked");
         return;
     }
-    let first = args.first.unwrap_or(ps.sequence.first);
-    let last = args.last.unwrap_or(ps.sequence.last);
+    let (first, last) = match args.frames.resolve(&ps.sequence, &ctx::params_source(dir)) {
+        Ok(range) => range,
+        Err(e) => {
+            out.push(e.to_string());
+            return;
+        }
+    };
     let (w, h) = (ps.control.imx, ps.control.imy);
     // Splitter mode: one image holds the 4 views, each imx x imy.
     let (cams, w, h) = if ps.splitter {

@@ -83,3 +83,57 @@ pub fn load_experiment(exp_dir: &Path) -> anyhow::Result<Experiment> {
         &params_source(exp_dir),
     )?)
 }
+
+/// The `--first`/`--last` flags of the subcommands that walk the frame sequence.
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct FrameRange {
+    /// First frame [default: sequence.par's first].
+    #[arg(long, value_name = "N")]
+    pub first: Option<i32>,
+    /// Last frame, inclusive [default: sequence.par's last].
+    #[arg(long, value_name = "N")]
+    pub last: Option<i32>,
+}
+
+impl FrameRange {
+    /// The frames to process: the flags, else `sequence.par`'s first/last (read from
+    /// `source`, the parameter folder or YAML file, named in the error). A reversed range
+    /// is a usage error when both ends come from the flags, else bad input naming the file.
+    pub fn resolve(
+        &self,
+        seq: &openptv::params::SequenceParams,
+        source: &Path,
+    ) -> anyhow::Result<(i32, i32)> {
+        let first = self.first.unwrap_or(seq.first);
+        let last = self.last.unwrap_or(seq.last);
+        if last >= first {
+            return Ok((first, last));
+        }
+        let from = |flag: Option<i32>, name: &str| match flag {
+            Some(_) => format!("--{name} {}", if name == "first" { first } else { last }),
+            None => format!(
+                "{name} frame {} of {}",
+                if name == "first" { first } else { last },
+                sequence_par_name(source)
+            ),
+        };
+        let msg = format!(
+            "empty frame range: {} is after {}",
+            from(self.first, "first"),
+            from(self.last, "last")
+        );
+        Err(match (self.first, self.last) {
+            (Some(_), Some(_)) => crate::exit::Usage(msg).into(),
+            _ => crate::exit::BadInput(msg).into(),
+        })
+    }
+}
+
+/// Where `sequence.par`'s values of a parameter source live, for messages.
+fn sequence_par_name(source: &Path) -> String {
+    if source.is_file() {
+        source.display().to_string()
+    } else {
+        source.join("sequence.par").display().to_string()
+    }
+}

@@ -17,12 +17,8 @@ use rayon::prelude::*;
 pub struct Args {
     /// Experiment folder (holds `parameters/`, `cal/`, images).
     pub exp_dir: PathBuf,
-    /// First frame (default: sequence.par's).
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame (default: sequence.par's).
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Write the `_targets` files under this folder (same relative paths) instead of the
     /// experiment folder.
     #[arg(long)]
@@ -51,8 +47,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // --params (folder or YAML) is a global flag: see ctx.rs.
     let exp = crate::ctx::load_experiment(&args.exp_dir)
         .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
-    let first = args.first.unwrap_or(exp.sequence.first);
-    let last = args.last.unwrap_or(exp.sequence.last);
+    let (first, last) = args
+        .frames
+        .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let mut opts = DetectOptions {
         negative: args.negative,
         background: args.background.clone(),

@@ -7,7 +7,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
 use openptv::formats::results::result_name;
 use openptv::ipr::{run_ipr, IprParams};
 use openptv::pipeline::dense::{read_frame, write_ipr_frame};
@@ -17,12 +16,8 @@ use openptv::pipeline::dense::{read_frame, write_ipr_frame};
 pub struct Args {
     /// Experiment folder (parameters/, cal/, images).
     pub exp_dir: PathBuf,
-    /// First frame [default: sequence.par's].
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame [default: sequence.par's].
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Output folder of the rt_is files [default: EXP_DIR/res].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -41,11 +36,9 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     // --params (folder or YAML) is a global flag: see ctx.rs.
     let exp = crate::ctx::load_experiment(&args.exp_dir)?;
-    let first = args.first.unwrap_or(exp.sequence.first);
-    let last = args.last.unwrap_or(exp.sequence.last);
-    if last < first {
-        bail!("last frame {last} is before first frame {first}");
-    }
+    let (first, last) = args
+        .frames
+        .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out = args.out.clone().unwrap_or_else(|| exp.dir.join("res"));
     let mut prm = IprParams {
         sigma_px: vec![args.sigma],

@@ -14,12 +14,8 @@ use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
 pub struct Args {
     /// Experiment folder (holds `parameters/`, `cal/`, images).
     pub exp_dir: PathBuf,
-    /// First frame (default: sequence.par's).
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame (default: sequence.par's).
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Write all results (`_targets`, `res/`) under this folder, with the same relative
     /// paths liboptv uses under the experiment folder. Default: the experiment folder.
     #[arg(long)]
@@ -37,6 +33,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // --params (folder or YAML) and --quiet are global flags: see ctx.rs.
     let exp = crate::ctx::load_experiment(&args.exp_dir)
         .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
+    let (first, last) = args
+        .frames
+        .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
     let mut opts = PipelineOptions::default();
     if args.no_limits {
@@ -53,7 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             eprintln!("{}: {} frames done", p.stage, p.total);
         }
     };
-    let s = run_pipeline(&exp, args.first, args.last, &out_root, &opts, &report);
+    let s = run_pipeline(&exp, Some(first), Some(last), &out_root, &opts, &report);
     stages.finish();
     let s = s?;
     if quiet {

@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use openptv::formats::atomic::write_atomic;
 use openptv::formats::par::{read_control_par, read_sequence_par};
 use openptv::formats::results::{parse_links, read_rt_is, result_name};
@@ -26,12 +26,8 @@ pub struct Args {
     /// Matching tolerance between a reconstructed point and a true particle, mm.
     #[arg(long, default_value_t = DEFAULT_TOLERANCE_MM)]
     pub tol: f64,
-    /// First frame [default: sequence.par's].
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame [default: sequence.par's].
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Also write the scores as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -43,11 +39,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let pdir = exp.join("parameters");
     let cpar = read_control_par(&pdir.join("ptv.par"))?;
     let seq = read_sequence_par(&pdir.join("sequence.par"), cpar.num_cams)?;
-    let first = args.first.unwrap_or(seq.first);
-    let last = args.last.unwrap_or(seq.last);
-    if last < first {
-        bail!("last frame {last} is before first frame {first}");
-    }
+    let (first, last) = args.frames.resolve(&seq, &pdir)?;
     let res = args.results.clone().unwrap_or_else(|| exp.join("res"));
     let tdir = exp.join("truth");
     let mut truth = Vec::new();

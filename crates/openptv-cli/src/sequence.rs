@@ -17,12 +17,8 @@ use openptv::pipeline::sequence::SequenceOptions;
 pub struct Args {
     /// Experiment folder (holds `parameters/`, `cal/`, images).
     pub exp_dir: PathBuf,
-    /// First frame (default: sequence.par's).
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame (default: sequence.par's).
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Write `_targets` and `res/rt_is.*` under this folder instead of the experiment folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -42,8 +38,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // --params (folder or YAML) is a global flag: see ctx.rs.
     let exp = crate::ctx::load_experiment(&args.exp_dir)
         .with_context(|| format!("loading experiment {}", args.exp_dir.display()))?;
-    let first = args.first.unwrap_or(exp.sequence.first);
-    let last = args.last.unwrap_or(exp.sequence.last);
+    let (first, last) = args
+        .frames
+        .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
     // Detection y-sorts and renumbers the targets (PyPTV's sort_y), so no second sort here.
     let opts = SequenceOptions {

@@ -14,7 +14,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
 use openptv::pipeline::dense::{read_frames, write_stb, write_stb_points};
 use openptv::stb::{run_stb_with, FrameStats, StbParams};
 
@@ -23,12 +22,8 @@ use openptv::stb::{run_stb_with, FrameStats, StbParams};
 pub struct Args {
     /// Experiment folder (parameters/, cal/, images).
     pub exp_dir: PathBuf,
-    /// First frame [default: sequence.par's].
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame [default: sequence.par's].
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Output folder [default: EXP_DIR/res].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -84,11 +79,9 @@ pub struct Args {
 /// Runs `openptv stb`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let exp = crate::ctx::load_experiment(&args.exp_dir)?;
-    let first = args.first.unwrap_or(exp.sequence.first);
-    let last = args.last.unwrap_or(exp.sequence.last);
-    if last < first {
-        bail!("last frame {last} is before first frame {first}");
-    }
+    let (first, last) = args
+        .frames
+        .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out = args.out.clone().unwrap_or_else(|| exp.dir.join("res"));
     let mut prm = StbParams {
         search_px: args.search_px,

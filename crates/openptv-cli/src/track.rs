@@ -13,12 +13,8 @@ use openptv::tracking::TrackOptions;
 pub struct Args {
     /// Experiment folder (holds `parameters/`, `cal/`, `res/rt_is.N`, the `_targets` files).
     pub exp_dir: PathBuf,
-    /// First frame (default: `sequence.par`).
-    #[arg(long)]
-    pub first: Option<i32>,
-    /// Last frame, inclusive (default: `sequence.par`).
-    #[arg(long)]
-    pub last: Option<i32>,
+    #[command(flatten)]
+    pub frames: crate::ctx::FrameRange,
     /// Backward pass over the forward results (run forward first).
     #[arg(long)]
     pub backward: bool,
@@ -68,13 +64,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             files.targets_in = out_bases;
         }
     }
+    let (first, last) = a
+        .frames
+        .resolve(&exp.sequence, &crate::ctx::params_source(&a.exp_dir))?;
     let run = TrackRun {
         cpar: &exp.control,
         vpar: &exp.volume,
         tpar: &exp.track,
         cals: &exp.cals,
-        first: a.first.unwrap_or(exp.sequence.first),
-        last: a.last.unwrap_or(exp.sequence.last),
+        first,
+        last,
         backward: a.backward,
         options: TrackOptions {
             fix_empty_frames: a.fix_empty_frames,

@@ -124,6 +124,56 @@ fn usage_error_exits_2() {
     assert_eq!(o.status.code(), Some(EXIT_USAGE));
 }
 
+/// Every subcommand that walks the frames resolves `--first`/`--last` the same way: a
+/// reversed range from the flags is a usage error naming both flags; one end taken from
+/// `sequence.par` makes it bad input naming that file. Nothing is written either way.
+#[test]
+fn reversed_frame_range_is_one_clear_error_everywhere() {
+    let exp = cavity_copy();
+    let before = std::fs::read_dir(exp.path()).unwrap().count();
+    let imgs = std::fs::read_dir(exp.path().join("img")).unwrap().count();
+    for sub in ["detect", "sequence", "run", "track", "ipr", "stb"] {
+        let o = openptv(&[sub, s(exp.path()), "--first", "10004", "--last", "10000"]);
+        assert_eq!(o.status.code(), Some(EXIT_USAGE), "{sub}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("empty frame range: --first 10004 is after --last 10000"),
+            "{sub}: {}",
+            stderr(&o)
+        );
+        // test_cavity's sequence.par starts at 10001.
+        let o = openptv(&[sub, s(exp.path()), "--last", "9000"]);
+        assert_eq!(
+            o.status.code(),
+            Some(EXIT_BAD_INPUT),
+            "{sub}: {}",
+            stderr(&o)
+        );
+        assert!(
+            stderr(&o).contains("first frame 10001 of ")
+                && stderr(&o).contains("parameters/sequence.par is after --last 9000"),
+            "{sub}: {}",
+            stderr(&o)
+        );
+    }
+    assert_eq!(std::fs::read_dir(exp.path()).unwrap().count(), before);
+    assert!(!exp.path().join("res").exists());
+    assert_eq!(
+        std::fs::read_dir(exp.path().join("img")).unwrap().count(),
+        imgs
+    );
+    // `check` lists it as a problem.
+    let o = openptv(&[
+        "check",
+        s(exp.path()),
+        "--first",
+        "10004",
+        "--last",
+        "10000",
+    ]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT), "{}", stderr(&o));
+    assert!(stdout(&o).contains("empty frame range"), "{}", stdout(&o));
+}
+
 #[test]
 fn jobs_flag_sets_the_thread_pool() {
     let o = openptv(&["--jobs", "2", "check", s(&cavity())]);

@@ -50,6 +50,8 @@ pub fn assert_bad_frame_range_fails(subcommand: &str) {
         .args(["--first", "5", "--last", "3"])
         .output()
         .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("before first frame"));
+    // A usage error (exit 2), as for every subcommand that walks the frames (cli.rs).
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("empty frame range: --first 5 is after --last 3"));
 }
