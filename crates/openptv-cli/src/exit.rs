@@ -92,15 +92,47 @@ pub fn report(result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::from(OK),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", message(&e));
             ExitCode::from(code_for(&e))
         }
     }
 }
 
+/// The error and its causes on one line, `a: b: c` as anyhow's `{:#}`, but a cause that
+/// its parent's text already ends with is not repeated (the core's I/O errors print their
+/// OS reason and also hold it as their source).
+pub fn message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.is_empty() {
+            out = text;
+        } else if !out.ends_with(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn causes_are_not_repeated() {
+        let missing = openptv::Error::io(
+            "res/ptv_is.7",
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        );
+        let e = anyhow::Error::new(missing).context("reading the links");
+        let m = message(&e);
+        assert_eq!(m.matches("entity not found").count(), 1, "{m}");
+        assert!(m.starts_with("reading the links: res/ptv_is.7: "), "{m}");
+        // Distinct causes are all kept.
+        let e = anyhow::anyhow!("inner").context("middle").context("outer");
+        assert_eq!(message(&e), "outer: middle: inner");
+    }
 
     #[test]
     fn codes() {
