@@ -14,6 +14,7 @@ mod convert;
 mod ctx;
 mod detect;
 mod exit;
+mod export;
 mod info;
 mod ipr;
 mod progress;
@@ -56,6 +57,8 @@ enum Command {
     Stb(stb::Args),
     /// Score results (rt_is, ptv_is) against a synthetic experiment's ground truth.
     Score(score::Args),
+    /// Export trajectories (from ptv_is) with velocities: CSV table, VTK polylines, ParaView files.
+    Export(export::Args),
     /// Validate an experiment folder and list every problem found.
     Check(check::Args),
     /// Convert a parameter set between legacy .par files and PyPTV 0.4's YAML.
@@ -108,6 +111,7 @@ fn main() -> ExitCode {
         Command::Score(a) => score::run(a),
         Command::Ipr(a) => ipr::run(a),
         Command::Stb(a) => stb::run(a),
+        Command::Export(a) => export::run(a),
         Command::Check(a) => check::run(a),
         Command::Convert(a) => convert::run(a),
     })

@@ -36,6 +36,7 @@ pub mod projection;
 pub mod reconstruction;
 pub mod target;
 pub mod tracking;
+pub mod trajectories;
 pub mod transforms;
 pub mod vec3;
 

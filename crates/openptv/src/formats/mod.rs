@@ -5,6 +5,7 @@
 pub mod atomic;
 pub mod calblock;
 pub mod experiment;
+pub mod export;
 pub mod fast_table;
 pub mod fixed;
 pub mod image;

@@ -4,6 +4,7 @@
 
 pub mod dense;
 pub mod detect;
+pub mod export;
 pub mod run;
 pub mod sequence;
 pub mod track;
