@@ -193,6 +193,67 @@ fn read_links(path: PathBuf, prio: bool) -> PyResult<Vec<LinkTuple>> {
         .collect())
 }
 
+/// The trajectories of `res_dir/ptv_is.FIRST..=LAST` ([`openptv::pipeline::export`]) with at
+/// least `min_len` points, as one (n, 11) float array with the columns of `openptv export`'s
+/// CSV: trajectory, frame, x, y, z (world mm), u, v, w (mm/frame, or mm/s with
+/// `frame_rate`), ax, ay, az (mm/frame², or mm/s²).
+#[pyfunction]
+#[pyo3(signature = (res_dir, first, last, min_len=2, frame_rate=None))]
+fn trajectories_table<'py>(
+    py: Python<'py>,
+    res_dir: PathBuf,
+    first: i32,
+    last: i32,
+    min_len: usize,
+    frame_rate: Option<f64>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    if min_len == 0 {
+        return Err(pyo3::exceptions::PyValueError::new_err("min_len must be at least 1"));
+    }
+    if let Some(r) = frame_rate {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "frame_rate must be a positive number, not {r}"
+            )));
+        }
+    }
+    let rows = py
+        .allow_threads(|| -> openptv::Result<Vec<[f64; 11]>> {
+            let trajs =
+                openptv::pipeline::export::load_trajectories(&res_dir, first, last, min_len)?;
+            let mut rows = Vec::new();
+            for t in &trajs {
+                let d = t.derivatives();
+                let d = match frame_rate {
+                    Some(r) => d.scaled(r),
+                    None => d,
+                };
+                for (k, p) in t.points.iter().enumerate() {
+                    let (v, a) = (d.vel[k], d.acc[k]);
+                    rows.push([
+                        t.id as f64,
+                        p.frame as f64,
+                        p.pos[0],
+                        p.pos[1],
+                        p.pos[2],
+                        v[0],
+                        v[1],
+                        v[2],
+                        a[0],
+                        a[1],
+                        a[2],
+                    ]);
+                }
+            }
+            Ok(rows)
+        })
+        .map_err(to_py)?;
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    let arr = numpy::ndarray::Array2::from_shape_vec((rows.len(), 11), flat)
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    Ok(numpy::IntoPyArray::into_pyarray(arr, py))
+}
+
 /// An image file (TIFF, PNG, BMP, JPEG; 16 bit reduced as PyPTV's `img_as_ubyte`) as an
 /// (h, w) uint8 array.
 #[pyfunction]
@@ -245,6 +306,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_rt_is, m)?)?;
     m.add_function(wrap_pyfunction!(write_rt_is, m)?)?;
     m.add_function(wrap_pyfunction!(read_links, m)?)?;
+    m.add_function(wrap_pyfunction!(trajectories_table, m)?)?;
     m.add_function(wrap_pyfunction!(read_image_u8, m)?)?;
     m.add_function(wrap_pyfunction!(format_frame_name, m)?)?;
     m.add_function(wrap_pyfunction!(short_base, m)?)?;

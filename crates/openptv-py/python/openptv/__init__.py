@@ -17,7 +17,7 @@ import types
 from . import _openptv
 from . import calibration, correspondences, epipolar, errors, image_processing, imgcoord, orientation
 from . import parameters, segmentation, tracker, tracking_framebuf, transforms
-from . import ipr, stb, synth
+from . import ipr, stb, synth, trajectories
 from .experiment import Experiment
 
 __version__: str = _openptv.__version__
@@ -39,6 +39,7 @@ __all__ = [
     "synth",
     "tracker",
     "tracking_framebuf",
+    "trajectories",
     "transforms",
 ]
 
