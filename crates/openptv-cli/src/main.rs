@@ -15,6 +15,7 @@ mod ctx;
 mod detect;
 mod exit;
 mod export;
+mod gui;
 mod info;
 mod ipr;
 mod progress;
@@ -59,6 +60,8 @@ enum Command {
     Score(score::Args),
     /// Export trajectories (from ptv_is) with velocities: CSV table, VTK polylines, ParaView files.
     Export(export::Args),
+    /// Local browser GUI: images and targets, 3D trajectories, counts, run, downloads.
+    Gui(gui::Args),
     /// Validate an experiment folder and list every problem found.
     Check(check::Args),
     /// Convert a parameter set between legacy .par files and PyPTV 0.4's YAML.
@@ -112,6 +115,7 @@ fn main() -> ExitCode {
         Command::Ipr(a) => ipr::run(a),
         Command::Stb(a) => stb::run(a),
         Command::Export(a) => export::run(a),
+        Command::Gui(a) => gui::run(a),
         Command::Check(a) => check::run(a),
         Command::Convert(a) => convert::run(a),
     })

@@ -208,7 +208,9 @@ fn trajectories_table<'py>(
     frame_rate: Option<f64>,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
     if min_len == 0 {
-        return Err(pyo3::exceptions::PyValueError::new_err("min_len must be at least 1"));
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "min_len must be at least 1",
+        ));
     }
     if let Some(r) = frame_rate {
         if !(r.is_finite() && r > 0.0) {

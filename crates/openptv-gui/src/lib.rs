@@ -1,0 +1,600 @@
+//! # openptv-gui: the local browser GUI of openptv-rs
+//!
+//! `openptv gui EXP_DIR` starts this HTTP server on localhost (127.0.0.1 only) and the
+//! user opens the printed address in a browser. The page (`index.html`, plain JavaScript,
+//! no network access needed) shows each camera's image of a frame with its detected
+//! targets, the 3D trajectories, per-frame counts, runs the whole pipeline with a progress
+//! bar and downloads the trajectory exports. Like the CLI it is a thin front end: every
+//! answer comes from the `openptv` library (the same reading, detection, pipeline and
+//! export functions), and nothing is written except by "Run", which writes what
+//! `openptv run EXP_DIR [--out DIR]` writes ([`Gui::with_out_root`]).
+//!
+//! The routing is a plain function, [`Gui::handle`] (method, URL) -> [`Response`], so it is
+//! tested without a network; [`serve`] only moves requests and responses.
+//!
+//! HTTP API (GET unless noted; JSON unless noted; positions world mm, image positions
+//! pixels):
+//!
+//! | route | answer |
+//! |---|---|
+//! | `/` | the page |
+//! | `/api/experiment` | folder, cameras (positions), image size, frame range |
+//! | `/api/image?cam=C&frame=F[&hp=1]` | PNG of camera C (0-based) at frame F, highpassed as the detection sees it with `hp=1` |
+//! | `/api/targets?cam=C&frame=F` | the frame's `_targets` file, or a detection run on the image when there is none: `[x, y, n, sumg, tnr]` rows |
+//! | `/api/points?frame=F` | `res/rt_is.F`: `[x, y, z, p1..pn]` rows |
+//! | `/api/trajectories?first=F&last=L&min_len=N` | trajectories from `res/ptv_is.*` |
+//! | `/api/stats` | per frame: targets per camera, 3D points, links (null where a file is missing) |
+//! | `POST /api/run?first=F&last=L` | starts the pipeline in the background (409 while one runs) |
+//! | `/api/run` | the run's state: stage, done, total, message or error |
+//! | `/api/export.csv`, `/api/export.vtk` (`first`, `last`, `min_len`) | the files of `openptv export` |
+
+use std::collections::HashMap;
+use std::io::Cursor;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use openptv::formats::experiment::Experiment;
+use openptv::formats::export::{format_csv, format_vtk};
+use openptv::formats::image::{read_image_sized, Image};
+use openptv::formats::results::{parse_links, read_rt_is, result_name};
+use openptv::formats::targets::read_targets;
+use openptv::formats::tokens::read_text;
+use openptv::image_processing::{highpass_pyptv, GreyImage};
+use openptv::pipeline::detect::{detect_in_image, targets_file, DetectOptions};
+use openptv::pipeline::export::load_trajectories;
+use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
+use openptv::trajectories::{Derivatives, Trajectory};
+use serde_json::{json, Value};
+
+/// Errors of the server itself (the routes answer errors as JSON instead).
+#[derive(Debug, thiserror::Error)]
+pub enum GuiError {
+    /// The address could not be bound.
+    #[error("cannot listen on {addr}: {message}")]
+    Bind {
+        /// The address asked for.
+        addr: String,
+        /// Why.
+        message: String,
+    },
+}
+
+/// One HTTP answer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Response {
+    /// HTTP status code.
+    pub status: u16,
+    /// MIME type of the body.
+    pub content_type: &'static str,
+    /// Body bytes.
+    pub body: Vec<u8>,
+    /// A file name to download the body as (`Content-Disposition: attachment`).
+    pub download: Option<String>,
+}
+
+impl Response {
+    fn json(status: u16, v: &Value) -> Self {
+        Response {
+            status,
+            content_type: "application/json",
+            body: v.to_string().into_bytes(),
+            download: None,
+        }
+    }
+
+    fn error(status: u16, message: impl std::fmt::Display) -> Self {
+        Self::json(status, &json!({ "error": message.to_string() }))
+    }
+
+    /// The body as JSON (tests and tools).
+    pub fn body_json(&self) -> Option<Value> {
+        serde_json::from_slice(&self.body).ok()
+    }
+}
+
+/// The state of the background pipeline run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunState {
+    /// A run is in progress.
+    pub running: bool,
+    /// Its current stage ("detect", "sequence", "track_forward", "track_backward").
+    pub stage: String,
+    /// Frames done of the stage.
+    pub done: usize,
+    /// Frames in the stage.
+    pub total: usize,
+    /// The summary of the last finished run.
+    pub message: Option<String>,
+    /// The error of the last failed run.
+    pub error: Option<String>,
+}
+
+/// The GUI's view of one experiment folder.
+#[derive(Debug)]
+pub struct Gui {
+    exp: Experiment,
+    out_root: PathBuf,
+    res_dir: PathBuf,
+    run: Arc<Mutex<RunState>>,
+}
+
+type Query = HashMap<String, String>;
+
+/// The paths [`Gui::handle`] answers (with other methods: 405).
+const ROUTES: [&str; 11] = [
+    "/",
+    "/index.html",
+    "/api/experiment",
+    "/api/image",
+    "/api/targets",
+    "/api/points",
+    "/api/trajectories",
+    "/api/stats",
+    "/api/run",
+    "/api/export.csv",
+    "/api/export.vtk",
+];
+
+fn parse_query(q: &str) -> Query {
+    q.split('&')
+        .filter(|kv| !kv.is_empty())
+        .map(|kv| match kv.split_once('=') {
+            Some((k, v)) => (k.to_string(), v.to_string()),
+            None => (kv.to_string(), String::new()),
+        })
+        .collect()
+}
+
+/// A query parameter as a number: `Ok(None)` when absent, an error answer when malformed.
+fn num<T: std::str::FromStr>(q: &Query, key: &str) -> Result<Option<T>, Response> {
+    match q.get(key) {
+        None => Ok(None),
+        Some(v) => v.parse().map(Some).map_err(|_| {
+            Response::error(400, format!("query parameter {key}: not a number: {v:?}"))
+        }),
+    }
+}
+
+fn need<T: std::str::FromStr>(q: &Query, key: &str) -> Result<T, Response> {
+    num(q, key)?.ok_or_else(|| Response::error(400, format!("missing query parameter {key}")))
+}
+
+/// An error of the library as an answer: missing files 404, bad input 422, else 500.
+fn lib_error(e: openptv::Error) -> Response {
+    let status = match &e {
+        openptv::Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => 404,
+        openptv::Error::Io { .. } => 500,
+        _ => 422,
+    };
+    Response::error(status, e)
+}
+
+fn grey_u8(img: Image) -> GreyImage<u8> {
+    match img {
+        Image::U8(g) => g,
+        other => other.into_u8_pyptv(),
+    }
+}
+
+fn png(img: &GreyImage<u8>) -> Result<Vec<u8>, Response> {
+    use image::ImageEncoder;
+    let mut out = Cursor::new(Vec::new());
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut out,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::NoFilter,
+    )
+    .write_image(
+        img.data(),
+        img.width() as u32,
+        img.height() as u32,
+        image::ExtendedColorType::L8,
+    )
+    .map_err(|e| Response::error(500, format!("PNG encoding: {e}")))?;
+    Ok(out.into_inner())
+}
+
+impl Gui {
+    /// The GUI of `exp`, with its results (`_targets`, `res/`) in the experiment folder, as
+    /// liboptv and `openptv run EXP_DIR` keep them.
+    pub fn new(exp: Experiment) -> Self {
+        let root = exp.dir.clone();
+        Self::with_out_root(exp, root)
+    }
+
+    /// The GUI of `exp` with its results under `out_root` (as `openptv run --out
+    /// OUT_ROOT` writes them: `_targets` at the images' relative paths, `res/`): read from
+    /// there, and written there by "Run". The experiment folder is then only read.
+    pub fn with_out_root(exp: Experiment, out_root: PathBuf) -> Self {
+        let res_dir = out_root.join("res");
+        Gui {
+            exp,
+            out_root,
+            res_dir,
+            run: Arc::new(Mutex::new(RunState::default())),
+        }
+    }
+
+    /// The experiment shown.
+    pub fn experiment(&self) -> &Experiment {
+        &self.exp
+    }
+
+    /// The state of the background run.
+    pub fn run_state(&self) -> RunState {
+        self.run.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// Answers one request: `method` ("GET", "POST") and `url` (path and query).
+    pub fn handle(&self, method: &str, url: &str) -> Response {
+        let (path, query) = url.split_once('?').unwrap_or((url, ""));
+        let q = parse_query(query);
+        let r = match (method, path) {
+            ("GET", "/") | ("GET", "/index.html") => Ok(Response {
+                status: 200,
+                content_type: "text/html; charset=utf-8",
+                body: include_str!("index.html").as_bytes().to_vec(),
+                download: None,
+            }),
+            ("GET", "/api/experiment") => Ok(self.experiment_json()),
+            ("GET", "/api/image") => self.image(&q),
+            ("GET", "/api/targets") => self.targets(&q),
+            ("GET", "/api/points") => self.points(&q),
+            ("GET", "/api/trajectories") => self.trajectories(&q),
+            ("GET", "/api/stats") => Ok(self.stats()),
+            ("GET", "/api/run") => Ok(Response::json(200, &run_json(&self.run_state()))),
+            ("POST", "/api/run") => self.start_run(&q),
+            ("GET", "/api/export.csv") => self.export(&q, false),
+            ("GET", "/api/export.vtk") => self.export(&q, true),
+            (_, p) if ROUTES.contains(&p) => Err(Response::error(
+                405,
+                format!("{method} {p} is not supported"),
+            )),
+            (_, p) => Err(Response::error(404, format!("no page {p}"))),
+        };
+        r.unwrap_or_else(|e| e)
+    }
+
+    fn experiment_json(&self) -> Response {
+        let e = &self.exp;
+        let cams: Vec<Value> = e
+            .cals
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                json!({
+                    "name": e.sequence.img_base_names.get(k),
+                    "pos": [c.ext.x0, c.ext.y0, c.ext.z0],
+                })
+            })
+            .collect();
+        Response::json(
+            200,
+            &json!({
+                "dir": e.dir.display().to_string(),
+                "results": self.out_root.display().to_string(),
+                "params": e.params_dir.display().to_string(),
+                "num_cams": e.control.num_cams,
+                "imx": e.control.imx,
+                "imy": e.control.imy,
+                "first": e.sequence.first,
+                "last": e.sequence.last,
+                "hp_flag": e.control.hp_flag,
+                "cameras": cams,
+                "volume": {
+                    "x": [e.volume.x_lay[0], e.volume.x_lay[1]],
+                    "zmin": [e.volume.zmin_lay[0], e.volume.zmin_lay[1]],
+                    "zmax": [e.volume.zmax_lay[0], e.volume.zmax_lay[1]],
+                },
+            }),
+        )
+    }
+
+    fn cam_frame(&self, q: &Query) -> Result<(usize, i32), Response> {
+        let cam: usize = need(q, "cam")?;
+        let frame: i32 = need(q, "frame")?;
+        if cam >= self.exp.control.num_cams {
+            return Err(Response::error(
+                400,
+                format!(
+                    "camera {cam}: the experiment has cameras 0..{}",
+                    self.exp.control.num_cams
+                ),
+            ));
+        }
+        Ok((cam, frame))
+    }
+
+    fn read_image(&self, cam: usize, frame: i32) -> Result<Image, Response> {
+        let path = self.exp.image_path(cam, frame);
+        read_image_sized(&path, self.exp.control.imx, self.exp.control.imy).map_err(lib_error)
+    }
+
+    fn image(&self, q: &Query) -> Result<Response, Response> {
+        let (cam, frame) = self.cam_frame(q)?;
+        let img = grey_u8(self.read_image(cam, frame)?);
+        let img = if q.get("hp").is_some_and(|v| v == "1") {
+            highpass_pyptv(&img, self.exp.control.chfield).map_err(lib_error)?
+        } else {
+            img
+        };
+        Ok(Response {
+            status: 200,
+            content_type: "image/png",
+            body: png(&img)?,
+            download: None,
+        })
+    }
+
+    fn targets(&self, q: &Query) -> Result<Response, Response> {
+        let (cam, frame) = self.cam_frame(q)?;
+        let file = targets_file(&self.exp, &self.out_root, cam, frame);
+        let (source, targets) = if file.exists() {
+            ("file", read_targets(&file).map_err(lib_error)?)
+        } else {
+            let img = self.read_image(cam, frame)?;
+            let opts = DetectOptions::default();
+            let t = match &img {
+                Image::U8(g) => {
+                    detect_in_image(g, None, &self.exp.control, &self.exp.targets, cam, &opts)
+                }
+                Image::U16(g) => {
+                    detect_in_image(g, None, &self.exp.control, &self.exp.targets, cam, &opts)
+                }
+            }
+            .map_err(lib_error)?;
+            ("detected", t)
+        };
+        let rows: Vec<Value> = targets
+            .iter()
+            .map(|t| json!([t.x, t.y, t.n, t.sumg, t.tnr]))
+            .collect();
+        Ok(Response::json(
+            200,
+            &json!({ "source": source, "file": file.display().to_string(), "targets": rows }),
+        ))
+    }
+
+    fn points(&self, q: &Query) -> Result<Response, Response> {
+        let frame: i32 = need(q, "frame")?;
+        let path = self.res_dir.join(result_name("rt_is", frame));
+        let recs = read_rt_is(&path).map_err(lib_error)?;
+        let rows: Vec<Value> = recs
+            .iter()
+            .map(|r| {
+                let mut v: Vec<Value> = r.pos.iter().map(|&x| json!(x)).collect();
+                v.extend(r.p.iter().map(|&p| json!(p)));
+                Value::Array(v)
+            })
+            .collect();
+        Ok(Response::json(
+            200,
+            &json!({ "frame": frame, "points": rows }),
+        ))
+    }
+
+    fn range(&self, q: &Query) -> Result<(i32, i32, usize), Response> {
+        let first = num(q, "first")?.unwrap_or(self.exp.sequence.first);
+        let last = num(q, "last")?.unwrap_or(self.exp.sequence.last);
+        let min_len = num(q, "min_len")?.unwrap_or(2usize).max(1);
+        if last < first {
+            return Err(Response::error(
+                400,
+                format!("first {first} is after last {last}"),
+            ));
+        }
+        Ok((first, last, min_len))
+    }
+
+    fn load(&self, q: &Query) -> Result<(i32, i32, Vec<Trajectory>), Response> {
+        let (first, last, min_len) = self.range(q)?;
+        let t = load_trajectories(&self.res_dir, first, last, min_len).map_err(lib_error)?;
+        Ok((first, last, t))
+    }
+
+    fn trajectories(&self, q: &Query) -> Result<Response, Response> {
+        let (first, last, trajs) = self.load(q)?;
+        let list: Vec<Value> = trajs
+            .iter()
+            .map(|t| {
+                let d = t.derivatives();
+                let speed: Vec<f64> = d
+                    .vel
+                    .iter()
+                    .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+                    .collect();
+                json!({
+                    "id": t.id,
+                    "frames": t.points.iter().map(|p| p.frame).collect::<Vec<_>>(),
+                    "pos": t.points.iter().map(|p| p.pos).collect::<Vec<_>>(),
+                    "speed": speed,
+                })
+            })
+            .collect();
+        Ok(Response::json(
+            200,
+            &json!({ "first": first, "last": last, "trajectories": list }),
+        ))
+    }
+
+    fn stats(&self) -> Response {
+        let (first, last) = (self.exp.sequence.first, self.exp.sequence.last);
+        let mut frames = Vec::new();
+        for frame in first..=last {
+            let targets: Vec<Value> = (0..self.exp.control.num_cams)
+                .map(|cam| {
+                    let f = targets_file(&self.exp, &self.out_root, cam, frame);
+                    read_targets(&f).map_or(Value::Null, |t| json!(t.len()))
+                })
+                .collect();
+            let points = read_rt_is(&self.res_dir.join(result_name("rt_is", frame)))
+                .map_or(Value::Null, |r| json!(r.len()));
+            let ptv = self.res_dir.join(result_name("ptv_is", frame));
+            let links = read_text(&ptv)
+                .and_then(|t| parse_links(&ptv, &t, false))
+                .map_or(Value::Null, |l| {
+                    json!(l.iter().filter(|r| r.next >= 0).count())
+                });
+            frames.push(
+                json!({ "frame": frame, "targets": targets, "points": points, "links": links }),
+            );
+        }
+        Response::json(200, &json!({ "frames": frames }))
+    }
+
+    fn start_run(&self, q: &Query) -> Result<Response, Response> {
+        let (first, last, _) = self.range(q)?;
+        {
+            let mut s = self
+                .run
+                .lock()
+                .map_err(|_| Response::error(500, "run state lost"))?;
+            if s.running {
+                return Err(Response::error(409, "a run is already in progress"));
+            }
+            *s = RunState {
+                running: true,
+                stage: "starting".into(),
+                ..RunState::default()
+            };
+        }
+        let exp = self.exp.clone();
+        let out = self.out_root.clone();
+        let state = Arc::clone(&self.run);
+        std::thread::spawn(move || {
+            let report = |p: Progress| {
+                if let Ok(mut s) = state.lock() {
+                    s.stage = p.stage.to_string();
+                    s.done = p.done;
+                    s.total = p.total;
+                }
+            };
+            let r = run_pipeline(
+                &exp,
+                Some(first),
+                Some(last),
+                &out,
+                &PipelineOptions::default(),
+                &report,
+            );
+            if let Ok(mut s) = state.lock() {
+                s.running = false;
+                match r {
+                    Ok(sum) => {
+                        let points: usize = sum.sequence.iter().map(|f| f.points).sum();
+                        s.message = Some(format!(
+                            "frames {first}..{last}: {points} 3D points in {:.2} s",
+                            sum.seconds
+                        ));
+                        s.error = None;
+                    }
+                    Err(e) => {
+                        s.error = Some(e.to_string());
+                        s.message = None;
+                    }
+                }
+            }
+        });
+        Ok(Response::json(202, &json!({ "started": [first, last] })))
+    }
+
+    fn export(&self, q: &Query, vtk: bool) -> Result<Response, Response> {
+        let (first, last, trajs) = self.load(q)?;
+        let derivs: Vec<Derivatives> = trajs.iter().map(Trajectory::derivatives).collect();
+        let (text, name, mime) = if vtk {
+            let title = format!("openptv-rs trajectories, frames {first}..{last} (mm, mm/frame)");
+            (
+                format_vtk(&trajs, &derivs, &title),
+                "trajectories.vtk",
+                "text/plain",
+            )
+        } else {
+            (format_csv(&trajs, &derivs), "trajectories.csv", "text/csv")
+        };
+        Ok(Response {
+            status: 200,
+            content_type: mime,
+            body: text.into_bytes(),
+            download: Some(name.to_string()),
+        })
+    }
+}
+
+fn run_json(s: &RunState) -> Value {
+    json!({
+        "running": s.running,
+        "stage": s.stage,
+        "done": s.done,
+        "total": s.total,
+        "message": s.message,
+        "error": s.error,
+    })
+}
+
+/// A bound, not yet serving, server.
+pub struct Server {
+    inner: tiny_http::Server,
+    addr: SocketAddr,
+}
+
+impl std::fmt::Debug for Server {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Server").field("addr", &self.addr).finish()
+    }
+}
+
+impl Server {
+    /// Binds `addr` (e.g. `127.0.0.1:8765`; port 0 picks a free one).
+    pub fn bind(addr: &str) -> Result<Server, GuiError> {
+        let inner = tiny_http::Server::http(addr).map_err(|e| GuiError::Bind {
+            addr: addr.to_string(),
+            message: e.to_string(),
+        })?;
+        let addr = inner.server_addr().to_ip().ok_or_else(|| GuiError::Bind {
+            addr: addr.to_string(),
+            message: "not an IP address".into(),
+        })?;
+        Ok(Server { inner, addr })
+    }
+
+    /// The address bound.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Serves `gui` until the process ends; each request on its own thread.
+    pub fn serve(self, gui: Gui) {
+        let gui = Arc::new(gui);
+        for req in self.inner.incoming_requests() {
+            let gui = Arc::clone(&gui);
+            std::thread::spawn(move || {
+                let method = req.method().as_str().to_ascii_uppercase();
+                let r = gui.handle(&method, req.url());
+                let mut resp = tiny_http::Response::from_data(r.body).with_status_code(r.status);
+                let mut headers = vec![format!("Content-Type: {}", r.content_type)];
+                if let Some(name) = &r.download {
+                    headers.push(format!(
+                        "Content-Disposition: attachment; filename=\"{name}\""
+                    ));
+                }
+                headers.push("Cache-Control: no-store".into());
+                for h in headers {
+                    if let Ok(h) = h.parse::<tiny_http::Header>() {
+                        resp.add_header(h);
+                    }
+                }
+                // A client that went away is not an error of the server.
+                let _ = req.respond(resp);
+            });
+        }
+    }
+}
+
+/// Binds `addr`, calls `ready` with the address bound, and serves `gui`.
+pub fn serve(gui: Gui, addr: &str, ready: impl FnOnce(SocketAddr)) -> Result<(), GuiError> {
+    let server = Server::bind(addr)?;
+    ready(server.addr());
+    server.serve(gui);
+    Ok(())
+}

@@ -1,0 +1,180 @@
+//! The GUI's routes on test_cavity, without a browser: every answer is checked against
+//! the library's own functions or liboptv 0.3.2's reference files
+//! (data/test_cavity/reference_liboptv/, from tools/liboptv_reference.py), and one request
+//! goes over a real socket.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use openptv::formats::experiment::Experiment;
+use openptv::formats::image::{read_image, Image};
+use openptv::formats::targets::read_targets;
+use openptv_gui::{Gui, Server};
+
+fn cavity() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity")
+}
+
+fn gui_with_out(out: &Path) -> Gui {
+    Gui::with_out_root(Experiment::load(&cavity()).unwrap(), out.to_path_buf())
+}
+
+#[test]
+fn experiment_image_and_detection_on_the_fly() {
+    let out = tempfile::tempdir().unwrap();
+    let gui = gui_with_out(out.path());
+    let e = gui.handle("GET", "/api/experiment").body_json().unwrap();
+    assert_eq!(e["num_cams"], 4);
+    assert_eq!(
+        (e["imx"].as_u64(), e["imy"].as_u64()),
+        (Some(1280), Some(1024))
+    );
+    assert_eq!(e["cameras"].as_array().unwrap().len(), 4);
+
+    // The PNG holds exactly the image's pixels.
+    let r = gui.handle("GET", "/api/image?cam=2&frame=10001");
+    assert_eq!((r.status, r.content_type), (200, "image/png"));
+    let png = image::load_from_memory(&r.body).unwrap().to_luma8();
+    let Image::U8(orig) = read_image(&cavity().join("img/cam3.10001")).unwrap() else {
+        panic!("8-bit image expected")
+    };
+    assert_eq!(png.as_raw(), orig.data());
+    let hp = gui.handle("GET", "/api/image?cam=2&frame=10001&hp=1");
+    assert_eq!(hp.status, 200);
+    assert_ne!(hp.body, r.body);
+
+    // No _targets under the results folder yet: detected on the fly, equal to liboptv's.
+    let t = gui
+        .handle("GET", "/api/targets?cam=1&frame=10002")
+        .body_json()
+        .unwrap();
+    assert_eq!(t["source"], "detected");
+    let want = read_targets(&cavity().join("reference_liboptv/detect/cam2.10002_targets")).unwrap();
+    let got = t["targets"].as_array().unwrap();
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(&want) {
+        // The reference file holds 4 decimals.
+        assert!((g[0].as_f64().unwrap() - w.x).abs() < 6e-5);
+        assert!((g[1].as_f64().unwrap() - w.y).abs() < 6e-5);
+        assert_eq!(g[2].as_i64().unwrap(), w.n as i64);
+        assert_eq!(g[3].as_i64().unwrap(), w.sumg as i64);
+    }
+
+    // Bad requests say what is wrong.
+    let r = gui.handle("GET", "/api/targets?cam=7&frame=10002");
+    assert_eq!(r.status, 400);
+    assert!(r.body_json().unwrap()["error"]
+        .as_str()
+        .unwrap()
+        .contains("camera 7"));
+    assert_eq!(gui.handle("GET", "/api/image?cam=x&frame=1").status, 400);
+    assert_eq!(gui.handle("GET", "/api/image?cam=0").status, 400);
+    assert_eq!(gui.handle("GET", "/api/image?cam=0&frame=99").status, 404);
+    assert_eq!(gui.handle("GET", "/api/points?frame=10001").status, 404);
+    assert_eq!(gui.handle("DELETE", "/api/run").status, 405);
+    assert_eq!(gui.handle("GET", "/nowhere").status, 404);
+    let page = gui.handle("GET", "/");
+    assert!(String::from_utf8(page.body)
+        .unwrap()
+        .contains("/api/experiment"));
+}
+
+/// "Run" writes what `openptv run --out` writes (liboptv's backward-pass files), and then
+/// stats, points, trajectories and the exports read them back.
+#[test]
+fn run_then_results() {
+    let out = tempfile::tempdir().unwrap();
+    let gui = gui_with_out(out.path());
+    let s = gui.handle("GET", "/api/stats").body_json().unwrap();
+    assert!(s["frames"][0]["points"].is_null());
+    let r = gui.handle("POST", "/api/run?first=10000&last=10004");
+    assert_eq!(r.status, 202, "{:?}", r.body_json());
+    // A second run is refused while one runs.
+    assert_eq!(gui.handle("POST", "/api/run").status, 409);
+    let t0 = Instant::now();
+    while gui.run_state().running {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "run did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let st = gui.run_state();
+    assert!(st.error.is_none(), "{:?}", st.error);
+    assert_eq!(st.stage, "track_backward");
+    for f in 10000..=10004 {
+        for name in ["rt_is", "ptv_is", "added"] {
+            let got = std::fs::read(out.path().join(format!("res/{name}.{f}"))).unwrap();
+            let want =
+                std::fs::read(cavity().join(format!("reference_liboptv/backward/{name}.{f}")))
+                    .unwrap();
+            assert!(got == want, "{name}.{f} differs from liboptv's");
+        }
+    }
+    let p = gui
+        .handle("GET", "/api/points?frame=10003")
+        .body_json()
+        .unwrap();
+    let rt =
+        std::fs::read_to_string(cavity().join("reference_liboptv/backward/rt_is.10003")).unwrap();
+    let n: usize = rt.lines().next().unwrap().trim().parse().unwrap();
+    assert_eq!(p["points"].as_array().unwrap().len(), n);
+    assert_eq!(p["points"][0].as_array().unwrap().len(), 3 + 4);
+
+    // The results of the run now feed the other routes (sequence.par's range 10001..10004).
+    let s = gui.handle("GET", "/api/stats").body_json().unwrap();
+    let f0 = &s["frames"][0];
+    assert_eq!(f0["frame"], 10001);
+    assert!(f0["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v.as_u64().unwrap() > 0));
+    let tr = gui
+        .handle("GET", "/api/trajectories?first=10000&last=10004&min_len=2")
+        .body_json()
+        .unwrap();
+    // 962 trajectories of 2+ frames: flowtracks' count on liboptv's files (export_cli.rs).
+    assert_eq!(tr["trajectories"].as_array().unwrap().len(), 962);
+    let csv = gui.handle("GET", "/api/export.csv?first=10000&last=10004");
+    assert_eq!(csv.download.as_deref(), Some("trajectories.csv"));
+    assert_eq!(
+        String::from_utf8(csv.body).unwrap().lines().count(),
+        1 + 2775
+    );
+    let t = gui
+        .handle("GET", "/api/targets?cam=0&frame=10001")
+        .body_json()
+        .unwrap();
+    assert_eq!(t["source"], "file");
+    // A reversed range is refused.
+    assert_eq!(
+        gui.handle("POST", "/api/run?first=10004&last=10000").status,
+        400
+    );
+}
+
+#[test]
+fn serves_over_http() {
+    let out = tempfile::tempdir().unwrap();
+    let server = Server::bind("127.0.0.1:0").unwrap();
+    let addr = server.addr();
+    let gui = gui_with_out(out.path());
+    std::thread::spawn(move || server.serve(gui));
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    write!(s, "GET /api/experiment HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut text = String::new();
+    s.read_to_string(&mut text).unwrap();
+    assert!(
+        text.starts_with("HTTP/1.0 200") || text.starts_with("HTTP/1.1 200"),
+        "{text}"
+    );
+    assert!(
+        text.to_ascii_lowercase()
+            .contains("content-type: application/json"),
+        "{text}"
+    );
+    assert!(text.contains("\"num_cams\":4"), "{text}");
+}
