@@ -22,7 +22,8 @@
 //! | `/api/image?cam=C&frame=F[&hp=1]` | PNG of camera C (0-based) at frame F, highpassed as the detection sees it with `hp=1` |
 //! | `/api/targets?cam=C&frame=F` | the frame's `_targets` file, or a detection run on the image when there is none: `[x, y, n, sumg, tnr]` rows |
 //! | `/api/points?frame=F` | `res/rt_is.F`: `[x, y, z, p1..pn]` rows |
-//! | `/api/trajectories?first=F&last=L&min_len=N` | trajectories from `res/ptv_is.*` |
+//! | `/api/trajectories?first=F&last=L&min_len=N[&cam=C]` | trajectories from `res/ptv_is.*`; with `cam`, also each point projected into camera C (pixels, `px`) |
+//! | `/api/epipolar?cam=C&x=X&y=Y[&n=N]` | the epipolar curves (pixels) of camera C's pixel point (X, Y) in every other camera |
 //! | `/api/stats` | per frame: targets per camera, 3D points, links (null where a file is missing) |
 //! | `POST /api/run?first=F&last=L` | starts the pipeline in the background (409 while one runs) |
 //! | `/api/run` | the run's state: stage, done, total, message or error |
@@ -34,6 +35,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
+use openptv::epipolar::epipolar_curve;
 use openptv::formats::experiment::Experiment;
 use openptv::formats::export::{format_csv, format_vtk};
 use openptv::formats::image::{read_image_sized, Image};
@@ -44,6 +46,7 @@ use openptv::image_processing::{highpass_pyptv, GreyImage};
 use openptv::pipeline::detect::{detect_in_image, targets_file, DetectOptions};
 use openptv::pipeline::export::load_trajectories;
 use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
+use openptv::projection::point_to_pixel;
 use openptv::trajectories::{Derivatives, Trajectory};
 use serde_json::{json, Value};
 
@@ -122,7 +125,7 @@ pub struct Gui {
 type Query = HashMap<String, String>;
 
 /// The paths [`Gui::handle`] answers (with other methods: 405).
-const ROUTES: [&str; 11] = [
+const ROUTES: [&str; 12] = [
     "/",
     "/index.html",
     "/api/experiment",
@@ -130,6 +133,7 @@ const ROUTES: [&str; 11] = [
     "/api/targets",
     "/api/points",
     "/api/trajectories",
+    "/api/epipolar",
     "/api/stats",
     "/api/run",
     "/api/export.csv",
@@ -242,6 +246,7 @@ impl Gui {
             ("GET", "/api/targets") => self.targets(&q),
             ("GET", "/api/points") => self.points(&q),
             ("GET", "/api/trajectories") => self.trajectories(&q),
+            ("GET", "/api/epipolar") => self.epipolar(&q),
             ("GET", "/api/stats") => Ok(self.stats()),
             ("GET", "/api/run") => Ok(Response::json(200, &run_json(&self.run_state()))),
             ("POST", "/api/run") => self.start_run(&q),
@@ -292,17 +297,8 @@ impl Gui {
     }
 
     fn cam_frame(&self, q: &Query) -> Result<(usize, i32), Response> {
-        let cam: usize = need(q, "cam")?;
+        let cam = self.camera(need(q, "cam")?)?;
         let frame: i32 = need(q, "frame")?;
-        if cam >= self.exp.control.num_cams {
-            return Err(Response::error(
-                400,
-                format!(
-                    "camera {cam}: the experiment has cameras 0..{}",
-                    self.exp.control.num_cams
-                ),
-            ));
-        }
         Ok((cam, frame))
     }
 
@@ -393,7 +389,55 @@ impl Gui {
         Ok((first, last, t))
     }
 
+    fn camera(&self, cam: usize) -> Result<usize, Response> {
+        if cam >= self.exp.control.num_cams {
+            return Err(Response::error(
+                400,
+                format!(
+                    "camera {cam}: the experiment has cameras 0..{}",
+                    self.exp.control.num_cams
+                ),
+            ));
+        }
+        Ok(cam)
+    }
+
+    fn epipolar(&self, q: &Query) -> Result<Response, Response> {
+        let cam = self.camera(need(q, "cam")?)?;
+        let (x, y): (f64, f64) = (need(q, "x")?, need(q, "y")?);
+        let n = num(q, "n")?.unwrap_or(50usize).clamp(2, 1000);
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(Response::error(
+                400,
+                "x and y must be finite pixel positions",
+            ));
+        }
+        let curves: Vec<Value> = (0..self.exp.control.num_cams)
+            .filter(|&k| k != cam)
+            .map(|k| {
+                let pts = epipolar_curve(
+                    (x, y),
+                    &self.exp.cals[cam],
+                    &self.exp.cals[k],
+                    &self.exp.control,
+                    &self.exp.volume,
+                    n,
+                );
+                let pts: Vec<[f64; 2]> = pts.into_iter().map(|(a, b)| [a, b]).collect();
+                json!({ "cam": k, "points": pts })
+            })
+            .collect();
+        Ok(Response::json(
+            200,
+            &json!({ "cam": cam, "x": x, "y": y, "curves": curves }),
+        ))
+    }
+
     fn trajectories(&self, q: &Query) -> Result<Response, Response> {
+        let cam: Option<usize> = num(q, "cam")?;
+        if let Some(c) = cam {
+            self.camera(c)?;
+        }
         let (first, last, trajs) = self.load(q)?;
         let list: Vec<Value> = trajs
             .iter()
@@ -404,12 +448,25 @@ impl Gui {
                     .iter()
                     .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
                     .collect();
-                json!({
+                let mut v = json!({
                     "id": t.id,
                     "frames": t.points.iter().map(|p| p.frame).collect::<Vec<_>>(),
                     "pos": t.points.iter().map(|p| p.pos).collect::<Vec<_>>(),
                     "speed": speed,
-                })
+                });
+                if let Some(c) = cam {
+                    let px: Vec<[f64; 2]> = t
+                        .points
+                        .iter()
+                        .map(|p| {
+                            let (x, y) =
+                                point_to_pixel(p.pos, &self.exp.cals[c], &self.exp.control);
+                            [x, y]
+                        })
+                        .collect();
+                    v["px"] = json!(px);
+                }
+                v
             })
             .collect();
         Ok(Response::json(

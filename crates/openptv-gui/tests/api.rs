@@ -178,3 +178,129 @@ fn serves_over_http() {
     );
     assert!(text.contains("\"num_cams\":4"), "{text}");
 }
+
+/// Distance (px) from `p` to the polyline `pts`.
+fn dist_to_polyline(p: [f64; 2], pts: &[serde_json::Value]) -> f64 {
+    let xy = |v: &serde_json::Value| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()];
+    pts.windows(2)
+        .map(|w| {
+            let (a, b) = (xy(&w[0]), xy(&w[1]));
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let l2 = d[0] * d[0] + d[1] * d[1];
+            let t = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0);
+            let q = [a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]];
+            (q[0] * q[0] + q[1] * q[1]).sqrt()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The epipolar curves of a target pass by its partners: for every quadruplet of liboptv's
+/// frame 10001 (rt_is rows with all 4 targets), the curve of its camera-1 target in each
+/// other camera passes within the correspondence band (eps0 = 0.2 mm = 16.7 px of
+/// 0.012 mm pixels; liboptv matched them with that tolerance) of the partner target.
+/// Trajectories projected into a camera are the library's projections.
+#[test]
+fn epipolar_curves_and_projected_trajectories_meet_the_targets() {
+    let c = cavity();
+    let out = tempfile::tempdir().unwrap();
+    std::fs::create_dir(out.path().join("res")).unwrap();
+    for e in std::fs::read_dir(c.join("reference_liboptv/backward")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), out.path().join("res").join(e.file_name())).unwrap();
+    }
+    let gui = gui_with_out(out.path());
+    let targets: Vec<Vec<openptv::target::Target>> = (1..=4)
+        .map(|k| {
+            read_targets(&c.join(format!(
+                "reference_liboptv/sequence/../detect/cam{k}.10001_targets"
+            )))
+            .unwrap()
+        })
+        .collect();
+    let rt = std::fs::read_to_string(c.join("reference_liboptv/sequence/rt_is.10001")).unwrap();
+    let mut dists = Vec::new();
+    for line in rt.lines().skip(1) {
+        let f: Vec<i64> = line
+            .split_whitespace()
+            .skip(4)
+            .map(|v| v.parse().unwrap())
+            .collect();
+        if f.iter().any(|&p| p < 0) {
+            continue;
+        }
+        let t0 = &targets[0][f[0] as usize];
+        let e = gui
+            .handle(
+                "GET",
+                &format!("/api/epipolar?cam=0&x={}&y={}&n=40", t0.x, t0.y),
+            )
+            .body_json()
+            .unwrap();
+        let curves = e["curves"].as_array().unwrap();
+        assert_eq!(curves.len(), 3);
+        for cv in curves {
+            let k = cv["cam"].as_u64().unwrap() as usize;
+            let tk = &targets[k][f[k] as usize];
+            dists.push(dist_to_polyline(
+                [tk.x, tk.y],
+                cv["points"].as_array().unwrap(),
+            ));
+        }
+        if dists.len() >= 300 {
+            break;
+        }
+    }
+    assert!(dists.len() >= 300, "{}", dists.len());
+    dists.sort_by(f64::total_cmp);
+    let (median, worst) = (dists[dists.len() / 2], dists[dists.len() - 1]);
+    eprintln!(
+        "epipolar: median {median:.2} px, worst {worst:.2} px over {} curves",
+        dists.len()
+    );
+    assert!(worst < 0.2 / 0.012, "worst distance {worst} px");
+    assert!(median < 3.0, "median distance {median} px");
+
+    // Trajectory points projected into camera 2 (index 1): liboptv's point_to_pixel (bitwise
+    // equal to optv's, crates/openptv/tests/geometry_vs_optv.rs) of each point, with that
+    // camera's calibration. (How close they land to the targets is the calibration's
+    // business: optv's own projection of test_cavity's quadruplets misses their targets by
+    // 4.4 px in the median.)
+    let tr = gui
+        .handle(
+            "GET",
+            "/api/trajectories?first=10000&last=10004&min_len=2&cam=1",
+        )
+        .body_json()
+        .unwrap();
+    let exp = Experiment::load(&c).unwrap();
+    let mut n = 0;
+    for t in tr["trajectories"].as_array().unwrap() {
+        let (pos, px) = (t["pos"].as_array().unwrap(), t["px"].as_array().unwrap());
+        assert_eq!(pos.len(), px.len());
+        for (p, q) in pos.iter().zip(px) {
+            let p: Vec<f64> = p
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let (x, y) =
+                openptv::projection::point_to_pixel([p[0], p[1], p[2]], &exp.cals[1], &exp.control);
+            // serde_json's default float parser may miss the last bit.
+            assert!((q[0].as_f64().unwrap() - x).abs() < 1e-9);
+            assert!((q[1].as_f64().unwrap() - y).abs() < 1e-9);
+            n += 1;
+        }
+    }
+    assert_eq!(n, 2775);
+    let plain = gui
+        .handle("GET", "/api/trajectories?first=10000&last=10004")
+        .body_json()
+        .unwrap();
+    assert!(plain["trajectories"][0].get("px").is_none());
+    assert_eq!(
+        gui.handle("GET", "/api/epipolar?cam=0&x=1&y=nan").status,
+        400
+    );
+    assert_eq!(gui.handle("GET", "/api/epipolar?cam=9&x=1&y=1").status, 400);
+}

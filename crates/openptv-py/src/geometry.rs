@@ -6,7 +6,6 @@ use numpy::ndarray::{Array1, Array2, ArrayView2, ArrayView3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyReadonlyArray3};
 use openptv::camera::{rotation_matrix as core_rotation_matrix, Calibration};
 use openptv::epipolar::epi_mm_2d;
-use openptv::multimedia::{move_along_ray, ray_tracing};
 use openptv::params::ControlParams;
 use openptv::projection::{flat_image_coord, img_coord};
 use openptv::reconstruction::point_position;
@@ -175,34 +174,22 @@ fn epipolar_curve_arr<'py>(
     let cpar: ControlParams = cpar_from(&control)?;
     let vpar = vpar_from(&volume);
     let out = py.allow_threads(|| {
-        let (xm, ym) = pixel_to_metric(image_point[0], image_point[1], &cpar);
-        let (xf, yf) = dist_to_flat(xm, ym, &c1, 1e-5);
-        let ray = ray_tracing(xf, yf, &c1, &cpar.mm);
+        let pts = openptv::epipolar::epipolar_curve(
+            (image_point[0], image_point[1]),
+            &c1,
+            &c2,
+            &cpar,
+            &vpar,
+            num_points,
+        );
         let mut out = Array2::<f64>::zeros((num_points, 2));
-        let (z0, z1) = (vpar.zmin_lay[0], vpar.zmax_lay[0]);
-        for i in 0..num_points {
-            let z = linspace_at(z0, z1, num_points, i);
-            let pos = move_along_ray(z, ray.vertex, ray.dir);
-            let (x, y) = img_coord(pos, &c2, &cpar.mm);
-            let (xp, yp) = metric_to_pixel(x, y, &cpar);
+        for (i, (xp, yp)) in pts.into_iter().enumerate() {
             out[[i, 0]] = xp;
             out[[i, 1]] = yp;
         }
         out
     });
     Ok(out.into_pyarray(py))
-}
-
-/// Element `i` of numpy's `linspace(a, b, n)` (numpy's formula: `a + i*step`, last = `b`).
-fn linspace_at(a: f64, b: f64, n: usize, i: usize) -> f64 {
-    if n == 1 {
-        return a;
-    }
-    if i == n - 1 {
-        return b;
-    }
-    let step = (b - a) / (n - 1) as f64;
-    a + i as f64 * step
 }
 
 /// Positions (n,3) and mean skew distances (n,).

@@ -2,8 +2,9 @@
 
 use crate::camera::Calibration;
 use crate::multimedia::{move_along_ray, ray_tracing};
-use crate::params::{MultimediaParams, VolumeParams};
-use crate::projection::flat_image_coord;
+use crate::params::{ControlParams, MultimediaParams, VolumeParams};
+use crate::projection::{flat_image_coord, point_to_pixel};
+use crate::transforms::pixel_to_flat;
 use crate::vec3::Vec3;
 
 /// Depth limits (mm) of the observation volume at world x `x`: the trapezoid of
@@ -46,4 +47,40 @@ pub fn epi_mm_2d(
     let ray = ray_tracing(x, y, cal, mm);
     let (zmin, zmax) = depth_limits(ray.vertex[0], vpar);
     move_along_ray(0.5 * (zmin + zmax), ray.vertex, ray.dir)
+}
+
+/// optv's `epipolar_curve`: the pixel positions in camera 2 of `n` points on the ray of the
+/// pixel point `(x, y)` (distorted, camera 1), at the depths of numpy's
+/// `linspace(zmin_lay[0], zmax_lay[0], n)` (the first layer's z range, as optv), projected
+/// through refraction and distortion. For a user drawing the curve: a particle seen at
+/// `(x, y)` in camera 1 lies near this curve in camera 2.
+pub fn epipolar_curve(
+    (x, y): (f64, f64),
+    cal1: &Calibration,
+    cal2: &Calibration,
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    n: usize,
+) -> Vec<(f64, f64)> {
+    let (xf, yf) = pixel_to_flat(x, y, cpar, cal1, 1e-5);
+    let ray = ray_tracing(xf, yf, cal1, &cpar.mm);
+    let (z0, z1) = (vpar.zmin_lay[0], vpar.zmax_lay[0]);
+    (0..n)
+        .map(|i| {
+            let z = linspace_at(z0, z1, n, i);
+            point_to_pixel(move_along_ray(z, ray.vertex, ray.dir), cal2, cpar)
+        })
+        .collect()
+}
+
+/// Element `i` of numpy's `linspace(a, b, n)` (numpy's formula: `a + i*step`, last = `b`).
+pub fn linspace_at(a: f64, b: f64, n: usize, i: usize) -> f64 {
+    if n == 1 {
+        return a;
+    }
+    if i == n - 1 {
+        return b;
+    }
+    let step = (b - a) / (n - 1) as f64;
+    a + i as f64 * step
 }
