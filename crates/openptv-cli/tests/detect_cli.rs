@@ -3,29 +3,15 @@
 //! made by `tools/liboptv_reference.py`); `--out`; `pft_version.par`'s Existing_Target; and
 //! clear errors for damaged images and size mismatches.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 /// The reference holds `%9.4f` positions; we print the same format, so the text matches
 /// except where a last-digit rounding could differ: compare numbers within this (pixels).
 const POSITION_TOL_PX: f64 = 1e-3;
 
-fn cavity() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity")
-}
-
-fn copy_dir(src: &Path, dst: &Path) {
-    std::fs::create_dir_all(dst).unwrap();
-    for e in std::fs::read_dir(src).unwrap() {
-        let e = e.unwrap();
-        let to = dst.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &to);
-        } else {
-            std::fs::copy(e.path(), &to).unwrap();
-        }
-    }
-}
+mod common;
+use common::{cavity, copy_dir};
 
 /// A scratch copy of test_cavity without its reference outputs.
 fn scratch() -> tempfile::TempDir {

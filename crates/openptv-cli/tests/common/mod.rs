@@ -4,6 +4,25 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The bundled experiment, `data/test_cavity`.
+pub fn cavity() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity")
+}
+
+/// Copies the folder `src` (recursively) to `dst`, creating it.
+pub fn copy_dir(src: &Path, dst: &Path) {
+    std::fs::create_dir_all(dst).unwrap();
+    for e in std::fs::read_dir(src).unwrap() {
+        let e = e.unwrap();
+        let to = dst.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &to);
+        } else {
+            std::fs::copy(e.path(), &to).unwrap();
+        }
+    }
+}
+
 /// The `openptv` binary under test, run from the repository root (so `data/...` paths work).
 pub fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_openptv"));
