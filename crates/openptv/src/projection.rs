@@ -67,7 +67,9 @@ pub fn flat_image_coord_fast(
 /// [`flat_image_coord_fast`] of two points in one camera (the refraction iterations in lock
 /// step): both flat positions and one bound (mm, per coordinate, the larger of the two) on
 /// their differences from [`flat_image_coord`]'s, or `None` where either cannot be bounded
-/// by [`FAST_FLAT_BOUND_MM`]. A bound of 0 means both are exact (all air).
+/// by [`FAST_FLAT_BOUND_MM`]. A bound of 0 means both are exact (all air). (The reference
+/// of [`flat_image_coord_fast_pairs`] in tests.)
+#[cfg(test)]
 pub(crate) fn flat_image_coord_fast_pair(
     pos: [Vec3; 2],
     cal: &Calibration,
@@ -79,6 +81,30 @@ pub(crate) fn flat_image_coord_fast_pair(
     let air = mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0;
     let err = if air { 0.0 } else { ea.max(eb) };
     (err <= FAST_FLAT_BOUND_MM).then_some(([pa, pb], err))
+}
+
+/// Point pairs per call of [`flat_image_coord_fast_pairs`].
+pub(crate) const FAST_PAIRS: usize = 4;
+
+/// [`flat_image_coord_fast_pair`] of [`FAST_PAIRS`] point pairs in one camera, all
+/// `2 * FAST_PAIRS` refraction iterations in lock step (more independent dependency chains
+/// for the CPU to overlap than one pair's two). Each result is exactly
+/// [`flat_image_coord_fast_pair`]'s of its pair: every lane of
+/// [`multimed_r_nlay_fast_lanes`] is the scalar iteration, and the pairing (both `Some`, the
+/// larger bound, 0 for all air, at most [`FAST_FLAT_BOUND_MM`]) is the same code.
+pub(crate) fn flat_image_coord_fast_pairs(
+    pos: [[Vec3; 2]; FAST_PAIRS],
+    cal: &Calibration,
+    mm: &MultimediaParams,
+) -> [Option<([(f64, f64); 2], f64)>; FAST_PAIRS] {
+    let lanes: [Vec3; 2 * FAST_PAIRS] = std::array::from_fn(|l| pos[l / 2][l % 2]);
+    let r = flat_fast_lanes(lanes, [cal; 2 * FAST_PAIRS], mm);
+    let air = mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0;
+    std::array::from_fn(|k| {
+        let ((pa, ea), (pb, eb)) = (r[2 * k]?, r[2 * k + 1]?);
+        let err = if air { 0.0 } else { ea.max(eb) };
+        (err <= FAST_FLAT_BOUND_MM).then_some(([pa, pb], err))
+    })
 }
 
 /// The fast flat projection and its error bound (mm).

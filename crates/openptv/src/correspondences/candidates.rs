@@ -419,6 +419,10 @@ pub struct CandidateGrid {
     x0: f64,
     y0: f64,
     h: f64,
+    /// `1 / h`: cells are found by multiplication (any monotone cell function gives the
+    /// same visits, since the band's cell ranges are computed with the same function and
+    /// the band is widened by [`CELL_SLACK_MM`], far above the roundings).
+    inv_h: f64,
     nx: usize,
     ny: usize,
     /// `items[start[c]..start[c+1]]` = (index, x, y) of the coordinates in cell `c = cy nx +
@@ -496,6 +500,7 @@ impl CandidateGrid {
         self.props.clear();
         if n == 0 {
             (self.x0, self.y0, self.h, self.nx, self.ny) = (0.0, 0.0, 1.0, 1, 1);
+            self.inv_h = 1.0;
             self.start.extend([0, 0]);
             self.cstart.extend([0, 0]);
             return;
@@ -512,6 +517,7 @@ impl CandidateGrid {
         }
         let (nx, ny) = dims(h);
         (self.x0, self.y0, self.h, self.nx, self.ny) = (xmin, ymin, h, nx, ny);
+        self.inv_h = 1.0 / h;
         self.props
             .extend(crd.iter().map(|c| props(&targets[c.pnr])));
         let mut fill = std::mem::take(&mut self.fill);
@@ -549,12 +555,12 @@ impl CandidateGrid {
     #[inline]
     fn cx(&self, x: f64) -> usize {
         // `as usize` truncates towards zero and saturates negatives at 0: the floor here.
-        (((x - self.x0) / self.h) as usize).min(self.nx - 1)
+        (((x - self.x0) * self.inv_h) as usize).min(self.nx - 1)
     }
 
     #[inline]
     fn cy(&self, y: f64) -> usize {
-        (((y - self.y0) / self.h) as usize).min(self.ny - 1)
+        (((y - self.y0) * self.inv_h) as usize).min(self.ny - 1)
     }
 
     /// Appends to `idx` (index, distance) of the coordinates passing liboptv's geometric

@@ -40,9 +40,12 @@ use rayon::prelude::*;
 use crate::camera::Calibration;
 use crate::multimedia::{move_along_ray, ray_tracing, Ray};
 use crate::params::{ControlParams, VolumeParams};
-use crate::projection::{flat_image_coord, flat_image_coord_fast_pair};
+#[cfg(test)]
+use crate::projection::flat_image_coord_fast_pair;
+use crate::projection::{flat_image_coord, flat_image_coord_fast_pairs, FAST_PAIRS};
 use crate::target::Target;
 use crate::transforms::pixel_to_flat;
+use crate::vec3::Vec3;
 
 pub use crate::detection::sort_targets_y;
 pub use candidates::{find_candidate, Candidate, CandidateGrid, SearchOutcome, SensorBounds};
@@ -256,6 +259,8 @@ struct ChunkBuf {
     cands: Vec<Candidate>,
     /// [`CandidateGrid::find`]'s scratch.
     scratch: Vec<(u32, f64)>,
+    /// Per target of the chunk, its guarded fast segment ([`fast_epi_segments`]).
+    fast: Vec<Option<(Segment, f64)>>,
     /// Searches cut at the candidate limit.
     trunc: usize,
     /// Guarded searches redone exactly.
@@ -310,7 +315,9 @@ impl Workspace {
 
 /// [`epi_segment`] with [`crate::projection::flat_image_coord_fast`]'s arithmetic: the
 /// segment and a bound (mm, per coordinate) on the difference of its end points from the
-/// exact ones, or `None` where the fast projection cannot be bounded.
+/// exact ones, or `None` where the fast projection cannot be bounded. (The reference of
+/// [`fast_epi_segments`], which the searches use.)
+#[cfg(test)]
 fn fast_epi_segment(
     ray: &Ray,
     cal2: &Calibration,
@@ -322,6 +329,46 @@ fn fast_epi_segment(
     let pb = move_along_ray(zmax, ray.vertex, ray.dir);
     let ([a, b], delta) = flat_image_coord_fast_pair([pa, pb], cal2, &cpar.mm)?;
     Some(((a, b), delta))
+}
+
+/// [`fast_epi_segment`] of every ray of `rays` (`None` for a missing ray), into `out[i]`
+/// for `rays[i]`, [`FAST_PAIRS`] rays at a time ([`flat_image_coord_fast_pairs`]: each
+/// result is exactly [`fast_epi_segment`]'s; a short last group repeats one of its rays).
+fn fast_epi_segments(
+    rays: &[Option<Ray>],
+    cal2: &Calibration,
+    cpar: &ControlParams,
+    vpar: &VolumeParams,
+    out: &mut Vec<Option<(Segment, f64)>>,
+) {
+    out.clear();
+    out.resize(rays.len(), None);
+    let mut group = [(0usize, [[0.0f64; 3]; 2]); FAST_PAIRS];
+    let mut len = 0;
+    let flush = |group: &[(usize, [Vec3; 2]); FAST_PAIRS],
+                 len: usize,
+                 out: &mut Vec<Option<(Segment, f64)>>| {
+        let pos = std::array::from_fn(|l| group[l.min(len - 1)].1);
+        let segs = flat_image_coord_fast_pairs(pos, cal2, &cpar.mm);
+        for (&(i, _), s) in group[..len].iter().zip(segs) {
+            out[i] = s.map(|([a, b], delta)| ((a, b), delta));
+        }
+    };
+    for (i, ray) in rays.iter().enumerate() {
+        let Some(ray) = ray else { continue };
+        let (zmin, zmax) = crate::epipolar::depth_limits(ray.vertex[0], vpar);
+        let pa = move_along_ray(zmin, ray.vertex, ray.dir);
+        let pb = move_along_ray(zmax, ray.vertex, ray.dir);
+        group[len] = (i, [pa, pb]);
+        len += 1;
+        if len == FAST_PAIRS {
+            flush(&group, len, out);
+            len = 0;
+        }
+    }
+    if len > 0 {
+        flush(&group, len, out);
+    }
 }
 
 /// liboptv's `match_pairs`: the candidate lists of every camera pair, in the order
@@ -390,93 +437,106 @@ fn match_pairs_in(
         rays: Vec::new(),
         bounds: bounds.clone(),
     };
-    for (&(c1, c2), list) in pairs.iter().zip(lists.iter_mut()) {
-        let nchunks = rays[c1].len().div_ceil(CHUNK);
-        if ws.chunks.len() < nchunks {
-            ws.chunks.resize_with(nchunks, ChunkBuf::default);
-        }
-        let g2 = grid(c2);
-        rays[c1]
-            .par_chunks(CHUNK)
-            .zip(ws.chunks[..nchunks].par_iter_mut())
-            .enumerate()
-            .for_each(|(k, (chunk, buf))| {
-                let ChunkBuf {
-                    lens,
-                    cands,
-                    scratch,
-                    trunc,
-                    fallbacks,
-                    dist_err,
-                } = buf;
-                lens.clear();
-                cands.clear();
-                (*trunc, *fallbacks, *dist_err) = (0, 0, 0.0);
-                for (off, ray) in chunk.iter().enumerate() {
-                    let before = cands.len();
-                    if let Some(ray) = ray {
-                        let i = k * CHUNK + off;
-                        let reference = &targets[c1][flat[c1][i].pnr];
-                        let max = opts.limits.max_candidates;
-                        if let (true, Some(g)) = (guarded, g2) {
-                            let fast = fast_epi_segment(ray, &cals[c2], cpar, vpar);
-                            let found = fast.and_then(|(seg, delta)| {
-                                g.find_guarded(
-                                    flat[c2],
-                                    seg,
-                                    delta,
-                                    reference,
-                                    vpar,
-                                    &bounds[c2],
-                                    max,
-                                    cands,
-                                    scratch,
-                                )
-                            });
-                            if let Some((outcome, ed)) = found {
-                                *trunc += (outcome == SearchOutcome::Truncated) as usize;
-                                if cands.len() > before {
-                                    *dist_err = dist_err.max(ed);
-                                }
-                                lens.push(cands.len() - before);
-                                continue;
-                            }
-                            *fallbacks += 1;
-                        }
-                        let seg = epi_segment(ray, &cals[c2], cpar, vpar);
-                        let outcome = match g2 {
-                            Some(g) => g.find(
+    // One flat list of tasks (camera pair, chunk of camera-1 targets) for all pairs, so
+    // that the threads stay busy to the end of the frame's searches instead of meeting at
+    // the end of every pair; `first[p]..first[p + 1]` are pair `p`'s tasks, in target order.
+    let mut tasks: Vec<(usize, usize)> = Vec::new();
+    let mut first = Vec::with_capacity(pairs.len() + 1);
+    for (p, &(c1, _)) in pairs.iter().enumerate() {
+        first.push(tasks.len());
+        tasks.extend((0..rays[c1].len().div_ceil(CHUNK)).map(|k| (p, k)));
+    }
+    first.push(tasks.len());
+    if ws.chunks.len() < tasks.len() {
+        ws.chunks.resize_with(tasks.len(), ChunkBuf::default);
+    }
+    ws.chunks[..tasks.len()]
+        .par_iter_mut()
+        .zip(tasks.par_iter())
+        .for_each(|(buf, &(p, k))| {
+            let (c1, c2) = pairs[p];
+            let g2 = grid(c2);
+            let chunk = &rays[c1][k * CHUNK..((k + 1) * CHUNK).min(rays[c1].len())];
+            let ChunkBuf {
+                lens,
+                cands,
+                scratch,
+                fast,
+                trunc,
+                fallbacks,
+                dist_err,
+            } = buf;
+            lens.clear();
+            cands.clear();
+            (*trunc, *fallbacks, *dist_err) = (0, 0, 0.0);
+            if guarded && g2.is_some() {
+                fast_epi_segments(chunk, &cals[c2], cpar, vpar, fast);
+            }
+            for (off, ray) in chunk.iter().enumerate() {
+                let before = cands.len();
+                if let Some(ray) = ray {
+                    let i = k * CHUNK + off;
+                    let reference = &targets[c1][flat[c1][i].pnr];
+                    let max = opts.limits.max_candidates;
+                    if let (true, Some(g)) = (guarded, g2) {
+                        let found = fast[off].and_then(|(seg, delta)| {
+                            g.find_guarded(
                                 flat[c2],
                                 seg,
+                                delta,
                                 reference,
                                 vpar,
                                 &bounds[c2],
                                 max,
                                 cands,
                                 scratch,
-                            ),
-                            None => find_candidate(
-                                flat[c2],
-                                targets[c2],
-                                seg,
-                                reference,
-                                vpar,
-                                &bounds[c2],
-                                max,
-                                cands,
-                            ),
-                        };
-                        *trunc += (outcome == SearchOutcome::Truncated) as usize;
+                            )
+                        });
+                        if let Some((outcome, ed)) = found {
+                            *trunc += (outcome == SearchOutcome::Truncated) as usize;
+                            if cands.len() > before {
+                                *dist_err = dist_err.max(ed);
+                            }
+                            lens.push(cands.len() - before);
+                            continue;
+                        }
+                        *fallbacks += 1;
                     }
-                    lens.push(cands.len() - before);
+                    let seg = epi_segment(ray, &cals[c2], cpar, vpar);
+                    let outcome = match g2 {
+                        Some(g) => g.find(
+                            flat[c2],
+                            seg,
+                            reference,
+                            vpar,
+                            &bounds[c2],
+                            max,
+                            cands,
+                            scratch,
+                        ),
+                        None => find_candidate(
+                            flat[c2],
+                            targets[c2],
+                            seg,
+                            reference,
+                            vpar,
+                            &bounds[c2],
+                            max,
+                            cands,
+                        ),
+                    };
+                    *trunc += (outcome == SearchOutcome::Truncated) as usize;
                 }
-            });
+                lens.push(cands.len() - before);
+            }
+        });
+    for (p, list) in lists.iter_mut().enumerate() {
         list.start.clear();
         list.cands.clear();
         list.idx.clear();
         list.start.push(0);
         let mut total = 0;
-        for b in &ws.chunks[..nchunks] {
+        for b in &ws.chunks[first[p]..first[p + 1]] {
             for &l in &b.lens {
                 total += l;
                 list.start.push(total);

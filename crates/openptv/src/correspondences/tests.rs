@@ -610,3 +610,40 @@ fn reused_workspace_gives_the_fresh_result() {
         assert_eq!(reused, fresh, "frame {frame} keep {keep} cams {cams}");
     }
 }
+
+#[test]
+fn batched_fast_segments_equal_one_pair_segments() {
+    // Reference: `fast_epi_segment` (one pair of refraction iterations per ray), the form
+    // the guarded search used before the batching; the batch must give bit-equal segments
+    // and bounds, also around missing rays and in a short last group.
+    let exp = cavity();
+    let (_, flat) = cavity_frame(&exp, 10000, 203, 4);
+    let (cpar, vpar) = (&exp.control, &exp.volume);
+    let mut rays: Vec<Option<Ray>> = flat[0]
+        .iter()
+        .map(|f| Some(ray_tracing(f.x, f.y, &exp.cals[0], &cpar.mm)))
+        .collect();
+    for k in [0, 5, 6, 7, 100, 202] {
+        rays[k] = None;
+    }
+    let mut out = Vec::new();
+    let mut some = 0;
+    for cal2 in &exp.cals[1..] {
+        for len in [rays.len(), 1, 2, 3, 5, 9] {
+            fast_epi_segments(&rays[..len], cal2, cpar, vpar, &mut out);
+            assert_eq!(out.len(), len);
+            for (ray, got) in rays[..len].iter().zip(&out) {
+                let want = ray
+                    .as_ref()
+                    .and_then(|r| fast_epi_segment(r, cal2, cpar, vpar));
+                let bits = |s: &Option<(Segment, f64)>| {
+                    s.map(|(((a, b), (c, d)), e)| [a, b, c, d, e].map(f64::to_bits))
+                };
+                assert_eq!(bits(got), bits(&want));
+                some += want.is_some() as usize;
+            }
+        }
+    }
+    // The comparison is not vacuous: most rays have a bounded fast segment.
+    assert!(some > 500, "{some}");
+}
