@@ -329,23 +329,29 @@ fn scan_start(crd: &[FlatCoord], x_from: f64) -> usize {
 
 /// [`scan_start`] with every comparison at least `g` from its threshold (`Err(())`
 /// otherwise), so that a threshold within `g / 2` gives the same start.
+///
+/// Written without data-dependent branches (the step's sign and the certainty flag are
+/// selects; the walk goes on after an uncertain comparison and its result is then
+/// discarded): the comparisons of a binary search are unpredictable, and each mispredicted
+/// branch cost more than the whole step. Every path of the walk, whatever the outcomes,
+/// stays within `0..num` (the steps `num/4, num/8, ..` sum to less than `num/2`), as in
+/// [`scan_start`].
 fn scan_start_guarded(crd: &[FlatCoord], x_from: f64, g: f64) -> Result<usize, ()> {
     let num = crd.len() as isize;
     let mut j0 = num / 2;
     let mut dj = num / 4;
+    let mut certain = true;
     while dj > 1 {
         let x = crd[j0 as usize].x;
-        if !((x - x_from).abs() > g || x.is_nan()) {
-            return Err(());
-        }
-        if x < x_from {
-            j0 += dj;
-        } else {
-            j0 -= dj;
-        }
+        certain &= (x - x_from).abs() > g || x.is_nan();
+        j0 += if x < x_from { dj } else { -dj };
         dj /= 2;
     }
-    Ok((j0 - 12).max(0) as usize)
+    if certain {
+        Ok((j0 - 12).max(0) as usize)
+    } else {
+        Err(())
+    }
 }
 
 /// Outcome of one search: the candidates were appended to the output vector.
@@ -728,5 +734,77 @@ impl CandidateGrid {
             count += 1;
         }
         SearchOutcome::Complete
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The early-return form of [`scan_start_guarded`] (the reference: the code before the
+    /// branch-free rewrite).
+    fn scan_start_guarded_reference(crd: &[FlatCoord], x_from: f64, g: f64) -> Result<usize, ()> {
+        let num = crd.len() as isize;
+        let mut j0 = num / 2;
+        let mut dj = num / 4;
+        while dj > 1 {
+            let x = crd[j0 as usize].x;
+            if !((x - x_from).abs() > g || x.is_nan()) {
+                return Err(());
+            }
+            if x < x_from {
+                j0 += dj;
+            } else {
+                j0 -= dj;
+            }
+            dj /= 2;
+        }
+        Ok((j0 - 12).max(0) as usize)
+    }
+
+    #[test]
+    fn branch_free_guarded_scan_start_equals_the_early_return_form() {
+        // x-sorted coordinates on a coarse lattice (many exact ties with the thresholds),
+        // some NaN, thresholds on and between the lattice points, margins 0 and 1e-3.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut ok, mut err) = (0, 0);
+        for num in (0..200).chain([511, 512, 513, 1145, 1548, 4096, 20000]) {
+            let mut xs: Vec<f64> = (0..num).map(|_| (next() % 64) as f64 * 0.25).collect();
+            xs.sort_by(|a, b| a.total_cmp(b));
+            let mut crd: Vec<FlatCoord> = xs
+                .iter()
+                .enumerate()
+                .map(|(pnr, &x)| FlatCoord { pnr, x, y: 0.0 })
+                .collect();
+            if num > 10 && next() % 3 == 0 {
+                let k = (next() % num as u64) as usize;
+                crd[k].x = f64::NAN;
+            }
+            for _ in 0..40 {
+                let x_from = (next() % 140) as f64 * 0.125 - 0.5;
+                for g in [0.0, 1e-3] {
+                    let want = scan_start_guarded_reference(&crd, x_from, g);
+                    assert_eq!(
+                        scan_start_guarded(&crd, x_from, g),
+                        want,
+                        "{num} {x_from} {g}"
+                    );
+                    if let Ok(v) = want {
+                        assert_eq!(v, scan_start(&crd, x_from));
+                        ok += 1;
+                    } else {
+                        err += 1;
+                    }
+                }
+            }
+        }
+        // Both outcomes occur (the test is not vacuous).
+        assert!(ok > 1000 && err > 1000, "{ok} {err}");
     }
 }
