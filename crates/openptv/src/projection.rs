@@ -74,7 +74,7 @@ pub(crate) fn flat_image_coord_fast_pair(
     pos: [Vec3; 2],
     cal: &Calibration,
     mm: &MultimediaParams,
-) -> Option<([(f64, f64); 2], f64)> {
+) -> Option<FastPair> {
     let [a, b] = flat_fast_lanes(pos, [cal, cal], mm);
     let ((pa, ea), (pb, eb)) = (a?, b?);
     // All air: the refraction factor is 1.0 in both and the rest is the same arithmetic.
@@ -86,6 +86,10 @@ pub(crate) fn flat_image_coord_fast_pair(
 /// Point pairs per call of [`flat_image_coord_fast_pairs`].
 pub(crate) const FAST_PAIRS: usize = 4;
 
+/// Two fast flat positions (mm) and one bound (mm, per coordinate) on their differences
+/// from the exact ones, as [`flat_image_coord_fast_pair`] gives them.
+pub(crate) type FastPair = ([(f64, f64); 2], f64);
+
 /// [`flat_image_coord_fast_pair`] of [`FAST_PAIRS`] point pairs in one camera, all
 /// `2 * FAST_PAIRS` refraction iterations in lock step (more independent dependency chains
 /// for the CPU to overlap than one pair's two). Each result is exactly
@@ -96,7 +100,7 @@ pub(crate) fn flat_image_coord_fast_pairs(
     pos: [[Vec3; 2]; FAST_PAIRS],
     cal: &Calibration,
     mm: &MultimediaParams,
-) -> [Option<([(f64, f64); 2], f64)>; FAST_PAIRS] {
+) -> [Option<FastPair>; FAST_PAIRS] {
     let lanes: [Vec3; 2 * FAST_PAIRS] = std::array::from_fn(|l| pos[l / 2][l % 2]);
     let r = flat_fast_lanes(lanes, [cal; 2 * FAST_PAIRS], mm);
     let air = mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0;
