@@ -420,23 +420,35 @@ const CELL_SLACK_MM: f64 = 1e-7;
 
 /// A uniform grid over one camera's x-sorted flat coordinates, giving [`find_candidate`]'s
 /// result while visiting only the cells crossed by the epipolar band.
+///
+/// Two layouts of the same coordinates, each in strips [`STRIP`] times as wide as the base
+/// cell size `h` and cut across into cells [`STRIP`] times finer: columns (`x` strips cut in
+/// `y`) for the bands with slope `|m| <= 1`, rows (`y` strips cut in `x`) for the steeper
+/// ones. A band is walked strip by strip, and in each strip the cells it covers are one
+/// contiguous range: wide strips mean few ranges per search, fine cells few coordinates
+/// outside the band.
 #[derive(Debug, Clone, Default)]
 pub struct CandidateGrid {
     x0: f64,
     y0: f64,
-    h: f64,
-    /// `1 / h`: cells are found by multiplication (any monotone cell function gives the
-    /// same visits, since the band's cell ranges are computed with the same function and
-    /// the band is widened by [`CELL_SLACK_MM`], far above the roundings).
-    inv_h: f64,
-    nx: usize,
-    ny: usize,
-    /// `items[start[c]..start[c+1]]` = (index, x, y) of the coordinates in cell `c = cy nx +
-    /// cx` (row by row), indices ascending.
+    /// Strip width (mm) and its inverse.
+    sw: f64,
+    inv_sw: f64,
+    /// Cell size across a strip (mm) and its inverse. Cells are found by multiplication
+    /// with the inverses: any monotone cell function gives the same visits, since the
+    /// band's cell ranges are computed with the same function and the band is widened by
+    /// [`CELL_SLACK_MM`], far above the roundings.
+    cw: f64,
+    inv_cw: f64,
+    /// Strips and cells per strip: `(x strips, y cells)` of the columns, `(y strips, x
+    /// cells)` of the rows.
+    col_dims: (usize, usize),
+    row_dims: (usize, usize),
+    /// `items[start[c]..start[c+1]]` = (index, x, y) of the coordinates in row cell `c = ry
+    /// nfx + fx` (row strip `ry`, fine x cell `fx`), indices ascending.
     start: Vec<u32>,
     items: Vec<(u32, f64, f64)>,
-    /// The same with the cells column by column (`c = cx ny + cy`): the cells of one column
-    /// are contiguous.
+    /// The same for the column cells `c = cx nfy + fy`.
     cstart: Vec<u32>,
     citems: Vec<(u32, f64, f64)>,
     /// Blob statistics of the target behind each coordinate, in coordinate order.
@@ -445,6 +457,16 @@ pub struct CandidateGrid {
     fill: Vec<u32>,
     /// Build scratch: next free slot per cell.
     next: Vec<u32>,
+}
+
+/// Strip width / base cell size, and base cell size / cell size across a strip.
+const STRIP: f64 = 2.0;
+
+/// `floor((v - v0) * inv)`, clamped to `0..n` (`as usize` truncates towards zero and
+/// saturates negatives and NaN at 0: the floor here). Monotone in `v`.
+#[inline]
+fn cell_of(v: f64, v0: f64, inv: f64, n: usize) -> usize {
+    (((v - v0) * inv) as usize).min(n - 1)
 }
 
 /// Counting sort of the coordinates into cells: `cells[j]` is coordinate `j`'s cell
@@ -505,50 +527,68 @@ impl CandidateGrid {
         self.citems.clear();
         self.props.clear();
         if n == 0 {
-            (self.x0, self.y0, self.h, self.nx, self.ny) = (0.0, 0.0, 1.0, 1, 1);
-            self.inv_h = 1.0;
+            (self.x0, self.y0) = (0.0, 0.0);
+            (self.sw, self.inv_sw, self.cw, self.inv_cw) = (1.0, 1.0, 1.0, 1.0);
+            (self.col_dims, self.row_dims) = ((1, 1), (1, 1));
             self.start.extend([0, 0]);
             self.cstart.extend([0, 0]);
             return;
         }
         let (w, hgt) = (xmax - xmin, ymax - ymin);
-        // Cells about as wide as the band and holding about one target each.
+        // Base cells about as wide as the band and holding about one target each.
         let mut h = (2.0 * tol)
             .max((w * hgt / n as f64).sqrt())
             .max(w.max(hgt) / 4096.0)
             .max(1e-6);
-        let dims = |h: f64| ((w / h) as usize + 1, (hgt / h) as usize + 1);
-        while dims(h).0 * dims(h).1 > 4 * n + 64 {
+        let dims = |h: f64| {
+            let (sw, cw) = (h * STRIP, h / STRIP);
+            (
+                ((w / sw) as usize + 1, (hgt / cw) as usize + 1),
+                ((hgt / sw) as usize + 1, (w / cw) as usize + 1),
+            )
+        };
+        let cells = |(a, b): (usize, usize)| a * b;
+        while cells(dims(h).0).max(cells(dims(h).1)) > 4 * n + 64 {
             h *= 2.0;
         }
-        let (nx, ny) = dims(h);
-        (self.x0, self.y0, self.h, self.nx, self.ny) = (xmin, ymin, h, nx, ny);
-        self.inv_h = 1.0 / h;
+        let (col, row) = dims(h);
+        (self.x0, self.y0, self.col_dims, self.row_dims) = (xmin, ymin, col, row);
+        (self.sw, self.cw) = (h * STRIP, h / STRIP);
+        (self.inv_sw, self.inv_cw) = (1.0 / self.sw, 1.0 / self.cw);
         self.props
             .extend(crd.iter().map(|c| props(&targets[c.pnr])));
         let mut fill = std::mem::take(&mut self.fill);
-        let cell = |c: &FlatCoord| {
-            (c.x.is_finite() && c.y.is_finite()).then(|| self.cy(c.y) * nx + self.cx(c.x))
-        };
-        fill.clear();
-        fill.extend(crd.iter().map(|c| cell(c).map_or(u32::MAX, |k| k as u32)));
         let mut next = std::mem::take(&mut self.next);
+        let finite = |c: &FlatCoord| c.x.is_finite() && c.y.is_finite();
+        // Rows: y strips cut in x.
+        fill.clear();
+        fill.extend(crd.iter().map(|c| {
+            if finite(c) {
+                (self.row_strip(c.y) * row.1 + self.row_cell(c.x)) as u32
+            } else {
+                u32::MAX
+            }
+        }));
         bucket(
             &fill,
-            nx * ny,
+            cells(row),
             crd,
             &mut self.start,
             &mut self.items,
             &mut next,
         );
-        // The same cells numbered column by column.
-        for c in fill.iter_mut().filter(|c| **c != u32::MAX) {
-            let (cy, cx) = (*c as usize / nx, *c as usize % nx);
-            *c = (cx * ny + cy) as u32;
-        }
+        // Columns: x strips cut in y.
+        fill.clear();
+        fill.extend(crd.iter().map(|c| {
+            if finite(c) {
+                (self.col_strip(c.x) * col.1 + self.col_cell(c.y)) as u32
+            } else {
+                u32::MAX
+            }
+        }));
         bucket(
             &fill,
-            nx * ny,
+            cells(col),
             crd,
             &mut self.cstart,
             &mut self.citems,
@@ -558,15 +598,28 @@ impl CandidateGrid {
         self.next = next;
     }
 
+    /// Column strip of `x`.
     #[inline]
-    fn cx(&self, x: f64) -> usize {
-        // `as usize` truncates towards zero and saturates negatives at 0: the floor here.
-        (((x - self.x0) * self.inv_h) as usize).min(self.nx - 1)
+    fn col_strip(&self, x: f64) -> usize {
+        cell_of(x, self.x0, self.inv_sw, self.col_dims.0)
     }
 
+    /// Cell of `y` within a column strip.
     #[inline]
-    fn cy(&self, y: f64) -> usize {
-        (((y - self.y0) * self.inv_h) as usize).min(self.ny - 1)
+    fn col_cell(&self, y: f64) -> usize {
+        cell_of(y, self.y0, self.inv_cw, self.col_dims.1)
+    }
+
+    /// Row strip of `y`.
+    #[inline]
+    fn row_strip(&self, y: f64) -> usize {
+        cell_of(y, self.y0, self.inv_sw, self.row_dims.0)
+    }
+
+    /// Cell of `x` within a row strip.
+    #[inline]
+    fn row_cell(&self, x: f64) -> usize {
+        cell_of(x, self.x0, self.inv_cw, self.row_dims.1)
     }
 
     /// Appends to `idx` (index, distance) of the coordinates passing liboptv's geometric
@@ -588,45 +641,51 @@ impl CandidateGrid {
         let (tol, m, b) = (band.tol, band.m, band.b);
         let (bx0, bx1) = (band.xa - tol - s, band.xb + tol + s);
         let (by0, by1) = (band.ya - tol - s, band.yb + tol + s);
-        let gx1 = self.x0 + self.nx as f64 * self.h;
-        let gy1 = self.y0 + self.ny as f64 * self.h;
+        // The grid's extent (every coordinate lies below these, by far more than the
+        // roundings: the strip and cell counts are `floor(extent / size) + 1`).
+        let gx1 =
+            self.x0 + (self.col_dims.0 as f64 * self.sw).min(self.row_dims.1 as f64 * self.cw);
+        let gy1 =
+            self.y0 + (self.row_dims.0 as f64 * self.sw).min(self.col_dims.1 as f64 * self.cw);
         if bx1 < self.x0 || by1 < self.y0 || bx0 > gx1 || by0 > gy1 {
             return;
         }
         let half = tol * (m * m + 1.0).sqrt();
-        let (nx, ny) = (self.nx, self.ny);
         if m.abs() <= 1.0 {
-            // Walk the columns; in each, the rows the band covers (vertical half-width
-            // `half`), contiguous in the column-major cells.
+            // Walk the column strips; in each, the cells the band covers (vertical
+            // half-width `half`), contiguous in the column layout.
+            let nfy = self.col_dims.1;
             let w = half + s + s * m.abs();
-            for cx in self.cx(bx0)..=self.cx(bx1) {
-                let xl = (self.x0 + cx as f64 * self.h - s).max(bx0);
-                let xr = (self.x0 + (cx + 1) as f64 * self.h + s).min(bx1);
+            for cx in self.col_strip(bx0)..=self.col_strip(bx1) {
+                let xl = (self.x0 + cx as f64 * self.sw - s).max(bx0);
+                let xr = (self.x0 + (cx + 1) as f64 * self.sw + s).min(bx1);
                 let (y1, y2) = (m * xl + b, m * xr + b);
                 let lo = (y1.min(y2) - w).max(by0);
                 let hi = (y1.max(y2) + w).min(by1);
                 if lo > hi || hi < self.y0 || lo > gy1 {
                     continue;
                 }
-                let (c0, c1) = (cx * ny + self.cy(lo), cx * ny + self.cy(hi));
+                let (c0, c1) = (cx * nfy + self.col_cell(lo), cx * nfy + self.col_cell(hi));
                 let range = self.cstart[c0] as usize..self.cstart[c1 + 1] as usize;
                 for &(j, x, y) in &self.citems[range] {
                     f(j, x, y);
                 }
             }
         } else {
-            // Steep line: walk the rows; x = (y - b) / m, horizontal half-width half / |m|.
+            // Steep line: walk the row strips; x = (y - b) / m, horizontal half-width
+            // half / |m|.
+            let nfx = self.row_dims.1;
             let w = half / m.abs() + 2.0 * s;
-            for cy in self.cy(by0)..=self.cy(by1) {
-                let yl = (self.y0 + cy as f64 * self.h - s).max(by0);
-                let yr = (self.y0 + (cy + 1) as f64 * self.h + s).min(by1);
+            for cy in self.row_strip(by0)..=self.row_strip(by1) {
+                let yl = (self.y0 + cy as f64 * self.sw - s).max(by0);
+                let yr = (self.y0 + (cy + 1) as f64 * self.sw + s).min(by1);
                 let (x1, x2) = ((yl - b) / m, (yr - b) / m);
                 let lo = (x1.min(x2) - w).max(bx0);
                 let hi = (x1.max(x2) + w).min(bx1);
                 if lo > hi || hi < self.x0 || lo > gx1 {
                     continue;
                 }
-                let (c0, c1) = (cy * nx + self.cx(lo), cy * nx + self.cx(hi));
+                let (c0, c1) = (cy * nfx + self.row_cell(lo), cy * nfx + self.row_cell(hi));
                 let range = self.start[c0] as usize..self.start[c1 + 1] as usize;
                 for &(j, x, y) in &self.items[range] {
                     f(j, x, y);
