@@ -422,7 +422,7 @@ const CELL_SLACK_MM: f64 = 1e-7;
 /// result while visiting only the cells crossed by the epipolar band.
 ///
 /// Two layouts of the same coordinates, each in strips [`STRIP`] times as wide as the base
-/// cell size `h` and cut across into cells [`STRIP`] times finer: columns (`x` strips cut in
+/// cell size `h` and cut across into cells [`FINE`] times finer: columns (`x` strips cut in
 /// `y`) for the bands with slope `|m| <= 1`, rows (`y` strips cut in `x`) for the steeper
 /// ones. A band is walked strip by strip, and in each strip the cells it covers are one
 /// contiguous range: wide strips mean few ranges per search, fine cells few coordinates
@@ -459,8 +459,10 @@ pub struct CandidateGrid {
     next: Vec<u32>,
 }
 
-/// Strip width / base cell size, and base cell size / cell size across a strip.
+/// Strip width / base cell size.
 const STRIP: f64 = 2.0;
+/// Base cell size / cell size across a strip.
+const FINE: f64 = 2.0;
 
 /// `floor((v - v0) * inv)`, clamped to `0..n` (`as usize` truncates towards zero and
 /// saturates negatives and NaN at 0: the floor here). Monotone in `v`.
@@ -541,7 +543,7 @@ impl CandidateGrid {
             .max(w.max(hgt) / 4096.0)
             .max(1e-6);
         let dims = |h: f64| {
-            let (sw, cw) = (h * STRIP, h / STRIP);
+            let (sw, cw) = (h * STRIP, h / FINE);
             (
                 ((w / sw) as usize + 1, (hgt / cw) as usize + 1),
                 ((hgt / sw) as usize + 1, (w / cw) as usize + 1),
@@ -553,7 +555,7 @@ impl CandidateGrid {
         }
         let (col, row) = dims(h);
         (self.x0, self.y0, self.col_dims, self.row_dims) = (xmin, ymin, col, row);
-        (self.sw, self.cw) = (h * STRIP, h / STRIP);
+        (self.sw, self.cw) = (h * STRIP, h / FINE);
         (self.inv_sw, self.inv_cw) = (1.0 / self.sw, 1.0 / self.cw);
         self.props
             .extend(crd.iter().map(|c| props(&targets[c.pnr])));
