@@ -16,6 +16,8 @@ use crate::image_processing::{GreyImage, Pixel};
 use crate::params::TargetParams;
 use crate::target::{Target, CORRES_NONE};
 
+mod scan;
+
 /// The search window of `targ_rec`, pixels, half-open `[xmin, xmax) × [ymin, ymax)`.
 /// liboptv clamps it to `[1, width - 1) × [1, height - 1)`, so the outermost rows and columns
 /// never belong to a target.
@@ -109,14 +111,29 @@ pub fn targ_rec_window<T: Pixel>(
     targ_rec_reusing(img, tpar, cam, window, opts, &mut Vec::new())
 }
 
-/// [`targ_rec_window`] with a reusable buffer for liboptv's working copy of the image.
+/// [`targ_rec_window`] with a reusable buffer (the bitmap of taken pixels that stands in
+/// for liboptv's working copy of the image; its contents on entry are ignored).
 pub fn targ_rec_reusing<T: Pixel>(
     img: &GreyImage<T>,
     tpar: &TargetParams,
     cam: usize,
     window: SearchWindow,
     opts: &TargRecOptions,
-    mask: &mut Vec<T>,
+    taken: &mut Vec<u64>,
+) -> Result<Vec<Target>> {
+    targ_rec_isa(img, tpar, cam, window, opts, taken, scan::Isa::detect())
+}
+
+/// [`targ_rec_reusing`] with the row kernel of `isa` (every `isa` gives the same result;
+/// the tests run each one available).
+fn targ_rec_isa<T: Pixel>(
+    img: &GreyImage<T>,
+    tpar: &TargetParams,
+    cam: usize,
+    window: SearchWindow,
+    opts: &TargRecOptions,
+    taken: &mut Vec<u64>,
+    isa: scan::Isa,
 ) -> Result<Vec<Target>> {
     let thres = *tpar.gvthres.get(cam).ok_or_else(|| {
         Error::invalid(
@@ -156,168 +173,244 @@ pub fn targ_rec_reusing<T: Pixel>(
     }
 
     let orig = img.data();
-    mask.clear();
-    mask.extend_from_slice(orig);
+    let orig_u8 = (img as &dyn std::any::Any)
+        .downcast_ref::<GreyImage<u8>>()
+        .map(|g| g.data());
     let w = imx as usize;
+    // liboptv works on a copy of the image (`mask`) in which every pixel a blob takes is
+    // set to 0; it reads the copy for the pixel under test and `orig` for the rest. Here
+    // the copy is a bitmap of the taken pixels instead (`wpr` words per row, bit `x % 64`
+    // of word `x / 64` for column `x`; 1/8 of an 8-bit image, so it stays in cache): the
+    // copy's value at a pixel is `if taken { 0 } else { orig }` (it starts as `orig` and
+    // is only written with 0 where a pixel is taken right then), and every read below is
+    // that expression. With `thres >= 0` (checked above) a taken pixel, 0, never passes
+    // `> thres`, and never fails `gv >= neighbour` for a `gv` above the threshold.
+    let wpr = w.div_ceil(64);
+    taken.clear();
+    taken.resize(wpr * imy as usize, 0);
+    macro_rules! is_taken {
+        ($x:expr, $y:expr) => {{
+            let (x, y): (usize, usize) = ($x as usize, $y as usize);
+            (taken[y * wpr + (x >> 6)] >> (x & 63)) & 1 != 0
+        }};
+    }
+    macro_rules! set_taken {
+        ($x:expr, $y:expr) => {{
+            let (x, y): (usize, usize) = ($x as usize, $y as usize);
+            taken[y * wpr + (x >> 6)] |= 1 << (x & 63);
+        }};
+    }
+    // Word `q` of row `y` of the bitmap dilated by one column: bit b set where column
+    // 64 q + b - 1, + 0 or + 1 is taken.
+    macro_rules! near_word {
+        ($y:expr, $q:expr) => {{
+            let (y, q): (usize, usize) = ($y, $q);
+            let t = taken[y * wpr + q];
+            let prev = if q > 0 { taken[y * wpr + q - 1] } else { 0 };
+            let next = if q + 1 < wpr {
+                taken[y * wpr + q + 1]
+            } else {
+                0
+            };
+            t | t << 1 | prev >> 63 | t >> 1 | next << 63
+        }};
+    }
     let mut targets = Vec::new();
     // Spans of the blob being grown whose up/down neighbours are still to be tested:
     // (first column, last column, row), and the same of the span it grew from (all of
     // whose pixels are taken; an empty range for the peak's span).
     type Span = (i64, i64, i64);
     let mut spans: Vec<(Span, Span)> = Vec::new();
+    // One row's pixels above the threshold and local maxima of `orig`, same layout.
+    let (mut above, mut lmax) = (vec![0u64; wpr], vec![0u64; wpr]);
 
     // No grey value exceeds a threshold at or above the type's maximum.
     let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
-    const SKIP: usize = 16;
+    let (x0, x1) = (xmin.max(0) as usize, xmax.max(0) as usize);
     for i in ymin.max(0)..ymax {
         let Some(thres_t) = thres_t else { break };
-        let row = i as usize * w;
-        let (x0, x1) = (xmin.max(0) as usize, xmax.max(0) as usize);
-        let mut jj = x0;
-        while jj < x1 {
-            // Skip runs of 16 pixels none of which exceeds the threshold.
-            if jj + SKIP <= x1 {
-                let m = mask[row + jj..row + jj + SKIP]
-                    .iter()
-                    .fold(T::default(), |a, &b| a.max(b));
-                if m <= thres_t {
-                    jj += SKIP;
-                    continue;
+        if x0 >= x1 {
+            break;
+        }
+        let iu = i as usize;
+        let row = iu * w;
+        // liboptv tests each pixel in scan order: a peak is a pixel of its copy above
+        // the threshold and >= its 8 neighbours there, i.e. (see above) a free pixel
+        // above the threshold in `orig` each of whose neighbours is at most it in `orig`
+        // or taken. So a free pixel above the threshold that is a local maximum of
+        // `orig` (`lmax`) is a peak, and one that is not is a peak only if a neighbour
+        // is taken (a larger free one stays): just those get the exact test. The taken
+        // bits are read again after each blob (which may take pixels of the word or next
+        // to them), so every pixel is decided on the state liboptv's scan sees there.
+        above.fill(0);
+        lmax.fill(0);
+        scan::row_masks(
+            isa, orig, orig_u8, w, iu, x0, x1, thres_t, &mut above, &mut lmax,
+        );
+        for q in x0 >> 6..=(x1 - 1) >> 6 {
+            let (a, lm) = (above[q], lmax[q]);
+            if a == 0 {
+                continue;
+            }
+            // Bits of the word not visited yet.
+            let mut from = u64::MAX;
+            loop {
+                let near = near_word!(iu - 1, q) | near_word!(iu, q) | near_word!(iu + 1, q);
+                let free = a & from & !taken[iu * wpr + q];
+                let sure = free & lm;
+                let todo = sure | (free & !lm & near);
+                if todo == 0 {
+                    break;
                 }
-            }
-            let j = jj as i64;
-            jj += 1;
-            let idx = row + j as usize;
-            let gv = mask[idx];
-            if gv <= thres_t {
-                continue;
-            }
-            if !(gv >= mask[idx - 1]
-                && gv >= mask[idx + 1]
-                && gv >= mask[idx - w]
-                && gv >= mask[idx + w]
-                && gv >= mask[idx - w - 1]
-                && gv >= mask[idx + w - 1]
-                && gv >= mask[idx - w + 1]
-                && gv >= mask[idx + w + 1])
-            {
-                continue;
-            }
-            // A peak: grow its blob.
-            let gv = gv.to_i64();
-            let mut sumg = gv;
-            mask[idx] = T::default();
-            let (mut xa, mut xb, mut ya, mut yb) = (j, j, i, i);
-            let mut xs = j * (gv - thres);
-            let mut ys = i * (gv - thres);
-            let mut numpix: i64 = 1;
-            // The blob is the set of pixels reachable from the peak over liboptv's growth
-            // test. The test of a pair (p, k) depends only on `orig` around p and k and on
-            // whether k is still free (`mask[k]` is `orig[k]` until a blob takes k, then
-            // 0), so that set, and with it every integer sum below, does not depend on the
-            // order of the visits: it is grown here by spans (runs of one row), whose
-            // left/right tests follow each other along the row and predict well, instead
-            // of liboptv's pixel-by-pixel FIFO. Every pixel taken has all four of its
-            // tests made after it is taken (left/right by the span's extension, up/down
-            // when its span is popped; a neighbour taken meanwhile needs none), which is
-            // what the FIFO guarantees too.
-            // Whether the free pixel `k` joins from a blob pixel of grey limit `lim`.
-            macro_rules! joins {
-                ($lim:expr, $k:expr) => {{
-                    let (lim, k): (i64, usize) = ($lim, $k);
-                    let g = mask[k].to_i64();
-                    g > thres
-                        && g <= lim
-                        && lim >= orig[k - w].to_i64()
-                        && lim >= orig[k + w].to_i64()
-                        && lim >= orig[k - 1].to_i64()
-                        && lim >= orig[k + 1].to_i64()
-                }};
-            }
-            macro_rules! take {
-                ($k:expr, $xn:expr, $yn:expr) => {{
-                    let (k, xn, yn): (usize, i64, i64) = ($k, $xn, $yn);
-                    let g = mask[k].to_i64();
-                    sumg += g;
-                    mask[k] = T::default();
-                    xa = xa.min(xn);
-                    xb = xb.max(xn);
-                    ya = ya.min(yn);
-                    yb = yb.max(yn);
-                    xs += xn * (g - thres);
-                    ys += yn * (g - thres);
-                    numpix += 1;
-                }};
-            }
-            let lim_at = |x: i64, y: i64| orig[y as usize * w + x as usize].to_i64() + disco;
-            // Extends the span of the taken pixel (x, y) left and right; its ends.
-            macro_rules! extend {
-                ($x:expr, $y:expr) => {{
-                    let (x, y): (i64, i64) = ($x, $y);
-                    let row = y as usize * w;
-                    let mut l = x;
-                    while l > xmin && joins!(lim_at(l, y), row + l as usize - 1) {
-                        take!(row + l as usize - 1, l - 1, y);
-                        l -= 1;
-                    }
-                    let mut r = x;
-                    while r + 1 < xmax && joins!(lim_at(r, y), row + r as usize + 1) {
-                        take!(row + r as usize + 1, r + 1, y);
-                        r += 1;
-                    }
-                    (l, r)
-                }};
-            }
-            let (l, r) = extend!(j, i);
-            spans.clear();
-            spans.push(((l, r, i), (1, 0, i)));
-            while let Some(((l, r, y), (pl, pr, py))) = spans.pop() {
-                for ny in [y - 1, y + 1] {
-                    if ny < ymin || ny >= ymax {
+                let b = todo.trailing_zeros();
+                from = (u64::MAX << b) << 1;
+                let xu = q * 64 + b as usize;
+                let j = xu as i64;
+                let gv = orig[row + xu];
+                if sure >> b & 1 == 0 {
+                    let peak = [
+                        (xu - 1, iu),
+                        (xu + 1, iu),
+                        (xu, iu - 1),
+                        (xu, iu + 1),
+                        (xu - 1, iu - 1),
+                        (xu - 1, iu + 1),
+                        (xu + 1, iu - 1),
+                        (xu + 1, iu + 1),
+                    ]
+                    .iter()
+                    .all(|&(x, y)| orig[y * w + x] <= gv || is_taken!(x, y));
+                    if !peak {
                         continue;
                     }
-                    let nrow = ny as usize * w;
-                    let mut x = l;
-                    while x <= r {
-                        // Above or below the span it grew from: all taken.
-                        if ny == py && x >= pl && x <= pr {
-                            x = pr + 1;
+                }
+                // A peak: grow its blob.
+                set_taken!(xu, iu);
+                // The blob's sums, added span by span (`add_span!`): every taken pixel is
+                // in exactly one span (the peak's, or the one its take started or
+                // extended).
+                let (mut sumg, mut numpix, mut xs, mut ys) = (0i64, 0i64, 0i64, 0i64);
+                let (mut xa, mut xb, mut ya, mut yb) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+                // The blob is the set of pixels reachable from the peak over liboptv's
+                // growth test. The test of a pair (p, k) depends only on `orig` around p
+                // and k and on whether k is still free, so that set, and with it every
+                // integer sum below, does not depend on the order of the visits: it is
+                // grown here by spans (runs of one row), whose left/right tests follow
+                // each other along the row and predict well, instead of liboptv's
+                // pixel-by-pixel FIFO. Every pixel taken has all four of its tests made
+                // after it is taken (left/right by the span's extension, up/down when its
+                // span is popped; a neighbour taken meanwhile needs none), which is what
+                // the FIFO guarantees too.
+                // Whether the free pixel (x, y) joins from a blob pixel of grey limit
+                // `lim`: liboptv's `mask[k] > thres && mask[k] <= lim && lim >= orig[k ±
+                // w], orig[k ± 1]` (the neighbours only read when the rest holds).
+                macro_rules! joins {
+                    ($lim:expr, $x:expr, $y:expr) => {{
+                        let (lim, x, y): (i64, i64, i64) = ($lim, $x, $y);
+                        let k = y as usize * w + x as usize;
+                        let g = orig[k].to_i64();
+                        (g > thres) & (g <= lim) & !is_taken!(x, y)
+                            && lim
+                                >= orig[k - w]
+                                    .max(orig[k + w])
+                                    .max(orig[k - 1])
+                                    .max(orig[k + 1])
+                                    .to_i64()
+                    }};
+                }
+                // Adds the taken pixels l..=r of row y to the blob's sums.
+                macro_rules! add_span {
+                    ($l:expr, $r:expr, $y:expr) => {{
+                        let (l, r, y): (i64, i64, i64) = ($l, $r, $y);
+                        let row = y as usize * w;
+                        let (mut s, mut sx) = (0i64, 0i64);
+                        let px = &orig[row + l as usize..=row + r as usize];
+                        for (x, &g) in (l..=r).zip(px) {
+                            let g = g.to_i64() - thres;
+                            s += g;
+                            sx += x * g;
+                        }
+                        let n = r - l + 1;
+                        numpix += n;
+                        sumg += s + n * thres;
+                        xs += sx;
+                        ys += y * s;
+                        xa = xa.min(l);
+                        xb = xb.max(r);
+                        ya = ya.min(y);
+                        yb = yb.max(y);
+                    }};
+                }
+                let lim_at = |x: i64, y: i64| orig[y as usize * w + x as usize].to_i64() + disco;
+                // Extends the span of the taken pixel (x, y) left and right; its ends.
+                macro_rules! extend {
+                    ($x:expr, $y:expr) => {{
+                        let (x, y): (i64, i64) = ($x, $y);
+                        let mut l = x;
+                        while l > xmin && joins!(lim_at(l, y), l - 1, y) {
+                            set_taken!(l - 1, y);
+                            l -= 1;
+                        }
+                        let mut r = x;
+                        while r + 1 < xmax && joins!(lim_at(r, y), r + 1, y) {
+                            set_taken!(r + 1, y);
+                            r += 1;
+                        }
+                        (l, r)
+                    }};
+                }
+                let (l, r) = extend!(j, i);
+                add_span!(l, r, i);
+                spans.clear();
+                spans.push(((l, r, i), (1, 0, i)));
+                while let Some(((l, r, y), (pl, pr, py))) = spans.pop() {
+                    for ny in [y - 1, y + 1] {
+                        if ny < ymin || ny >= ymax {
                             continue;
                         }
-                        if joins!(lim_at(x, y), nrow + x as usize) {
-                            take!(nrow + x as usize, x, ny);
-                            let (l2, r2) = extend!(x, ny);
-                            spans.push(((l2, r2, ny), (l, r, y)));
-                            // Pixels up to r2 in row ny are taken: nothing to test there.
-                            x = r2 + 1;
-                        } else {
-                            x += 1;
+                        let mut x = l;
+                        while x <= r {
+                            // Above or below the span it grew from: all taken.
+                            if ny == py && x >= pl && x <= pr {
+                                x = pr + 1;
+                                continue;
+                            }
+                            if joins!(lim_at(x, y), x, ny) {
+                                set_taken!(x, ny);
+                                let (l2, r2) = extend!(x, ny);
+                                add_span!(l2, r2, ny);
+                                spans.push(((l2, r2, ny), (l, r, y)));
+                                // Pixels up to r2 in row ny are taken: nothing to test.
+                                x = r2 + 1;
+                            } else {
+                                x += 1;
+                            }
                         }
                     }
                 }
-            }
-            // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
-            let nx = xb - xa + 1;
-            let ny = yb - ya + 1;
-            if numpix >= tpar.nnmin as i64
-                && numpix <= tpar.nnmax as i64
-                && nx >= tpar.nxmin as i64
-                && nx <= tpar.nxmax as i64
-                && ny >= tpar.nymin as i64
-                && ny <= tpar.nymax as i64
-                && sumg > tpar.sumg_min as i64
-            {
-                let weight = (sumg - numpix * thres) as f64;
-                targets.push(Target {
-                    pnr: targets.len() as i32,
-                    x: xs as f64 / weight + 0.5,
-                    y: ys as f64 / weight + 0.5,
-                    n: numpix as i32,
-                    nx: nx as i32,
-                    ny: ny as i32,
-                    sumg: sumg as i32,
-                    tnr: CORRES_NONE,
-                });
+                // liboptv's border test (xa == xmin - 1, ...) can never be true: omitted.
+                let nx = xb - xa + 1;
+                let ny = yb - ya + 1;
+                if numpix >= tpar.nnmin as i64
+                    && numpix <= tpar.nnmax as i64
+                    && nx >= tpar.nxmin as i64
+                    && nx <= tpar.nxmax as i64
+                    && ny >= tpar.nymin as i64
+                    && ny <= tpar.nymax as i64
+                    && sumg > tpar.sumg_min as i64
+                {
+                    let weight = (sumg - numpix * thres) as f64;
+                    targets.push(Target {
+                        pnr: targets.len() as i32,
+                        x: xs as f64 / weight + 0.5,
+                        y: ys as f64 / weight + 0.5,
+                        n: numpix as i32,
+                        nx: nx as i32,
+                        ny: ny as i32,
+                        sumg: sumg as i32,
+                        tnr: CORRES_NONE,
+                    });
+                }
             }
         }
     }

@@ -170,7 +170,7 @@ struct Scratch {
     bytes: Vec<u8>,
     pool: Vec<Vec<u8>>,
     blur: BlurScratch,
-    mask: Vec<u8>,
+    taken: Vec<u64>,
 }
 
 thread_local! {
@@ -200,7 +200,7 @@ fn detect_u8_reusing(
         g
     };
     let window = SearchWindow::full(hp.width(), hp.height());
-    let mut t = targ_rec_reusing(&hp, tpar, cam, window, &opts.targ_rec, &mut s.mask)?;
+    let mut t = targ_rec_reusing(&hp, tpar, cam, window, &opts.targ_rec, &mut s.taken)?;
     s.pool.push(hp.into_data());
     sort_targets_y(&mut t);
     Ok(t)
