@@ -119,9 +119,9 @@ pub fn targ_rec_reusing<T: Pixel>(
     cam: usize,
     window: SearchWindow,
     opts: &TargRecOptions,
-    taken: &mut Vec<u64>,
+    buf: &mut Vec<u64>,
 ) -> Result<Vec<Target>> {
-    targ_rec_isa(img, tpar, cam, window, opts, taken, scan::Isa::detect())
+    targ_rec_isa(img, tpar, cam, window, opts, buf, scan::Isa::detect())
 }
 
 /// [`targ_rec_reusing`] with the row kernel of `isa` (every `isa` gives the same result;
@@ -132,7 +132,7 @@ fn targ_rec_isa<T: Pixel>(
     cam: usize,
     window: SearchWindow,
     opts: &TargRecOptions,
-    taken: &mut Vec<u64>,
+    buf: &mut Vec<u64>,
     isa: scan::Isa,
 ) -> Result<Vec<Target>> {
     let thres = *tpar.gvthres.get(cam).ok_or_else(|| {
@@ -186,18 +186,35 @@ fn targ_rec_isa<T: Pixel>(
     // that expression. With `thres >= 0` (checked above) a taken pixel, 0, never passes
     // `> thres`, and never fails `gv >= neighbour` for a `gv` above the threshold.
     let wpr = w.div_ceil(64);
-    taken.clear();
-    taken.resize(wpr * imy as usize, 0);
+    let n = wpr * imy as usize;
+    // The bitmap (cleared) and the direction maps of `scan::join_maps` (filled a band of
+    // rows ahead of the scan, and as far as a blob grows, so that the image rows the
+    // growth reads are still in cache).
+    if buf.len() < 5 * n {
+        buf.resize(5 * n, 0);
+    }
+    buf[..n].fill(0);
+    let (taken, maps) = buf.split_at_mut(n);
+    let (jr, maps) = maps.split_at_mut(n);
+    let (jl, maps) = maps.split_at_mut(n);
+    let (ju, jd) = maps.split_at_mut(n);
     macro_rules! is_taken {
         ($x:expr, $y:expr) => {{
             let (x, y): (usize, usize) = ($x as usize, $y as usize);
             (taken[y * wpr + (x >> 6)] >> (x & 63)) & 1 != 0
         }};
     }
-    macro_rules! set_taken {
-        ($x:expr, $y:expr) => {{
-            let (x, y): (usize, usize) = ($x as usize, $y as usize);
-            taken[y * wpr + (x >> 6)] |= 1 << (x & 63);
+    // Row `y` of a bitmap.
+    macro_rules! row_of {
+        ($m:expr, $y:expr) => {{
+            let y: usize = $y as usize;
+            &$m[y * wpr..(y + 1) * wpr]
+        }};
+    }
+    macro_rules! row_of_mut {
+        ($m:expr, $y:expr) => {{
+            let y: usize = $y as usize;
+            &mut $m[y * wpr..(y + 1) * wpr]
         }};
     }
     // Word `q` of row `y` of the bitmap dilated by one column: bit b set where column
@@ -217,16 +234,35 @@ fn targ_rec_isa<T: Pixel>(
     }
     let mut targets = Vec::new();
     // Spans of the blob being grown whose up/down neighbours are still to be tested:
-    // (first column, last column, row), and the same of the span it grew from (all of
-    // whose pixels are taken; an empty range for the peak's span).
-    type Span = (i64, i64, i64);
-    let mut spans: Vec<(Span, Span)> = Vec::new();
+    // (first column, last column, row).
+    let mut spans: Vec<(usize, usize, usize)> = Vec::new();
     // One row's pixels above the threshold and local maxima of `orig`, same layout.
     let (mut above, mut lmax) = (vec![0u64; wpr], vec![0u64; wpr]);
 
     // No grey value exceeds a threshold at or above the type's maximum.
     let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
     let (x0, x1) = (xmin.max(0) as usize, xmax.max(0) as usize);
+    let win = scan::Window {
+        xmin: x0,
+        xmax: x1,
+        ymin: ymin.max(0) as usize,
+        ymax: ymax.max(0) as usize,
+    };
+    // Rows of the maps filled: `win.ymin..maps_done`.
+    let mut maps_done = win.ymin;
+    macro_rules! fill_maps {
+        ($upto:expr, $thres:expr) => {{
+            let upto: usize = $upto;
+            if upto > maps_done {
+                let maps = [&mut *jr, &mut *jl, &mut *ju, &mut *jd];
+                let rows = maps_done..upto;
+                scan::join_maps(isa, orig, orig_u8, w, win, rows, $thres, disco, wpr, maps);
+                maps_done = upto.min(win.ymax).max(maps_done);
+            }
+        }};
+    }
+    /// Rows of the maps filled ahead of the scan.
+    const BAND: usize = 16;
     for i in ymin.max(0)..ymax {
         let Some(thres_t) = thres_t else { break };
         if x0 >= x1 {
@@ -242,6 +278,7 @@ fn targ_rec_isa<T: Pixel>(
         // is taken (a larger free one stays): just those get the exact test. The taken
         // bits are read again after each blob (which may take pixels of the word or next
         // to them), so every pixel is decided on the state liboptv's scan sees there.
+        fill_maps!(iu + 1 + BAND, thres_t);
         above.fill(0);
         lmax.fill(0);
         scan::row_masks(
@@ -265,7 +302,6 @@ fn targ_rec_isa<T: Pixel>(
                 let b = todo.trailing_zeros();
                 from = (u64::MAX << b) << 1;
                 let xu = q * 64 + b as usize;
-                let j = xu as i64;
                 let gv = orig[row + xu];
                 if sure >> b & 1 == 0 {
                     let peak = [
@@ -284,107 +320,76 @@ fn targ_rec_isa<T: Pixel>(
                         continue;
                     }
                 }
-                // A peak: grow its blob.
-                set_taken!(xu, iu);
-                // The blob's sums, added span by span (`add_span!`): every taken pixel is
-                // in exactly one span (the peak's, or the one its take started or
-                // extended).
+                // A peak: grow its blob. The blob is the set of pixels reachable from the
+                // peak over liboptv's growth test. The test of a pair (p, k) depends only
+                // on `orig` around p and k (the direction maps hold that part) and on
+                // whether k is still free, so that set, and with it every integer sum
+                // below, does not depend on the order of the visits: it is grown here by
+                // spans (runs of one row, found a word at a time in the maps), instead of
+                // liboptv's pixel-by-pixel FIFO. Every pixel taken has all four of its
+                // tests made after it is taken (left/right by the span's run, up/down
+                // when its span is popped; a neighbour taken meanwhile needs none), which
+                // is what the FIFO guarantees too.
+                // The blob's sums, added span by span: every taken pixel is in exactly
+                // one span (the peak's, or the one whose run took it).
                 let (mut sumg, mut numpix, mut xs, mut ys) = (0i64, 0i64, 0i64, 0i64);
                 let (mut xa, mut xb, mut ya, mut yb) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
-                // The blob is the set of pixels reachable from the peak over liboptv's
-                // growth test. The test of a pair (p, k) depends only on `orig` around p
-                // and k and on whether k is still free, so that set, and with it every
-                // integer sum below, does not depend on the order of the visits: it is
-                // grown here by spans (runs of one row), whose left/right tests follow
-                // each other along the row and predict well, instead of liboptv's
-                // pixel-by-pixel FIFO. Every pixel taken has all four of its tests made
-                // after it is taken (left/right by the span's extension, up/down when its
-                // span is popped; a neighbour taken meanwhile needs none), which is what
-                // the FIFO guarantees too.
-                // Whether the free pixel (x, y) joins from a blob pixel of grey limit
-                // `lim`: liboptv's `mask[k] > thres && mask[k] <= lim && lim >= orig[k ±
-                // w], orig[k ± 1]` (the neighbours only read when the rest holds).
-                macro_rules! joins {
-                    ($lim:expr, $x:expr, $y:expr) => {{
-                        let (lim, x, y): (i64, i64, i64) = ($lim, $x, $y);
-                        let k = y as usize * w + x as usize;
-                        let g = orig[k].to_i64();
-                        (g > thres) & (g <= lim) & !is_taken!(x, y)
-                            && lim
-                                >= orig[k - w]
-                                    .max(orig[k + w])
-                                    .max(orig[k - 1])
-                                    .max(orig[k + 1])
-                                    .to_i64()
-                    }};
-                }
-                // Adds the taken pixels l..=r of row y to the blob's sums.
-                macro_rules! add_span {
-                    ($l:expr, $r:expr, $y:expr) => {{
-                        let (l, r, y): (i64, i64, i64) = ($l, $r, $y);
-                        let row = y as usize * w;
+                // Takes the run through the taken pixel (x, y) (its span: the pixels that
+                // join left and right of it, one after the other), adds it to the sums and
+                // queues it.
+                macro_rules! take_span {
+                    ($x:expr, $y:expr) => {{
+                        let (x, y): (usize, usize) = ($x, $y);
+                        fill_maps!(y + 1, thres_t);
+                        let (l, r) = {
+                            let tk = row_of!(taken, y);
+                            (
+                                scan::run_left(row_of!(jl, y), tk, x),
+                                scan::run_right(row_of!(jr, y), tk, x),
+                            )
+                        };
+                        scan::set_range(row_of_mut!(taken, y), l, r);
                         let (mut s, mut sx) = (0i64, 0i64);
-                        let px = &orig[row + l as usize..=row + r as usize];
-                        for (x, &g) in (l..=r).zip(px) {
+                        let px = &orig[y * w + l..=y * w + r];
+                        for (x, &g) in (l as i64..).zip(px) {
                             let g = g.to_i64() - thres;
                             s += g;
                             sx += x * g;
                         }
-                        let n = r - l + 1;
+                        let (li, ri, yi) = (l as i64, r as i64, y as i64);
+                        let n = ri - li + 1;
                         numpix += n;
                         sumg += s + n * thres;
                         xs += sx;
-                        ys += y * s;
-                        xa = xa.min(l);
-                        xb = xb.max(r);
-                        ya = ya.min(y);
-                        yb = yb.max(y);
+                        ys += yi * s;
+                        xa = xa.min(li);
+                        xb = xb.max(ri);
+                        ya = ya.min(yi);
+                        yb = yb.max(yi);
+                        spans.push((l, r, y));
+                        r
                     }};
                 }
-                let lim_at = |x: i64, y: i64| orig[y as usize * w + x as usize].to_i64() + disco;
-                // Extends the span of the taken pixel (x, y) left and right; its ends.
-                macro_rules! extend {
-                    ($x:expr, $y:expr) => {{
-                        let (x, y): (i64, i64) = ($x, $y);
-                        let mut l = x;
-                        while l > xmin && joins!(lim_at(l, y), l - 1, y) {
-                            set_taken!(l - 1, y);
-                            l -= 1;
-                        }
-                        let mut r = x;
-                        while r + 1 < xmax && joins!(lim_at(r, y), r + 1, y) {
-                            set_taken!(r + 1, y);
-                            r += 1;
-                        }
-                        (l, r)
-                    }};
-                }
-                let (l, r) = extend!(j, i);
-                add_span!(l, r, i);
                 spans.clear();
-                spans.push(((l, r, i), (1, 0, i)));
-                while let Some(((l, r, y), (pl, pr, py))) = spans.pop() {
-                    for ny in [y - 1, y + 1] {
-                        if ny < ymin || ny >= ymax {
+                row_of_mut!(taken, iu)[q] |= 1 << b;
+                take_span!(xu, iu);
+                while let Some((l, r, y)) = spans.pop() {
+                    // The pixels above / below the span that join from it and are free
+                    // (those of the span it grew from are taken).
+                    for (ny, up) in [(y.wrapping_sub(1), true), (y + 1, false)] {
+                        if !(win.ymin..win.ymax).contains(&ny) {
                             continue;
                         }
                         let mut x = l;
-                        while x <= r {
-                            // Above or below the span it grew from: all taken.
-                            if ny == py && x >= pl && x <= pr {
-                                x = pr + 1;
-                                continue;
-                            }
-                            if joins!(lim_at(x, y), x, ny) {
-                                set_taken!(x, ny);
-                                let (l2, r2) = extend!(x, ny);
-                                add_span!(l2, r2, ny);
-                                spans.push(((l2, r2, ny), (l, r, y)));
-                                // Pixels up to r2 in row ny are taken: nothing to test.
-                                x = r2 + 1;
-                            } else {
-                                x += 1;
-                            }
+                        while let Some(c) = scan::next_free(
+                            row_of!((if up { &*ju } else { &*jd }), y),
+                            row_of!(taken, ny),
+                            x,
+                            r,
+                        ) {
+                            row_of_mut!(taken, ny)[c >> 6] |= 1 << (c & 63);
+                            // Pixels up to the run's end are taken: nothing to test.
+                            x = take_span!(c, ny) + 1;
                         }
                     }
                 }
