@@ -190,14 +190,17 @@ fn targ_rec_isa<T: Pixel>(
     // The bitmap (cleared) and the direction maps of `scan::join_maps` (filled a band of
     // rows ahead of the scan, and as far as a blob grows, so that the image rows the
     // growth reads are still in cache).
-    if buf.len() < 5 * n {
-        buf.resize(5 * n, 0);
+    if buf.len() < (1 + scan::MAPS) * n {
+        buf.resize((1 + scan::MAPS) * n, 0);
     }
     buf[..n].fill(0);
     let (taken, maps) = buf.split_at_mut(n);
     let (jr, maps) = maps.split_at_mut(n);
     let (jl, maps) = maps.split_at_mut(n);
-    let (ju, jd) = maps.split_at_mut(n);
+    let (ju, maps) = maps.split_at_mut(n);
+    let (jd, maps) = maps.split_at_mut(n);
+    let (above, maps) = maps.split_at_mut(n);
+    let lmax = &mut maps[..n];
     macro_rules! is_taken {
         ($x:expr, $y:expr) => {{
             let (x, y): (usize, usize) = ($x as usize, $y as usize);
@@ -236,8 +239,6 @@ fn targ_rec_isa<T: Pixel>(
     // Spans of the blob being grown whose up/down neighbours are still to be tested:
     // (first column, last column, row).
     let mut spans: Vec<(usize, usize, usize)> = Vec::new();
-    // One row's pixels above the threshold and local maxima of `orig`, same layout.
-    let (mut above, mut lmax) = (vec![0u64; wpr], vec![0u64; wpr]);
 
     // No grey value exceeds a threshold at or above the type's maximum.
     let thres_t = (thres < T::MAX as i64).then(|| T::from_i64_wrapping(thres));
@@ -254,7 +255,14 @@ fn targ_rec_isa<T: Pixel>(
         ($upto:expr, $thres:expr) => {{
             let upto: usize = $upto;
             if upto > maps_done {
-                let maps = [&mut *jr, &mut *jl, &mut *ju, &mut *jd];
+                let maps = [
+                    &mut *jr,
+                    &mut *jl,
+                    &mut *ju,
+                    &mut *jd,
+                    &mut *above,
+                    &mut *lmax,
+                ];
                 let rows = maps_done..upto;
                 scan::join_maps(isa, orig, orig_u8, w, win, rows, $thres, disco, wpr, maps);
                 maps_done = upto.min(win.ymax).max(maps_done);
@@ -279,13 +287,8 @@ fn targ_rec_isa<T: Pixel>(
         // bits are read again after each blob (which may take pixels of the word or next
         // to them), so every pixel is decided on the state liboptv's scan sees there.
         fill_maps!(iu + 1 + BAND, thres_t);
-        above.fill(0);
-        lmax.fill(0);
-        scan::row_masks(
-            isa, orig, orig_u8, w, iu, x0, x1, thres_t, &mut above, &mut lmax,
-        );
         for q in x0 >> 6..=(x1 - 1) >> 6 {
-            let (a, lm) = (above[q], lmax[q]);
+            let (a, lm) = (above[iu * wpr + q], lmax[iu * wpr + q]);
             if a == 0 {
                 continue;
             }
@@ -631,7 +634,7 @@ mod tests {
     /// thresholds and discontinuities (negative, beyond the grey range): `targ_rec_window`
     /// finds exactly the blobs of the reference growth loop above, in the same order (size
     /// limits wide open so every blob is a target); the 16-bit path likewise on the same
-    /// image scaled to 16 bits.
+    /// image scaled to 16 bits; every row kernel (AVX2 where the CPU has it, portable) alike.
     #[test]
     fn unrolled_growth_equals_reference_on_random_windows() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
@@ -680,6 +683,12 @@ mod tests {
                 fake_target_when_empty: false,
             };
             let got = targ_rec_window(&img, &tp, 0, win, &opts).unwrap();
+            // Every row kernel gives the same targets (the default one is checked
+            // against the reference below).
+            for isa in scan::Isa::all() {
+                let other = targ_rec_isa(&img, &tp, 0, win, &opts, &mut Vec::new(), isa);
+                assert_eq!(other.unwrap(), got, "case {case}, {isa:?}");
+            }
             // Reference: liboptv's scan with the reference growth.
             let b = (
                 win.xmin.max(1),

@@ -1,8 +1,9 @@
-//! The per-row masks of `targ_rec`'s scan: which pixels of a row are above the grey
-//! threshold and which are local maxima of the image (`>=` each of their 8 neighbours),
-//! one bit per pixel (bit `x % 64` of word `x / 64` for column `x`). A portable kernel for
-//! every pixel type and an AVX2 one for 8-bit images (32 pixels per step); both set
-//! exactly the same bits (integer comparisons only; tested against each other below).
+//! The bit maps of `targ_rec`'s scan and growth (one bit per pixel, bit `x % 64` of word
+//! `y * wpr + x / 64`): the pixels above the grey threshold, the local maxima of the image
+//! (`>=` each of their 8 neighbours) and the static part of the growth test in each of the
+//! 4 directions, and the bit operations of the growth. A portable kernel for every pixel
+//! type and an AVX2 one for 8-bit images (32 pixels per step); both set exactly the same
+//! bits (integer comparisons only; tested against the one-pixel definition below).
 
 use crate::image_processing::Pixel;
 
@@ -35,39 +36,6 @@ impl Isa {
     }
 }
 
-/// ORs into `above` / `lmax` the bits of the pixels `x0..x1` of row `i` (image width `w`)
-/// that are `> thres` / `>=` each of their 8 neighbours. The pixels must not lie in the
-/// outermost rows or columns (`1 <= i`, `i + 2 <= height`, `1 <= x0 <= x1 <= w - 1`);
-/// `above` and `lmax` hold `w.div_ceil(64)` words. `orig_u8` is `orig` when the pixels
-/// are `u8` (for the AVX2 kernel; `None` runs the portable one).
-#[allow(clippy::too_many_arguments)]
-pub(super) fn row_masks<T: Pixel>(
-    isa: Isa,
-    orig: &[T],
-    orig_u8: Option<&[u8]>,
-    w: usize,
-    i: usize,
-    x0: usize,
-    x1: usize,
-    thres: T,
-    above: &mut [u64],
-    lmax: &mut [u64],
-) {
-    match (isa, orig_u8) {
-        #[cfg(target_arch = "x86_64")]
-        #[allow(unsafe_code)]
-        (Isa::Avx2, Some(px)) => {
-            // `T` is `u8` here (`orig_u8` is `orig` itself), so this is its value.
-            let t = thres.to_i64() as u8;
-            // SAFETY: `row_masks_avx2` only needs the CPU to support AVX2, and `isa` is
-            // `Avx2` only when `Isa::detect` found it with `is_x86_feature_detected!`
-            // (or a test chose it from `Isa::all`, after the same check).
-            unsafe { row_masks_avx2(px, w, i, x0, x1, t, above, lmax) }
-        }
-        _ => row_masks_portable(orig, w, i, x0, x1, thres, above, lmax),
-    }
-}
-
 /// The two tests of one pixel `k` (not on the image border): `(orig[k] > thres,
 /// orig[k] >= each of its 8 neighbours)`.
 #[inline(always)]
@@ -82,88 +50,6 @@ fn pixel_tests<T: Pixel>(orig: &[T], w: usize, k: usize, thres: T) -> (bool, boo
         .max(orig[k + w])
         .max(orig[k + w + 1]);
     (g > thres, g >= m)
-}
-
-/// [`row_masks`], one pixel at a time.
-#[allow(clippy::too_many_arguments)]
-fn row_masks_portable<T: Pixel>(
-    orig: &[T],
-    w: usize,
-    i: usize,
-    x0: usize,
-    x1: usize,
-    thres: T,
-    above: &mut [u64],
-    lmax: &mut [u64],
-) {
-    for x in x0..x1 {
-        let (a, l) = pixel_tests(orig, w, i * w + x, thres);
-        above[x >> 6] |= (a as u64) << (x & 63);
-        lmax[x >> 6] |= (l as u64) << (x & 63);
-    }
-}
-
-/// [`row_masks`] for 8-bit pixels, in blocks of 32 starting at multiples of 32 (each
-/// fills one half of a word), the bits outside `x0..x1` dropped; a block whose loads would
-/// leave the image (next to its first or last pixel) one pixel at a time.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-fn row_masks_avx2(
-    orig: &[u8],
-    w: usize,
-    i: usize,
-    x0: usize,
-    x1: usize,
-    thres: u8,
-    above: &mut [u64],
-    lmax: &mut [u64],
-) {
-    use std::arch::x86_64::*;
-    let row = i * w;
-    // `g > thres` as `max(g, thres + 1) == g` (unsigned bytes; `thres < 255` here, the
-    // caller never scans for a threshold at the type's maximum).
-    let t1 = _mm256_set1_epi8(thres.saturating_add(1) as i8);
-    macro_rules! ld {
-        ($o:expr) => {{
-            let o: usize = $o;
-            let b: [u8; 32] = orig[o..o + 32].try_into().expect("32 pixels");
-            bytemuck::cast::<[u8; 32], __m256i>(b)
-        }};
-    }
-    let mut x = x0 & !31;
-    while x < x1 {
-        let k = row + x;
-        // The loads read `k - w - 1 .. k + w + 33`.
-        if k > w && k + w + 33 <= orig.len() {
-            let c = ld!(k);
-            let a = _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(c, t1), c)) as u32;
-            let m = _mm256_max_epu8(
-                _mm256_max_epu8(
-                    _mm256_max_epu8(ld!(k - w - 1), ld!(k - w)),
-                    _mm256_max_epu8(ld!(k - w + 1), ld!(k - 1)),
-                ),
-                _mm256_max_epu8(
-                    _mm256_max_epu8(ld!(k + 1), ld!(k + w - 1)),
-                    _mm256_max_epu8(ld!(k + w), ld!(k + w + 1)),
-                ),
-            );
-            let l = _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(c, m), c)) as u32;
-            // Lanes of columns x0..x1 only.
-            let lo = x0.saturating_sub(x).min(32);
-            let hi = (x1 - x).min(32);
-            let keep = ((u64::MAX << lo) & !(u64::MAX << hi)) as u32;
-            above[x >> 6] |= ((a & keep) as u64) << (x & 63);
-            lmax[x >> 6] |= ((l & keep) as u64) << (x & 63);
-        } else {
-            for x in x.max(x0)..(x + 32).min(x1) {
-                let (a, l) = pixel_tests(orig, w, row + x, thres);
-                above[x >> 6] |= (a as u64) << (x & 63);
-                lmax[x >> 6] |= (l as u64) << (x & 63);
-            }
-        }
-        x += 32;
-    }
 }
 
 /// The growth test of `targ_rec` with its static part made in advance: a free pixel `k`
@@ -193,7 +79,8 @@ fn target_tests<T: Pixel>(orig: &[T], w: usize, k: usize, thres: T) -> (bool, T)
     (g > thres, m)
 }
 
-/// The four direction bits of pixel `(x, y)` (in the window): right, left, up, down.
+/// The map bits of pixel `(x, y)` (in the window): right, left, up, down, above the
+/// threshold, above the threshold and a local maximum.
 #[inline(always)]
 fn join_bits<T: Pixel>(
     orig: &[T],
@@ -203,22 +90,30 @@ fn join_bits<T: Pixel>(
     y: usize,
     thres: T,
     disco: i64,
-) -> [bool; 4] {
+) -> [bool; MAPS] {
     let k = y * w + x;
     let lim = orig[k].to_i64() + disco;
     let ok = |kk: usize| {
         let (c, m) = target_tests(orig, w, kk, thres);
         c && m.to_i64() <= lim
     };
+    let (above, lmax) = pixel_tests(orig, w, k, thres);
     [
         x + 1 < win.xmax && ok(k + 1),
         x > win.xmin && ok(k - 1),
         y > win.ymin && ok(k - w),
         y + 1 < win.ymax && ok(k + w),
+        above,
+        above && lmax,
     ]
 }
 
-/// Fills rows `rows` of the direction maps `maps = [right, left, up, down]` (each `wpr`
+/// Number of maps of [`join_maps`].
+pub(super) const MAPS: usize = 6;
+
+/// Fills rows `rows` of the maps `maps = [right, left, up, down, above, lmax]` (the
+/// direction maps, then the pixels above the threshold, and those of them that are local
+/// maxima of `orig`, `>=` each of their 8 neighbours; each `wpr`
 /// words per row, the image's rows; bit `x % 64` of word `y * wpr + x / 64`): the bits
 /// of the pixels of the window `win` (inside the image's inner part: `1 <= xmin`, `xmax
 /// <= w - 1`, the same for rows), zero elsewhere (rows outside the window are left as
@@ -234,14 +129,13 @@ pub(super) fn join_maps<T: Pixel>(
     thres: T,
     disco: i64,
     wpr: usize,
-    maps: [&mut [u64]; 4],
+    mut maps: [&mut [u64]; MAPS],
 ) {
     let (y0, y1) = (rows.start.max(win.ymin), rows.end.min(win.ymax));
     if y0 >= y1 {
         return;
     }
-    let [r, l, u, d] = maps;
-    for m in [&mut *r, &mut *l, &mut *u, &mut *d] {
+    for m in maps.iter_mut() {
         m[y0 * wpr..y1 * wpr].fill(0);
     }
     if win.xmin >= win.xmax {
@@ -258,17 +152,16 @@ pub(super) fn join_maps<T: Pixel>(
         (Isa::Avx2, Some(px)) => {
             let t = thres.to_i64() as u8;
             // SAFETY: as in `row_masks`: `isa` is `Avx2` only where the CPU has AVX2.
-            unsafe { join_maps_avx2(px, w, win, win_rows, t, disco, wpr, [r, l, u, d]) }
+            unsafe { join_maps_avx2(px, w, win, win_rows, t, disco, wpr, maps) }
         }
         _ => {
             for y in y0..y1 {
                 for x in win.xmin..win.xmax {
                     let b = join_bits(orig, w, win, x, y, thres, disco);
                     let (q, s) = (y * wpr + (x >> 6), x & 63);
-                    r[q] |= (b[0] as u64) << s;
-                    l[q] |= (b[1] as u64) << s;
-                    u[q] |= (b[2] as u64) << s;
-                    d[q] |= (b[3] as u64) << s;
+                    for (m, &bit) in maps.iter_mut().zip(&b) {
+                        m[q] |= (bit as u64) << s;
+                    }
                 }
             }
         }
@@ -289,10 +182,10 @@ fn join_maps_avx2(
     thres: u8,
     disco: i64,
     wpr: usize,
-    maps: [&mut [u64]; 4],
+    maps: [&mut [u64]; MAPS],
 ) {
     use std::arch::x86_64::*;
-    let [rm, lm, um, dm] = maps;
+    let [rm, lm, um, dm, am, xm] = maps;
     let t1 = _mm256_set1_epi8(thres.saturating_add(1) as i8);
     // `lim = orig[p] + disco` as saturating bytes: exact where it lies in 0..=255; above,
     // 255 passes every m5 as the exact limit does; below 0 the exact test fails, and so
@@ -353,9 +246,15 @@ fn join_maps_avx2(
             if k >= 2 * w + 2 && k + 2 * w + 34 <= orig.len() {
                 let c = ld!(k);
                 let (cl, cr) = (ld!(k - 1), ld!(k + 1));
+                let (a, b) = (ld!(k - w), ld!(k + w));
+                // No pixel of the block or next to it above the threshold: no bit.
+                if bits!(gt_thres!(mx!(c, cl, cr, a, b))) == 0 {
+                    x += 32;
+                    continue;
+                }
                 let (cl2, cr2) = (ld!(k - 2), ld!(k + 2));
-                let (a, al, ar) = (ld!(k - w), ld!(k - w - 1), ld!(k - w + 1));
-                let (b, bl, br) = (ld!(k + w), ld!(k + w - 1), ld!(k + w + 1));
+                let (al, ar) = (ld!(k - w - 1), ld!(k - w + 1));
+                let (bl, br) = (ld!(k + w - 1), ld!(k + w + 1));
                 let (a2, b2) = (ld!(k - 2 * w), ld!(k + 2 * w));
                 let lim = _mm256_subs_epu8(_mm256_adds_epu8(c, dpos), dneg);
                 let m_r = mx!(cr, c, cr2, ar, br);
@@ -366,7 +265,12 @@ fn join_maps_avx2(
                 let jl = bits!(_mm256_and_si256(gt_thres!(cl), le!(m_l, lim)));
                 let ju = bits!(_mm256_and_si256(gt_thres!(a), le!(m_u, lim)));
                 let jd = bits!(_mm256_and_si256(gt_thres!(b), le!(m_d, lim)));
+                let ja = bits!(gt_thres!(c));
+                let m8 = mx!(al, a, ar, cl, cr, bl, b, br);
+                let jx = bits!(le!(m8, c)) & ja;
                 let keep = cols(win.xmin, win.xmax, x);
+                am[q] |= (ja & keep) << s;
+                xm[q] |= (jx & keep) << s;
                 rm[q] |= (jr & keep & cols(win.xmin, win.xmax - 1, x)) << s;
                 lm[q] |= (jl & keep & cols(win.xmin + 1, win.xmax, x)) << s;
                 if up_ok {
@@ -384,6 +288,8 @@ fn join_maps_avx2(
                     lm[q] |= (b[1] as u64) << s;
                     um[q] |= (b[2] as u64) << s;
                     dm[q] |= (b[3] as u64) << s;
+                    am[q] |= (b[4] as u64) << s;
+                    xm[q] |= (b[5] as u64) << s;
                 }
             }
             x += 32;
@@ -469,42 +375,6 @@ pub(super) fn next_free(m: &[u64], tk: &[u64], x: usize, r: usize) -> Option<usi
 mod tests {
     use super::*;
 
-    /// Every kernel sets the bits of the one-pixel definition ([`pixel_tests`]) on random
-    /// 8-bit images of random widths, rows, column ranges and thresholds (0..=254).
-    #[test]
-    fn kernels_equal_pixel_definition() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move |n: u64| {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed % n
-        };
-        for case in 0..300 {
-            let w = 3 + rnd(200) as usize;
-            let h = 3 + rnd(6) as usize;
-            // Few grey levels make ties (>=) frequent.
-            let levels = if case % 2 == 0 { 4 } else { 256 };
-            let img: Vec<u8> = (0..w * h).map(|_| rnd(levels) as u8).collect();
-            let i = 1 + rnd(h as u64 - 2) as usize;
-            let x0 = 1 + rnd(w as u64 - 2) as usize;
-            let x1 = x0 + rnd((w - 1 - x0) as u64 + 1) as usize;
-            let thres = rnd(255) as u8;
-            let words = w.div_ceil(64);
-            let (mut wa, mut wl) = (vec![0u64; words], vec![0u64; words]);
-            for x in x0..x1 {
-                let (a, l) = pixel_tests(&img, w, i * w + x, thres);
-                wa[x >> 6] |= (a as u64) << (x & 63);
-                wl[x >> 6] |= (l as u64) << (x & 63);
-            }
-            for isa in Isa::all() {
-                let (mut a, mut l) = (vec![0u64; words], vec![0u64; words]);
-                row_masks(isa, &img, Some(&img), w, i, x0, x1, thres, &mut a, &mut l);
-                assert_eq!((&a, &l), (&wa, &wl), "case {case}, {isa:?}");
-            }
-        }
-    }
-
     /// Both kernels of `join_maps` give the same direction bits on random 8-bit images,
     /// windows, thresholds and discontinuities (all regimes: negative, beyond the grey
     /// range either way).
@@ -540,7 +410,7 @@ mod tests {
                 _ => rnd(256) as i64 - 128,
             };
             let wpr = w.div_ceil(64);
-            let mut want = vec![vec![0u64; wpr * h]; 4];
+            let mut want = vec![vec![0u64; wpr * h]; MAPS];
             for y in ymin..ymax {
                 for x in xmin..xmax {
                     let b = join_bits(&img, w, win, x, y, thres, disco);
@@ -550,18 +420,13 @@ mod tests {
                 }
             }
             for isa in Isa::all() {
-                let mut got = vec![vec![u64::MAX; wpr * h]; 4];
-                let [r, l, u, d] = &mut got[..] else {
-                    unreachable!()
-                };
+                let mut got = vec![vec![u64::MAX; wpr * h]; MAPS];
                 // In two parts, as the growth asks for them; rows outside the window stay.
-                let maps = [&mut r[..], &mut l[..], &mut u[..], &mut d[..]];
-                join_maps(isa, &img, Some(&img), w, win, 0..3, thres, disco, wpr, maps);
-                let [r, l, u, d] = &mut got[..] else {
-                    unreachable!()
-                };
-                let maps = [&mut r[..], &mut l[..], &mut u[..], &mut d[..]];
-                join_maps(isa, &img, Some(&img), w, win, 3..h, thres, disco, wpr, maps);
+                for rows in [0..3, 3..h] {
+                    let mut it = got.iter_mut().map(|m| &mut m[..]);
+                    let maps = std::array::from_fn(|_| it.next().expect("MAPS maps"));
+                    join_maps(isa, &img, Some(&img), w, win, rows, thres, disco, wpr, maps);
+                }
                 for m in got.iter_mut() {
                     for y in (0..h).filter(|y| !(ymin..ymax).contains(y)) {
                         m[y * wpr..(y + 1) * wpr].fill(0);
