@@ -124,7 +124,7 @@ pub fn targ_rec_reusing<T: Pixel>(
     targ_rec_isa(img, tpar, cam, window, opts, buf, scan::Isa::detect())
 }
 
-/// [`targ_rec_reusing`] with the row kernel of `isa` (every `isa` gives the same result;
+/// [`targ_rec_reusing`] with the map kernel of `isa` (every `isa` gives the same result;
 /// the tests run each one available).
 fn targ_rec_isa<T: Pixel>(
     img: &GreyImage<T>,
@@ -634,7 +634,7 @@ mod tests {
     /// thresholds and discontinuities (negative, beyond the grey range): `targ_rec_window`
     /// finds exactly the blobs of the reference growth loop above, in the same order (size
     /// limits wide open so every blob is a target); the 16-bit path likewise on the same
-    /// image scaled to 16 bits; every row kernel (AVX2 where the CPU has it, portable) alike.
+    /// image scaled to 16 bits; every map kernel (AVX2 where the CPU has it, portable) alike.
     #[test]
     fn unrolled_growth_equals_reference_on_random_windows() {
         let mut seed = 0x2545_f491_4f6c_dd1du64;
@@ -683,7 +683,7 @@ mod tests {
                 fake_target_when_empty: false,
             };
             let got = targ_rec_window(&img, &tp, 0, win, &opts).unwrap();
-            // Every row kernel gives the same targets (the default one is checked
+            // Every map kernel gives the same targets (the default one is checked
             // against the reference below).
             for isa in scan::Isa::all() {
                 let other = targ_rec_isa(&img, &tp, 0, win, &opts, &mut Vec::new(), isa);

@@ -7,7 +7,7 @@
 
 use crate::image_processing::Pixel;
 
-/// Which row kernel runs: AVX2 (x86-64, detected at run time, 8-bit images) or portable.
+/// Which map kernel runs: AVX2 (x86-64, detected at run time, 8-bit images) or portable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Isa {
     Portable,
@@ -52,13 +52,8 @@ fn pixel_tests<T: Pixel>(orig: &[T], w: usize, k: usize, thres: T) -> (bool, boo
     (g > thres, g >= m)
 }
 
-/// The growth test of `targ_rec` with its static part made in advance: a free pixel `k`
-/// joins a blob from its neighbour `p` iff `orig[k] > thres` and `m5(k) <= orig[p] +
-/// disco`, where `m5(k)` is the maximum of `orig` over `k` and its 4 neighbours (liboptv's
-/// `g > thres && g <= lim && lim >=` each of the 4 neighbours of `k`, `lim = orig[p] +
-/// disco`). For each pixel `p` of the search window, one bit per direction: whether its
-/// right, left, upper, lower neighbour lies in the window and passes that test from `p`
-/// (only whether that neighbour is still free is left to the growth).
+/// `targ_rec`'s search window after liboptv's clamping, pixels, half-open `[xmin, xmax) x
+/// [ymin, ymax)` (never the outermost rows or columns).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Window {
     pub xmin: usize,
@@ -67,7 +62,15 @@ pub(super) struct Window {
     pub ymax: usize,
 }
 
-/// `(orig[k] > thres, m5(k))` of [`JoinMaps`] for a pixel not on the image border.
+/// The growth test of `targ_rec` with its static part made in advance: a free pixel `k`
+/// joins a blob from its neighbour `p` iff `orig[k] > thres` and `m5(k) <= orig[p] +
+/// disco`, where `m5(k)` is the maximum of `orig` over `k` and its 4 neighbours (liboptv's
+/// `g > thres && g <= lim && lim >=` each of the 4 neighbours of `k`, `lim = orig[p] +
+/// disco`; the copy's `g` is `orig[k]` for a free pixel). This gives `(orig[k] > thres,
+/// m5(k))` for a pixel not on the image border; the direction maps of [`join_maps`] hold,
+/// for each pixel `p` of the window, whether its right, left, upper, lower neighbour lies
+/// in the window and passes the test from `p` (whether it is still free is left to the
+/// growth).
 #[inline(always)]
 fn target_tests<T: Pixel>(orig: &[T], w: usize, k: usize, thres: T) -> (bool, T) {
     let g = orig[k];
@@ -151,7 +154,11 @@ pub(super) fn join_maps<T: Pixel>(
         #[allow(unsafe_code)]
         (Isa::Avx2, Some(px)) => {
             let t = thres.to_i64() as u8;
-            // SAFETY: as in `row_masks`: `isa` is `Avx2` only where the CPU has AVX2.
+            // SAFETY: `join_maps_avx2` only needs the CPU to support AVX2 (its slice
+            // accesses are all bounds-checked), and `isa` is `Avx2` only when
+            // `Isa::detect` found it with `is_x86_feature_detected!` (or a test chose it
+            // from `Isa::all`, after the same check). `T` is `u8` here (`orig_u8` is
+            // `orig` itself), so `t` is the threshold's value.
             unsafe { join_maps_avx2(px, w, win, win_rows, t, disco, wpr, maps) }
         }
         _ => {
