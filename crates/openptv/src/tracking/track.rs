@@ -49,6 +49,10 @@ impl Cands {
     }
 }
 
+/// The fast projections (pixels) of a diagonal corner pair of the velocity box in one
+/// camera, `None` where the fast projection refuses.
+type FastPair = [Option<(f64, f64)>; 2];
+
 /// A created-particle proposal: liboptv's `assess_new_position` output.
 pub(super) struct NewPos {
     pub(super) quali: usize,
@@ -102,19 +106,68 @@ impl Tracker<'_> {
         }
     }
 
+    /// Index `k` of the diagonal corner pair `(k, 7 - k)` of the velocity box spanning the
+    /// largest window around `c` (pixels), chosen on a cheap pinhole projection of the
+    /// corners (`p`: the projected centre, pixels). The choice does not affect correctness
+    /// (see [`candsearch_in_pix_guarded`] and [`candsearch_in_pix_inner`]), only how often
+    /// the inner search decides.
+    fn pair_choice(&self, cam: usize, corners: &[Vec3; 8], p: [f64; 2], c: [f64; 2]) -> usize {
+        let cal = &self.cals[cam];
+        let ph = corners.map(|q| pinhole(q, cal, self.cpar));
+        let mut best = (f64::NEG_INFINITY, 0);
+        for k in 0..4 {
+            let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
+            let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
+            let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
+            if e > best.0 {
+                best = (e, k);
+            }
+        }
+        best.1
+    }
+
+    /// The fast projections (pixels, `None` where the fast path refuses) of every camera's
+    /// chosen corner pair ([`Self::pair_choice`]) for [`Self::fast_cam_search`], all 8 in
+    /// one lane batch ([`point_to_pixel_fast_lanes`], whose lanes are independent: each is
+    /// exactly the 2-lane call's result). `None` unless the fast path runs the inner search
+    /// in all 4 cameras (then each camera projects its own pair).
+    fn batched_pairs(
+        &self,
+        corners: &[Vec3; 8],
+        proj: &Proj,
+        search: &Proj,
+        frm: &Slot,
+    ) -> Option<[FastPair; MAX_CAMS]> {
+        let all = self.options.fast_projection
+            && self.options.fast_search
+            && self.ncams() == MAX_CAMS
+            && (0..MAX_CAMS).all(|cam| frm.sorted.get(cam).copied().unwrap_or(false));
+        if !all {
+            return None;
+        }
+        let ks: [usize; MAX_CAMS] =
+            std::array::from_fn(|cam| self.pair_choice(cam, corners, proj[cam], search[cam]));
+        let pos: [Vec3; 2 * MAX_CAMS] =
+            std::array::from_fn(|l| corners[if l % 2 == 0 { ks[l / 2] } else { 7 - ks[l / 2] }]);
+        let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
+            std::array::from_fn(|l| &self.cals[l / 2]);
+        let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
+        Some(std::array::from_fn(|cam| [pf[2 * cam], pf[2 * cam + 1]]))
+    }
+
     /// One camera's candidates from fast projections of the box corners, or `None` when a
     /// decision is within the projections' error bounds (see
     /// [`candsearch_in_pix_guarded`]). `c` / `ec`: window centre and its error; `p` / `ep`:
-    /// the projected centre and its error.
+    /// the projected centre and its error; `pair`: the chosen corner pair's fast
+    /// projections when already computed ([`Self::batched_pairs`]).
     #[allow(clippy::too_many_arguments)]
     fn fast_cam_search(
         &self,
         cam: usize,
         corners: &[Vec3; 8],
-        p: [f64; 2],
-        ep: f64,
-        c: [f64; 2],
-        ec: f64,
+        (p, ep): ([f64; 2], f64),
+        (c, ec): ([f64; 2], f64),
+        pair: Option<FastPair>,
         frm: &Slot,
         rec: &mut Recorder,
     ) -> Option<[i32; MAX_CANDS]> {
@@ -122,21 +175,13 @@ impl Tracker<'_> {
         let targets = &frm.targets[cam];
         let g = Guard::new(ec, ep, FAST_PX_BOUND);
         if self.options.fast_search {
-            // The diagonal corner pair spanning the largest window (chosen on a pinhole
-            // projection; the choice does not affect correctness).
-            let ph = corners.map(|q| pinhole(q, cal, self.cpar));
-            let mut best = (f64::NEG_INFINITY, 0);
-            for k in 0..4 {
-                let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
-                let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
-                let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
-                if e > best.0 {
-                    best = (e, k);
+            let [a, b] = match pair {
+                Some(pr) => pr,
+                None => {
+                    let k = self.pair_choice(cam, corners, p, c);
+                    point_to_pixel_fast_lanes([corners[k], corners[7 - k]], [cal; 2], self.cpar)
                 }
-            }
-            let k = best.1;
-            let [a, b] =
-                point_to_pixel_fast_lanes([corners[k], corners[7 - k]], [cal; 2], self.cpar);
+            };
             let pair = [a?, b?];
             let q_in = quader_from_corners(pair, p, self.cpar);
             let used = &frm.used[cam];
@@ -187,6 +232,7 @@ impl Tracker<'_> {
         let nc = self.ncams();
         let corners = quader_corners(center, self.tpar);
         let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+        let pairs = self.batched_pairs(&corners, proj, search, frm);
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let targets = &frm.targets[cam];
             let sorted = frm.sorted.get(cam).copied().unwrap_or(false);
@@ -195,10 +241,9 @@ impl Tracker<'_> {
                 found = self.fast_cam_search(
                     cam,
                     &corners,
-                    proj[cam],
-                    proj.err[cam],
-                    search[cam],
-                    search.err[cam],
+                    (proj[cam], proj.err[cam]),
+                    (search[cam], search.err[cam]),
+                    pairs.map(|p| p[cam]),
                     frm,
                     rec,
                 );
@@ -221,17 +266,7 @@ impl Tracker<'_> {
                 // Exact projections of the diagonal corner pair spanning the largest
                 // window (chosen on an approximate pinhole projection; the choice does not
                 // affect correctness, see candsearch_in_pix_inner).
-                let ph = corners.map(|q| pinhole(q, cal, self.cpar));
-                let mut best = (f64::NEG_INFINITY, 0);
-                for k in 0..4 {
-                    let q = quader_from_corners([ph[k], ph[7 - k]], pc, self.cpar);
-                    let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
-                    let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
-                    if e > best.0 {
-                        best = (e, k);
-                    }
-                }
-                let k = best.1;
+                let k = self.pair_choice(cam, &corners, pc, c);
                 let pair = [
                     point_to_pixel(corners[k], cal, self.cpar),
                     point_to_pixel(corners[7 - k], cal, self.cpar),
