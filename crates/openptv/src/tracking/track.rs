@@ -96,6 +96,39 @@ impl Tracker<'_> {
         out
     }
 
+    /// [`Self::project`] of every point of `xs` into `out` (same length): the same values,
+    /// with the fast projections of two points (8 lanes) computed in one batch
+    /// ([`point_to_pixel_fast_lanes`]' lanes are independent).
+    pub(super) fn project_many(&self, xs: &[Vec3], out: &mut [Proj]) {
+        if !(self.options.fast_projection && self.ncams() == MAX_CAMS) {
+            for (x, o) in xs.iter().zip(out.iter_mut()) {
+                *o = self.project(*x);
+            }
+            return;
+        }
+        let mut pairs = xs.chunks_exact(2);
+        let mut outs = out.chunks_exact_mut(2);
+        for (x, o) in (&mut pairs).zip(&mut outs) {
+            let pos: [Vec3; 2 * MAX_CAMS] = std::array::from_fn(|l| x[l / MAX_CAMS]);
+            let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
+                std::array::from_fn(|l| &self.cals[l % MAX_CAMS]);
+            let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
+            for (i, oi) in o.iter_mut().enumerate() {
+                for cam in 0..MAX_CAMS {
+                    let ((u, v), e) = match pf[i * MAX_CAMS + cam] {
+                        Some(uv) => (uv, FAST_PX_BOUND),
+                        None => (point_to_pixel(x[i], &self.cals[cam], self.cpar), 0.0),
+                    };
+                    oi.p[cam] = [u, v];
+                    oi.err[cam] = e;
+                }
+            }
+        }
+        for (x, o) in pairs.remainder().iter().zip(outs.into_remainder()) {
+            *o = self.project(*x);
+        }
+    }
+
     /// The exact projection of `x` in `cam` given a possibly fast one.
     fn exact(&self, x: Vec3, cam: usize, pr: &Proj) -> [f64; 2] {
         if pr.err[cam] == 0.0 {
@@ -867,9 +900,12 @@ fn particle_work<A: Ahead>(
     if w.n == 0 {
         return Some(Work { links, added });
     }
-    for wm in w.as_slice() {
+    // The second predictions of all candidates and their projections (in batches; each
+    // candidate's work below needs them, and nothing there changes `buf[2]` positions).
+    let mut x5s = [[0.0; 3]; MAX_CAMS * MAX_CANDS];
+    for (wm, x5) in w.as_slice().iter().zip(x5s.iter_mut()) {
         let x3 = ahead.b2().x(wm.ftnr);
-        let x5 = if has_prev {
+        *x5 = if has_prev {
             [
                 0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
                 0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
@@ -878,7 +914,12 @@ fn particle_work<A: Ahead>(
         } else {
             search_volume_center_moving(x1, x3)
         };
-        let proj5 = tr.project(x5);
+    }
+    let mut proj5s = [proj2; MAX_CAMS * MAX_CANDS];
+    tr.project_many(&x5s[..w.n], &mut proj5s[..w.n]);
+    for (i, wm) in w.as_slice().iter().enumerate() {
+        let x3 = ahead.b2().x(wm.ftnr);
+        let (x5, proj5) = (x5s[i], proj5s[i]);
         rec.frame = 3;
         // Only the cheapest link of a particle matters (liboptv keeps `decis[0]` after a
         // stable sort; an equal later one loses). The 4-frame links through `wm` cost at
