@@ -1179,3 +1179,126 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     put_back(ring, [b0, b1, b2, b3]);
     st
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formats::experiment::Experiment;
+    use crate::tracking::TrackOptions;
+
+    fn cavity() -> Experiment {
+        let dir =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        Experiment::load(&dir).expect("data/test_cavity loads")
+    }
+
+    /// Points in (and, every 7th, far beyond) the tracker's volume, world mm: the far ones
+    /// make some fast projections refuse.
+    fn points(tr: &Tracker, n: usize, seed: u64) -> Vec<Vec3> {
+        let mut s = seed;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let v = &tr.volume;
+        (0..n)
+            .map(|i| {
+                let grow = if i % 7 == 6 { 40.0 } else { 1.0 };
+                let r = |lo: f64, hi: f64, u: f64| {
+                    let (c, h) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
+                    c + grow * h * (2.0 * u - 1.0)
+                };
+                [
+                    r(v.x[0], v.x[1], next()),
+                    r(v.y[0].min(-50.0), v.y[1].max(50.0), next()),
+                    r(v.z[0], v.z[1], next()),
+                ]
+            })
+            .collect()
+    }
+
+    fn bits(p: &Proj) -> Vec<u64> {
+        p.p.iter()
+            .flatten()
+            .chain(p.err.iter())
+            .map(|x| x.to_bits())
+            .collect()
+    }
+
+    /// The batched projections (8 lanes for two points) are bit for bit the per-point
+    /// ones (4 lanes), fast or exact fallback, for every batch length (odd ones leave a
+    /// remainder).
+    #[test]
+    fn project_many_equals_project() {
+        let exp = cavity();
+        for fast in [true, false] {
+            let options = TrackOptions {
+                fast_projection: fast,
+                ..TrackOptions::default()
+            };
+            let tr = Tracker::new(&exp.control, &exp.volume, &exp.track, &exp.cals, options);
+            let mut exact_seen = 0;
+            for len in 0..=9 {
+                let xs = points(&tr, len, 7 + len as u64);
+                let mut out = vec![tr.project([0.0; 3]); len];
+                tr.project_many(&xs, &mut out);
+                for (x, o) in xs.iter().zip(&out) {
+                    let one = tr.project(*x);
+                    assert_eq!(bits(o), bits(&one), "fast {fast}, len {len}, x {x:?}");
+                    exact_seen += one.err.iter().filter(|&&e| e == 0.0).count();
+                }
+            }
+            // Without fast projections every value is exact; with them some points refuse.
+            assert!(exact_seen > 0, "fast {fast}: no exact projection exercised");
+        }
+    }
+
+    /// Every camera's corner pair from the 8-lane batch equals the pair projected alone.
+    #[test]
+    fn batched_pairs_equal_per_camera_pairs() {
+        let exp = cavity();
+        let tr = Tracker::new(
+            &exp.control,
+            &exp.volume,
+            &exp.track,
+            &exp.cals,
+            TrackOptions::default(),
+        );
+        let mut frm = Slot::placeholder();
+        frm.sorted = vec![true; MAX_CAMS];
+        let (mut some, mut none) = (0, 0);
+        for x in points(&tr, 300, 3) {
+            let corners = quader_corners(x, tr.tpar);
+            let proj = tr.project(x);
+            let pairs = tr
+                .batched_pairs(&corners, &proj, &proj, &frm)
+                .expect("4 sorted cameras batch");
+            for (cam, pair) in pairs.iter().enumerate() {
+                let k = tr.pair_choice(cam, &corners, proj[cam], proj[cam]);
+                let alone = point_to_pixel_fast_lanes(
+                    [corners[k], corners[7 - k]],
+                    [&tr.cals[cam]; 2],
+                    tr.cpar,
+                );
+                let b = |p: &FastPair| p.map(|o| o.map(|(u, v)| (u.to_bits(), v.to_bits())));
+                assert_eq!(b(pair), b(&alone), "cam {cam}, x {x:?}");
+                for o in pair {
+                    if o.is_some() {
+                        some += 1;
+                    } else {
+                        none += 1;
+                    }
+                }
+            }
+        }
+        assert!(some > 1000 && none > 0, "fast {some}, refused {none}");
+        frm.sorted[2] = false;
+        let x = points(&tr, 1, 5)[0];
+        let proj = tr.project(x);
+        assert!(tr
+            .batched_pairs(&quader_corners(x, tr.tpar), &proj, &proj, &frm)
+            .is_none());
+    }
+}
