@@ -436,8 +436,10 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
     // (formatted there and written while the tracker works on the later frames).
     let kinds: Vec<FrameFile> = FrameFile::all(nc).collect();
     let (summary, written) = with_file_sink(&current, IO_THREADS, |sink| {
-        let mut done = |f: &FrameData| {
-            let f = Arc::new(f.clone());
+        // The tracker never reads a frame again once handed over: it moves to the I/O
+        // threads without a copy (`frames` is not used after tracking).
+        let mut done = |f: &mut FrameData| {
+            let f = Arc::new(std::mem::take(f));
             let at = (f.frame - run.first) as usize * kinds.len();
             for (k, &kind) in kinds.iter().enumerate() {
                 let fk = Arc::clone(&f);
@@ -658,5 +660,23 @@ mod tests {
         let expected: Vec<FrameData> = frames[..frames.len() - 1].iter().rev().cloned().collect();
         assert_eq!(seen, expected, "backward: last-1 down to first, final");
         assert_ne!(frames, forward, "the backward pass changed the frames");
+
+        // `done` may take the frames (as run_track does): the tracker never reads one
+        // again, so the frames handed over are the same.
+        let mut taken = Vec::new();
+        let mut moved = plain_input(&files, first, last, nc);
+        track_forward_with(&tr, &mut moved, &mut |f| taken.push(std::mem::take(f))).unwrap();
+        assert_eq!(taken, forward, "forward with the frames taken");
+        assert!(moved.iter().all(|f| *f == FrameData::default()));
+        let mut moved = forward.clone();
+        let mut taken = Vec::new();
+        track_backward_with(&tr, &mut moved, &mut |f| taken.push(std::mem::take(f))).unwrap();
+        assert_eq!(taken, expected, "backward with the frames taken");
+    }
+
+    fn plain_input(files: &TrackFiles, first: i32, last: i32, nc: usize) -> Vec<FrameData> {
+        (first..=last)
+            .map(|f| read_frame(files, f, nc, false).unwrap())
+            .collect()
     }
 }

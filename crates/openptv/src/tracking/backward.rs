@@ -25,18 +25,19 @@ pub fn track_backward(
 
 /// [`track_backward`], calling `done` with every rewritten frame as soon as it is final
 /// (from `last - 1` down to `first`; each frame once, exactly the frames of the returned
-/// range).
+/// range). The tracker does not read a frame after handing it to `done`, which may take
+/// its content (the frame then holds what `done` left).
 pub fn track_backward_with(
     tr: &Tracker,
     frames: &mut [FrameData],
-    done: &mut dyn FnMut(&FrameData),
+    done: &mut dyn FnMut(&mut FrameData),
 ) -> Result<(TrackSummary, std::ops::RangeInclusive<i32>)> {
     check_frames(tr, frames)?;
     let first = frames[0].frame;
     let last = first + frames.len() as i32 - 1;
     let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
     for step in (last - TR_BUFSPACE as i32 + 1..=last).rev() {
-        read_at_end(tr, &mut ring, frames, step, true);
+        read_at_end(tr, &mut ring, (frames, first), step, true);
         ring.next();
     }
     ring.prev();
@@ -53,14 +54,14 @@ pub fn track_backward_with(
         summary.nlinks += st.links as i64;
         summary.steps.push(st);
         ring.next();
-        write_from_start(&ring, frames, step, done);
+        write_from_start(&ring, (frames, first), step, done);
         if step > first + 2 {
-            read_at_end(tr, &mut ring, frames, step - 3, true);
+            read_at_end(tr, &mut ring, (frames, first), step - 3, true);
         }
         step -= 1;
     }
     ring.next();
-    write_from_start(&ring, frames, step, done);
+    write_from_start(&ring, (frames, first), step, done);
     Ok((summary, step.max(first)..=last - 1))
 }
 

@@ -128,23 +128,37 @@ pub(crate) struct Slot {
 }
 
 impl Slot {
-    /// Recomputes [`Slot::sorted`].
+    /// Recomputes [`Slot::sorted`], [`Slot::used`] and [`Slot::unused`] from the targets
+    /// (image `imx` x `imy` pixels), the cameras in parallel.
     pub(crate) fn refresh_sorted(&mut self, imx: usize, imy: usize) {
-        self.sorted = self
-            .targets
-            .iter()
-            .map(|t| t.windows(2).all(|w| w[0].y <= w[1].y))
-            .collect();
-        self.used = self
-            .targets
-            .iter()
-            .map(|t| super::candidates::UsedTargets::new(t, imx, imy))
-            .collect();
-        self.unused = self
-            .targets
-            .iter()
-            .map(|t| super::candidates::UnusedCells::new(t, imx, imy))
-            .collect();
+        use rayon::prelude::*;
+        type Cam = (
+            bool,
+            super::candidates::UsedTargets,
+            super::candidates::UnusedCells,
+        );
+        let per_cam = |t: &Vec<Target>| -> Cam {
+            (
+                t.windows(2).all(|w| w[0].y <= w[1].y),
+                super::candidates::UsedTargets::new(t, imx, imy),
+                super::candidates::UnusedCells::new(t, imx, imy),
+            )
+        };
+        // Splitting pays only for real frames (tens of microseconds per camera).
+        let n: usize = self.targets.iter().map(Vec::len).sum();
+        let cams: Vec<Cam> = if n >= 512 {
+            self.targets.par_iter().map(per_cam).collect()
+        } else {
+            self.targets.iter().map(per_cam).collect()
+        };
+        self.sorted.clear();
+        self.used.clear();
+        self.unused.clear();
+        for (s, u, un) in cams {
+            self.sorted.push(s);
+            self.used.push(u);
+            self.unused.push(un);
+        }
     }
 
     fn new(num_cams: usize) -> Self {

@@ -464,14 +464,15 @@ pub(super) fn dist(a: Vec3, b: Vec3) -> f64 {
 }
 
 /// Reads frame `f` (or an absent frame) into `buf[3]`: liboptv's `fb_read_frame_at_end`.
+/// `frames[i]` is frame `first + i` (`first` passed in: a frame already handed to `done`
+/// may have been taken).
 pub(super) fn read_at_end(
     tr: &Tracker,
     ring: &mut Ring,
-    frames: &[FrameData],
+    (frames, first): (&[FrameData], i32),
     f: i32,
     links: bool,
 ) {
-    let first = frames[0].frame;
     let compat = !tr.options.fix_empty_frames;
     let dims = (tr.cpar.imx, tr.cpar.imy);
     let slot = ring.buf_mut(TR_BUFSPACE - 1);
@@ -483,14 +484,13 @@ pub(super) fn read_at_end(
 }
 
 /// Stores `buf[0]` as frame `f` (liboptv's `fb_write_frame_from_start`), which is then
-/// final: the tracker never changes it again. Calls `done` with it.
+/// final: the tracker never changes it again (nor reads it). Calls `done` with it.
 pub(super) fn write_from_start(
     ring: &Ring,
-    frames: &mut [FrameData],
+    (frames, first): (&mut [FrameData], i32),
     f: i32,
-    done: &mut dyn FnMut(&FrameData),
+    done: &mut dyn FnMut(&mut FrameData),
 ) {
-    let first = frames[0].frame;
     if let Some(d) = usize::try_from(f - first)
         .ok()
         .and_then(|i| frames.get_mut(i))
@@ -590,18 +590,20 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
 
 /// [`track_forward`], calling `done` with every frame as soon as it is final (in frame
 /// order; each frame once): its content is then what the result files hold, so that it
-/// can be written while the tracker works on the later frames.
+/// can be written while the tracker works on the later frames. The tracker does not read
+/// a frame after handing it to `done`, which may take its content (`std::mem::take`; the
+/// frame then holds what `done` left).
 pub fn track_forward_with(
     tr: &Tracker,
     frames: &mut [FrameData],
-    done: &mut dyn FnMut(&FrameData),
+    done: &mut dyn FnMut(&mut FrameData),
 ) -> Result<TrackSummary> {
     check_frames(tr, frames)?;
     let first = frames[0].frame;
     let last = first + frames.len() as i32 - 1;
     let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
     for step in first..first + TR_BUFSPACE as i32 - 1 {
-        read_at_end(tr, &mut ring, frames, step, false);
+        read_at_end(tr, &mut ring, (frames, first), step, false);
         ring.next();
     }
     ring.prev();
@@ -617,9 +619,9 @@ pub fn track_forward_with(
         summary.nlinks += st.links as i64;
         summary.steps.push(st);
         ring.next();
-        write_from_start(&ring, frames, step, done);
+        write_from_start(&ring, (frames, first), step, done);
         if step < last - 2 {
-            read_at_end(tr, &mut ring, frames, step + 3, false);
+            read_at_end(tr, &mut ring, (frames, first), step + 3, false);
         } else if tr.options.fix_stale_lookahead {
             let s = ring.buf_mut(TR_BUFSPACE - 1);
             s.num_parts = 0;
@@ -628,7 +630,7 @@ pub fn track_forward_with(
         }
     }
     ring.next();
-    write_from_start(&ring, frames, last, done);
+    write_from_start(&ring, (frames, first), last, done);
     Ok(summary)
 }
 
