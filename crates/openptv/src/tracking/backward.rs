@@ -37,7 +37,8 @@ pub fn track_backward_with(
     let last = first + frames.len() as i32 - 1;
     let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
     for step in (last - TR_BUFSPACE as i32 + 1..=last).rev() {
-        read_at_end(tr, &mut ring, (frames, first), step, true);
+        // `last` is never rewritten: copy (the caller keeps it as it was).
+        read_at_end(tr, &mut ring, (frames, first), step, true, false);
         ring.next();
     }
     ring.prev();
@@ -56,7 +57,7 @@ pub fn track_backward_with(
         ring.next();
         write_from_start(&ring, (frames, first), step, done);
         if step > first + 2 {
-            read_at_end(tr, &mut ring, (frames, first), step - 3, true);
+            read_at_end(tr, &mut ring, (frames, first), step - 3, true, false);
         }
         step -= 1;
     }

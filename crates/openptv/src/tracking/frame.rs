@@ -226,7 +226,47 @@ impl Slot {
         data: &FrameData,
         read_links: bool,
         empty_as_unreadable: bool,
+        dims: (usize, usize),
+    ) {
+        self.load_with(data, read_links, empty_as_unreadable, dims, |slot, data| {
+            for (cam, t) in slot.iter_mut().enumerate() {
+                t.clear();
+                if let Some(src) = data.targets.get(cam) {
+                    t.extend_from_slice(src);
+                }
+            }
+        });
+    }
+
+    /// [`Slot::load`], moving the targets out of `data` instead of copying them (`data`'s
+    /// target lists are left empty where they were taken; an unreadable frame's are not
+    /// read, as in `load`). For a frame the tracker later replaces by [`Slot::store`].
+    pub(crate) fn load_taking(
+        &mut self,
+        data: &mut FrameData,
+        read_links: bool,
+        empty_as_unreadable: bool,
+        dims: (usize, usize),
+    ) {
+        let mut targets = std::mem::take(&mut data.targets);
+        self.load_with(data, read_links, empty_as_unreadable, dims, |slot, _| {
+            for (cam, t) in slot.iter_mut().enumerate() {
+                t.clear();
+                if let Some(src) = targets.get_mut(cam) {
+                    std::mem::swap(t, src);
+                }
+            }
+        });
+        data.targets = targets;
+    }
+
+    fn load_with(
+        &mut self,
+        data: &FrameData,
+        read_links: bool,
+        empty_as_unreadable: bool,
         (imx, imy): (usize, usize),
+        fill_targets: impl FnOnce(&mut Vec<Vec<Target>>, &FrameData),
     ) {
         let unreadable = data.unreadable || (empty_as_unreadable && data.particles.is_empty());
         if unreadable && empty_as_unreadable {
@@ -257,12 +297,7 @@ impl Slot {
             slot.reset_transient();
         }
         self.num_parts = data.particles.len() as i32;
-        for (cam, t) in self.targets.iter_mut().enumerate() {
-            t.clear();
-            if let Some(src) = data.targets.get(cam) {
-                t.extend_from_slice(src);
-            }
-        }
+        fill_targets(&mut self.targets, data);
         self.refresh_sorted(imx, imy);
     }
 

@@ -465,18 +465,24 @@ pub(super) fn dist(a: Vec3, b: Vec3) -> f64 {
 
 /// Reads frame `f` (or an absent frame) into `buf[3]`: liboptv's `fb_read_frame_at_end`.
 /// `frames[i]` is frame `first + i` (`first` passed in: a frame already handed to `done`
-/// may have been taken).
+/// may have been taken). `take`: move the frame's targets into the ring (for a frame that
+/// [`write_from_start`] replaces later) instead of copying them.
 pub(super) fn read_at_end(
     tr: &Tracker,
     ring: &mut Ring,
-    (frames, first): (&[FrameData], i32),
+    (frames, first): (&mut [FrameData], i32),
     f: i32,
     links: bool,
+    take: bool,
 ) {
     let compat = !tr.options.fix_empty_frames;
     let dims = (tr.cpar.imx, tr.cpar.imy);
     let slot = ring.buf_mut(TR_BUFSPACE - 1);
-    match usize::try_from(f - first).ok().and_then(|i| frames.get(i)) {
+    match usize::try_from(f - first)
+        .ok()
+        .and_then(|i| frames.get_mut(i))
+    {
+        Some(d) if take => slot.load_taking(d, links, compat, dims),
         Some(d) => slot.load(d, links, compat, dims),
         // liboptv: the file does not exist -> read fails like an empty rt_is.
         None => slot.load(&FrameData::default(), links, compat, dims),
@@ -603,7 +609,7 @@ pub fn track_forward_with(
     let last = first + frames.len() as i32 - 1;
     let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
     for step in first..first + TR_BUFSPACE as i32 - 1 {
-        read_at_end(tr, &mut ring, (frames, first), step, false);
+        read_at_end(tr, &mut ring, (frames, first), step, false, true);
         ring.next();
     }
     ring.prev();
@@ -621,7 +627,7 @@ pub fn track_forward_with(
         ring.next();
         write_from_start(&ring, (frames, first), step, done);
         if step < last - 2 {
-            read_at_end(tr, &mut ring, (frames, first), step + 3, false);
+            read_at_end(tr, &mut ring, (frames, first), step + 3, false, true);
         } else if tr.options.fix_stale_lookahead {
             let s = ring.buf_mut(TR_BUFSPACE - 1);
             s.num_parts = 0;
