@@ -128,23 +128,37 @@ pub(crate) struct Slot {
 }
 
 impl Slot {
-    /// Recomputes [`Slot::sorted`].
+    /// Recomputes [`Slot::sorted`], [`Slot::used`] and [`Slot::unused`] from the targets
+    /// (image `imx` x `imy` pixels), the cameras in parallel.
     pub(crate) fn refresh_sorted(&mut self, imx: usize, imy: usize) {
-        self.sorted = self
-            .targets
-            .iter()
-            .map(|t| t.windows(2).all(|w| w[0].y <= w[1].y))
-            .collect();
-        self.used = self
-            .targets
-            .iter()
-            .map(|t| super::candidates::UsedTargets::new(t, imx, imy))
-            .collect();
-        self.unused = self
-            .targets
-            .iter()
-            .map(|t| super::candidates::UnusedCells::new(t, imx, imy))
-            .collect();
+        use rayon::prelude::*;
+        type Cam = (
+            bool,
+            super::candidates::UsedTargets,
+            super::candidates::UnusedCells,
+        );
+        let per_cam = |t: &Vec<Target>| -> Cam {
+            (
+                t.windows(2).all(|w| w[0].y <= w[1].y),
+                super::candidates::UsedTargets::new(t, imx, imy),
+                super::candidates::UnusedCells::new(t, imx, imy),
+            )
+        };
+        // Splitting pays only for real frames (tens of microseconds per camera).
+        let n: usize = self.targets.iter().map(Vec::len).sum();
+        let cams: Vec<Cam> = if n >= 512 {
+            self.targets.par_iter().map(per_cam).collect()
+        } else {
+            self.targets.iter().map(per_cam).collect()
+        };
+        self.sorted.clear();
+        self.used.clear();
+        self.unused.clear();
+        for (s, u, un) in cams {
+            self.sorted.push(s);
+            self.used.push(u);
+            self.unused.push(un);
+        }
     }
 
     fn new(num_cams: usize) -> Self {
@@ -212,7 +226,47 @@ impl Slot {
         data: &FrameData,
         read_links: bool,
         empty_as_unreadable: bool,
+        dims: (usize, usize),
+    ) {
+        self.load_with(data, read_links, empty_as_unreadable, dims, |slot, data| {
+            for (cam, t) in slot.iter_mut().enumerate() {
+                t.clear();
+                if let Some(src) = data.targets.get(cam) {
+                    t.extend_from_slice(src);
+                }
+            }
+        });
+    }
+
+    /// [`Slot::load`], moving the targets out of `data` instead of copying them (`data`'s
+    /// target lists are left empty where they were taken; an unreadable frame's are not
+    /// read, as in `load`). For a frame the tracker later replaces by [`Slot::store`].
+    pub(crate) fn load_taking(
+        &mut self,
+        data: &mut FrameData,
+        read_links: bool,
+        empty_as_unreadable: bool,
+        dims: (usize, usize),
+    ) {
+        let mut targets = std::mem::take(&mut data.targets);
+        self.load_with(data, read_links, empty_as_unreadable, dims, |slot, _| {
+            for (cam, t) in slot.iter_mut().enumerate() {
+                t.clear();
+                if let Some(src) = targets.get_mut(cam) {
+                    std::mem::swap(t, src);
+                }
+            }
+        });
+        data.targets = targets;
+    }
+
+    fn load_with(
+        &mut self,
+        data: &FrameData,
+        read_links: bool,
+        empty_as_unreadable: bool,
         (imx, imy): (usize, usize),
+        fill_targets: impl FnOnce(&mut Vec<Vec<Target>>, &FrameData),
     ) {
         let unreadable = data.unreadable || (empty_as_unreadable && data.particles.is_empty());
         if unreadable && empty_as_unreadable {
@@ -243,12 +297,7 @@ impl Slot {
             slot.reset_transient();
         }
         self.num_parts = data.particles.len() as i32;
-        for (cam, t) in self.targets.iter_mut().enumerate() {
-            t.clear();
-            if let Some(src) = data.targets.get(cam) {
-                t.extend_from_slice(src);
-            }
-        }
+        fill_targets(&mut self.targets, data);
         self.refresh_sorted(imx, imy);
     }
 

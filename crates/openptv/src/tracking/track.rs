@@ -49,6 +49,10 @@ impl Cands {
     }
 }
 
+/// The fast projections (pixels) of a diagonal corner pair of the velocity box in one
+/// camera, `None` where the fast projection refuses.
+type FastPair = [Option<(f64, f64)>; 2];
+
 /// A created-particle proposal: liboptv's `assess_new_position` output.
 pub(super) struct NewPos {
     pub(super) quali: usize,
@@ -92,6 +96,39 @@ impl Tracker<'_> {
         out
     }
 
+    /// [`Self::project`] of every point of `xs` into `out` (same length): the same values,
+    /// with the fast projections of two points (8 lanes) computed in one batch
+    /// ([`point_to_pixel_fast_lanes`]' lanes are independent).
+    pub(super) fn project_many(&self, xs: &[Vec3], out: &mut [Proj]) {
+        if !(self.options.fast_projection && self.ncams() == MAX_CAMS) {
+            for (x, o) in xs.iter().zip(out.iter_mut()) {
+                *o = self.project(*x);
+            }
+            return;
+        }
+        let mut pairs = xs.chunks_exact(2);
+        let mut outs = out.chunks_exact_mut(2);
+        for (x, o) in (&mut pairs).zip(&mut outs) {
+            let pos: [Vec3; 2 * MAX_CAMS] = std::array::from_fn(|l| x[l / MAX_CAMS]);
+            let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
+                std::array::from_fn(|l| &self.cals[l % MAX_CAMS]);
+            let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
+            for (i, oi) in o.iter_mut().enumerate() {
+                for cam in 0..MAX_CAMS {
+                    let ((u, v), e) = match pf[i * MAX_CAMS + cam] {
+                        Some(uv) => (uv, FAST_PX_BOUND),
+                        None => (point_to_pixel(x[i], &self.cals[cam], self.cpar), 0.0),
+                    };
+                    oi.p[cam] = [u, v];
+                    oi.err[cam] = e;
+                }
+            }
+        }
+        for (x, o) in pairs.remainder().iter().zip(outs.into_remainder()) {
+            *o = self.project(*x);
+        }
+    }
+
     /// The exact projection of `x` in `cam` given a possibly fast one.
     fn exact(&self, x: Vec3, cam: usize, pr: &Proj) -> [f64; 2] {
         if pr.err[cam] == 0.0 {
@@ -102,19 +139,68 @@ impl Tracker<'_> {
         }
     }
 
+    /// Index `k` of the diagonal corner pair `(k, 7 - k)` of the velocity box spanning the
+    /// largest window around `c` (pixels), chosen on a cheap pinhole projection of the
+    /// corners (`p`: the projected centre, pixels). The choice does not affect correctness
+    /// (see [`candsearch_in_pix_guarded`] and [`candsearch_in_pix_inner`]), only how often
+    /// the inner search decides.
+    fn pair_choice(&self, cam: usize, corners: &[Vec3; 8], p: [f64; 2], c: [f64; 2]) -> usize {
+        let cal = &self.cals[cam];
+        let ph = corners.map(|q| pinhole(q, cal, self.cpar));
+        let mut best = (f64::NEG_INFINITY, 0);
+        for k in 0..4 {
+            let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
+            let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
+            let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
+            if e > best.0 {
+                best = (e, k);
+            }
+        }
+        best.1
+    }
+
+    /// The fast projections (pixels, `None` where the fast path refuses) of every camera's
+    /// chosen corner pair ([`Self::pair_choice`]) for [`Self::fast_cam_search`], all 8 in
+    /// one lane batch ([`point_to_pixel_fast_lanes`], whose lanes are independent: each is
+    /// exactly the 2-lane call's result). `None` unless the fast path runs the inner search
+    /// in all 4 cameras (then each camera projects its own pair).
+    fn batched_pairs(
+        &self,
+        corners: &[Vec3; 8],
+        proj: &Proj,
+        search: &Proj,
+        frm: &Slot,
+    ) -> Option<[FastPair; MAX_CAMS]> {
+        let all = self.options.fast_projection
+            && self.options.fast_search
+            && self.ncams() == MAX_CAMS
+            && (0..MAX_CAMS).all(|cam| frm.sorted.get(cam).copied().unwrap_or(false));
+        if !all {
+            return None;
+        }
+        let ks: [usize; MAX_CAMS] =
+            std::array::from_fn(|cam| self.pair_choice(cam, corners, proj[cam], search[cam]));
+        let pos: [Vec3; 2 * MAX_CAMS] =
+            std::array::from_fn(|l| corners[if l % 2 == 0 { ks[l / 2] } else { 7 - ks[l / 2] }]);
+        let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
+            std::array::from_fn(|l| &self.cals[l / 2]);
+        let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
+        Some(std::array::from_fn(|cam| [pf[2 * cam], pf[2 * cam + 1]]))
+    }
+
     /// One camera's candidates from fast projections of the box corners, or `None` when a
     /// decision is within the projections' error bounds (see
     /// [`candsearch_in_pix_guarded`]). `c` / `ec`: window centre and its error; `p` / `ep`:
-    /// the projected centre and its error.
+    /// the projected centre and its error; `pair`: the chosen corner pair's fast
+    /// projections when already computed ([`Self::batched_pairs`]).
     #[allow(clippy::too_many_arguments)]
     fn fast_cam_search(
         &self,
         cam: usize,
         corners: &[Vec3; 8],
-        p: [f64; 2],
-        ep: f64,
-        c: [f64; 2],
-        ec: f64,
+        (p, ep): ([f64; 2], f64),
+        (c, ec): ([f64; 2], f64),
+        pair: Option<FastPair>,
         frm: &Slot,
         rec: &mut Recorder,
     ) -> Option<[i32; MAX_CANDS]> {
@@ -122,21 +208,13 @@ impl Tracker<'_> {
         let targets = &frm.targets[cam];
         let g = Guard::new(ec, ep, FAST_PX_BOUND);
         if self.options.fast_search {
-            // The diagonal corner pair spanning the largest window (chosen on a pinhole
-            // projection; the choice does not affect correctness).
-            let ph = corners.map(|q| pinhole(q, cal, self.cpar));
-            let mut best = (f64::NEG_INFINITY, 0);
-            for k in 0..4 {
-                let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
-                let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
-                let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
-                if e > best.0 {
-                    best = (e, k);
+            let [a, b] = match pair {
+                Some(pr) => pr,
+                None => {
+                    let k = self.pair_choice(cam, corners, p, c);
+                    point_to_pixel_fast_lanes([corners[k], corners[7 - k]], [cal; 2], self.cpar)
                 }
-            }
-            let k = best.1;
-            let [a, b] =
-                point_to_pixel_fast_lanes([corners[k], corners[7 - k]], [cal; 2], self.cpar);
+            };
             let pair = [a?, b?];
             let q_in = quader_from_corners(pair, p, self.cpar);
             let used = &frm.used[cam];
@@ -187,6 +265,7 @@ impl Tracker<'_> {
         let nc = self.ncams();
         let corners = quader_corners(center, self.tpar);
         let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+        let pairs = self.batched_pairs(&corners, proj, search, frm);
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let targets = &frm.targets[cam];
             let sorted = frm.sorted.get(cam).copied().unwrap_or(false);
@@ -195,10 +274,9 @@ impl Tracker<'_> {
                 found = self.fast_cam_search(
                     cam,
                     &corners,
-                    proj[cam],
-                    proj.err[cam],
-                    search[cam],
-                    search.err[cam],
+                    (proj[cam], proj.err[cam]),
+                    (search[cam], search.err[cam]),
+                    pairs.map(|p| p[cam]),
                     frm,
                     rec,
                 );
@@ -221,17 +299,7 @@ impl Tracker<'_> {
                 // Exact projections of the diagonal corner pair spanning the largest
                 // window (chosen on an approximate pinhole projection; the choice does not
                 // affect correctness, see candsearch_in_pix_inner).
-                let ph = corners.map(|q| pinhole(q, cal, self.cpar));
-                let mut best = (f64::NEG_INFINITY, 0);
-                for k in 0..4 {
-                    let q = quader_from_corners([ph[k], ph[7 - k]], pc, self.cpar);
-                    let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
-                    let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
-                    if e > best.0 {
-                        best = (e, k);
-                    }
-                }
-                let k = best.1;
+                let k = self.pair_choice(cam, &corners, pc, c);
                 let pair = [
                     point_to_pixel(corners[k], cal, self.cpar),
                     point_to_pixel(corners[7 - k], cal, self.cpar),
@@ -396,18 +464,25 @@ pub(super) fn dist(a: Vec3, b: Vec3) -> f64 {
 }
 
 /// Reads frame `f` (or an absent frame) into `buf[3]`: liboptv's `fb_read_frame_at_end`.
+/// `frames[i]` is frame `first + i` (`first` passed in: a frame already handed to `done`
+/// may have been taken). `take`: move the frame's targets into the ring (for a frame that
+/// [`write_from_start`] replaces later) instead of copying them.
 pub(super) fn read_at_end(
     tr: &Tracker,
     ring: &mut Ring,
-    frames: &[FrameData],
+    (frames, first): (&mut [FrameData], i32),
     f: i32,
     links: bool,
+    take: bool,
 ) {
-    let first = frames[0].frame;
     let compat = !tr.options.fix_empty_frames;
     let dims = (tr.cpar.imx, tr.cpar.imy);
     let slot = ring.buf_mut(TR_BUFSPACE - 1);
-    match usize::try_from(f - first).ok().and_then(|i| frames.get(i)) {
+    match usize::try_from(f - first)
+        .ok()
+        .and_then(|i| frames.get_mut(i))
+    {
+        Some(d) if take => slot.load_taking(d, links, compat, dims),
         Some(d) => slot.load(d, links, compat, dims),
         // liboptv: the file does not exist -> read fails like an empty rt_is.
         None => slot.load(&FrameData::default(), links, compat, dims),
@@ -415,14 +490,13 @@ pub(super) fn read_at_end(
 }
 
 /// Stores `buf[0]` as frame `f` (liboptv's `fb_write_frame_from_start`), which is then
-/// final: the tracker never changes it again. Calls `done` with it.
+/// final: the tracker never changes it again (nor reads it). Calls `done` with it.
 pub(super) fn write_from_start(
     ring: &Ring,
-    frames: &mut [FrameData],
+    (frames, first): (&mut [FrameData], i32),
     f: i32,
-    done: &mut dyn FnMut(&FrameData),
+    done: &mut dyn FnMut(&mut FrameData),
 ) {
-    let first = frames[0].frame;
     if let Some(d) = usize::try_from(f - first)
         .ok()
         .and_then(|i| frames.get_mut(i))
@@ -522,18 +596,20 @@ pub fn track_forward(tr: &Tracker, frames: &mut [FrameData]) -> Result<TrackSumm
 
 /// [`track_forward`], calling `done` with every frame as soon as it is final (in frame
 /// order; each frame once): its content is then what the result files hold, so that it
-/// can be written while the tracker works on the later frames.
+/// can be written while the tracker works on the later frames. The tracker does not read
+/// a frame after handing it to `done`, which may take its content (`std::mem::take`; the
+/// frame then holds what `done` left).
 pub fn track_forward_with(
     tr: &Tracker,
     frames: &mut [FrameData],
-    done: &mut dyn FnMut(&FrameData),
+    done: &mut dyn FnMut(&mut FrameData),
 ) -> Result<TrackSummary> {
     check_frames(tr, frames)?;
     let first = frames[0].frame;
     let last = first + frames.len() as i32 - 1;
     let mut ring = Ring::new(TR_BUFSPACE, tr.cpar.num_cams);
     for step in first..first + TR_BUFSPACE as i32 - 1 {
-        read_at_end(tr, &mut ring, frames, step, false);
+        read_at_end(tr, &mut ring, (frames, first), step, false, true);
         ring.next();
     }
     ring.prev();
@@ -549,9 +625,9 @@ pub fn track_forward_with(
         summary.nlinks += st.links as i64;
         summary.steps.push(st);
         ring.next();
-        write_from_start(&ring, frames, step, done);
+        write_from_start(&ring, (frames, first), step, done);
         if step < last - 2 {
-            read_at_end(tr, &mut ring, frames, step + 3, false);
+            read_at_end(tr, &mut ring, (frames, first), step + 3, false, true);
         } else if tr.options.fix_stale_lookahead {
             let s = ring.buf_mut(TR_BUFSPACE - 1);
             s.num_parts = 0;
@@ -560,7 +636,7 @@ pub fn track_forward_with(
         }
     }
     ring.next();
-    write_from_start(&ring, frames, last, done);
+    write_from_start(&ring, (frames, first), last, done);
     Ok(summary)
 }
 
@@ -832,9 +908,12 @@ fn particle_work<A: Ahead>(
     if w.n == 0 {
         return Some(Work { links, added });
     }
-    for wm in w.as_slice() {
+    // The second predictions of all candidates and their projections (in batches; each
+    // candidate's work below needs them, and nothing there changes `buf[2]` positions).
+    let mut x5s = [[0.0; 3]; MAX_CAMS * MAX_CANDS];
+    for (wm, x5) in w.as_slice().iter().zip(x5s.iter_mut()) {
         let x3 = ahead.b2().x(wm.ftnr);
-        let x5 = if has_prev {
+        *x5 = if has_prev {
             [
                 0.5 * (5.0 * x3[0] - 4.0 * x1[0] + x0[0]),
                 0.5 * (5.0 * x3[1] - 4.0 * x1[1] + x0[1]),
@@ -843,7 +922,12 @@ fn particle_work<A: Ahead>(
         } else {
             search_volume_center_moving(x1, x3)
         };
-        let proj5 = tr.project(x5);
+    }
+    let mut proj5s = [proj2; MAX_CAMS * MAX_CANDS];
+    tr.project_many(&x5s[..w.n], &mut proj5s[..w.n]);
+    for (i, wm) in w.as_slice().iter().enumerate() {
+        let x3 = ahead.b2().x(wm.ftnr);
+        let (x5, proj5) = (x5s[i], proj5s[i]);
         rec.frame = 3;
         // Only the cheapest link of a particle matters (liboptv keeps `decis[0]` after a
         // stable sort; an equal later one loses). The 4-frame links through `wm` cost at
@@ -1102,4 +1186,127 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     };
     put_back(ring, [b0, b1, b2, b3]);
     st
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formats::experiment::Experiment;
+    use crate::tracking::TrackOptions;
+
+    fn cavity() -> Experiment {
+        let dir =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        Experiment::load(&dir).expect("data/test_cavity loads")
+    }
+
+    /// Points in (and, every 7th, far beyond) the tracker's volume, world mm: the far ones
+    /// make some fast projections refuse.
+    fn points(tr: &Tracker, n: usize, seed: u64) -> Vec<Vec3> {
+        let mut s = seed;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let v = &tr.volume;
+        (0..n)
+            .map(|i| {
+                let grow = if i % 7 == 6 { 40.0 } else { 1.0 };
+                let r = |lo: f64, hi: f64, u: f64| {
+                    let (c, h) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
+                    c + grow * h * (2.0 * u - 1.0)
+                };
+                [
+                    r(v.x[0], v.x[1], next()),
+                    r(v.y[0].min(-50.0), v.y[1].max(50.0), next()),
+                    r(v.z[0], v.z[1], next()),
+                ]
+            })
+            .collect()
+    }
+
+    fn bits(p: &Proj) -> Vec<u64> {
+        p.p.iter()
+            .flatten()
+            .chain(p.err.iter())
+            .map(|x| x.to_bits())
+            .collect()
+    }
+
+    /// The batched projections (8 lanes for two points) are bit for bit the per-point
+    /// ones (4 lanes), fast or exact fallback, for every batch length (odd ones leave a
+    /// remainder).
+    #[test]
+    fn project_many_equals_project() {
+        let exp = cavity();
+        for fast in [true, false] {
+            let options = TrackOptions {
+                fast_projection: fast,
+                ..TrackOptions::default()
+            };
+            let tr = Tracker::new(&exp.control, &exp.volume, &exp.track, &exp.cals, options);
+            let mut exact_seen = 0;
+            for len in 0..=9 {
+                let xs = points(&tr, len, 7 + len as u64);
+                let mut out = vec![tr.project([0.0; 3]); len];
+                tr.project_many(&xs, &mut out);
+                for (x, o) in xs.iter().zip(&out) {
+                    let one = tr.project(*x);
+                    assert_eq!(bits(o), bits(&one), "fast {fast}, len {len}, x {x:?}");
+                    exact_seen += one.err.iter().filter(|&&e| e == 0.0).count();
+                }
+            }
+            // Without fast projections every value is exact; with them some points refuse.
+            assert!(exact_seen > 0, "fast {fast}: no exact projection exercised");
+        }
+    }
+
+    /// Every camera's corner pair from the 8-lane batch equals the pair projected alone.
+    #[test]
+    fn batched_pairs_equal_per_camera_pairs() {
+        let exp = cavity();
+        let tr = Tracker::new(
+            &exp.control,
+            &exp.volume,
+            &exp.track,
+            &exp.cals,
+            TrackOptions::default(),
+        );
+        let mut frm = Slot::placeholder();
+        frm.sorted = vec![true; MAX_CAMS];
+        let (mut some, mut none) = (0, 0);
+        for x in points(&tr, 300, 3) {
+            let corners = quader_corners(x, tr.tpar);
+            let proj = tr.project(x);
+            let pairs = tr
+                .batched_pairs(&corners, &proj, &proj, &frm)
+                .expect("4 sorted cameras batch");
+            for (cam, pair) in pairs.iter().enumerate() {
+                let k = tr.pair_choice(cam, &corners, proj[cam], proj[cam]);
+                let alone = point_to_pixel_fast_lanes(
+                    [corners[k], corners[7 - k]],
+                    [&tr.cals[cam]; 2],
+                    tr.cpar,
+                );
+                let b = |p: &FastPair| p.map(|o| o.map(|(u, v)| (u.to_bits(), v.to_bits())));
+                assert_eq!(b(pair), b(&alone), "cam {cam}, x {x:?}");
+                for o in pair {
+                    if o.is_some() {
+                        some += 1;
+                    } else {
+                        none += 1;
+                    }
+                }
+            }
+        }
+        assert!(some > 1000 && none > 0, "fast {some}, refused {none}");
+        frm.sorted[2] = false;
+        let x = points(&tr, 1, 5)[0];
+        let proj = tr.project(x);
+        assert!(tr
+            .batched_pairs(&quader_corners(x, tr.tpar), &proj, &proj, &frm)
+            .is_none());
+    }
 }
