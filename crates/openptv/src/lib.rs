@@ -29,6 +29,7 @@ pub mod error;
 pub mod formats;
 pub mod image_processing;
 pub mod ipr;
+mod isa;
 pub mod multimedia;
 pub mod params;
 pub mod pipeline;

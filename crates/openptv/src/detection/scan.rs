@@ -7,34 +7,8 @@
 
 use crate::image_processing::Pixel;
 
-/// Which map kernel runs: AVX2 (x86-64, detected at run time, 8-bit images) or portable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Isa {
-    Portable,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
-impl Isa {
-    /// The best the CPU offers.
-    pub(super) fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Isa::Avx2;
-        }
-        Isa::Portable
-    }
-
-    /// Every kernel this CPU runs (for the tests).
-    #[cfg(test)]
-    pub(super) fn all() -> Vec<Isa> {
-        let mut v = vec![Isa::Portable];
-        if Isa::detect() != Isa::Portable {
-            v.push(Isa::detect());
-        }
-        v
-    }
-}
+/// Which map kernel runs: AVX2 (8-bit images) or portable.
+pub(super) use crate::isa::Isa;
 
 /// The two tests of one pixel `k` (not on the image border): `(orig[k] > thres,
 /// orig[k] >= each of its 8 neighbours)`.

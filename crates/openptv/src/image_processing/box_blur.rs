@@ -236,24 +236,8 @@ impl Recip {
 mod fast_u8 {
     use super::Recip;
 
-    /// Which kernels run: AVX2 (x86-64, detected at run time) or portable.
-    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub(super) enum Isa {
-        Portable,
-        #[cfg(target_arch = "x86_64")]
-        Avx2,
-    }
-
-    impl Isa {
-        /// The best the CPU offers.
-        pub(super) fn detect() -> Self {
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Isa::Avx2;
-            }
-            Isa::Portable
-        }
-    }
+    /// Which kernels run: AVX2 or portable.
+    pub(super) use crate::isa::Isa;
 
     /// Divisors of the row pass's edge values (`accum * n / m`, `m = 3, 5, .., n`), indexed
     /// by `m`.
@@ -709,7 +693,7 @@ mod tests {
                 "round {round}: {imx} x {imy}, fs {fs}"
             );
             // The 8-bit fast path with each instruction set this CPU has.
-            for isa in isas() {
+            for isa in fast_u8::Isa::all() {
                 let got = highpass_u8(fs, &img, &mut scratch, Vec::new(), isa);
                 assert_eq!(
                     got, want_hp,
@@ -717,15 +701,6 @@ mod tests {
                 );
             }
         }
-    }
-
-    /// The portable kernels, and AVX2 where the CPU has it.
-    fn isas() -> Vec<fast_u8::Isa> {
-        let mut v = vec![fast_u8::Isa::Portable];
-        if fast_u8::Isa::detect() != fast_u8::Isa::Portable {
-            v.push(fast_u8::Isa::detect());
-        }
-        v
     }
 
     /// Both instruction sets on test_cavity-sized images (1280 x 1024, PyPTV's window),
@@ -754,7 +729,7 @@ mod tests {
                 .zip(&data)
                 .map(|(&b, &s)| s.saturating_sub(b))
                 .collect();
-            for isa in isas() {
+            for isa in fast_u8::Isa::all() {
                 let got = highpass_u8(fs, &img, &mut scratch, Vec::new(), isa);
                 assert_eq!(got, want, "kind {kind}, {isa:?}");
                 // A recycled output buffer's old contents do not matter.
