@@ -1,6 +1,9 @@
 // Headless smoke test of the browser GUI (crates/openptv-gui/src/index.html) with jsdom:
 // loads the page from a running `openptv gui`, checks that it renders without script errors,
-// presses "Run" and waits for the pipeline, moves the frame slider.
+// presses "Run" and waits for the pipeline, toggles the overlays and the detection tuning,
+// moves the frame slider. jsdom loads no images, so the per-image overlays (targets,
+// projected trajectories, epipolar curves) are not drawn here: their routes are tested in
+// crates/openptv-gui/tests/api.rs.
 //   npm install jsdom@24   (in this folder or globally)
 //   openptv gui data/test_cavity --port 8765 --out /tmp/guiout &
 //   node tools/gui_smoke.js http://127.0.0.1:8765
@@ -40,6 +43,10 @@ vc.on("error", (e) => errors.push("console.error " + e));
   const epi = await (await fetch(url + "/api/epipolar?cam=0&x=640&y=512&n=10")).json();
   console.log("epipolar curves:", epi.curves.length);
   if (epi.curves.length !== 3) errors.push("epipolar: " + JSON.stringify(epi));
+  $("t_g0").value = 40; $("t_apply").click();
+  await wait(800);
+  $("t_reset").click();
+  await wait(500);
   $("slider").value = 10003; $("slider").dispatchEvent(new w.Event("input"));
   await wait(500);
   console.log("frame:", $("frame").value);

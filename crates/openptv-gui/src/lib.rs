@@ -21,6 +21,7 @@
 //! | `/api/experiment` | folder, cameras (positions), image size, frame range |
 //! | `/api/image?cam=C&frame=F[&hp=1]` | PNG of camera C (0-based) at frame F, highpassed as the detection sees it with `hp=1` |
 //! | `/api/targets?cam=C&frame=F` | the frame's `_targets` file, or a detection run on the image when there is none: `[x, y, n, sumg, tnr]` rows |
+//! | `/api/targets?cam=C&frame=F&detect=1[&gvthres=G&discont=D&nnmin=..&nnmax=..&nxmin=..&nxmax=..&nymin=..&nymax=..&sumg_min=..]` | a detection run now, with `targ_rec.par`'s values overridden by the given ones (for tuning them; nothing is written) |
 //! | `/api/points?frame=F` | `res/rt_is.F`: `[x, y, z, p1..pn]` rows |
 //! | `/api/trajectories?first=F&last=L&min_len=N[&cam=C]` | trajectories from `res/ptv_is.*`; with `cam`, also each point projected into camera C (pixels, `px`) |
 //! | `/api/epipolar?cam=C&x=X&y=Y[&n=N]` | the epipolar curves (pixels) of camera C's pixel point (X, Y) in every other camera |
@@ -326,18 +327,16 @@ impl Gui {
     fn targets(&self, q: &Query) -> Result<Response, Response> {
         let (cam, frame) = self.cam_frame(q)?;
         let file = targets_file(&self.exp, &self.out_root, cam, frame);
-        let (source, targets) = if file.exists() {
+        let detect = q.get("detect").is_some_and(|v| v == "1");
+        let tpar = self.tuned_targ_rec(q, cam)?;
+        let (source, targets) = if file.exists() && !detect {
             ("file", read_targets(&file).map_err(lib_error)?)
         } else {
             let img = self.read_image(cam, frame)?;
             let opts = DetectOptions::default();
             let t = match &img {
-                Image::U8(g) => {
-                    detect_in_image(g, None, &self.exp.control, &self.exp.targets, cam, &opts)
-                }
-                Image::U16(g) => {
-                    detect_in_image(g, None, &self.exp.control, &self.exp.targets, cam, &opts)
-                }
+                Image::U8(g) => detect_in_image(g, None, &self.exp.control, &tpar, cam, &opts),
+                Image::U16(g) => detect_in_image(g, None, &self.exp.control, &tpar, cam, &opts),
             }
             .map_err(lib_error)?;
             ("detected", t)
@@ -348,8 +347,58 @@ impl Gui {
             .collect();
         Ok(Response::json(
             200,
-            &json!({ "source": source, "file": file.display().to_string(), "targets": rows }),
+            &json!({
+                "source": source,
+                "file": file.display().to_string(),
+                "targets": rows,
+                "targ_rec": {
+                    "gvthres": tpar.gvthres[cam],
+                    "discont": tpar.discont,
+                    "nnmin": tpar.nnmin,
+                    "nnmax": tpar.nnmax,
+                    "nxmin": tpar.nxmin,
+                    "nxmax": tpar.nxmax,
+                    "nymin": tpar.nymin,
+                    "nymax": tpar.nymax,
+                    "sumg_min": tpar.sumg_min,
+                },
+            }),
         ))
+    }
+
+    /// `targ_rec.par` with the values the query overrides (`gvthres` for camera `cam`).
+    fn tuned_targ_rec(
+        &self,
+        q: &Query,
+        cam: usize,
+    ) -> Result<openptv::params::TargetParams, Response> {
+        let mut t = self.exp.targets.clone();
+        if let Some(g) = num::<i32>(q, "gvthres")? {
+            if !(0..=65535).contains(&g) {
+                return Err(Response::error(
+                    400,
+                    format!("gvthres {g}: must be 0..65535"),
+                ));
+            }
+            if let Some(slot) = t.gvthres.get_mut(cam) {
+                *slot = g;
+            }
+        }
+        for (key, field) in [
+            ("discont", &mut t.discont),
+            ("nnmin", &mut t.nnmin),
+            ("nnmax", &mut t.nnmax),
+            ("nxmin", &mut t.nxmin),
+            ("nxmax", &mut t.nxmax),
+            ("nymin", &mut t.nymin),
+            ("nymax", &mut t.nymax),
+            ("sumg_min", &mut t.sumg_min),
+        ] {
+            if let Some(v) = num::<i32>(q, key)? {
+                *field = v;
+            }
+        }
+        Ok(t)
     }
 
     fn points(&self, q: &Query) -> Result<Response, Response> {

@@ -304,3 +304,47 @@ fn epipolar_curves_and_projected_trajectories_meet_the_targets() {
     );
     assert_eq!(gui.handle("GET", "/api/epipolar?cam=9&x=1&y=1").status, 400);
 }
+
+/// Detection tuning: `detect=1` with overrides runs `targ_rec` with them (nothing written);
+/// a higher threshold finds fewer targets, each brighter than it; the values used are
+/// reported back; without overrides it equals liboptv's detection.
+#[test]
+fn detection_tuning_overrides_targ_rec() {
+    let out = tempfile::tempdir().unwrap();
+    let gui = gui_with_out(out.path());
+    let base = gui
+        .handle("GET", "/api/targets?cam=0&frame=10001&detect=1")
+        .body_json()
+        .unwrap();
+    let want = read_targets(&cavity().join("reference_liboptv/detect/cam1.10001_targets")).unwrap();
+    assert_eq!(base["targets"].as_array().unwrap().len(), want.len());
+    assert_eq!(base["targ_rec"]["gvthres"], 9);
+    let tuned = gui
+        .handle(
+            "GET",
+            "/api/targets?cam=0&frame=10001&detect=1&gvthres=40&sumg_min=300",
+        )
+        .body_json()
+        .unwrap();
+    let t = tuned["targets"].as_array().unwrap();
+    assert!(
+        !t.is_empty() && t.len() < want.len(),
+        "{} vs {}",
+        t.len(),
+        want.len()
+    );
+    assert!(t.iter().all(|r| r[3].as_i64().unwrap() > 300));
+    assert_eq!(tuned["targ_rec"]["gvthres"], 40);
+    assert_eq!(tuned["targ_rec"]["sumg_min"], 300);
+    assert_eq!(
+        gui.handle("GET", "/api/targets?cam=0&frame=10001&detect=1&nnmin=x")
+            .status,
+        400
+    );
+    assert_eq!(
+        gui.handle("GET", "/api/targets?cam=0&frame=10001&detect=1&gvthres=-1")
+            .status,
+        400
+    );
+    assert_eq!(std::fs::read_dir(out.path()).unwrap().count(), 0);
+}
