@@ -104,8 +104,23 @@ impl FrameRange {
         seq: &openptv::params::SequenceParams,
         source: &Path,
     ) -> anyhow::Result<(i32, i32)> {
-        let first = self.first.unwrap_or(seq.first);
-        let last = self.last.unwrap_or(seq.last);
+        self.resolve_with(source, || Ok((seq.first, seq.last)))
+    }
+
+    /// [`FrameRange::resolve`] for a caller that has not read `sequence.par`: `load` gives
+    /// its (first, last) and is called only when a flag is missing.
+    pub fn resolve_with(
+        &self,
+        source: &Path,
+        load: impl FnOnce() -> anyhow::Result<(i32, i32)>,
+    ) -> anyhow::Result<(i32, i32)> {
+        let (first, last) = match (self.first, self.last) {
+            (Some(first), Some(last)) => (first, last),
+            _ => {
+                let (f, l) = load()?;
+                (self.first.unwrap_or(f), self.last.unwrap_or(l))
+            }
+        };
         if last >= first {
             return Ok((first, last));
         }

@@ -64,19 +64,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     // The parameters are needed only for a frame range end the flags leave out.
-    let (first, last) = match (args.frames.first, args.frames.last) {
-        (Some(first), Some(last)) if first <= last => (first, last),
-        _ => {
-            let source = crate::ctx::params_source(&args.exp_dir);
-            let ps = ParameterSet::load(&source).with_context(|| {
-                format!(
-                    "loading the parameters of {} for the frame range (or give --first and --last)",
-                    args.exp_dir.display()
-                )
-            })?;
-            args.frames.resolve(&ps.sequence, &source)?
-        }
-    };
+    let source = crate::ctx::params_source(&args.exp_dir);
+    let (first, last) = args.frames.resolve_with(&source, || {
+        let ps = ParameterSet::load(&source).with_context(|| {
+            format!(
+                "loading the parameters of {} for the frame range (or give --first and --last)",
+                args.exp_dir.display()
+            )
+        })?;
+        Ok((ps.sequence.first, ps.sequence.last))
+    })?;
     let res = args
         .results
         .clone()
@@ -84,13 +81,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let trajs = load_trajectories(&res, first, last, args.min_len)?;
     let derivs: Vec<Derivatives> = trajs
         .iter()
-        .map(|t| {
-            let d = t.derivatives();
-            match args.frame_rate {
-                Some(r) => d.scaled(r),
-                None => d,
-            }
-        })
+        .map(|t| t.derivatives_at(args.frame_rate))
         .collect();
     let points: usize = trajs.iter().map(Trajectory::len).sum();
     let units = match args.frame_rate {

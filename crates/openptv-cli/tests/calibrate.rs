@@ -7,6 +7,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::copy_dir;
+
 /// Issue 7: agreement with liboptv's full_calibration from the same start, mm.
 const SAME_START_POS_MM: f64 = 0.05;
 /// Issue 7: agreement with liboptv's full_calibration from the same start, rad.
@@ -21,19 +24,6 @@ fn repo() -> PathBuf {
 }
 fn fixtures() -> PathBuf {
     repo().join("crates/openptv/tests/fixtures/calibration/test_cavity")
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let t = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &t);
-        } else {
-            std::fs::copy(e.path(), t).unwrap();
-        }
-    }
 }
 
 /// A copy of test_cavity (parameters, cal) with the liboptv detections of the calibration

@@ -123,4 +123,15 @@ fn export_errors_name_the_problem() {
     assert_eq!(o.status.code(), Some(2));
     let o = export(exp.path(), &["--frame-rate", "-3"]);
     assert_eq!(o.status.code(), Some(2));
+    // With both ends given no parameters are read: a reversed range is a usage error
+    // even in a folder without them.
+    let bare = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_openptv"))
+        .arg("export")
+        .arg(bare.path())
+        .args(["--first", "5", "--last", "3"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--first 5 is after --last 3"));
 }

@@ -219,39 +219,24 @@ fn trajectories_table<'py>(
             )));
         }
     }
-    let rows = py
-        .allow_threads(|| -> openptv::Result<Vec<[f64; 11]>> {
+    let flat = py
+        .allow_threads(|| -> openptv::Result<Vec<f64>> {
             let trajs =
                 openptv::pipeline::export::load_trajectories(&res_dir, first, last, min_len)?;
-            let mut rows = Vec::new();
+            let mut flat = Vec::new();
             for t in &trajs {
-                let d = t.derivatives();
-                let d = match frame_rate {
-                    Some(r) => d.scaled(r),
-                    None => d,
-                };
+                let d = t.derivatives_at(frame_rate);
                 for (k, p) in t.points.iter().enumerate() {
-                    let (v, a) = (d.vel[k], d.acc[k]);
-                    rows.push([
-                        t.id as f64,
-                        p.frame as f64,
-                        p.pos[0],
-                        p.pos[1],
-                        p.pos[2],
-                        v[0],
-                        v[1],
-                        v[2],
-                        a[0],
-                        a[1],
-                        a[2],
-                    ]);
+                    flat.extend_from_slice(&[t.id as f64, p.frame as f64]);
+                    flat.extend_from_slice(&p.pos);
+                    flat.extend_from_slice(&d.vel[k]);
+                    flat.extend_from_slice(&d.acc[k]);
                 }
             }
-            Ok(rows)
+            Ok(flat)
         })
         .map_err(to_py)?;
-    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
-    let arr = numpy::ndarray::Array2::from_shape_vec((rows.len(), 11), flat)
+    let arr = numpy::ndarray::Array2::from_shape_vec((flat.len() / 11, 11), flat)
         .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
     Ok(numpy::IntoPyArray::into_pyarray(arr, py))
 }

@@ -113,6 +113,16 @@ impl Trajectory {
         let acc = gradient(&vel);
         Derivatives { vel, acc }
     }
+
+    /// [`Trajectory::derivatives`] per second at `frame_rate` frames per second
+    /// ([`Derivatives::scaled`]), or per frame when `None`.
+    pub fn derivatives_at(&self, frame_rate: Option<f64>) -> Derivatives {
+        let d = self.derivatives();
+        match frame_rate {
+            Some(r) => d.scaled(r),
+            None => d,
+        }
+    }
 }
 
 /// Joins the rows of consecutive frames into trajectories.

@@ -97,19 +97,17 @@ pub fn format_vtk(trajs: &[Trajectory], derivs: &[Derivatives], title: &str) -> 
             let _ = writeln!(s, "{}", p.frame);
         }
     }
-    for (name, pick) in [
+    for (name, vectors) in [
         (
             "velocity",
-            (|d: &Derivatives| d.vel.clone()) as fn(&Derivatives) -> Vec<Vec3>,
+            derivs.iter().flat_map(|d| &d.vel).collect::<Vec<_>>(),
         ),
-        ("acceleration", |d: &Derivatives| d.acc.clone()),
+        ("acceleration", derivs.iter().flat_map(|d| &d.acc).collect()),
     ] {
         let _ = writeln!(s, "VECTORS {name} double");
-        for d in derivs {
-            for v in pick(d) {
-                push3(&mut s, v, ' ');
-                s.push('\n');
-            }
+        for v in vectors {
+            push3(&mut s, *v, ' ');
+            s.push('\n');
         }
     }
     s
