@@ -235,6 +235,23 @@ fn scan_start(next: &[Target], ymin: f64) -> usize {
     (j0 - 12).max(0) as usize
 }
 
+/// Up to this many targets (exclusive), liboptv's scan start ([`scan_start`]) on y-sorted
+/// targets is at most the partition point `#{j : y_j < ymin}`: the final `j0` of its
+/// binary search is within 12 of the partition point (the halving steps end at 2 or 3),
+/// so the `- 12` keeps every target with `y >= ymin` in the scan, and a search skips no
+/// target of its window (`y > ymin`). From 8190 targets on the step truncations can leave
+/// `j0` farther off (2 targets skipped at worst up to 70000). Checked for every target
+/// count below the limit and every partition point by `scan_start_never_skips_below_limit`.
+/// Below it the guarded searches need not compute the scan start nor guard it.
+pub const SCAN_START_HARMLESS_BELOW: usize = 8190;
+
+/// Whether [`scan_start`] cannot skip a window target of `next` (y-sorted):
+/// [`SCAN_START_HARMLESS_BELOW`].
+#[inline]
+fn scan_start_harmless(next: &[Target]) -> bool {
+    next.len() < SCAN_START_HARMLESS_BELOW
+}
+
 /// Whether a centre (pixels) lies in the image (`0 <= c <= im`, liboptv's test).
 #[inline]
 pub fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
@@ -652,9 +669,11 @@ pub fn candsearch_in_pix_inner(
     if d4 >= edge {
         return None;
     }
-    let s = scan_start(next, ymin);
-    if s > 0 && next[s - 1].y >= cy - d4 {
-        return None;
+    if !scan_start_harmless(next) {
+        let s = scan_start(next, ymin);
+        if s > 0 && next[s - 1].y >= cy - d4 {
+            return None;
+        }
     }
     Some(p)
 }
@@ -814,7 +833,10 @@ pub fn candsearch_in_pix_guarded(
     let w = window(cx, cy, q, cpar);
     let [xmin, xmax, ymin, ymax] = w;
     let m = g.edge;
-    let s = if inner {
+    // The exact search's scan start: irrelevant below SCAN_START_HARMLESS_BELOW targets
+    // (it skips no window target), else it must not depend on the window's error.
+    let harmless = scan_start_harmless(next);
+    let s = if inner || harmless {
         0
     } else {
         if !scan_start_certain(next, ymin, m) {
@@ -884,9 +906,11 @@ pub fn candsearch_in_pix_guarded(
         if far >= edge {
             return None;
         }
-        let s_hi = scan_start(next, ymin + m);
-        if s_hi > 0 && next[s_hi - 1].y >= cy - far {
-            return None;
+        if !harmless {
+            let s_hi = scan_start(next, ymin + m);
+            if s_hi > 0 && next[s_hi - 1].y >= cy - far {
+                return None;
+            }
         }
     }
     Some(top.result())
@@ -916,10 +940,16 @@ pub fn candsearch_in_pix_rest_guarded(
         // scan start, liboptv finds none.
         return Some(PT_UNUSED);
     }
-    if !scan_start_certain(next, ymin, m) {
-        return None;
-    }
-    let s = scan_start(next, ymin);
+    let s = if scan_start_harmless(next) {
+        // liboptv's start skips no target of the exact window (`y > ymin` there, so
+        // `y > ymin - m` here): start at the first target that can be in it.
+        next.partition_point(|t| t.y <= ymin - m)
+    } else {
+        if !scan_start_certain(next, ymin, m) {
+            return None;
+        }
+        scan_start(next, ymin)
+    };
     let (mut d0, mut d1) = (f64::INFINITY, f64::INFINITY);
     let mut best = PT_UNUSED;
     for (j, t) in next.iter().enumerate().skip(s) {
@@ -1084,6 +1114,70 @@ pub fn sort_candidates_by_freq(item: &mut [FoundPix], num_cams: usize) -> usize 
     freq[..n].iter().filter(|&&f| f != 0).count()
 }
 
+/// [`sort_candidates_by_freq`] for the entries as the tracker builds them, without
+/// building them: `tnr[cam][k]` is the particle of camera `cam`'s `k`-th nearest target
+/// ([`TR_UNUSED`] for an empty slot; liboptv's entry `cam * 4 + k` with `freq = 0` and
+/// `whichcam` set for its own camera only). Returns the kept entries (the first `n` of
+/// liboptv's sorted list, `whichcam` included) and `n`.
+///
+/// liboptv's result for such entries: every distinct particle gets `freq` = the number of
+/// cameras (of the first `num_cams`) where it occurs; the first bubble sort orders the
+/// entries by `freq` descending, ties in entry order, so a particle's first entry comes
+/// before its duplicates; the clearing loop keeps the first entry of the list whatever its
+/// `freq` (it is never a `j`), clears every later entry with `freq < 2` or the same
+/// particle as an earlier kept one (a cleared entry holds `TR_UNUSED`, which no kept
+/// `j > 0` holds, their `freq` being >= 2), and the second sort moves the cleared
+/// (`freq = 0`) entries behind the kept ones in order. So the kept list is the distinct
+/// particles by (`freq` descending, first entry ascending), the first one always and the
+/// others when seen in 2 cameras or more. Pinned against
+/// [`sort_candidates_by_freq_reference`] by a randomized test.
+pub fn rank_candidates(
+    tnr: &[[i32; MAX_CANDS]; MAX_CAMS],
+    num_cams: usize,
+) -> ([FoundPix; MAX_CAMS * MAX_CANDS], usize) {
+    let nc = num_cams.min(MAX_CAMS);
+    // Distinct particles in order of their first entry, with the cameras they occur in.
+    let mut vals = [0i32; MAX_CAMS * MAX_CANDS];
+    let mut masks = [0u8; MAX_CAMS * MAX_CANDS];
+    let mut nv = 0;
+    for (cam, slots) in tnr.iter().enumerate().take(nc) {
+        for &v in slots {
+            if v == TR_UNUSED {
+                continue;
+            }
+            match vals[..nv].iter().position(|&x| x == v) {
+                Some(i) => masks[i] |= 1 << cam,
+                None => {
+                    vals[nv] = v;
+                    masks[nv] = 1 << cam;
+                    nv += 1;
+                }
+            }
+        }
+    }
+    let mut out = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+    if nv == 0 {
+        return (out, 0);
+    }
+    let freq = |i: usize| masks[i].count_ones() as i32;
+    let entry = |i: usize| FoundPix {
+        ftnr: vals[i],
+        freq: freq(i),
+        whichcam: std::array::from_fn(|j| i32::from(masks[i] & (1 << j) != 0)),
+    };
+    let top_f = (0..nv).map(freq).max().unwrap_or(0);
+    let top = (0..nv).position(|i| freq(i) == top_f).unwrap_or(0);
+    out[0] = entry(top);
+    let mut n = 1;
+    for f in (2..=top_f).rev() {
+        for i in (0..nv).filter(|&i| i != top && freq(i) == f) {
+            out[n] = entry(i);
+            n += 1;
+        }
+    }
+    (out, n)
+}
+
 /// Stable sort of a permutation descending by `key` (the permutation of liboptv's bubble
 /// sort with strict `<`).
 fn stable_sort_desc(order: &mut [u8], key: &[i32]) {
@@ -1232,6 +1326,29 @@ mod tests {
         c.imx = imx;
         c.imy = imy;
         c
+    }
+
+    /// [`SCAN_START_HARMLESS_BELOW`]: for every target count below it and every partition
+    /// point (targets at y = 0, 1, 2, ..., `ymin` between two of them), liboptv's scan start
+    /// is at most the partition point; at the limit it is not (so the limit is the first).
+    #[test]
+    fn scan_start_never_skips_below_limit() {
+        let lim = SCAN_START_HARMLESS_BELOW;
+        let t: Vec<Target> = (0..=lim)
+            .map(|j| target(j as i32, 0.0, j as f64, 0))
+            .collect();
+        for n in 0..lim {
+            for pp in 0..=n {
+                let s = scan_start(&t[..n], pp as f64 - 0.5);
+                assert!(s <= pp, "n {n}, partition {pp}: scan start {s}");
+            }
+        }
+        let n = lim;
+        assert!(
+            (0..=n).any(|pp| scan_start(&t[..n], pp as f64 - 0.5) > pp),
+            "{n} targets: the scan start never skips"
+        );
+        assert!(scan_start_harmless(&t[..lim - 1]) && !scan_start_harmless(&t[..lim]));
     }
 
     #[test]
@@ -1434,18 +1551,16 @@ mod equivalence {
         t
     }
 
-    #[test]
-    fn guarded_searches_equal_the_exact_scan_or_refuse() {
-        // The exact centre, corners and quader are perturbed by up to `e` (as a fast
-        // projection would be); the guarded searches on the perturbed values must return
-        // the plain scan's result on the exact ones, or None. Large `e` and coarse grids
-        // make the refusals frequent enough to be exercised.
+    /// The guarded searches on `scenes` random scenes of `n0 + [0, span)` targets (see
+    /// the callers): `(decided, refused)` counts of the outer, inner and rest searches (and
+    /// the rest searches decided by the cells where the scan refused).
+    fn guarded_cases(seed: u64, scenes: usize, n0: usize, span: f64) -> ([usize; 4], [usize; 3]) {
         let cpar = tests_cpar();
-        let mut rng = Lcg(4242);
+        let mut rng = Lcg(seed);
         let (mut decided, mut refused) = ([0usize; 4], [0usize; 3]);
-        for scene_no in 0..300 {
+        for scene_no in 0..scenes {
             let grid = [1.0, 4.0, 64.0][scene_no % 3];
-            let n = 20 + (rng.next() * 1500.0) as usize;
+            let n = n0 + (rng.next() * span) as usize;
             let mut t = scene(&mut rng, n, grid);
             if scene_no % 4 >= 2 {
                 // Few unused targets (as in the tracker): the rest search's empty-window
@@ -1535,14 +1650,40 @@ mod equivalence {
                 }
             }
         }
+        (decided, refused)
+    }
+
+    #[test]
+    fn guarded_searches_equal_the_exact_scan_or_refuse() {
+        // The exact centre, corners and quader are perturbed by up to `e` (as a fast
+        // projection would be); the guarded searches on the perturbed values must return
+        // the plain scan's result on the exact ones, or None. Large `e` and coarse grids
+        // make the refusals frequent enough to be exercised. Below
+        // SCAN_START_HARMLESS_BELOW targets the scan start never refuses, so the rest
+        // search refuses only on ties and window borders (rare).
+        let (decided, refused) = guarded_cases(4242, 300, 20, 1500.0);
+        for k in 0..3 {
+            let min_refused = if k == 2 { 0 } else { 20 };
+            assert!(
+                decided[k] > 1000 && refused[k] > min_refused,
+                "{k}: {decided:?} {refused:?}"
+            );
+        }
+    }
+
+    /// [`guarded_searches_equal_the_exact_scan_or_refuse`] with at least
+    /// [`SCAN_START_HARMLESS_BELOW`] targets: the scan start is computed and guarded.
+    #[test]
+    fn guarded_searches_on_many_targets() {
+        let (decided, refused) = guarded_cases(77, 24, SCAN_START_HARMLESS_BELOW, 2000.0);
         for k in 0..3 {
             assert!(
-                decided[k] > 1000 && refused[k] > 20,
+                decided[k] > 50 && refused[k] > 5,
                 "{k}: {decided:?} {refused:?}"
             );
         }
         assert!(
-            decided[3] > 20,
+            decided[3] > 5,
             "cells decided where the scan refused: {decided:?}"
         );
     }
@@ -1575,6 +1716,39 @@ mod equivalence {
             let nb = sort_candidates_by_freq_reference(&mut b, num_cams);
             assert_eq!((na, a), (nb, b), "case {case}: {items:?}");
         }
+    }
+
+    /// [`rank_candidates`] equals liboptv's loops on entries built as the tracker builds
+    /// them (each filled slot marks its own camera; `-1` particles included), with many
+    /// duplicates within and across cameras.
+    #[test]
+    fn rank_candidates_equals_liboptv_loops() {
+        let mut rng = Lcg(7);
+        let mut kept_hist = [0usize; 6];
+        for case in 0..40000 {
+            let num_cams = 1 + case % 4;
+            let nvals = 1 + (rng.next() * 10.0) as i32;
+            let mut tnr = [[TR_UNUSED; MAX_CANDS]; MAX_CAMS];
+            let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+            for cam in 0..MAX_CAMS {
+                for k in 0..MAX_CANDS {
+                    if rng.next() < 0.15 {
+                        continue; // PT_UNUSED slot: ftnr TR_UNUSED, no whichcam
+                    }
+                    let v = (rng.next() * (nvals + 1) as f64) as i32 - 1;
+                    tnr[cam][k] = v;
+                    let it = &mut items[cam * MAX_CANDS + k];
+                    it.ftnr = v;
+                    it.whichcam[cam] = 1;
+                }
+            }
+            let mut want = items;
+            let nw = sort_candidates_by_freq_reference(&mut want, num_cams);
+            let (got, ng) = rank_candidates(&tnr, num_cams);
+            assert_eq!((ng, &got[..ng]), (nw, &want[..nw]), "case {case}: {tnr:?}");
+            kept_hist[ng.min(5)] += 1;
+        }
+        assert!(kept_hist.iter().all(|&c| c > 100), "{kept_hist:?}");
     }
 
     fn tests_cpar() -> ControlParams {

@@ -12,9 +12,8 @@ use crate::vec3::{norm, sub, Vec3};
 use super::candidates::{
     angle_acc, candsearch_in_pix_guarded, candsearch_in_pix_inner, candsearch_in_pix_rest,
     candsearch_in_pix_rest_guarded, candsearch_in_pix_used, motion_ok, pos3d_in_bounds,
-    quader_corners, quader_from_corners, search_volume_center_moving, sort_candidates_by_freq,
-    sort_links, window, FoundPix, Guard, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED,
-    TR_UNUSED,
+    quader_corners, quader_from_corners, rank_candidates, search_volume_center_moving, sort_links,
+    window, FoundPix, Guard, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED, TR_UNUSED,
 };
 use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
 use super::reach::{within, ParticleGrid, REACH_MARGIN_MM};
@@ -49,9 +48,20 @@ impl Cands {
     }
 }
 
-/// The fast projections (pixels) of a diagonal corner pair of the velocity box in one
-/// camera, `None` where the fast projection refuses.
-type FastPair = [Option<(f64, f64)>; 2];
+/// A diagonal corner pair `(k, 7 - k)` of the velocity box in one camera: `k` and the
+/// pair's fast projections (pixels), `None` where the fast projection refuses.
+type FastPair = (usize, [Option<(f64, f64)>; 2]);
+
+/// The corners other than the diagonal pair `(k, 7 - k)`, ascending.
+fn other_corners(k: usize) -> [usize; 6] {
+    let mut out = [0; 6];
+    let mut n = 0;
+    for i in (0..8).filter(|&i| i != k && i != 7 - k) {
+        out[n] = i;
+        n += 1;
+    }
+    out
+}
 
 /// A created-particle proposal: liboptv's `assess_new_position` output.
 pub(super) struct NewPos {
@@ -145,8 +155,7 @@ impl Tracker<'_> {
     /// (see [`candsearch_in_pix_guarded`] and [`candsearch_in_pix_inner`]), only how often
     /// the inner search decides.
     fn pair_choice(&self, cam: usize, corners: &[Vec3; 8], p: [f64; 2], c: [f64; 2]) -> usize {
-        let cal = &self.cals[cam];
-        let ph = corners.map(|q| pinhole(q, cal, self.cpar));
+        let ph = pinhole_corners(corners, &self.cals[cam], self.cpar);
         let mut best = (f64::NEG_INFINITY, 0);
         for k in 0..4 {
             let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
@@ -185,7 +194,31 @@ impl Tracker<'_> {
         let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
             std::array::from_fn(|l| &self.cals[l / 2]);
         let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
-        Some(std::array::from_fn(|cam| [pf[2 * cam], pf[2 * cam + 1]]))
+        Some(std::array::from_fn(|cam| {
+            (ks[cam], [pf[2 * cam], pf[2 * cam + 1]])
+        }))
+    }
+
+    /// The fast projections of all 8 corners in `cam` given those of the pair `(k, 7 - k)`
+    /// (`pair`): the other 6 in one lane batch; `None` where one refuses. Each value is
+    /// the one of the 8-lane batch (the lanes are independent).
+    fn all_corners_from_pair(
+        &self,
+        cam: usize,
+        corners: &[Vec3; 8],
+        k: usize,
+        pair: [(f64, f64); 2],
+    ) -> Option<[(f64, f64); 8]> {
+        let others = other_corners(k);
+        let pf =
+            point_to_pixel_fast_lanes(others.map(|i| corners[i]), [&self.cals[cam]; 6], self.cpar);
+        let mut pc = [(0.0, 0.0); 8];
+        pc[k] = pair[0];
+        pc[7 - k] = pair[1];
+        for (&i, p) in others.iter().zip(pf) {
+            pc[i] = p?;
+        }
+        Some(pc)
     }
 
     /// One camera's candidates from fast projections of the box corners, or `None` when a
@@ -207,15 +240,22 @@ impl Tracker<'_> {
         let cal = &self.cals[cam];
         let targets = &frm.targets[cam];
         let g = Guard::new(ec, ep, FAST_PX_BOUND);
+        let mut known = None;
         if self.options.fast_search {
-            let [a, b] = match pair {
+            let (k, [a, b]) = match pair {
                 Some(pr) => pr,
                 None => {
                     let k = self.pair_choice(cam, corners, p, c);
-                    point_to_pixel_fast_lanes([corners[k], corners[7 - k]], [cal; 2], self.cpar)
+                    let pf = point_to_pixel_fast_lanes(
+                        [corners[k], corners[7 - k]],
+                        [cal; 2],
+                        self.cpar,
+                    );
+                    (k, pf)
                 }
             };
             let pair = [a?, b?];
+            known = Some((k, pair));
             let q_in = quader_from_corners(pair, p, self.cpar);
             let used = &frm.used[cam];
             if let Some(r) =
@@ -232,11 +272,18 @@ impl Tracker<'_> {
                 return Some(r);
             }
         }
-        let pf = point_to_pixel_fast_lanes(*corners, [cal; 8], self.cpar);
-        let mut pc = [(0.0, 0.0); 8];
-        for (k, p) in pf.iter().enumerate() {
-            pc[k] = (*p)?;
-        }
+        let pc = match known {
+            // The pair's projections are reused: the other 6 corners only.
+            Some((k, pair)) => self.all_corners_from_pair(cam, corners, k, pair)?,
+            None => {
+                let pf = point_to_pixel_fast_lanes(*corners, [cal; 8], self.cpar);
+                let mut pc = [(0.0, 0.0); 8];
+                for (k, p) in pf.iter().enumerate() {
+                    pc[k] = (*p)?;
+                }
+                pc
+            }
+        };
         let q = quader_from_corners(pc, p, self.cpar);
         let r = candsearch_in_pix_guarded(
             targets,
@@ -264,7 +311,7 @@ impl Tracker<'_> {
     ) -> Cands {
         let nc = self.ncams();
         let corners = quader_corners(center, self.tpar);
-        let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+        let mut tnr = [[TR_UNUSED; MAX_CANDS]; MAX_CAMS];
         let pairs = self.batched_pairs(&corners, proj, search, frm);
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let targets = &frm.targets[cam];
@@ -282,7 +329,7 @@ impl Tracker<'_> {
                 );
             }
             if let Some(p) = found {
-                self.fill(&mut items, cam, p, targets);
+                Self::fill(&mut tnr, cam, p, targets);
                 continue;
             }
             if self.options.fast_projection && sorted {
@@ -327,28 +374,26 @@ impl Tracker<'_> {
                     p
                 }
             };
-            self.fill(&mut items, cam, p, targets);
+            Self::fill(&mut tnr, cam, p, targets);
         }
-        let n = sort_candidates_by_freq(&mut items, nc);
+        let (items, n) = rank_candidates(&tnr, nc);
         Cands { items, n }
     }
 
-    /// Camera `cam`'s 4 `foundpix` entries from its search result (target indices).
+    /// Camera `cam`'s particles (`tnr`, [`TR_UNUSED`] for an empty slot) of its search
+    /// result `p` (target indices), for [`rank_candidates`].
     fn fill(
-        &self,
-        items: &mut [FoundPix; MAX_CAMS * MAX_CANDS],
+        tnr: &mut [[i32; MAX_CANDS]; MAX_CAMS],
         cam: usize,
         p: [i32; MAX_CANDS],
         targets: &[crate::target::Target],
     ) {
-        for (k, &ix) in p.iter().enumerate() {
-            let it = &mut items[cam * MAX_CANDS + k];
-            if ix == PT_UNUSED {
-                it.ftnr = TR_UNUSED;
+        for (slot, &ix) in tnr[cam].iter_mut().zip(&p) {
+            *slot = if ix == PT_UNUSED {
+                TR_UNUSED
             } else {
-                it.whichcam[cam] = 1;
-                it.ftnr = targets[ix as usize].tnr;
-            }
+                targets[ix as usize].tnr
+            };
         }
     }
 
@@ -444,8 +489,9 @@ pub mod stats {
     }
 }
 
-/// A cheap pinhole projection (no refraction, no distortion), pixels: only to choose which
-/// box corners to project exactly.
+/// A cheap pinhole projection (no refraction, no distortion), pixels: the reference of
+/// [`pinhole_corners`].
+#[cfg(test)]
 fn pinhole(
     x: Vec3,
     cal: &crate::camera::Calibration,
@@ -457,6 +503,43 @@ fn pinhole(
     let xm = -cal.int.cc * (dm[0][0] * d[0] + dm[1][0] * d[1] + dm[2][0] * d[2]) / deno;
     let ym = -cal.int.cc * (dm[0][1] * d[0] + dm[1][1] * d[1] + dm[2][1] * d[2]) / deno;
     crate::transforms::metric_to_pixel(xm, ym, cpar)
+}
+
+/// [`pinhole`] of the 8 corners of a velocity box (`corners` as [`quader_corners`] gives
+/// them), cheaper: the linear forms of the corners from those of corner 0 plus the box
+/// edges, and one division per corner. Equal to [`pinhole`] up to rounding (only for the
+/// choice of corners, which does not affect results).
+fn pinhole_corners(
+    corners: &[Vec3; 8],
+    cal: &crate::camera::Calibration,
+    cpar: &crate::params::ControlParams,
+) -> [(f64, f64); 8] {
+    let dm = &cal.ext.dm;
+    let form = |d: Vec3| -> Vec3 {
+        std::array::from_fn(|r| dm[0][r] * d[0] + dm[1][r] * d[1] + dm[2][r] * d[2])
+    };
+    let f0 = form(sub(corners[0], cal.ext.position()));
+    // Corner 1, 2, 4 differ from corner 0 in x, y, z only.
+    let edge = [1, 2, 4].map(|k| form(sub(corners[k], corners[0])));
+    let sx = -cal.int.cc / cpar.pix_x;
+    let sy = cal.int.cc / cpar.pix_y;
+    let (hx, hy) = (cpar.imx as f64 / 2.0, cpar.imy as f64 / 2.0);
+    std::array::from_fn(|k| {
+        let mut f = f0;
+        for (d, e) in edge.iter().enumerate() {
+            if k & (1 << d) != 0 {
+                f = [f[0] + e[0], f[1] + e[1], f[2] + e[2]];
+            }
+        }
+        let r = 1.0 / f[2];
+        let v = hy + sy * f[1] * r;
+        let v = match cpar.chfield {
+            crate::params::Chfield::Frame => v,
+            crate::params::Chfield::Odd => (v - 1.0) / 2.0,
+            crate::params::Chfield::Even => v / 2.0,
+        };
+        (hx + sx * f[0] * r, v)
+    })
 }
 
 pub(super) fn dist(a: Vec3, b: Vec3) -> f64 {
@@ -1100,8 +1183,12 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
         currs
             .par_iter()
             .map(|&c| {
+                // Room for the usual particle's records (a search in `buf[2]` and one in
+                // `buf[3]`, a few created-particle searches): one allocation each.
                 let mut rec = Recorder {
                     on: true,
+                    used: Vec::with_capacity(2 * MAX_CAMS),
+                    rest: Vec::with_capacity(2 * MAX_CAMS),
                     ..Recorder::default()
                 };
                 particle_work(tr, b0r, t1, c, &mut ReadOnly(r2, r3, g3), &mut rec).map(|w| (w, rec))
@@ -1263,6 +1350,83 @@ mod tests {
         }
     }
 
+    /// The cheap corner pinhole projections agree with [`pinhole`] to rounding.
+    #[test]
+    fn pinhole_corners_match_pinhole() {
+        let exp = cavity();
+        let tr = Tracker::new(
+            &exp.control,
+            &exp.volume,
+            &exp.track,
+            &exp.cals,
+            TrackOptions::default(),
+        );
+        for x in points(&tr, 100, 17) {
+            let corners = quader_corners(x, tr.tpar);
+            for cal in tr.cals.iter() {
+                let fast = pinhole_corners(&corners, cal, tr.cpar);
+                for (q, f) in corners.iter().zip(fast) {
+                    let (u, v) = pinhole(*q, cal, tr.cpar);
+                    let tol = 1e-9 * (1.0 + u.abs().max(v.abs()));
+                    assert!(
+                        (u - f.0).abs() <= tol && (v - f.1).abs() <= tol,
+                        "{q:?}: {:?} vs {:?}",
+                        (u, v),
+                        f
+                    );
+                }
+            }
+        }
+    }
+
+    /// All 8 corners from a pair plus the other 6 ([`Tracker::all_corners_from_pair`])
+    /// equal the 8-lane batch bit for bit, `None` exactly where a corner refuses.
+    #[test]
+    fn corners_from_pair_equal_the_8_lane_batch() {
+        let exp = cavity();
+        let tr = Tracker::new(
+            &exp.control,
+            &exp.volume,
+            &exp.track,
+            &exp.cals,
+            TrackOptions::default(),
+        );
+        let (mut some, mut none) = (0, 0);
+        for x in points(&tr, 200, 11) {
+            let corners = quader_corners(x, tr.tpar);
+            for cam in 0..MAX_CAMS {
+                let cal = &tr.cals[cam];
+                let all = point_to_pixel_fast_lanes(corners, [cal; 8], tr.cpar);
+                let want: Option<Vec<(u64, u64)>> = all
+                    .iter()
+                    .map(|o| o.map(|(u, v)| (u.to_bits(), v.to_bits())))
+                    .collect();
+                for k in 0..4 {
+                    let (Some(a), Some(b)) = (all[k], all[7 - k]) else {
+                        continue;
+                    };
+                    let got = tr
+                        .all_corners_from_pair(cam, &corners, k, [a, b])
+                        .map(|pc| {
+                            pc.iter()
+                                .map(|&(u, v)| (u.to_bits(), v.to_bits()))
+                                .collect()
+                        });
+                    assert_eq!(got, want, "cam {cam}, k {k}, x {x:?}");
+                    if got.is_some() {
+                        some += 1;
+                    } else {
+                        none += 1;
+                    }
+                }
+            }
+        }
+        // (A pair that projects while another corner refuses is rare: `none` may be 0.)
+        assert!(some > 1000, "complete {some}, refused {none}");
+        assert_eq!(other_corners(0), [1, 2, 3, 4, 5, 6]);
+        assert_eq!(other_corners(2), [0, 1, 3, 4, 6, 7]);
+    }
+
     /// Every camera's corner pair from the 8-lane batch equals the pair projected alone.
     #[test]
     fn batched_pairs_equal_per_camera_pairs() {
@@ -1290,9 +1454,12 @@ mod tests {
                     [&tr.cals[cam]; 2],
                     tr.cpar,
                 );
-                let b = |p: &FastPair| p.map(|o| o.map(|(u, v)| (u.to_bits(), v.to_bits())));
-                assert_eq!(b(pair), b(&alone), "cam {cam}, x {x:?}");
-                for o in pair {
+                assert_eq!(pair.0, k, "cam {cam}, x {x:?}");
+                let b = |p: &[Option<(f64, f64)>; 2]| {
+                    p.map(|o| o.map(|(u, v)| (u.to_bits(), v.to_bits())))
+                };
+                assert_eq!(b(&pair.1), b(&alone), "cam {cam}, x {x:?}");
+                for o in &pair.1 {
                     if o.is_some() {
                         some += 1;
                     } else {
