@@ -55,10 +55,8 @@ type FastPair = (usize, [Option<(f64, f64)>; 2]);
 /// The corners other than the diagonal pair `(k, 7 - k)`, ascending.
 fn other_corners(k: usize) -> [usize; 6] {
     let mut out = [0; 6];
-    let mut n = 0;
-    for i in (0..8).filter(|&i| i != k && i != 7 - k) {
-        out[n] = i;
-        n += 1;
+    for (o, i) in out.iter_mut().zip((0..8).filter(|&i| i != k && i != 7 - k)) {
+        *o = i;
     }
     out
 }
