@@ -290,10 +290,13 @@ pub struct UsedTargets {
     entries: Vec<Entry>,
 }
 
-/// A used target in a [`UsedTargets`] cell: its index and a copy of its position (pixels).
+/// A used target in a [`UsedTargets`] cell: its index and copies of its position (pixels)
+/// and particle (`tnr`: the searches' callers need it, and the target itself is a cache
+/// miss away).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
     j: u32,
+    tnr: i32,
     x: f64,
     y: f64,
 }
@@ -327,6 +330,7 @@ impl UsedTargets {
         let mut fill: Vec<u32> = u.start[..gw * gh].to_vec();
         let dummy = Entry {
             j: 0,
+            tnr: TR_UNUSED,
             x: 0.0,
             y: 0.0,
         };
@@ -336,6 +340,7 @@ impl UsedTargets {
             if c != usize::MAX {
                 u.entries[fill[c] as usize] = Entry {
                     j: j as u32,
+                    tnr: t.tnr,
                     x: t.x,
                     y: t.y,
                 };
@@ -405,16 +410,68 @@ impl UsedTargets {
         }
     }
 
-    /// Target `j` (at `(x, y)`) became used.
-    pub fn insert(&mut self, j: usize, x: f64, y: f64) {
+    /// [`Self::visit_ring`]'s cells as contiguous runs of entries: row by row (top to
+    /// bottom), one run for the ring's top or bottom row, else its left and right cell;
+    /// `visit` is called once per run (one call site, so that it inlines). The same cells
+    /// as [`Self::visit_ring`] in another order (for searches whose result does not depend
+    /// on the order).
+    #[inline(always)]
+    fn visit_ring_runs<'a>(
+        &'a self,
+        (ci, cj): (usize, usize),
+        r: usize,
+        (c0, c1): (usize, usize),
+        (r0, r1): (usize, usize),
+        mut visit: impl FnMut(&'a [Entry]),
+    ) {
+        let row_lo = cj.saturating_sub(r).max(r0);
+        let row_hi = (cj + r).min(r1);
+        let (lo_c, hi_c) = (ci.saturating_sub(r).max(c0), (ci + r).min(c1));
+        for row in row_lo..=row_hi {
+            let base = row * self.gw;
+            let edge_row = row + r == cj || row == cj + r;
+            let mut runs = [(0usize, 0usize); 2];
+            let mut n = 0;
+            if edge_row {
+                if lo_c <= hi_c {
+                    runs[0] = (base + lo_c, base + hi_c);
+                    n = 1;
+                }
+            } else {
+                if ci >= r && ci - r >= c0 && ci - r <= c1 {
+                    runs[n] = (base + ci - r, base + ci - r);
+                    n += 1;
+                }
+                if ci + r >= c0 && ci + r <= c1 {
+                    runs[n] = (base + ci + r, base + ci + r);
+                    n += 1;
+                }
+            }
+            for &(a, b) in &runs[..n] {
+                visit(&self.entries[self.start[a] as usize..self.start[b + 1] as usize]);
+            }
+        }
+    }
+
+    /// Target `j` (at `(x, y)`) became used by particle `tnr` (or, already used, now
+    /// belongs to `tnr`).
+    pub fn insert(&mut self, j: usize, x: f64, y: f64, tnr: i32) {
         if self.is_empty() {
             return;
         }
         let c = self.cell_of(x, y);
         let k = self.cell(c).partition_point(|e| (e.j as usize) < j);
-        if self.cell(c).get(k).map(|e| e.j) != Some(j as u32) {
-            let at = self.start[c] as usize + k;
-            self.entries.insert(at, Entry { j: j as u32, x, y });
+        let at = self.start[c] as usize + k;
+        if self.cell(c).get(k).map(|e| e.j) == Some(j as u32) {
+            self.entries[at].tnr = tnr;
+        } else {
+            let e = Entry {
+                j: j as u32,
+                tnr,
+                x,
+                y,
+            };
+            self.entries.insert(at, e);
             for s in &mut self.start[c + 1..] {
                 *s += 1;
             }
@@ -436,6 +493,10 @@ pub struct UnusedCells {
     gw: usize,
     gh: usize,
     bits: Vec<u64>,
+    /// Per cell row `r > 0`: the number of targets with `y < r * UNUSED_CELL_PX` when the
+    /// targets are y-sorted (0 for row 0) (the scan start of [`candsearch_in_pix_rest_guarded`]);
+    /// empty for the default (no grid).
+    row_start: Vec<u32>,
 }
 
 impl UnusedCells {
@@ -446,11 +507,36 @@ impl UnusedCells {
             gw,
             gh,
             bits: vec![0; (gw * gh).div_ceil(64)],
+            row_start: Vec::with_capacity(gh),
         };
         for t in next.iter().filter(|t| t.tnr == TR_UNUSED) {
             u.mark(t.x, t.y);
         }
+        let mut j = 0;
+        for r in 0..gh {
+            // Row 0 starts at 0 (every target; a scan from below 0).
+            let y0 = if r == 0 {
+                f64::NEG_INFINITY
+            } else {
+                r as f64 * UNUSED_CELL_PX
+            };
+            while j < next.len() && next[j].y < y0 {
+                j += 1;
+            }
+            u.row_start.push(j as u32);
+        }
         u
+    }
+
+    /// A start for a scan of y-sorted targets (those of [`Self::new`]) for `y > v`
+    /// (pixels): every target before it has `y < v` (0 without a grid).
+    #[inline]
+    fn scan_from(&self, v: f64) -> usize {
+        if self.row_start.is_empty() {
+            return 0;
+        }
+        // Row `row(v)` starts at or below `v` for v >= 0 (and at 0 otherwise).
+        self.row_start[self.row(v)] as usize
     }
 
     #[inline]
@@ -751,6 +837,7 @@ fn scan_start_certain(next: &[Target], ymin: f64, m: f64) -> bool {
 struct Top5 {
     d: [f64; 5],
     j: [u32; 5],
+    tnr: [i32; 5],
     n: usize,
 }
 
@@ -759,12 +846,13 @@ impl Top5 {
         Top5 {
             d: [f64::INFINITY; 5],
             j: [0; 5],
+            tnr: [TR_UNUSED; 5],
             n: 0,
         }
     }
 
     #[inline]
-    fn push(&mut self, dd: f64, j: u32) {
+    fn push(&mut self, dd: f64, j: u32, tnr: i32) {
         if self.n == 5 && dd >= self.d[4] {
             return;
         }
@@ -772,10 +860,12 @@ impl Top5 {
         while k > 0 && self.d[k - 1] > dd {
             self.d[k] = self.d[k - 1];
             self.j[k] = self.j[k - 1];
+            self.tnr[k] = self.tnr[k - 1];
             k -= 1;
         }
         self.d[k] = dd;
         self.j[k] = j;
+        self.tnr[k] = tnr;
         self.n = (self.n + 1).min(5);
     }
 
@@ -786,13 +876,40 @@ impl Top5 {
         (1..self.n).all(|k| self.d[k].sqrt() - self.d[k - 1].sqrt() > 2.0 * m)
     }
 
-    fn result(&self) -> [i32; MAX_CANDS] {
-        let mut p = [PT_UNUSED; MAX_CANDS];
-        for (k, slot) in p.iter_mut().enumerate().take(self.n.min(MAX_CANDS)) {
-            *slot = self.j[k] as i32;
+    fn result(&self) -> Nearest {
+        let mut out = Nearest::NONE;
+        for k in 0..self.n.min(MAX_CANDS) {
+            out.ix[k] = self.j[k] as i32;
+            out.tnr[k] = self.tnr[k];
         }
-        p
+        if self.n >= MAX_CANDS {
+            out.d2_4 = self.d[MAX_CANDS - 1];
+        }
+        out
     }
+}
+
+/// A guarded search's result: the target indices (liboptv's `p`, [`PT_UNUSED`] for an
+/// empty slot), their particles (`tnr`, [`TR_UNUSED`] for an empty slot) and the squared
+/// distance (pixels^2, `dx^2 + dy^2` as liboptv rounds it) of the 4th from the search
+/// centre, infinite with fewer than 4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nearest {
+    /// Target indices.
+    pub ix: [i32; MAX_CANDS],
+    /// The targets' `tnr`.
+    pub tnr: [i32; MAX_CANDS],
+    /// Squared distance of the 4th target (pixels^2).
+    pub d2_4: f64,
+}
+
+impl Nearest {
+    /// No target found.
+    pub const NONE: Nearest = Nearest {
+        ix: [PT_UNUSED; MAX_CANDS],
+        tnr: [TR_UNUSED; MAX_CANDS],
+        d2_4: f64::INFINITY,
+    };
 }
 
 /// [`candsearch_in_pix`] (y-sorted `next`, used targets `used`) on a centre `(cx, cy)` and
@@ -824,8 +941,24 @@ pub fn candsearch_in_pix_guarded(
     g: &Guard,
     inner: bool,
 ) -> Option<[i32; MAX_CANDS]> {
+    candsearch_in_pix_guarded_nearest(next, used, cx, cy, q, cpar, g, inner).map(|r| r.ix)
+}
+
+/// [`candsearch_in_pix_guarded`] with the found targets' particles and the 4th one's
+/// distance ([`Nearest`]), from the grid's copies (no access to the targets themselves).
+#[allow(clippy::too_many_arguments)]
+pub fn candsearch_in_pix_guarded_nearest(
+    next: &[Target],
+    used: &UsedTargets,
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+    g: &Guard,
+    inner: bool,
+) -> Option<Nearest> {
     if !centre_test(cx, cy, g.centre, cpar)? {
-        return Some([PT_UNUSED; MAX_CANDS]);
+        return Some(Nearest::NONE);
     }
     if used.is_empty() {
         return None;
@@ -854,8 +987,10 @@ pub fn candsearch_in_pix_guarded(
     loop {
         let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
         let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
-        let mut visit = |col: usize, row: usize| {
-            for e in used.cell(row * used.gw + col) {
+        // The ring's cells in any order: the 5 nearest (ties refuse), `band` and the
+        // stopping test do not depend on it (only which far band target refuses first).
+        used.visit_ring_runs((ci, cj), r, (c0, c1), (r0, r1), |run| {
+            for e in run {
                 if e.j < s {
                     continue;
                 }
@@ -866,13 +1001,12 @@ pub fn candsearch_in_pix_guarded(
                     continue;
                 }
                 match side(e.x, e.y, &w, m) {
-                    Side::In => top.push(d2, e.j),
+                    Side::In => top.push(d2, e.j, e.tnr),
                     Side::Band => band = true,
                     Side::Out => {}
                 }
             }
-        };
-        used.visit_ring((ci, cj), r, (c0, c1), (r0, r1), &mut visit);
+        });
         if band && !inner {
             return None;
         }
@@ -943,7 +1077,11 @@ pub fn candsearch_in_pix_rest_guarded(
     let s = if scan_start_harmless(next) {
         // liboptv's start skips no target of the exact window (`y > ymin` there, so
         // `y > ymin - m` here): start at the first target that can be in it.
-        next.partition_point(|t| t.y <= ymin - m)
+        let mut s = unused.scan_from(ymin - m).min(next.len());
+        while s < next.len() && next[s].y <= ymin - m {
+            s += 1;
+        }
+        s
     } else {
         if !scan_start_certain(next, ymin, m) {
             return None;
@@ -1499,8 +1637,8 @@ mod equivalence {
             let mut inc = UsedTargets::new(&t0, 1280, 1024);
             late.reverse();
             for &j in &late {
-                inc.insert(j, t[j].x, t[j].y);
-                inc.insert(j, t[j].x, t[j].y); // twice: no duplicate
+                inc.insert(j, t[j].x, t[j].y, t[j].tnr);
+                inc.insert(j, t[j].x, t[j].y, t[j].tnr); // twice: no duplicate
             }
             assert_eq!(inc, used, "scene {scene}: incremental grid");
             for _ in 0..50 {
@@ -1595,7 +1733,22 @@ mod equivalence {
                 let plain = candsearch_in_pix(&t, p[0], p[1], &q, &cpar).0;
                 let g = Guard::new(e, e, e);
                 let q_f = quader_from_corners(c_f.iter().copied(), p_f, &cpar);
-                match candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false) {
+                let near = candsearch_in_pix_guarded_nearest(
+                    &t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false,
+                );
+                if let Some(nr) = near {
+                    // The grid's copies: the targets' particles, the 4th one's distance.
+                    for (&ix, &tnr) in nr.ix.iter().zip(&nr.tnr) {
+                        let want = usize::try_from(ix).map_or(TR_UNUSED, |i| t[i].tnr);
+                        assert_eq!(tnr, want, "scene {scene_no} tnr");
+                    }
+                    let d2 = usize::try_from(nr.ix[3]).map_or(f64::INFINITY, |i| {
+                        (p_f[0] - t[i].x) * (p_f[0] - t[i].x)
+                            + (p_f[1] - t[i].y) * (p_f[1] - t[i].y)
+                    });
+                    assert_eq!(nr.d2_4.to_bits(), d2.to_bits(), "scene {scene_no} d4");
+                }
+                match near.map(|nr| nr.ix) {
                     Some(r) => {
                         assert_eq!(r, plain, "scene {scene_no} outer");
                         decided[0] += 1;
@@ -1651,6 +1804,43 @@ mod equivalence {
             }
         }
         (decided, refused)
+    }
+
+    /// [`UsedTargets::visit_ring_runs`] visits exactly [`UsedTargets::visit_ring`]'s cells'
+    /// entries (each once) for centres inside and outside the cell range.
+    #[test]
+    fn ring_runs_cover_the_ring_cells() {
+        let mut rng = Lcg(5);
+        let t = scene(&mut rng, 3000, 4.0);
+        let used = UsedTargets::new(&t, 1280, 1024);
+        let mut checked = 0;
+        for _ in 0..300 {
+            let mut pick = |n: usize| (rng.next() * n as f64) as usize;
+            let (ci, cj) = (pick(used.gw), pick(used.gh));
+            let (mut c0, mut c1) = (pick(used.gw), pick(used.gw));
+            let (mut r0, mut r1) = (pick(used.gh), pick(used.gh));
+            if c0 > c1 {
+                std::mem::swap(&mut c0, &mut c1);
+            }
+            if r0 > r1 {
+                std::mem::swap(&mut r0, &mut r1);
+            }
+            for r in 0..used.gw.max(used.gh) {
+                let mut want = Vec::new();
+                used.visit_ring((ci, cj), r, (c0, c1), (r0, r1), &mut |col, row| {
+                    want.extend(used.cell(row * used.gw + col).iter().map(|e| e.j));
+                });
+                let mut got = Vec::new();
+                used.visit_ring_runs((ci, cj), r, (c0, c1), (r0, r1), |run| {
+                    got.extend(run.iter().map(|e| e.j));
+                });
+                want.sort_unstable();
+                got.sort_unstable();
+                assert_eq!(got, want, "centre ({ci}, {cj}), r {r}");
+                checked += usize::from(!want.is_empty());
+            }
+        }
+        assert!(checked > 1000, "{checked}");
     }
 
     #[test]

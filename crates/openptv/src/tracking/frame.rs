@@ -339,7 +339,7 @@ impl Slot {
                 {
                     t.tnr = n;
                     if n != -1 {
-                        self.used[cam].insert(ix as usize, t.x, t.y);
+                        self.used[cam].insert(ix as usize, t.x, t.y, n);
                     } else if let Some(u) = self.unused.get_mut(cam) {
                         // tnr = -1: the target is (still) unused.
                         u.mark(t.x, t.y);

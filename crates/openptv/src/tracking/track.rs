@@ -10,10 +10,10 @@ use crate::transforms::{dist_to_flat, pixel_to_metric};
 use crate::vec3::{norm, sub, Vec3};
 
 use super::candidates::{
-    angle_acc, candsearch_in_pix_guarded, candsearch_in_pix_inner, candsearch_in_pix_rest,
+    angle_acc, candsearch_in_pix_guarded_nearest, candsearch_in_pix_inner, candsearch_in_pix_rest,
     candsearch_in_pix_rest_guarded, candsearch_in_pix_used, motion_ok, pos3d_in_bounds,
     quader_corners, quader_from_corners, rank_candidates, search_volume_center_moving, sort_links,
-    window, FoundPix, Guard, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED, TR_UNUSED,
+    window, FoundPix, Guard, Nearest, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED, TR_UNUSED,
 };
 use super::frame::{FrameData, Ring, Slot, NEXT_NONE, PREV_NONE};
 use super::reach::{within, ParticleGrid, REACH_MARGIN_MM};
@@ -219,7 +219,8 @@ impl Tracker<'_> {
         Some(pc)
     }
 
-    /// One camera's candidates from fast projections of the box corners, or `None` when a
+    /// One camera's candidates (their particles, `tnr`, [`TR_UNUSED`] for an empty slot)
+    /// from fast projections of the box corners, or `None` when a
     /// decision is within the projections' error bounds (see
     /// [`candsearch_in_pix_guarded`]). `c` / `ec`: window centre and its error; `p` / `ep`:
     /// the projected centre and its error; `pair`: the chosen corner pair's fast
@@ -256,18 +257,11 @@ impl Tracker<'_> {
             known = Some((k, pair));
             let q_in = quader_from_corners(pair, p, self.cpar);
             let used = &frm.used[cam];
-            if let Some(r) =
-                candsearch_in_pix_guarded(targets, used, c[0], c[1], &q_in, self.cpar, &g, true)
-            {
-                rec.used(
-                    cam,
-                    c,
-                    &q_in,
-                    g.edge,
-                    reach(&r, targets, c, g.dist),
-                    self.cpar,
-                );
-                return Some(r);
+            if let Some(r) = candsearch_in_pix_guarded_nearest(
+                targets, used, c[0], c[1], &q_in, self.cpar, &g, true,
+            ) {
+                rec.used(cam, c, &q_in, g.edge, reach_of(&r, g.dist), self.cpar);
+                return Some(r.tnr);
             }
         }
         let pc = match known {
@@ -283,7 +277,7 @@ impl Tracker<'_> {
             }
         };
         let q = quader_from_corners(pc, p, self.cpar);
-        let r = candsearch_in_pix_guarded(
+        let r = candsearch_in_pix_guarded_nearest(
             targets,
             &frm.used[cam],
             c[0],
@@ -293,8 +287,8 @@ impl Tracker<'_> {
             &g,
             false,
         )?;
-        rec.used(cam, c, &q, g.edge, reach(&r, targets, c, g.dist), self.cpar);
-        Some(r)
+        rec.used(cam, c, &q, g.edge, reach_of(&r, g.dist), self.cpar);
+        Some(r.tnr)
     }
 
     /// liboptv's `sorted_candidates_in_volume`: `proj` = projections of `center`,
@@ -326,8 +320,8 @@ impl Tracker<'_> {
                     rec,
                 );
             }
-            if let Some(p) = found {
-                Self::fill(&mut tnr, cam, p, targets);
+            if let Some(t) = found {
+                tnr[cam] = t;
                 continue;
             }
             if self.options.fast_projection && sorted {
@@ -780,6 +774,16 @@ fn reach(
             d + 2.0 * dist_err + 1e-6
         }
         None => f64::INFINITY,
+    }
+}
+
+/// [`reach`] of a guarded search's result from its 4th target's squared distance (the
+/// same value: the search computed it with the same expression).
+fn reach_of(r: &Nearest, dist_err: f64) -> f64 {
+    if r.d2_4.is_finite() {
+        r.d2_4.sqrt() + 2.0 * dist_err + 1e-6
+    } else {
+        f64::INFINITY
     }
 }
 
