@@ -392,6 +392,11 @@ impl Tracker<'_> {
     /// liboptv's `assess_new_position`: nearest unused target within ±3 px of the
     /// projection of `pos` in every camera, converted to flat mm.
     /// `proj` = `point_to_pixel(pos)` per camera (possibly fast, with its bound).
+    ///
+    /// Every caller uses the result only when `quali >= 2`; with `fast_search` the
+    /// cameras left are not searched once they cannot bring `quali` to 2 (then `quali` is
+    /// below 2 whatever they hold, and stays so after later creations, which only turn
+    /// unused targets into used ones), and the other fields are incomplete.
     pub(super) fn assess_new_position(
         &self,
         pos: Vec3,
@@ -412,6 +417,9 @@ impl Tracker<'_> {
             philf: [PT_UNUSED; MAX_CAMS],
         };
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
+            if self.options.fast_search && out.quali + (nc - cam) < 2 {
+                break;
+            }
             let targets = &frm.targets[cam];
             let sorted = frm.sorted.get(cam).copied().unwrap_or(false);
             let mut found = None;
