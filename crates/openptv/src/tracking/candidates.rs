@@ -235,6 +235,23 @@ fn scan_start(next: &[Target], ymin: f64) -> usize {
     (j0 - 12).max(0) as usize
 }
 
+/// Up to this many targets (exclusive), liboptv's scan start ([`scan_start`]) on y-sorted
+/// targets is at most the partition point `#{j : y_j < ymin}`: the final `j0` of its
+/// binary search is within 12 of the partition point (the halving steps end at 2 or 3),
+/// so the `- 12` keeps every target with `y >= ymin` in the scan, and a search skips no
+/// target of its window (`y > ymin`). From 8190 targets on the step truncations can leave
+/// `j0` farther off (2 targets skipped at worst up to 70000). Checked for every target
+/// count below the limit and every partition point by `scan_start_never_skips_below_limit`.
+/// Below it the guarded searches need not compute the scan start nor guard it.
+pub const SCAN_START_HARMLESS_BELOW: usize = 8190;
+
+/// Whether [`scan_start`] cannot skip a window target of `next` (y-sorted):
+/// [`SCAN_START_HARMLESS_BELOW`].
+#[inline]
+fn scan_start_harmless(next: &[Target]) -> bool {
+    next.len() < SCAN_START_HARMLESS_BELOW
+}
+
 /// Whether a centre (pixels) lies in the image (`0 <= c <= im`, liboptv's test).
 #[inline]
 pub fn centre_in_image(cx: f64, cy: f64, cpar: &ControlParams) -> bool {
@@ -273,10 +290,13 @@ pub struct UsedTargets {
     entries: Vec<Entry>,
 }
 
-/// A used target in a [`UsedTargets`] cell: its index and a copy of its position (pixels).
+/// A used target in a [`UsedTargets`] cell: its index and copies of its position (pixels)
+/// and particle (`tnr`: the searches' callers need it, and the target itself is a cache
+/// miss away).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
     j: u32,
+    tnr: i32,
     x: f64,
     y: f64,
 }
@@ -310,6 +330,7 @@ impl UsedTargets {
         let mut fill: Vec<u32> = u.start[..gw * gh].to_vec();
         let dummy = Entry {
             j: 0,
+            tnr: TR_UNUSED,
             x: 0.0,
             y: 0.0,
         };
@@ -319,6 +340,7 @@ impl UsedTargets {
             if c != usize::MAX {
                 u.entries[fill[c] as usize] = Entry {
                     j: j as u32,
+                    tnr: t.tnr,
                     x: t.x,
                     y: t.y,
                 };
@@ -388,16 +410,68 @@ impl UsedTargets {
         }
     }
 
-    /// Target `j` (at `(x, y)`) became used.
-    pub fn insert(&mut self, j: usize, x: f64, y: f64) {
+    /// [`Self::visit_ring`]'s cells as contiguous runs of entries: row by row (top to
+    /// bottom), one run for the ring's top or bottom row, else its left and right cell;
+    /// `visit` is called once per run (one call site, so that it inlines). The same cells
+    /// as [`Self::visit_ring`] in another order (for searches whose result does not depend
+    /// on the order).
+    #[inline(always)]
+    fn visit_ring_runs<'a>(
+        &'a self,
+        (ci, cj): (usize, usize),
+        r: usize,
+        (c0, c1): (usize, usize),
+        (r0, r1): (usize, usize),
+        mut visit: impl FnMut(&'a [Entry]),
+    ) {
+        let row_lo = cj.saturating_sub(r).max(r0);
+        let row_hi = (cj + r).min(r1);
+        let (lo_c, hi_c) = (ci.saturating_sub(r).max(c0), (ci + r).min(c1));
+        for row in row_lo..=row_hi {
+            let base = row * self.gw;
+            let edge_row = row + r == cj || row == cj + r;
+            let mut runs = [(0usize, 0usize); 2];
+            let mut n = 0;
+            if edge_row {
+                if lo_c <= hi_c {
+                    runs[0] = (base + lo_c, base + hi_c);
+                    n = 1;
+                }
+            } else {
+                if ci >= r && ci - r >= c0 && ci - r <= c1 {
+                    runs[n] = (base + ci - r, base + ci - r);
+                    n += 1;
+                }
+                if ci + r >= c0 && ci + r <= c1 {
+                    runs[n] = (base + ci + r, base + ci + r);
+                    n += 1;
+                }
+            }
+            for &(a, b) in &runs[..n] {
+                visit(&self.entries[self.start[a] as usize..self.start[b + 1] as usize]);
+            }
+        }
+    }
+
+    /// Target `j` (at `(x, y)`) became used by particle `tnr` (or, already used, now
+    /// belongs to `tnr`).
+    pub fn insert(&mut self, j: usize, x: f64, y: f64, tnr: i32) {
         if self.is_empty() {
             return;
         }
         let c = self.cell_of(x, y);
         let k = self.cell(c).partition_point(|e| (e.j as usize) < j);
-        if self.cell(c).get(k).map(|e| e.j) != Some(j as u32) {
-            let at = self.start[c] as usize + k;
-            self.entries.insert(at, Entry { j: j as u32, x, y });
+        let at = self.start[c] as usize + k;
+        if self.cell(c).get(k).map(|e| e.j) == Some(j as u32) {
+            self.entries[at].tnr = tnr;
+        } else {
+            let e = Entry {
+                j: j as u32,
+                tnr,
+                x,
+                y,
+            };
+            self.entries.insert(at, e);
             for s in &mut self.start[c + 1..] {
                 *s += 1;
             }
@@ -419,6 +493,10 @@ pub struct UnusedCells {
     gw: usize,
     gh: usize,
     bits: Vec<u64>,
+    /// Per cell row `r > 0`: the number of targets with `y < r * UNUSED_CELL_PX` when the
+    /// targets are y-sorted (0 for row 0) (the scan start of [`candsearch_in_pix_rest_guarded`]);
+    /// empty for the default (no grid).
+    row_start: Vec<u32>,
 }
 
 impl UnusedCells {
@@ -429,11 +507,36 @@ impl UnusedCells {
             gw,
             gh,
             bits: vec![0; (gw * gh).div_ceil(64)],
+            row_start: Vec::with_capacity(gh),
         };
         for t in next.iter().filter(|t| t.tnr == TR_UNUSED) {
             u.mark(t.x, t.y);
         }
+        let mut j = 0;
+        for r in 0..gh {
+            // Row 0 starts at 0 (every target; a scan from below 0).
+            let y0 = if r == 0 {
+                f64::NEG_INFINITY
+            } else {
+                r as f64 * UNUSED_CELL_PX
+            };
+            while j < next.len() && next[j].y < y0 {
+                j += 1;
+            }
+            u.row_start.push(j as u32);
+        }
         u
+    }
+
+    /// A start for a scan of y-sorted targets (those of [`Self::new`]) for `y > v`
+    /// (pixels): every target before it has `y < v` (0 without a grid).
+    #[inline]
+    fn scan_from(&self, v: f64) -> usize {
+        if self.row_start.is_empty() {
+            return 0;
+        }
+        // Row `row(v)` starts at or below `v` for v >= 0 (and at 0 otherwise).
+        self.row_start[self.row(v)] as usize
     }
 
     #[inline]
@@ -652,9 +755,11 @@ pub fn candsearch_in_pix_inner(
     if d4 >= edge {
         return None;
     }
-    let s = scan_start(next, ymin);
-    if s > 0 && next[s - 1].y >= cy - d4 {
-        return None;
+    if !scan_start_harmless(next) {
+        let s = scan_start(next, ymin);
+        if s > 0 && next[s - 1].y >= cy - d4 {
+            return None;
+        }
     }
     Some(p)
 }
@@ -732,6 +837,7 @@ fn scan_start_certain(next: &[Target], ymin: f64, m: f64) -> bool {
 struct Top5 {
     d: [f64; 5],
     j: [u32; 5],
+    tnr: [i32; 5],
     n: usize,
 }
 
@@ -740,12 +846,13 @@ impl Top5 {
         Top5 {
             d: [f64::INFINITY; 5],
             j: [0; 5],
+            tnr: [TR_UNUSED; 5],
             n: 0,
         }
     }
 
     #[inline]
-    fn push(&mut self, dd: f64, j: u32) {
+    fn push(&mut self, dd: f64, j: u32, tnr: i32) {
         if self.n == 5 && dd >= self.d[4] {
             return;
         }
@@ -753,10 +860,12 @@ impl Top5 {
         while k > 0 && self.d[k - 1] > dd {
             self.d[k] = self.d[k - 1];
             self.j[k] = self.j[k - 1];
+            self.tnr[k] = self.tnr[k - 1];
             k -= 1;
         }
         self.d[k] = dd;
         self.j[k] = j;
+        self.tnr[k] = tnr;
         self.n = (self.n + 1).min(5);
     }
 
@@ -767,13 +876,40 @@ impl Top5 {
         (1..self.n).all(|k| self.d[k].sqrt() - self.d[k - 1].sqrt() > 2.0 * m)
     }
 
-    fn result(&self) -> [i32; MAX_CANDS] {
-        let mut p = [PT_UNUSED; MAX_CANDS];
-        for (k, slot) in p.iter_mut().enumerate().take(self.n.min(MAX_CANDS)) {
-            *slot = self.j[k] as i32;
+    fn result(&self) -> Nearest {
+        let mut out = Nearest::NONE;
+        for k in 0..self.n.min(MAX_CANDS) {
+            out.ix[k] = self.j[k] as i32;
+            out.tnr[k] = self.tnr[k];
         }
-        p
+        if self.n >= MAX_CANDS {
+            out.d2_4 = self.d[MAX_CANDS - 1];
+        }
+        out
     }
+}
+
+/// A guarded search's result: the target indices (liboptv's `p`, [`PT_UNUSED`] for an
+/// empty slot), their particles (`tnr`, [`TR_UNUSED`] for an empty slot) and the squared
+/// distance (pixels^2, `dx^2 + dy^2` as liboptv rounds it) of the 4th from the search
+/// centre, infinite with fewer than 4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nearest {
+    /// Target indices.
+    pub ix: [i32; MAX_CANDS],
+    /// The targets' `tnr`.
+    pub tnr: [i32; MAX_CANDS],
+    /// Squared distance of the 4th target (pixels^2).
+    pub d2_4: f64,
+}
+
+impl Nearest {
+    /// No target found.
+    pub const NONE: Nearest = Nearest {
+        ix: [PT_UNUSED; MAX_CANDS],
+        tnr: [TR_UNUSED; MAX_CANDS],
+        d2_4: f64::INFINITY,
+    };
 }
 
 /// [`candsearch_in_pix`] (y-sorted `next`, used targets `used`) on a centre `(cx, cy)` and
@@ -805,8 +941,24 @@ pub fn candsearch_in_pix_guarded(
     g: &Guard,
     inner: bool,
 ) -> Option<[i32; MAX_CANDS]> {
+    candsearch_in_pix_guarded_nearest(next, used, cx, cy, q, cpar, g, inner).map(|r| r.ix)
+}
+
+/// [`candsearch_in_pix_guarded`] with the found targets' particles and the 4th one's
+/// distance ([`Nearest`]), from the grid's copies (no access to the targets themselves).
+#[allow(clippy::too_many_arguments)]
+pub fn candsearch_in_pix_guarded_nearest(
+    next: &[Target],
+    used: &UsedTargets,
+    cx: f64,
+    cy: f64,
+    q: &Quader,
+    cpar: &ControlParams,
+    g: &Guard,
+    inner: bool,
+) -> Option<Nearest> {
     if !centre_test(cx, cy, g.centre, cpar)? {
-        return Some([PT_UNUSED; MAX_CANDS]);
+        return Some(Nearest::NONE);
     }
     if used.is_empty() {
         return None;
@@ -814,7 +966,10 @@ pub fn candsearch_in_pix_guarded(
     let w = window(cx, cy, q, cpar);
     let [xmin, xmax, ymin, ymax] = w;
     let m = g.edge;
-    let s = if inner {
+    // The exact search's scan start: irrelevant below SCAN_START_HARMLESS_BELOW targets
+    // (it skips no window target), else it must not depend on the window's error.
+    let harmless = scan_start_harmless(next);
+    let s = if inner || harmless {
         0
     } else {
         if !scan_start_certain(next, ymin, m) {
@@ -832,8 +987,10 @@ pub fn candsearch_in_pix_guarded(
     loop {
         let (lo_c, hi_c) = (ci.saturating_sub(r), ci + r);
         let (lo_r, hi_r) = (cj.saturating_sub(r), cj + r);
-        let mut visit = |col: usize, row: usize| {
-            for e in used.cell(row * used.gw + col) {
+        // The ring's cells in any order: the 5 nearest (ties refuse), `band` and the
+        // stopping test do not depend on it (only which far band target refuses first).
+        used.visit_ring_runs((ci, cj), r, (c0, c1), (r0, r1), |run| {
+            for e in run {
                 if e.j < s {
                     continue;
                 }
@@ -844,13 +1001,12 @@ pub fn candsearch_in_pix_guarded(
                     continue;
                 }
                 match side(e.x, e.y, &w, m) {
-                    Side::In => top.push(d2, e.j),
+                    Side::In => top.push(d2, e.j, e.tnr),
                     Side::Band => band = true,
                     Side::Out => {}
                 }
             }
-        };
-        used.visit_ring((ci, cj), r, (c0, c1), (r0, r1), &mut visit);
+        });
         if band && !inner {
             return None;
         }
@@ -884,9 +1040,11 @@ pub fn candsearch_in_pix_guarded(
         if far >= edge {
             return None;
         }
-        let s_hi = scan_start(next, ymin + m);
-        if s_hi > 0 && next[s_hi - 1].y >= cy - far {
-            return None;
+        if !harmless {
+            let s_hi = scan_start(next, ymin + m);
+            if s_hi > 0 && next[s_hi - 1].y >= cy - far {
+                return None;
+            }
         }
     }
     Some(top.result())
@@ -916,10 +1074,20 @@ pub fn candsearch_in_pix_rest_guarded(
         // scan start, liboptv finds none.
         return Some(PT_UNUSED);
     }
-    if !scan_start_certain(next, ymin, m) {
-        return None;
-    }
-    let s = scan_start(next, ymin);
+    let s = if scan_start_harmless(next) {
+        // liboptv's start skips no target of the exact window (`y > ymin` there, so
+        // `y > ymin - m` here): start at the first target that can be in it.
+        let mut s = unused.scan_from(ymin - m).min(next.len());
+        while s < next.len() && next[s].y <= ymin - m {
+            s += 1;
+        }
+        s
+    } else {
+        if !scan_start_certain(next, ymin, m) {
+            return None;
+        }
+        scan_start(next, ymin)
+    };
     let (mut d0, mut d1) = (f64::INFINITY, f64::INFINITY);
     let mut best = PT_UNUSED;
     for (j, t) in next.iter().enumerate().skip(s) {
@@ -1084,6 +1252,70 @@ pub fn sort_candidates_by_freq(item: &mut [FoundPix], num_cams: usize) -> usize 
     freq[..n].iter().filter(|&&f| f != 0).count()
 }
 
+/// [`sort_candidates_by_freq`] for the entries as the tracker builds them, without
+/// building them: `tnr[cam][k]` is the particle of camera `cam`'s `k`-th nearest target
+/// ([`TR_UNUSED`] for an empty slot; liboptv's entry `cam * 4 + k` with `freq = 0` and
+/// `whichcam` set for its own camera only). Returns the kept entries (the first `n` of
+/// liboptv's sorted list, `whichcam` included) and `n`.
+///
+/// liboptv's result for such entries: every distinct particle gets `freq` = the number of
+/// cameras (of the first `num_cams`) where it occurs; the first bubble sort orders the
+/// entries by `freq` descending, ties in entry order, so a particle's first entry comes
+/// before its duplicates; the clearing loop keeps the first entry of the list whatever its
+/// `freq` (it is never a `j`), clears every later entry with `freq < 2` or the same
+/// particle as an earlier kept one (a cleared entry holds `TR_UNUSED`, which no kept
+/// `j > 0` holds, their `freq` being >= 2), and the second sort moves the cleared
+/// (`freq = 0`) entries behind the kept ones in order. So the kept list is the distinct
+/// particles by (`freq` descending, first entry ascending), the first one always and the
+/// others when seen in 2 cameras or more. Pinned against
+/// [`sort_candidates_by_freq_reference`] by a randomized test.
+pub fn rank_candidates(
+    tnr: &[[i32; MAX_CANDS]; MAX_CAMS],
+    num_cams: usize,
+) -> ([FoundPix; MAX_CAMS * MAX_CANDS], usize) {
+    let nc = num_cams.min(MAX_CAMS);
+    // Distinct particles in order of their first entry, with the cameras they occur in.
+    let mut vals = [0i32; MAX_CAMS * MAX_CANDS];
+    let mut masks = [0u8; MAX_CAMS * MAX_CANDS];
+    let mut nv = 0;
+    for (cam, slots) in tnr.iter().enumerate().take(nc) {
+        for &v in slots {
+            if v == TR_UNUSED {
+                continue;
+            }
+            match vals[..nv].iter().position(|&x| x == v) {
+                Some(i) => masks[i] |= 1 << cam,
+                None => {
+                    vals[nv] = v;
+                    masks[nv] = 1 << cam;
+                    nv += 1;
+                }
+            }
+        }
+    }
+    let mut out = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+    if nv == 0 {
+        return (out, 0);
+    }
+    let freq = |i: usize| masks[i].count_ones() as i32;
+    let entry = |i: usize| FoundPix {
+        ftnr: vals[i],
+        freq: freq(i),
+        whichcam: std::array::from_fn(|j| i32::from(masks[i] & (1 << j) != 0)),
+    };
+    let top_f = (0..nv).map(freq).max().unwrap_or(0);
+    let top = (0..nv).position(|i| freq(i) == top_f).unwrap_or(0);
+    out[0] = entry(top);
+    let mut n = 1;
+    for f in (2..=top_f).rev() {
+        for i in (0..nv).filter(|&i| i != top && freq(i) == f) {
+            out[n] = entry(i);
+            n += 1;
+        }
+    }
+    (out, n)
+}
+
 /// Stable sort of a permutation descending by `key` (the permutation of liboptv's bubble
 /// sort with strict `<`).
 fn stable_sort_desc(order: &mut [u8], key: &[i32]) {
@@ -1234,6 +1466,29 @@ mod tests {
         c
     }
 
+    /// [`SCAN_START_HARMLESS_BELOW`]: for every target count below it and every partition
+    /// point (targets at y = 0, 1, 2, ..., `ymin` between two of them), liboptv's scan start
+    /// is at most the partition point; at the limit it is not (so the limit is the first).
+    #[test]
+    fn scan_start_never_skips_below_limit() {
+        let lim = SCAN_START_HARMLESS_BELOW;
+        let t: Vec<Target> = (0..=lim)
+            .map(|j| target(j as i32, 0.0, j as f64, 0))
+            .collect();
+        for n in 0..lim {
+            for pp in 0..=n {
+                let s = scan_start(&t[..n], pp as f64 - 0.5);
+                assert!(s <= pp, "n {n}, partition {pp}: scan start {s}");
+            }
+        }
+        let n = lim;
+        assert!(
+            (0..=n).any(|pp| scan_start(&t[..n], pp as f64 - 0.5) > pp),
+            "{n} targets: the scan start never skips"
+        );
+        assert!(scan_start_harmless(&t[..lim - 1]) && !scan_start_harmless(&t[..lim]));
+    }
+
     #[test]
     fn angle_acc_matches_check_track() {
         let (a, acc) = angle_acc([0.0; 3], [1.0, 1.0, 1.0], [1.1, 1.0, 1.0]);
@@ -1382,8 +1637,8 @@ mod equivalence {
             let mut inc = UsedTargets::new(&t0, 1280, 1024);
             late.reverse();
             for &j in &late {
-                inc.insert(j, t[j].x, t[j].y);
-                inc.insert(j, t[j].x, t[j].y); // twice: no duplicate
+                inc.insert(j, t[j].x, t[j].y, t[j].tnr);
+                inc.insert(j, t[j].x, t[j].y, t[j].tnr); // twice: no duplicate
             }
             assert_eq!(inc, used, "scene {scene}: incremental grid");
             for _ in 0..50 {
@@ -1434,18 +1689,16 @@ mod equivalence {
         t
     }
 
-    #[test]
-    fn guarded_searches_equal_the_exact_scan_or_refuse() {
-        // The exact centre, corners and quader are perturbed by up to `e` (as a fast
-        // projection would be); the guarded searches on the perturbed values must return
-        // the plain scan's result on the exact ones, or None. Large `e` and coarse grids
-        // make the refusals frequent enough to be exercised.
+    /// The guarded searches on `scenes` random scenes of `n0 + [0, span)` targets (see
+    /// the callers): `(decided, refused)` counts of the outer, inner and rest searches (and
+    /// the rest searches decided by the cells where the scan refused).
+    fn guarded_cases(seed: u64, scenes: usize, n0: usize, span: f64) -> ([usize; 4], [usize; 3]) {
         let cpar = tests_cpar();
-        let mut rng = Lcg(4242);
+        let mut rng = Lcg(seed);
         let (mut decided, mut refused) = ([0usize; 4], [0usize; 3]);
-        for scene_no in 0..300 {
+        for scene_no in 0..scenes {
             let grid = [1.0, 4.0, 64.0][scene_no % 3];
-            let n = 20 + (rng.next() * 1500.0) as usize;
+            let n = n0 + (rng.next() * span) as usize;
             let mut t = scene(&mut rng, n, grid);
             if scene_no % 4 >= 2 {
                 // Few unused targets (as in the tracker): the rest search's empty-window
@@ -1480,7 +1733,22 @@ mod equivalence {
                 let plain = candsearch_in_pix(&t, p[0], p[1], &q, &cpar).0;
                 let g = Guard::new(e, e, e);
                 let q_f = quader_from_corners(c_f.iter().copied(), p_f, &cpar);
-                match candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false) {
+                let near = candsearch_in_pix_guarded_nearest(
+                    &t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false,
+                );
+                if let Some(nr) = near {
+                    // The grid's copies: the targets' particles, the 4th one's distance.
+                    for (&ix, &tnr) in nr.ix.iter().zip(&nr.tnr) {
+                        let want = usize::try_from(ix).map_or(TR_UNUSED, |i| t[i].tnr);
+                        assert_eq!(tnr, want, "scene {scene_no} tnr");
+                    }
+                    let d2 = usize::try_from(nr.ix[3]).map_or(f64::INFINITY, |i| {
+                        (p_f[0] - t[i].x) * (p_f[0] - t[i].x)
+                            + (p_f[1] - t[i].y) * (p_f[1] - t[i].y)
+                    });
+                    assert_eq!(nr.d2_4.to_bits(), d2.to_bits(), "scene {scene_no} d4");
+                }
+                match near.map(|nr| nr.ix) {
                     Some(r) => {
                         assert_eq!(r, plain, "scene {scene_no} outer");
                         decided[0] += 1;
@@ -1535,14 +1803,77 @@ mod equivalence {
                 }
             }
         }
+        (decided, refused)
+    }
+
+    /// [`UsedTargets::visit_ring_runs`] visits exactly [`UsedTargets::visit_ring`]'s cells'
+    /// entries (each once) for centres inside and outside the cell range.
+    #[test]
+    fn ring_runs_cover_the_ring_cells() {
+        let mut rng = Lcg(5);
+        let t = scene(&mut rng, 3000, 4.0);
+        let used = UsedTargets::new(&t, 1280, 1024);
+        let mut checked = 0;
+        for _ in 0..300 {
+            let mut pick = |n: usize| (rng.next() * n as f64) as usize;
+            let (ci, cj) = (pick(used.gw), pick(used.gh));
+            let (mut c0, mut c1) = (pick(used.gw), pick(used.gw));
+            let (mut r0, mut r1) = (pick(used.gh), pick(used.gh));
+            if c0 > c1 {
+                std::mem::swap(&mut c0, &mut c1);
+            }
+            if r0 > r1 {
+                std::mem::swap(&mut r0, &mut r1);
+            }
+            for r in 0..used.gw.max(used.gh) {
+                let mut want = Vec::new();
+                used.visit_ring((ci, cj), r, (c0, c1), (r0, r1), &mut |col, row| {
+                    want.extend(used.cell(row * used.gw + col).iter().map(|e| e.j));
+                });
+                let mut got = Vec::new();
+                used.visit_ring_runs((ci, cj), r, (c0, c1), (r0, r1), |run| {
+                    got.extend(run.iter().map(|e| e.j));
+                });
+                want.sort_unstable();
+                got.sort_unstable();
+                assert_eq!(got, want, "centre ({ci}, {cj}), r {r}");
+                checked += usize::from(!want.is_empty());
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+
+    #[test]
+    fn guarded_searches_equal_the_exact_scan_or_refuse() {
+        // The exact centre, corners and quader are perturbed by up to `e` (as a fast
+        // projection would be); the guarded searches on the perturbed values must return
+        // the plain scan's result on the exact ones, or None. Large `e` and coarse grids
+        // make the refusals frequent enough to be exercised. Below
+        // SCAN_START_HARMLESS_BELOW targets the scan start never refuses, so the rest
+        // search refuses only on ties and window borders (rare).
+        let (decided, refused) = guarded_cases(4242, 300, 20, 1500.0);
+        for k in 0..3 {
+            let min_refused = if k == 2 { 0 } else { 20 };
+            assert!(
+                decided[k] > 1000 && refused[k] > min_refused,
+                "{k}: {decided:?} {refused:?}"
+            );
+        }
+    }
+
+    /// [`guarded_searches_equal_the_exact_scan_or_refuse`] with at least
+    /// [`SCAN_START_HARMLESS_BELOW`] targets: the scan start is computed and guarded.
+    #[test]
+    fn guarded_searches_on_many_targets() {
+        let (decided, refused) = guarded_cases(77, 24, SCAN_START_HARMLESS_BELOW, 2000.0);
         for k in 0..3 {
             assert!(
-                decided[k] > 1000 && refused[k] > 20,
+                decided[k] > 50 && refused[k] > 5,
                 "{k}: {decided:?} {refused:?}"
             );
         }
         assert!(
-            decided[3] > 20,
+            decided[3] > 5,
             "cells decided where the scan refused: {decided:?}"
         );
     }
@@ -1575,6 +1906,39 @@ mod equivalence {
             let nb = sort_candidates_by_freq_reference(&mut b, num_cams);
             assert_eq!((na, a), (nb, b), "case {case}: {items:?}");
         }
+    }
+
+    /// [`rank_candidates`] equals liboptv's loops on entries built as the tracker builds
+    /// them (each filled slot marks its own camera; `-1` particles included), with many
+    /// duplicates within and across cameras.
+    #[test]
+    fn rank_candidates_equals_liboptv_loops() {
+        let mut rng = Lcg(7);
+        let mut kept_hist = [0usize; 6];
+        for case in 0..40000 {
+            let num_cams = 1 + case % 4;
+            let nvals = 1 + (rng.next() * 10.0) as i32;
+            let mut tnr = [[TR_UNUSED; MAX_CANDS]; MAX_CAMS];
+            let mut items = [FoundPix::default(); MAX_CAMS * MAX_CANDS];
+            for cam in 0..MAX_CAMS {
+                for k in 0..MAX_CANDS {
+                    if rng.next() < 0.15 {
+                        continue; // PT_UNUSED slot: ftnr TR_UNUSED, no whichcam
+                    }
+                    let v = (rng.next() * (nvals + 1) as f64) as i32 - 1;
+                    tnr[cam][k] = v;
+                    let it = &mut items[cam * MAX_CANDS + k];
+                    it.ftnr = v;
+                    it.whichcam[cam] = 1;
+                }
+            }
+            let mut want = items;
+            let nw = sort_candidates_by_freq_reference(&mut want, num_cams);
+            let (got, ng) = rank_candidates(&tnr, num_cams);
+            assert_eq!((ng, &got[..ng]), (nw, &want[..nw]), "case {case}: {tnr:?}");
+            kept_hist[ng.min(5)] += 1;
+        }
+        assert!(kept_hist.iter().all(|&c| c > 100), "{kept_hist:?}");
     }
 
     fn tests_cpar() -> ControlParams {
