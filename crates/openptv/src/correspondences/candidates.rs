@@ -639,6 +639,16 @@ impl CandidateGrid {
     /// `band`'s line, clipped to its widened bounding box, touches (with
     /// [`CELL_SLACK_MM`] to spare).
     fn visit(&self, band: &Band, mut f: impl FnMut(u32, f64, f64)) {
+        self.visit_ranges(band, |items| {
+            for &(j, x, y) in items {
+                f(j, x, y);
+            }
+        });
+    }
+
+    /// [`CandidateGrid::visit`] by cell ranges: `f(items)` for each contiguous range of
+    /// `(index, x, y)` the band touches, in the same order.
+    fn visit_ranges(&self, band: &Band, mut f: impl FnMut(&[(u32, f64, f64)])) {
         let s = CELL_SLACK_MM;
         let (tol, m, b) = (band.tol, band.m, band.b);
         let (bx0, bx1) = (band.xa - tol - s, band.xb + tol + s);
@@ -669,9 +679,7 @@ impl CandidateGrid {
                 }
                 let (c0, c1) = (cx * nfy + self.col_cell(lo), cx * nfy + self.col_cell(hi));
                 let range = self.cstart[c0] as usize..self.cstart[c1 + 1] as usize;
-                for &(j, x, y) in &self.citems[range] {
-                    f(j, x, y);
-                }
+                f(&self.citems[range]);
             }
         } else {
             // Steep line: walk the row strips; x = (y - b) / m, horizontal half-width
@@ -689,9 +697,7 @@ impl CandidateGrid {
                 }
                 let (c0, c1) = (cy * nfx + self.row_cell(lo), cy * nfx + self.row_cell(hi));
                 let range = self.start[c0] as usize..self.start[c1 + 1] as usize;
-                for &(j, x, y) in &self.items[range] {
-                    f(j, x, y);
-                }
+                f(&self.items[range]);
             }
         }
     }
@@ -729,7 +735,13 @@ impl CandidateGrid {
     /// every decision of the search is certain, with exactly the exact search's outcome and
     /// candidates (the same indices and scores; distances within `ed` mm of the exact
     /// ones); `None` (nothing appended) when one is not: then search with the exact end
-    /// points.
+    /// points. `near` is scratch.
+    ///
+    /// The visited coordinates are first filtered without branches by the guarded band's
+    /// first test (`|y - m x - b| > rej`: certainly rejected, [`GuardedBand::distance_xy`]
+    /// returns `Ok(None)` for them), kept in visiting order; only the survivors (about
+    /// half on test_cavity, most of them candidates) go through the full guarded tests, so
+    /// the outcome is the unfiltered loop's.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn find_guarded(
         &self,
@@ -742,6 +754,7 @@ impl CandidateGrid {
         max: Option<usize>,
         out: &mut Vec<Candidate>,
         scratch: &mut Vec<(u32, f64)>,
+        near: &mut Vec<(u32, f64, f64)>,
     ) -> Option<(SearchOutcome, f64)> {
         let gb = match GuardedBand::new(seg, delta, vpar.eps0, bounds) {
             Err(()) => return None,
@@ -750,14 +763,28 @@ impl CandidateGrid {
         };
         let max = max.unwrap_or(usize::MAX);
         scratch.clear();
-        let mut doubt = false;
-        self.visit(&gb.band, |j, x, y| match gb.distance_xy(x, y) {
-            Ok(Some(d)) => scratch.push((j, d)),
-            Ok(None) => {}
-            Err(()) => doubt = true,
+        let (m, b, rej) = (gb.band.m, gb.band.b, gb.rej);
+        let mut len = 0;
+        self.visit_ranges(&gb.band, |items| {
+            if near.len() < len + items.len() {
+                near.resize(len + items.len(), (0, 0.0, 0.0));
+            }
+            let dst = &mut near[len..len + items.len()];
+            let mut k = 0;
+            for &it in items {
+                // `GuardedBand::distance_xy`'s first test, same arithmetic.
+                let num = it.2 - m * it.1 - b;
+                dst[k] = it;
+                k += !gt(num.abs(), rej) as usize;
+            }
+            len += k;
         });
-        if doubt {
-            return None;
+        for &(j, x, y) in &near[..len] {
+            match gb.distance_xy(x, y) {
+                Ok(Some(d)) => scratch.push((j, d)),
+                Ok(None) => {}
+                Err(()) => return None,
+            }
         }
         if scratch.is_empty() {
             return Some((SearchOutcome::Complete, gb.ed));

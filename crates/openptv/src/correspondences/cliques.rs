@@ -514,6 +514,9 @@ impl Search<'_> {
 
 /// Largest base-list length handled by [`MaskSearch`] (one bit per candidate).
 const MASK_BITS: usize = 64;
+/// Entries per row of [`MaskSearch::terms`]: slot 0 takes the writes of the candidates
+/// not in the base list (never read), slot `j + 1` base-list position `j`.
+const TERM_STRIDE: usize = MASK_BITS + 1;
 
 /// The same enumeration as [`Search`] from one base target, with the consistency tests
 /// hoisted: for every later camera the candidates of the base's pair list still allowed
@@ -534,8 +537,9 @@ struct MaskSearch<'a> {
     base: Vec<&'a [super::Candidate]>,
     /// `masks[d * n + c]`: allowed base-list positions of camera `c` after `d` members.
     masks: Vec<u64>,
-    /// `terms[(d * n + c) * MASK_BITS + j]`: (corr, dist) of the pair (member `d`, camera
-    /// `c`'s base candidate `j`), valid where the bit is set in `masks[(d + 1) * n + c]`.
+    /// `terms[(d * n + c) * TERM_STRIDE + j + 1]`: (corr, dist) of the pair (member `d`,
+    /// camera `c`'s base candidate `j`), valid where the bit is set in `masks[(d + 1) * n +
+    /// c]`.
     terms: Vec<(f64, f64)>,
     /// Camera and base-list position of each member chosen after the base.
     chosen: Vec<(usize, usize)>,
@@ -582,7 +586,7 @@ impl<'a> MaskSearch<'a> {
         masks.clear();
         masks.resize((k + 1) * n, 0);
         // Entries are read only where written first (see `terms`).
-        terms.resize(k * n * MASK_BITS, (0.0, 0.0));
+        terms.resize(k * n * TERM_STRIDE, (0.0, 0.0));
         chosen.clear();
         MaskSearch {
             n,
@@ -664,20 +668,19 @@ impl<'a> MaskSearch<'a> {
                         let prev = self.masks[depth * n + c2];
                         let mut m = 0u64;
                         if prev != 0 {
-                            let t = (depth * n + c2) * MASK_BITS;
+                            let t = (depth * n + c2) * TERM_STRIDE;
                             // The indices are contiguous (`idx`); a candidate's terms are
-                            // read only when it is in the base list.
+                            // read only when it is in the base list. Without branches (in
+                            // the base list or not is unpredictable): a candidate not in it
+                            // (`q == 0`) writes the unread slot 0 and sets no bit.
                             let list = &self.lists[pair_index(n, c, c2)];
                             let (lo, hi) = (list.start[p], list.start[p + 1]);
-                            let pos = &self.pos[c2];
-                            let terms = &mut self.terms[t..t + MASK_BITS];
+                            let pos = self.pos[c2].as_slice();
+                            let terms = &mut self.terms[t..t + TERM_STRIDE];
                             for (e, &j) in list.cands[lo..hi].iter().zip(&list.idx[lo..hi]) {
-                                let q = pos[j as usize];
-                                if q != 0 {
-                                    let jj = (q - 1) as usize;
-                                    m |= 1 << jj;
-                                    terms[jj] = (e.corr, e.dist);
-                                }
+                                let q = pos[j as usize] as usize;
+                                m |= ((q != 0) as u64) << (q.wrapping_sub(1) & (MASK_BITS - 1));
+                                terms[q] = (e.corr, e.dist);
                             }
                             m &= prev;
                         }
@@ -706,7 +709,7 @@ impl<'a> MaskSearch<'a> {
                     let e = &self.base[cb][jb];
                     (e.corr, e.dist)
                 } else {
-                    self.terms[(a * n + cb) * MASK_BITS + jb]
+                    self.terms[(a * n + cb) * TERM_STRIDE + jb + 1]
                 }
             },
         );

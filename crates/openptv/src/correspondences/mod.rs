@@ -259,6 +259,8 @@ struct ChunkBuf {
     cands: Vec<Candidate>,
     /// [`CandidateGrid::find`]'s scratch.
     scratch: Vec<(u32, f64)>,
+    /// [`CandidateGrid::find_guarded`]'s scratch.
+    near: Vec<(u32, f64, f64)>,
     /// Per target of the chunk, its guarded fast segment ([`fast_epi_segments`]).
     fast: Vec<Option<(Segment, f64)>>,
     /// Searches cut at the candidate limit.
@@ -461,6 +463,7 @@ fn match_pairs_in(
                 lens,
                 cands,
                 scratch,
+                near,
                 fast,
                 trunc,
                 fallbacks,
@@ -490,6 +493,7 @@ fn match_pairs_in(
                                 max,
                                 cands,
                                 scratch,
+                                near,
                             )
                         });
                         if let Some((outcome, ed)) = found {

@@ -516,6 +516,7 @@ fn guarded_search_falls_back_at_a_doubtful_test() {
             None,
             &mut out,
             &mut scratch,
+            &mut Vec::new(),
         );
         assert_eq!(got.is_none(), doubtful, "y {y}");
         if !doubtful {
