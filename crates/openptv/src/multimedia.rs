@@ -28,18 +28,78 @@ pub struct GlassFrame {
 
 /// liboptv's `trans_Cam_Point`.
 pub fn trans_cam_point(ex: &Exterior, mm: &MultimediaParams, glass: Vec3, pos: Vec3) -> GlassFrame {
-    let n = norm(glass);
-    let cam = ex.position();
-    let dist_cam_glas = dot(cam, glass) / n - n - mm.d;
-    let dist_point_glas = dot(pos, glass) / n - n;
-    let cross_c = sub(cam, scale(glass, dist_cam_glas / n));
-    let cross_p = sub(pos, scale(glass, dist_point_glas / n));
-    let temp = sub(cross_p, sub(cross_c, scale(glass, mm.d / n)));
-    GlassFrame {
-        cam_z: dist_cam_glas + mm.d,
-        pos_t: [norm(temp), 0.0, dist_point_glas],
-        cross_p,
-        cross_c,
+    GlassCam::new(ex, mm, glass).frame(pos).0
+}
+
+/// The camera's part of [`trans_cam_point`] and [`back_trans_point`], computed once per
+/// camera: the same expressions on the same inputs as there, so every value, and every
+/// point's [`GlassCam::frame`] and [`GlassCam::back`], is bit-equal to theirs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GlassCam {
+    glass: Vec3,
+    /// `|glass|`, mm.
+    n: f64,
+    /// [`GlassFrame::cam_z`] (`dist_cam_glas + d`), mm.
+    cam_z: f64,
+    /// [`GlassFrame::cross_c`], world mm.
+    cross_c: Vec3,
+    /// `cross_c - glass d / n` (the camera's foot on the object-side surface), world mm.
+    after_glass: Vec3,
+}
+
+/// The point's part of a [`GlassFrame`] needed by [`GlassCam::back`]: `cross_p -
+/// after_glass` and its norm (liboptv recomputes both in `back_trans_Point`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GlassRadial {
+    temp: Vec3,
+    nve: f64,
+}
+
+impl GlassCam {
+    /// The camera constants of `ex` behind the window `glass` (world mm).
+    #[inline]
+    pub(crate) fn new(ex: &Exterior, mm: &MultimediaParams, glass: Vec3) -> GlassCam {
+        let n = norm(glass);
+        let cam = ex.position();
+        let dist_cam_glas = dot(cam, glass) / n - n - mm.d;
+        let cross_c = sub(cam, scale(glass, dist_cam_glas / n));
+        GlassCam {
+            glass,
+            n,
+            cam_z: dist_cam_glas + mm.d,
+            cross_c,
+            after_glass: sub(cross_c, scale(glass, mm.d / n)),
+        }
+    }
+
+    /// [`trans_cam_point`] of `pos` (world mm), with what [`GlassCam::back`] reuses.
+    #[inline]
+    pub(crate) fn frame(&self, pos: Vec3) -> (GlassFrame, GlassRadial) {
+        let (glass, n) = (self.glass, self.n);
+        let dist_point_glas = dot(pos, glass) / n - n;
+        let cross_p = sub(pos, scale(glass, dist_point_glas / n));
+        let temp = sub(cross_p, self.after_glass);
+        let nve = norm(temp);
+        (
+            GlassFrame {
+                cam_z: self.cam_z,
+                pos_t: [nve, 0.0, dist_point_glas],
+                cross_p,
+                cross_c: self.cross_c,
+            },
+            GlassRadial { temp, nve },
+        )
+    }
+
+    /// [`back_trans_point`] of `pos_t` in the frame of a point whose [`GlassCam::frame`]
+    /// gave `radial` (its `cross_p`, and this camera's `cross_c`).
+    #[inline]
+    pub(crate) fn back(&self, pos_t: Vec3, radial: &GlassRadial) -> Vec3 {
+        let mut pos = sub(self.after_glass, scale(self.glass, -pos_t[2] / self.n));
+        if radial.nve > 0.0 {
+            pos = sub(pos, scale(radial.temp, -pos_t[0] / radial.nve));
+        }
+        pos
     }
 }
 
@@ -307,6 +367,74 @@ pub fn ray_tracing(x_flat: f64, y_flat: f64, cal: &Calibration, mm: &MultimediaP
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// liboptv's `trans_Cam_Point` written as before [`GlassCam`] (the reference).
+    fn trans_cam_point_reference(
+        ex: &Exterior,
+        mm: &MultimediaParams,
+        glass: Vec3,
+        pos: Vec3,
+    ) -> GlassFrame {
+        let n = norm(glass);
+        let cam = ex.position();
+        let dist_cam_glas = dot(cam, glass) / n - n - mm.d;
+        let dist_point_glas = dot(pos, glass) / n - n;
+        let cross_c = sub(cam, scale(glass, dist_cam_glas / n));
+        let cross_p = sub(pos, scale(glass, dist_point_glas / n));
+        let temp = sub(cross_p, sub(cross_c, scale(glass, mm.d / n)));
+        GlassFrame {
+            cam_z: dist_cam_glas + mm.d,
+            pos_t: [norm(temp), 0.0, dist_point_glas],
+            cross_p,
+            cross_c,
+        }
+    }
+
+    #[test]
+    fn glass_cam_equals_trans_and_back_trans_point_bitwise() {
+        // test_cavity's four cameras (glass vectors, exteriors) and its media, points in
+        // and around its observation volume plus one below the camera along the glass
+        // normal (radial distance about 0).
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        let exp = crate::formats::experiment::Experiment::load(&dir).unwrap();
+        let mm = exp.control.mm;
+        let bits = |v: Vec3| v.map(f64::to_bits);
+        let mut state = 0x243f_6a88_85a3_08d3u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for cal in &exp.cals {
+            let gc = GlassCam::new(&cal.ext, &mm, cal.glass);
+            let on_axis = {
+                let n = norm(cal.glass);
+                sub(cal.ext.position(), scale(cal.glass, 200.0 / n))
+            };
+            let mut pts = vec![on_axis];
+            pts.extend((0..500).map(|_| {
+                [
+                    next() * 120.0 - 60.0,
+                    next() * 120.0 - 50.0,
+                    next() * 80.0 - 40.0,
+                ]
+            }));
+            for pos in pts {
+                let want = trans_cam_point_reference(&cal.ext, &mm, cal.glass, pos);
+                let (gf, radial) = gc.frame(pos);
+                assert_eq!(bits(gf.pos_t), bits(want.pos_t));
+                assert_eq!(bits(gf.cross_p), bits(want.cross_p));
+                assert_eq!(bits(gf.cross_c), bits(want.cross_c));
+                assert_eq!(gf.cam_z.to_bits(), want.cam_z.to_bits());
+                assert_eq!(trans_cam_point(&cal.ext, &mm, cal.glass, pos), gf);
+                let f = 0.5 + next();
+                let pos_t = [gf.pos_t[0] * f, 0.0, gf.pos_t[2]];
+                let back = back_trans_point(pos_t, &mm, cal.glass, gf.cross_p, gf.cross_c);
+                assert_eq!(bits(gc.back(pos_t, &radial)), bits(back));
+            }
+        }
+    }
 
     /// liboptv's iteration count of [`multimed_r_nlay`] (the same loop, counting).
     fn iterations(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> u32 {

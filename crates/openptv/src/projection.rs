@@ -3,7 +3,7 @@
 
 use crate::camera::Calibration;
 use crate::multimedia::{
-    back_trans_point, multimed_r_nlay, multimed_r_nlay_fast_lanes, trans_cam_point,
+    multimed_r_nlay, multimed_r_nlay_fast_lanes, GlassCam, GlassFrame, GlassRadial,
 };
 use crate::params::{Chfield, ControlParams, MultimediaParams};
 use crate::transforms::{flat_to_dist, metric_to_pixel};
@@ -14,24 +14,30 @@ use crate::vec3::{sub, Vec3};
 /// This is the reference (liboptv's libm arithmetic); [`flat_image_coord_fast`] is the
 /// guarded fast variant.
 pub fn flat_image_coord(pos: Vec3, cal: &Calibration, mm: &MultimediaParams) -> (f64, f64) {
-    let gf = trans_cam_point(&cal.ext, mm, cal.glass, pos);
+    let gc = GlassCam::new(&cal.ext, mm, cal.glass);
+    let (gf, radial) = gc.frame(pos);
     let f = multimed_r_nlay([0.0, 0.0, gf.cam_z], mm, gf.pos_t);
-    finish_flat(gf, f, cal, mm).0
+    finish_flat(&gc, gf, &radial, f, cal).0
 }
 
 /// From the radial factor to flat mm (shared by the exact and the fast projection, so both
 /// do the same arithmetic after [`multimed_r_nlay`]); also returns `(cc + max(|x|, |y|)) /
 /// |deno|`, which bounds how much a displacement of 1 mm of the refracted point moves the
 /// flat point (mm/mm).
+///
+/// `gc` is `cal`'s [`GlassCam`] and `gf`, `radial` its [`GlassCam::frame`] of the point
+/// (liboptv's `back_trans_Point` with the camera constants and the point's radial vector
+/// reused, the same values).
 #[inline]
 fn finish_flat(
-    gf: crate::multimedia::GlassFrame,
+    gc: &GlassCam,
+    gf: GlassFrame,
+    radial: &GlassRadial,
     f: f64,
     cal: &Calibration,
-    mm: &MultimediaParams,
 ) -> ((f64, f64), f64) {
     let pos_t = [gf.pos_t[0] * f, gf.pos_t[1] * f, gf.pos_t[2]];
-    let q = back_trans_point(pos_t, mm, cal.glass, gf.cross_p, gf.cross_c);
+    let q = gc.back(pos_t, radial);
     let dm = &cal.ext.dm;
     let d = sub(q, cal.ext.position());
     let deno = dm[0][2] * d[0] + dm[1][2] * d[1] + dm[2][2] * d[2];
@@ -129,12 +135,19 @@ fn flat_fast_lanes<const N: usize>(
     cals: [&Calibration; N],
     mm: &MultimediaParams,
 ) -> [Option<((f64, f64), f64)>; N] {
-    let gf: [crate::multimedia::GlassFrame; N] =
-        std::array::from_fn(|l| trans_cam_point(&cals[l].ext, mm, cals[l].glass, pos[l]));
-    let f = multimed_r_nlay_fast_lanes(gf.map(|g| [0.0, 0.0, g.cam_z]), mm, gf.map(|g| g.pos_t));
+    // The camera constants once when all lanes share one calibration (the epipolar
+    // segments), else per lane; the same values either way.
+    let gc: [GlassCam; N] = if cals.iter().all(|c| std::ptr::eq(*c, cals[0])) {
+        [GlassCam::new(&cals[0].ext, mm, cals[0].glass); N]
+    } else {
+        std::array::from_fn(|l| GlassCam::new(&cals[l].ext, mm, cals[l].glass))
+    };
+    let fr: [(GlassFrame, GlassRadial); N] = std::array::from_fn(|l| gc[l].frame(pos[l]));
+    let f =
+        multimed_r_nlay_fast_lanes(fr.map(|g| [0.0, 0.0, g.0.cam_z]), mm, fr.map(|g| g.0.pos_t));
     std::array::from_fn(|l| {
         let (f, err_rq) = f[l]?;
-        let ((x, y), gain) = finish_flat(gf[l], f, cals[l], mm);
+        let ((x, y), gain) = finish_flat(&gc[l], fr[l].0, &fr[l].1, f, cals[l]);
         // |delta pos_t[0] * f| <= err_rq (1 + 4 eps); back_trans_point moves the point along
         // a unit vector; the pinhole step amplifies by `gain`; 1e-15 mm covers the roundings
         // of the shared arithmetic at slightly different inputs.

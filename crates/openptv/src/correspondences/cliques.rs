@@ -72,8 +72,31 @@ fn score_bound(corr: f64, sd: f64, npairs: usize, dist_err: f64) -> f64 {
 
 /// Whether the `corrmin` test of a score with error bound `dist_err` on its distances is
 /// certain (a NaN score passes in both; an infinite one has an infinite bound).
+///
+/// Most scores are far from `corrmin` (on test_cavity by orders of magnitude): those are
+/// settled without [`score_bound`]'s division. With `e` as there, `sd > 4 e` gives `e / (sd
+/// - e) < 1 / 3` (rounded: `< 0.34`), so the bound is below `1.01 |corr| (0.34 + 4 eps) <
+/// 0.5 |corr|`, and `|corr - corrmin| > 0.5 |corr|` then passes the full test as well: the
+/// outcome is always the full test's.
 #[inline]
 fn corrmin_certain(corr: f64, sd: f64, npairs: usize, dist_err: f64, corrmin: f64) -> bool {
+    if dist_err == 0.0 || corr.is_nan() {
+        return true;
+    }
+    let diff = (corr - corrmin).abs();
+    let e = npairs as f64 * (dist_err + 4.0 * f64::EPSILON * sd);
+    (sd > 4.0 * e && diff > 0.5 * corr.abs()) || diff > score_bound(corr, sd, npairs, dist_err)
+}
+
+/// The form of [`corrmin_certain`] before its shortcut (the reference in tests).
+#[cfg(test)]
+fn corrmin_certain_reference(
+    corr: f64,
+    sd: f64,
+    npairs: usize,
+    dist_err: f64,
+    corrmin: f64,
+) -> bool {
     dist_err == 0.0
         || corr.is_nan()
         || (corr - corrmin).abs() > score_bound(corr, sd, npairs, dist_err)
@@ -94,7 +117,9 @@ pub(crate) type ExactDist<'a> = &'a (dyn Fn(usize, usize, usize, usize) -> f64 +
 pub(crate) struct Selection {
     n: usize,
     num_targets: Vec<usize>,
-    /// Per camera and flat index: the target is used by an accepted clique.
+    /// Per camera and flat index: the target is used by an accepted clique; one more
+    /// entry per camera (index `num_targets[cam]`, always `false`) for "no member", so that
+    /// `take_best`'s clash test reads without branching.
     used: Vec<Vec<bool>>,
     max_cliques: Option<usize>,
     /// Bound (mm) on every pair distance's difference from the exact one (0: exact lists).
@@ -135,7 +160,7 @@ impl Selection {
             bufs,
             n,
             num_targets: num_targets.to_vec(),
-            used: num_targets.iter().map(|&k| vec![false; k]).collect(),
+            used: num_targets.iter().map(|&k| vec![false; k + 1]).collect(),
             max_cliques,
             dist_err: 0.0,
             doubt: false,
@@ -414,10 +439,13 @@ impl Selection {
         let mut taken = 0;
         for &k in &order {
             let p = &t.p[k as usize * n..(k as usize + 1) * n];
-            let clash = p
-                .iter()
-                .enumerate()
-                .any(|(cam, &q)| q >= 0 && self.used[cam][q as usize]);
+            // Without branches (which member clashes first is unpredictable): a member `q
+            // < 0` reads the camera's always-false last entry (`q as u32` is above every
+            // index, clamped to it).
+            let mut clash = false;
+            for (used, &q) in self.used.iter().zip(p) {
+                clash |= used[(q as u32 as usize).min(used.len() - 1)];
+            }
             if clash {
                 continue;
             }
@@ -747,4 +775,61 @@ fn sum_terms(
         });
     }
     sums.unwrap_or((0.0, 0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corrmin_shortcut_equals_the_full_test() {
+        // Scores and distance sums over many magnitudes, including the boundary cases
+        // (corr near corrmin, sd near the error, zero, negative, infinite), for 1, 3 and 6
+        // pairs and distance errors from 0 to large.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut vals = vec![0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY, 1e-300, 33.0];
+        for _ in 0..400 {
+            let m = (next() % 2000) as f64 / 2000.0 + 0.5;
+            let ex = (next() % 40) as i32 - 20;
+            let v = m * 10f64.powi(ex);
+            vals.push(if next() % 4 == 0 { -v } else { v });
+        }
+        let (mut shortcut, mut total) = (0usize, 0usize);
+        for &corrmin in &[33.0, 0.0, -1.0, 1e3] {
+            for &dist_err in &[0.0, 1e-12, 1e-9, 1e-3, 1.0] {
+                for npairs in [1, 3, 6] {
+                    for (a, &corr) in vals.iter().enumerate() {
+                        for &sd in vals.iter().skip(a % 7).step_by(7) {
+                            for corr in [corr, corrmin + corr * 1e-12, corrmin * (1.0 + 1e-9)] {
+                                let want =
+                                    corrmin_certain_reference(corr, sd, npairs, dist_err, corrmin);
+                                assert_eq!(
+                                    corrmin_certain(corr, sd, npairs, dist_err, corrmin),
+                                    want,
+                                    "{corr} {sd} {npairs} {dist_err} {corrmin}"
+                                );
+                                let e = npairs as f64 * (dist_err + 4.0 * f64::EPSILON * sd);
+                                shortcut += (dist_err > 0.0
+                                    && sd > 4.0 * e
+                                    && (corr - corrmin).abs() > 0.5 * corr.abs())
+                                    as usize;
+                                total += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // The shortcut decides a good part of the cases (the test is not vacuous).
+        assert!(
+            shortcut > total / 10 && shortcut < total,
+            "{shortcut} {total}"
+        );
+    }
 }
