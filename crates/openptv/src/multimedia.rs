@@ -187,7 +187,7 @@ pub const MM_STOP_MARGIN: f64 = 1e-9;
 /// at the iterate (plus 1e-6 for its variation over the ~1e-9 mm between the two iterates),
 /// and the two `rdiff`s differ by at most `(1 + |g'|) E + eta`.
 pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Option<(f64, f64)> {
-    multimed_r_nlay_fast_lanes([cam], mm, [pos])[0]
+    multimed_r_nlay_fast_lanes_scalar([cam], mm, [pos])[0]
 }
 
 /// State of one [`multimed_r_nlay_fast`] iteration.
@@ -285,7 +285,97 @@ impl Lane {
 /// [`multimed_r_nlay_fast`] for `N` points at once (each with its own camera), iterated in
 /// lock step so that the independent iterations overlap in the CPU. Each result is
 /// exactly the scalar function's.
+///
+/// Structure of arrays: each step first evaluates the arithmetic of [`Lane::step`] for
+/// all lanes (one loop without branches over `[f64; N]` arrays, which the compiler turns
+/// into vector instructions: the same IEEE operations, no contraction, so every lane's
+/// values are the scalar ones), then applies the scalar step's decisions lane by lane, in
+/// its order; a finished lane's values are computed and ignored.
 pub fn multimed_r_nlay_fast_lanes<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+        return [Some((1.0, 0.0)); N];
+    }
+    const EPS: f64 = f64::EPSILON;
+    let n12 = mm.n1 / mm.n2;
+    let n13 = mm.n1 / mm.n3;
+    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
+    let mut lanes: [Lane; N] = std::array::from_fn(|l| Lane::new(cam[l], mm, pos[l]));
+    let r: [f64; N] = lanes.map(|l| l.r);
+    let inv_h: [f64; N] = lanes.map(|l| l.inv_h);
+    let zd: [f64; N] = lanes.map(|l| l.zd);
+    let zout: [f64; N] = lanes.map(|l| l.zout);
+    let mut rq: [f64; N] = r;
+    let mut err = [0.0f64; N];
+    loop {
+        let mut ok_a = [false; N];
+        let mut rdiff = [0.0f64; N];
+        let mut rdiff_err = [0.0f64; N];
+        let mut eta = [0.0f64; N];
+        let mut lip = [0.0f64; N];
+        for l in 0..N {
+            // Lane::step's arithmetic, the same expressions in the same order.
+            let (r, rq) = (r[l], rq[l]);
+            let t = rq * inv_h[l];
+            let t2 = t * t;
+            let a2 = 1.0 + k12 * t2;
+            let a3 = 1.0 + k13 * t2;
+            let lim = 1e-3 * (1.0 + t2);
+            ok_a[l] = t2 <= 1e4 && a2 >= lim && a3 >= lim;
+            let (i2, i3) = (1.0 / a2.sqrt(), 1.0 / a3.sqrt());
+            let tan2 = n12 * t * i2;
+            let tan3 = n13 * t * i3;
+            let (u1, u3, u2) = (zd[l] * t, zout[l] * tan3, mm.d * tan2);
+            let rbeta = u1 - u3 + u2;
+            rdiff[l] = r - rbeta;
+            let c1 = 2.0 + t2;
+            let c2 = 1.0 + (1.0 + (1.0 + k12.abs()) * t2) * (i2 * i2);
+            let c3 = 1.0 + (1.0 + (1.0 + k13.abs()) * t2) * (i3 * i3);
+            eta[l] = 16.0 * EPS * (u1.abs() * c1 + u3.abs() * c3 + u2.abs() * c2)
+                + 4.0 * EPS * (r.abs() + rq.abs());
+            let drb = (zd[l] - zout[l] * n13 * i3 * i3 * i3 + mm.d * n12 * i2 * i2 * i2) * inv_h[l];
+            lip[l] = (1.0 - drb).abs() + 1e-6;
+            rdiff_err[l] = (1.0 + lip[l]) * err[l] + eta[l];
+        }
+        let mut active = false;
+        for (l, lane) in lanes.iter_mut().enumerate() {
+            if lane.done.is_some() {
+                continue;
+            }
+            if !ok_a[l] {
+                lane.done = Some(None);
+                continue;
+            }
+            let rdiff = rdiff[l];
+            if !rdiff.is_finite() || (rdiff.abs() - 0.001).abs() <= MM_STOP_MARGIN.max(rdiff_err[l])
+            {
+                lane.done = Some(None);
+                continue;
+            }
+            rq[l] += rdiff;
+            err[l] = lip[l] * err[l] + eta[l];
+            lane.it += 1;
+            if !(rdiff.abs() > 0.001 && lane.it < 40) {
+                (lane.rq, lane.err) = (rq[l], err[l]);
+                lane.done = Some(lane.finish());
+            } else {
+                active = true;
+            }
+        }
+        if !active {
+            break;
+        }
+    }
+    lanes.map(|l| l.done.flatten())
+}
+
+/// [`multimed_r_nlay_fast_lanes`] as each lane's scalar [`Lane::step`] loop: the one-point
+/// form ([`multimed_r_nlay_fast`]) and the reference of the structure-of-arrays form in
+/// tests.
+fn multimed_r_nlay_fast_lanes_scalar<const N: usize>(
     cam: [Vec3; N],
     mm: &MultimediaParams,
     pos: [Vec3; N],
@@ -463,6 +553,83 @@ mod tests {
         n3: 1.46,
         d: 6.0,
     };
+
+    #[test]
+    fn structure_of_arrays_lanes_equal_the_scalar_steps() {
+        // Eight lanes with their own cameras and points: ordinary points (a few to ten
+        // iterations), far off-axis points, grazing rays (fallback at the first step) and
+        // radius 0 (then, below, points at the 0.001 mm stop: fallback),
+        // shuffled so that lanes finish at different steps; every lane's result must be
+        // the scalar iteration's, bit for bit.
+        let mut state = 0x1357_9bdf_2468_ace0u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let bits =
+            |v: [Option<(f64, f64)>; 8]| v.map(|o| o.map(|(a, b)| (a.to_bits(), b.to_bits())));
+        let (mut some, mut none) = (0, 0);
+        for case in 0..4000 {
+            let cam: [Vec3; 8] = std::array::from_fn(|_| {
+                [
+                    next() * 40.0 - 20.0,
+                    next() * 40.0 - 20.0,
+                    300.0 + next() * 600.0,
+                ]
+            });
+            let pos: [Vec3; 8] = std::array::from_fn(|l| match (case + l) % 9 {
+                0 => [cam[l][0], cam[l][1], -20.0],
+                1 => [next() * 4000.0, 0.0, -40.0 + next() * 80.0],
+                2 => [next() * 2e5, next() * 1e3, -40.0 + next() * 80.0],
+                _ => [
+                    next() * 300.0 - 150.0,
+                    next() * 300.0 - 150.0,
+                    -40.0 + next() * 80.0,
+                ],
+            });
+            for mm in [MM, MultimediaParams { n2: 1.0, ..MM }] {
+                let got = multimed_r_nlay_fast_lanes(cam, &mm, pos);
+                let want = multimed_r_nlay_fast_lanes_scalar(cam, &mm, pos);
+                assert_eq!(bits(got), bits(want), "{cam:?} {pos:?}");
+                for r in got {
+                    if r.is_some() {
+                        some += 1;
+                    } else {
+                        none += 1;
+                    }
+                }
+            }
+        }
+        // Both outcomes occur (the fallbacks are compared too).
+        assert!(some > 10_000 && none > 100, "{some} {none}");
+        // The stop-threshold points of `fast_falls_back_at_the_stop_threshold` among
+        // ordinary ones.
+        let cam = [0.0, 0.0, 600.0];
+        let z = -30.0;
+        let (mut lo, mut hi) = (1.0, 300.0);
+        let it_lo = iterations(cam, &MM, [lo, 0.0, z]);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if iterations(cam, &MM, [mid, 0.0, z]) == it_lo {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let pos: [Vec3; 8] = std::array::from_fn(|l| match l {
+            0 => [lo, 0.0, z],
+            3 => [hi, 0.0, z],
+            l => [lo - l as f64, 0.5, z],
+        });
+        let got = multimed_r_nlay_fast_lanes([cam; 8], &MM, pos);
+        assert_eq!(
+            bits(got),
+            bits(multimed_r_nlay_fast_lanes_scalar([cam; 8], &MM, pos))
+        );
+        assert!(got[0].is_none() && got[3].is_none() && got[1].is_some());
+    }
 
     #[test]
     fn fast_factor_is_within_its_bound() {

@@ -729,18 +729,26 @@ impl<'a> MaskSearch<'a> {
     /// [`Search::emit`]: the pair terms summed in lexicographic member order.
     fn emit(&self, corrmin: f64, out: &mut Tuples) {
         let (n, k) = (self.n, self.k);
-        let (sc, sd) = sum_terms(
-            (0..k).flat_map(|a| (a + 1..k).map(move |b| (a, b))),
-            |a, b| {
-                let (cb, jb) = self.chosen[b - 1];
-                if a == 0 {
-                    let e = &self.base[cb][jb];
-                    (e.corr, e.dist)
-                } else {
-                    self.terms[(a * n + cb) * TERM_STRIDE + jb + 1]
-                }
-            },
-        );
+        // [`sum_terms`] over the member pairs in lexicographic order, unrolled: the base's
+        // pairs (their terms in the base lists) start the sums, then the later members'.
+        let base = |b: usize| {
+            let (cb, jb) = self.chosen[b - 1];
+            let e = &self.base[cb][jb];
+            (e.corr, e.dist)
+        };
+        let (mut sc, mut sd) = base(1);
+        for b in 2..k {
+            let (c, d) = base(b);
+            sc += c;
+            sd += d;
+        }
+        for a in 1..k {
+            for &(cb, jb) in &self.chosen[a..k - 1] {
+                let (c, d) = self.terms[(a * n + cb) * TERM_STRIDE + jb + 1];
+                sc += c;
+                sd += d;
+            }
+        }
         let corr = sc / sd;
         out.doubt |= !corrmin_certain(corr, sd, k * (k - 1) / 2, self.dist_err, corrmin);
         if corr <= corrmin {
