@@ -74,10 +74,10 @@ fn score_bound(corr: f64, sd: f64, npairs: usize, dist_err: f64) -> f64 {
 /// certain (a NaN score passes in both; an infinite one has an infinite bound).
 ///
 /// Most scores are far from `corrmin` (on test_cavity by orders of magnitude): those are
-/// settled without [`score_bound`]'s division. With `e` as there, `sd > 4 e` gives `e / (sd
-/// - e) < 1 / 3` (rounded: `< 0.34`), so the bound is below `1.01 |corr| (0.34 + 4 eps) <
-/// 0.5 |corr|`, and `|corr - corrmin| > 0.5 |corr|` then passes the full test as well: the
-/// outcome is always the full test's.
+/// settled without [`score_bound`]'s division. With `e` as there, `sd > 4 e` gives
+/// `e / (sd - e) < 1 / 3` (rounded: `< 0.34`), so the bound is below
+/// `1.01 |corr| (0.34 + 4 eps) < 0.5 |corr|`, and `|corr - corrmin| > 0.5 |corr|` then
+/// passes the full test as well: the outcome is always the full test's.
 #[inline]
 fn corrmin_certain(corr: f64, sd: f64, npairs: usize, dist_err: f64, corrmin: f64) -> bool {
     if dist_err == 0.0 || corr.is_nan() {
