@@ -7,6 +7,7 @@
 //! liboptv's radial fixed-point iteration ([`multimed_r_nlay`]).
 
 use crate::camera::{Calibration, Exterior};
+use crate::isa::Isa;
 use crate::params::MultimediaParams;
 use crate::vec3::{add, dot, norm, scale, sub, unit, Vec3};
 
@@ -290,8 +291,51 @@ impl Lane {
 /// all lanes (one loop without branches over `[f64; N]` arrays, which the compiler turns
 /// into vector instructions: the same IEEE operations, no contraction, so every lane's
 /// values are the scalar ones), then applies the scalar step's decisions lane by lane, in
-/// its order; a finished lane's values are computed and ignored.
+/// its order; a finished lane's values are computed and ignored. Compiled for AVX2 where
+/// the CPU has it (4 lanes per vector instead of SSE2's 2; same operations, same bits).
 pub fn multimed_r_nlay_fast_lanes<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    multimed_r_nlay_fast_lanes_isa(cam, mm, pos, Isa::detect())
+}
+
+/// [`multimed_r_nlay_fast_lanes`] compiled for `isa` (which the CPU must support: from
+/// [`Isa::detect`], or in tests from `Isa::all`).
+fn multimed_r_nlay_fast_lanes_isa<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+    isa: Isa,
+) -> [Option<(f64, f64)>; N] {
+    match isa {
+        Isa::Portable => lanes_soa(cam, mm, pos),
+        #[cfg(target_arch = "x86_64")]
+        #[allow(unsafe_code)]
+        Isa::Avx2 => {
+            // SAFETY: `lanes_soa_avx2` only needs the CPU to support AVX2, and `isa` is
+            // `Avx2` only when `Isa::detect` found it with `is_x86_feature_detected!` (or a
+            // test chose it from `Isa::all`, after the same check).
+            unsafe { lanes_soa_avx2(cam, mm, pos) }
+        }
+    }
+}
+
+/// [`lanes_soa`] compiled with AVX2 (no FMA: the operations stay separately rounded).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn lanes_soa_avx2<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    lanes_soa(cam, mm, pos)
+}
+
+/// The body of [`multimed_r_nlay_fast_lanes`] (inlined into each instruction set's form).
+#[inline(always)]
+fn lanes_soa<const N: usize>(
     cam: [Vec3; N],
     mm: &MultimediaParams,
     pos: [Vec3; N],
@@ -593,6 +637,10 @@ mod tests {
                 let got = multimed_r_nlay_fast_lanes(cam, &mm, pos);
                 let want = multimed_r_nlay_fast_lanes_scalar(cam, &mm, pos);
                 assert_eq!(bits(got), bits(want), "{cam:?} {pos:?}");
+                for isa in Isa::all() {
+                    let got = multimed_r_nlay_fast_lanes_isa(cam, &mm, pos, isa);
+                    assert_eq!(bits(got), bits(want), "{isa:?} {cam:?} {pos:?}");
+                }
                 for r in got {
                     if r.is_some() {
                         some += 1;
@@ -624,10 +672,12 @@ mod tests {
             l => [lo - l as f64, 0.5, z],
         });
         let got = multimed_r_nlay_fast_lanes([cam; 8], &MM, pos);
-        assert_eq!(
-            bits(got),
-            bits(multimed_r_nlay_fast_lanes_scalar([cam; 8], &MM, pos))
-        );
+        let want = multimed_r_nlay_fast_lanes_scalar([cam; 8], &MM, pos);
+        assert_eq!(bits(got), bits(want));
+        for isa in Isa::all() {
+            let got = multimed_r_nlay_fast_lanes_isa([cam; 8], &MM, pos, isa);
+            assert_eq!(bits(got), bits(want), "{isa:?}");
+        }
         assert!(got[0].is_none() && got[3].is_none() && got[1].is_some());
     }
 
