@@ -7,6 +7,7 @@
 //! liboptv's radial fixed-point iteration ([`multimed_r_nlay`]).
 
 use crate::camera::{Calibration, Exterior};
+use crate::isa::Isa;
 use crate::params::MultimediaParams;
 use crate::vec3::{add, dot, norm, scale, sub, unit, Vec3};
 
@@ -28,18 +29,78 @@ pub struct GlassFrame {
 
 /// liboptv's `trans_Cam_Point`.
 pub fn trans_cam_point(ex: &Exterior, mm: &MultimediaParams, glass: Vec3, pos: Vec3) -> GlassFrame {
-    let n = norm(glass);
-    let cam = ex.position();
-    let dist_cam_glas = dot(cam, glass) / n - n - mm.d;
-    let dist_point_glas = dot(pos, glass) / n - n;
-    let cross_c = sub(cam, scale(glass, dist_cam_glas / n));
-    let cross_p = sub(pos, scale(glass, dist_point_glas / n));
-    let temp = sub(cross_p, sub(cross_c, scale(glass, mm.d / n)));
-    GlassFrame {
-        cam_z: dist_cam_glas + mm.d,
-        pos_t: [norm(temp), 0.0, dist_point_glas],
-        cross_p,
-        cross_c,
+    GlassCam::new(ex, mm, glass).frame(pos).0
+}
+
+/// The camera's part of [`trans_cam_point`] and [`back_trans_point`], computed once per
+/// camera: the same expressions on the same inputs as there, so every value, and every
+/// point's [`GlassCam::frame`] and [`GlassCam::back`], is bit-equal to theirs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GlassCam {
+    glass: Vec3,
+    /// `|glass|`, mm.
+    n: f64,
+    /// [`GlassFrame::cam_z`] (`dist_cam_glas + d`), mm.
+    cam_z: f64,
+    /// [`GlassFrame::cross_c`], world mm.
+    cross_c: Vec3,
+    /// `cross_c - glass d / n` (the camera's foot on the object-side surface), world mm.
+    after_glass: Vec3,
+}
+
+/// The point's part of a [`GlassFrame`] needed by [`GlassCam::back`]: `cross_p -
+/// after_glass` and its norm (liboptv recomputes both in `back_trans_Point`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GlassRadial {
+    temp: Vec3,
+    nve: f64,
+}
+
+impl GlassCam {
+    /// The camera constants of `ex` behind the window `glass` (world mm).
+    #[inline]
+    pub(crate) fn new(ex: &Exterior, mm: &MultimediaParams, glass: Vec3) -> GlassCam {
+        let n = norm(glass);
+        let cam = ex.position();
+        let dist_cam_glas = dot(cam, glass) / n - n - mm.d;
+        let cross_c = sub(cam, scale(glass, dist_cam_glas / n));
+        GlassCam {
+            glass,
+            n,
+            cam_z: dist_cam_glas + mm.d,
+            cross_c,
+            after_glass: sub(cross_c, scale(glass, mm.d / n)),
+        }
+    }
+
+    /// [`trans_cam_point`] of `pos` (world mm), with what [`GlassCam::back`] reuses.
+    #[inline]
+    pub(crate) fn frame(&self, pos: Vec3) -> (GlassFrame, GlassRadial) {
+        let (glass, n) = (self.glass, self.n);
+        let dist_point_glas = dot(pos, glass) / n - n;
+        let cross_p = sub(pos, scale(glass, dist_point_glas / n));
+        let temp = sub(cross_p, self.after_glass);
+        let nve = norm(temp);
+        (
+            GlassFrame {
+                cam_z: self.cam_z,
+                pos_t: [nve, 0.0, dist_point_glas],
+                cross_p,
+                cross_c: self.cross_c,
+            },
+            GlassRadial { temp, nve },
+        )
+    }
+
+    /// [`back_trans_point`] of `pos_t` in the frame of a point whose [`GlassCam::frame`]
+    /// gave `radial` (its `cross_p`, and this camera's `cross_c`).
+    #[inline]
+    pub(crate) fn back(&self, pos_t: Vec3, radial: &GlassRadial) -> Vec3 {
+        let mut pos = sub(self.after_glass, scale(self.glass, -pos_t[2] / self.n));
+        if radial.nve > 0.0 {
+            pos = sub(pos, scale(radial.temp, -pos_t[0] / radial.nve));
+        }
+        pos
     }
 }
 
@@ -127,7 +188,7 @@ pub const MM_STOP_MARGIN: f64 = 1e-9;
 /// at the iterate (plus 1e-6 for its variation over the ~1e-9 mm between the two iterates),
 /// and the two `rdiff`s differ by at most `(1 + |g'|) E + eta`.
 pub fn multimed_r_nlay_fast(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> Option<(f64, f64)> {
-    multimed_r_nlay_fast_lanes([cam], mm, [pos])[0]
+    multimed_r_nlay_fast_lanes_scalar([cam], mm, [pos])[0]
 }
 
 /// State of one [`multimed_r_nlay_fast`] iteration.
@@ -225,7 +286,140 @@ impl Lane {
 /// [`multimed_r_nlay_fast`] for `N` points at once (each with its own camera), iterated in
 /// lock step so that the independent iterations overlap in the CPU. Each result is
 /// exactly the scalar function's.
+///
+/// Structure of arrays: each step first evaluates the arithmetic of [`Lane::step`] for
+/// all lanes (one loop without branches over `[f64; N]` arrays, which the compiler turns
+/// into vector instructions: the same IEEE operations, no contraction, so every lane's
+/// values are the scalar ones), then applies the scalar step's decisions lane by lane, in
+/// its order; a finished lane's values are computed and ignored. Compiled for AVX2 where
+/// the CPU has it (4 lanes per vector instead of SSE2's 2; same operations, same bits).
 pub fn multimed_r_nlay_fast_lanes<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    multimed_r_nlay_fast_lanes_isa(cam, mm, pos, Isa::detect())
+}
+
+/// [`multimed_r_nlay_fast_lanes`] compiled for `isa` (which the CPU must support: from
+/// [`Isa::detect`], or in tests from `Isa::all`).
+fn multimed_r_nlay_fast_lanes_isa<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+    isa: Isa,
+) -> [Option<(f64, f64)>; N] {
+    match isa {
+        Isa::Portable => lanes_soa(cam, mm, pos),
+        #[cfg(target_arch = "x86_64")]
+        #[allow(unsafe_code)]
+        Isa::Avx2 => {
+            // SAFETY: `lanes_soa_avx2` only needs the CPU to support AVX2, and `isa` is
+            // `Avx2` only when `Isa::detect` found it with `is_x86_feature_detected!` (or a
+            // test chose it from `Isa::all`, after the same check).
+            unsafe { lanes_soa_avx2(cam, mm, pos) }
+        }
+    }
+}
+
+/// [`lanes_soa`] compiled with AVX2 (no FMA: the operations stay separately rounded).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn lanes_soa_avx2<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    lanes_soa(cam, mm, pos)
+}
+
+/// The body of [`multimed_r_nlay_fast_lanes`] (inlined into each instruction set's form).
+#[inline(always)]
+fn lanes_soa<const N: usize>(
+    cam: [Vec3; N],
+    mm: &MultimediaParams,
+    pos: [Vec3; N],
+) -> [Option<(f64, f64)>; N] {
+    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+        return [Some((1.0, 0.0)); N];
+    }
+    const EPS: f64 = f64::EPSILON;
+    let n12 = mm.n1 / mm.n2;
+    let n13 = mm.n1 / mm.n3;
+    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
+    let mut lanes: [Lane; N] = std::array::from_fn(|l| Lane::new(cam[l], mm, pos[l]));
+    let r: [f64; N] = lanes.map(|l| l.r);
+    let inv_h: [f64; N] = lanes.map(|l| l.inv_h);
+    let zd: [f64; N] = lanes.map(|l| l.zd);
+    let zout: [f64; N] = lanes.map(|l| l.zout);
+    let mut rq: [f64; N] = r;
+    let mut err = [0.0f64; N];
+    loop {
+        let mut ok_a = [false; N];
+        let mut rdiff = [0.0f64; N];
+        let mut rdiff_err = [0.0f64; N];
+        let mut eta = [0.0f64; N];
+        let mut lip = [0.0f64; N];
+        for l in 0..N {
+            // Lane::step's arithmetic, the same expressions in the same order.
+            let (r, rq) = (r[l], rq[l]);
+            let t = rq * inv_h[l];
+            let t2 = t * t;
+            let a2 = 1.0 + k12 * t2;
+            let a3 = 1.0 + k13 * t2;
+            let lim = 1e-3 * (1.0 + t2);
+            ok_a[l] = t2 <= 1e4 && a2 >= lim && a3 >= lim;
+            let (i2, i3) = (1.0 / a2.sqrt(), 1.0 / a3.sqrt());
+            let tan2 = n12 * t * i2;
+            let tan3 = n13 * t * i3;
+            let (u1, u3, u2) = (zd[l] * t, zout[l] * tan3, mm.d * tan2);
+            let rbeta = u1 - u3 + u2;
+            rdiff[l] = r - rbeta;
+            let c1 = 2.0 + t2;
+            let c2 = 1.0 + (1.0 + (1.0 + k12.abs()) * t2) * (i2 * i2);
+            let c3 = 1.0 + (1.0 + (1.0 + k13.abs()) * t2) * (i3 * i3);
+            eta[l] = 16.0 * EPS * (u1.abs() * c1 + u3.abs() * c3 + u2.abs() * c2)
+                + 4.0 * EPS * (r.abs() + rq.abs());
+            let drb = (zd[l] - zout[l] * n13 * i3 * i3 * i3 + mm.d * n12 * i2 * i2 * i2) * inv_h[l];
+            lip[l] = (1.0 - drb).abs() + 1e-6;
+            rdiff_err[l] = (1.0 + lip[l]) * err[l] + eta[l];
+        }
+        let mut active = false;
+        for (l, lane) in lanes.iter_mut().enumerate() {
+            if lane.done.is_some() {
+                continue;
+            }
+            if !ok_a[l] {
+                lane.done = Some(None);
+                continue;
+            }
+            let rdiff = rdiff[l];
+            if !rdiff.is_finite() || (rdiff.abs() - 0.001).abs() <= MM_STOP_MARGIN.max(rdiff_err[l])
+            {
+                lane.done = Some(None);
+                continue;
+            }
+            rq[l] += rdiff;
+            err[l] = lip[l] * err[l] + eta[l];
+            lane.it += 1;
+            if !(rdiff.abs() > 0.001 && lane.it < 40) {
+                (lane.rq, lane.err) = (rq[l], err[l]);
+                lane.done = Some(lane.finish());
+            } else {
+                active = true;
+            }
+        }
+        if !active {
+            break;
+        }
+    }
+    lanes.map(|l| l.done.flatten())
+}
+
+/// [`multimed_r_nlay_fast_lanes`] as each lane's scalar [`Lane::step`] loop: the one-point
+/// form ([`multimed_r_nlay_fast`]) and the reference of the structure-of-arrays form in
+/// tests.
+fn multimed_r_nlay_fast_lanes_scalar<const N: usize>(
     cam: [Vec3; N],
     mm: &MultimediaParams,
     pos: [Vec3; N],
@@ -308,6 +502,74 @@ pub fn ray_tracing(x_flat: f64, y_flat: f64, cal: &Calibration, mm: &MultimediaP
 mod tests {
     use super::*;
 
+    /// liboptv's `trans_Cam_Point` written as before [`GlassCam`] (the reference).
+    fn trans_cam_point_reference(
+        ex: &Exterior,
+        mm: &MultimediaParams,
+        glass: Vec3,
+        pos: Vec3,
+    ) -> GlassFrame {
+        let n = norm(glass);
+        let cam = ex.position();
+        let dist_cam_glas = dot(cam, glass) / n - n - mm.d;
+        let dist_point_glas = dot(pos, glass) / n - n;
+        let cross_c = sub(cam, scale(glass, dist_cam_glas / n));
+        let cross_p = sub(pos, scale(glass, dist_point_glas / n));
+        let temp = sub(cross_p, sub(cross_c, scale(glass, mm.d / n)));
+        GlassFrame {
+            cam_z: dist_cam_glas + mm.d,
+            pos_t: [norm(temp), 0.0, dist_point_glas],
+            cross_p,
+            cross_c,
+        }
+    }
+
+    #[test]
+    fn glass_cam_equals_trans_and_back_trans_point_bitwise() {
+        // test_cavity's four cameras (glass vectors, exteriors) and its media, points in
+        // and around its observation volume plus one below the camera along the glass
+        // normal (radial distance about 0).
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        let exp = crate::formats::experiment::Experiment::load(&dir).unwrap();
+        let mm = exp.control.mm;
+        let bits = |v: Vec3| v.map(f64::to_bits);
+        let mut state = 0x243f_6a88_85a3_08d3u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for cal in &exp.cals {
+            let gc = GlassCam::new(&cal.ext, &mm, cal.glass);
+            let on_axis = {
+                let n = norm(cal.glass);
+                sub(cal.ext.position(), scale(cal.glass, 200.0 / n))
+            };
+            let mut pts = vec![on_axis];
+            pts.extend((0..500).map(|_| {
+                [
+                    next() * 120.0 - 60.0,
+                    next() * 120.0 - 50.0,
+                    next() * 80.0 - 40.0,
+                ]
+            }));
+            for pos in pts {
+                let want = trans_cam_point_reference(&cal.ext, &mm, cal.glass, pos);
+                let (gf, radial) = gc.frame(pos);
+                assert_eq!(bits(gf.pos_t), bits(want.pos_t));
+                assert_eq!(bits(gf.cross_p), bits(want.cross_p));
+                assert_eq!(bits(gf.cross_c), bits(want.cross_c));
+                assert_eq!(gf.cam_z.to_bits(), want.cam_z.to_bits());
+                assert_eq!(trans_cam_point(&cal.ext, &mm, cal.glass, pos), gf);
+                let f = 0.5 + next();
+                let pos_t = [gf.pos_t[0] * f, 0.0, gf.pos_t[2]];
+                let back = back_trans_point(pos_t, &mm, cal.glass, gf.cross_p, gf.cross_c);
+                assert_eq!(bits(gc.back(pos_t, &radial)), bits(back));
+            }
+        }
+    }
+
     /// liboptv's iteration count of [`multimed_r_nlay`] (the same loop, counting).
     fn iterations(cam: Vec3, mm: &MultimediaParams, pos: Vec3) -> u32 {
         let (x, y, z) = (pos[0], pos[1], pos[2]);
@@ -335,6 +597,89 @@ mod tests {
         n3: 1.46,
         d: 6.0,
     };
+
+    #[test]
+    fn structure_of_arrays_lanes_equal_the_scalar_steps() {
+        // Eight lanes with their own cameras and points: ordinary points (a few to ten
+        // iterations), far off-axis points, grazing rays (fallback at the first step) and
+        // radius 0 (then, below, points at the 0.001 mm stop: fallback),
+        // shuffled so that lanes finish at different steps; every lane's result must be
+        // the scalar iteration's, bit for bit.
+        let mut state = 0x1357_9bdf_2468_ace0u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let bits =
+            |v: [Option<(f64, f64)>; 8]| v.map(|o| o.map(|(a, b)| (a.to_bits(), b.to_bits())));
+        let (mut some, mut none) = (0, 0);
+        for case in 0..4000 {
+            let cam: [Vec3; 8] = std::array::from_fn(|_| {
+                [
+                    next() * 40.0 - 20.0,
+                    next() * 40.0 - 20.0,
+                    300.0 + next() * 600.0,
+                ]
+            });
+            let pos: [Vec3; 8] = std::array::from_fn(|l| match (case + l) % 9 {
+                0 => [cam[l][0], cam[l][1], -20.0],
+                1 => [next() * 4000.0, 0.0, -40.0 + next() * 80.0],
+                2 => [next() * 2e5, next() * 1e3, -40.0 + next() * 80.0],
+                _ => [
+                    next() * 300.0 - 150.0,
+                    next() * 300.0 - 150.0,
+                    -40.0 + next() * 80.0,
+                ],
+            });
+            for mm in [MM, MultimediaParams { n2: 1.0, ..MM }] {
+                let got = multimed_r_nlay_fast_lanes(cam, &mm, pos);
+                let want = multimed_r_nlay_fast_lanes_scalar(cam, &mm, pos);
+                assert_eq!(bits(got), bits(want), "{cam:?} {pos:?}");
+                for isa in Isa::all() {
+                    let got = multimed_r_nlay_fast_lanes_isa(cam, &mm, pos, isa);
+                    assert_eq!(bits(got), bits(want), "{isa:?} {cam:?} {pos:?}");
+                }
+                for r in got {
+                    if r.is_some() {
+                        some += 1;
+                    } else {
+                        none += 1;
+                    }
+                }
+            }
+        }
+        // Both outcomes occur (the fallbacks are compared too).
+        assert!(some > 10_000 && none > 100, "{some} {none}");
+        // The stop-threshold points of `fast_falls_back_at_the_stop_threshold` among
+        // ordinary ones.
+        let cam = [0.0, 0.0, 600.0];
+        let z = -30.0;
+        let (mut lo, mut hi) = (1.0, 300.0);
+        let it_lo = iterations(cam, &MM, [lo, 0.0, z]);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if iterations(cam, &MM, [mid, 0.0, z]) == it_lo {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let pos: [Vec3; 8] = std::array::from_fn(|l| match l {
+            0 => [lo, 0.0, z],
+            3 => [hi, 0.0, z],
+            l => [lo - l as f64, 0.5, z],
+        });
+        let got = multimed_r_nlay_fast_lanes([cam; 8], &MM, pos);
+        let want = multimed_r_nlay_fast_lanes_scalar([cam; 8], &MM, pos);
+        assert_eq!(bits(got), bits(want));
+        for isa in Isa::all() {
+            let got = multimed_r_nlay_fast_lanes_isa([cam; 8], &MM, pos, isa);
+            assert_eq!(bits(got), bits(want), "{isa:?}");
+        }
+        assert!(got[0].is_none() && got[3].is_none() && got[1].is_some());
+    }
 
     #[test]
     fn fast_factor_is_within_its_bound() {
