@@ -222,6 +222,267 @@ fn slow_float(s: &[u8]) -> Option<f64> {
         .filter(|v| v.is_finite())
 }
 
+/// One column of a fixed-layout table as the result writers print it (C's `%Wd` /
+/// `%W.Df`, which [`super::fixed`] reproduces): right-aligned in `width`, `-` for negative
+/// values, no `+`, no leading zeros.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Col {
+    /// `%Wd` of an `i32`.
+    Int(usize),
+    /// `%Wd` of the row's 1-based number (`rt_is`'s first column).
+    RowNumber(usize),
+    /// `%W.Df`: width, decimals (at least 1).
+    Fixed(usize, usize),
+}
+
+/// Most digits of a [`Col::Fixed`] field that [`is_canonical`] accepts: the digits as one
+/// integer `m` are then below `10^15 < 2^52`, where parsing the field and formatting the
+/// parsed `f64` with the same decimals gives the field back (the parsed value is within
+/// `|m| 2^-53 < 0.5` units of the last decimal of the exact decimal, so it rounds back to
+/// it).
+pub const CANONICAL_DIGITS: usize = 15;
+
+/// Whether `text` is exactly what the result writers print for some table with the
+/// header `rows` (`"{rows}\n"`) and then `rows` lines of the columns `cols` (separated by
+/// one space, each line ended by `\n`, nothing after the last): every field has the
+/// width's left padding and no more, no sign but a leading `-`, no leading zeros, the
+/// exact number of decimals, at most 9 digits for integers and [`CANONICAL_DIGITS`] for
+/// decimals, `-0` never (`-0.000` is what `%.3f` prints for `-0.0` and small negative
+/// values). For such a text, formatting the values the readers parse from it gives the
+/// same bytes: a writer may compare its values with those parsed instead of formatting
+/// them (see `pipeline::track`).
+pub fn is_canonical(text: &[u8], rows: usize, cols: &[Col]) -> bool {
+    let mut head = [0u8; 24];
+    let h = {
+        let mut i = head.len();
+        let mut k = rows;
+        loop {
+            i -= 1;
+            head[i] = b'0' + (k % 10) as u8;
+            k /= 10;
+            if k == 0 {
+                break;
+            }
+        }
+        &head[i..]
+    };
+    let Some(rest) = text.strip_prefix(h) else {
+        return false;
+    };
+    let Some(mut b) = rest.strip_prefix(b"\n") else {
+        return false;
+    };
+    for row in 1..=rows {
+        for (c, col) in cols.iter().enumerate() {
+            if c > 0 {
+                let Some(r) = b.strip_prefix(b" ") else {
+                    return false;
+                };
+                b = r;
+            }
+            let Some(len) = canonical_field(b, *col, row) else {
+                return false;
+            };
+            b = &b[len..];
+        }
+        let Some(r) = b.strip_prefix(b"\n") else {
+            return false;
+        };
+        b = r;
+    }
+    b.is_empty()
+}
+
+/// The length of the canonical field `col` at the start of `b` (padding included), or
+/// `None` when it is not canonical. `row`: the 1-based row number, for [`Col::RowNumber`].
+#[inline]
+fn canonical_field(b: &[u8], col: Col, row: usize) -> Option<usize> {
+    let width = match col {
+        Col::Int(w) | Col::RowNumber(w) | Col::Fixed(w, _) => w,
+    };
+    let pad = b.iter().take_while(|&&c| c == b' ').count();
+    let tok = &b[pad..];
+    let end = tok
+        .iter()
+        .position(|&c| c == b' ' || c == b'\n')
+        .unwrap_or(tok.len());
+    let tok = &tok[..end];
+    // Padding: exactly up to the width (none for a field as wide or wider).
+    if pad != width.saturating_sub(tok.len()) {
+        return None;
+    }
+    let (neg, d) = match tok.split_first() {
+        Some((b'-', d)) => (true, d),
+        _ => (false, tok),
+    };
+    let (int, frac) = match col {
+        Col::Fixed(_, dec) => {
+            if dec == 0 || d.len() < dec + 2 || d[d.len() - dec - 1] != b'.' {
+                return None;
+            }
+            let (i, f) = d.split_at(d.len() - dec - 1);
+            (i, &f[1..])
+        }
+        _ => (d, &[][..]),
+    };
+    let digits_ok = |s: &[u8]| s.iter().all(u8::is_ascii_digit);
+    if int.is_empty() || !digits_ok(int) || !digits_ok(frac) {
+        return None;
+    }
+    if int.len() > 1 && int[0] == b'0' {
+        return None;
+    }
+    match col {
+        Col::Fixed(..) => {
+            if int.len() + frac.len() > CANONICAL_DIGITS {
+                return None;
+            }
+        }
+        Col::Int(_) | Col::RowNumber(_) => {
+            // 9 digits at most (an exact i32), and no "-0".
+            if int.len() > 9 || (neg && int == b"0") {
+                return None;
+            }
+            if let Col::RowNumber(_) = col {
+                let v = int
+                    .iter()
+                    .fold(0usize, |v, &c| v * 10 + (c - b'0') as usize);
+                if neg || v != row {
+                    return None;
+                }
+            }
+        }
+    }
+    Some(pad + tok.len())
+}
+
+/// [`is_canonical`] decided while a fast reader scans the text, per token instead of per
+/// byte: the reader hands over the header and every row it converts ([`Lines::fill`]'s
+/// rows of `text`, every field converted by [`int`] / [`float`], so each is a plain
+/// number); the check then needs only the tokens' positions, lengths, first bytes and
+/// decimal points. Equal to [`is_canonical`] on the same text (tested).
+#[derive(Debug)]
+pub struct CanonicalScan<'c> {
+    base: usize,
+    text_len: usize,
+    cols: &'c [Col],
+    /// Offset of the next line's first byte.
+    next: usize,
+    rows: usize,
+    ok: bool,
+}
+
+impl<'c> CanonicalScan<'c> {
+    /// A check of `text` against rows of `cols`.
+    pub fn new(text: &str, cols: &'c [Col]) -> Self {
+        CanonicalScan {
+            base: text.as_ptr() as usize,
+            text_len: text.len(),
+            cols,
+            next: 0,
+            rows: 0,
+            // The scanner also separates fields by tabs and CRs: without them in the
+            // text, the bytes between two fields of a row are spaces.
+            ok: !text.bytes().any(|c| c == b'\t' || c == b'\r'),
+        }
+    }
+
+    /// Offset of `field` (a sub-slice of the text) in the text.
+    #[inline]
+    fn offset(&self, field: &[u8]) -> usize {
+        (field.as_ptr() as usize).wrapping_sub(self.base)
+    }
+
+    /// The header row: one plain integer at the very start, ended by `\n`.
+    pub fn header(&mut self, text: &[u8], head: &Row) {
+        self.ok = self.ok && head.len == 1 && {
+            let f = head.field(0);
+            self.offset(f) == 0 && canonical_int(f, false) && text.get(f.len()) == Some(&b'\n')
+        };
+        self.next = head.field(0).len() + 1;
+    }
+
+    /// A row after the header.
+    #[inline]
+    pub fn row(&mut self, text: &[u8], r: &Row) {
+        if !self.ok {
+            return;
+        }
+        self.rows += 1;
+        if r.len != self.cols.len() {
+            self.ok = false;
+            return;
+        }
+        let mut pos = self.next;
+        for (i, &col) in self.cols.iter().enumerate() {
+            let f = r.field(i);
+            let start = self.offset(f);
+            let (width, tok_ok) = match col {
+                Col::Int(w) => (w, canonical_int(f, true)),
+                Col::RowNumber(w) => (
+                    w,
+                    canonical_int(f, false) && int(f) == Some(self.rows as i32),
+                ),
+                Col::Fixed(w, d) => (w, canonical_fixed(f, d)),
+            };
+            let gap = usize::from(i > 0) + width.saturating_sub(f.len());
+            // Between the fields of a row only spaces (no tab, no CR in the text); before
+            // the first, the scanner may also have skipped blank lines: checked.
+            if !tok_ok
+                || start != pos + gap
+                || (i == 0 && !text[pos..start].iter().all(|&c| c == b' '))
+            {
+                self.ok = false;
+                return;
+            }
+            pos = start + f.len();
+        }
+        if text.get(pos) != Some(&b'\n') {
+            self.ok = false;
+            return;
+        }
+        self.next = pos + 1;
+    }
+
+    /// Whether the text was canonical with `rows` rows: every row handed over was, there
+    /// were `rows` of them, the header said so (`header` is its value), and nothing
+    /// follows the last one.
+    pub fn finish(&self, header: i64, rows: usize) -> bool {
+        self.ok && self.rows == rows && header == rows as i64 && self.next == self.text_len
+    }
+}
+
+/// A plain integer token (as [`int`] accepts) printed by `%d`: no `+`, no leading zero,
+/// `-` only when `signed` and not `-0`.
+#[inline]
+fn canonical_int(t: &[u8], signed: bool) -> bool {
+    let (neg, d) = match t.split_first() {
+        Some((b'-', d)) => (true, d),
+        _ => (false, t),
+    };
+    !d.is_empty()
+        && d[0].is_ascii_digit()
+        && (!neg || (signed && d != b"0"))
+        && (d.len() == 1 || d[0] != b'0')
+}
+
+/// A plain decimal token (as [`float`] accepts) printed by `%.Df`: no `+`, `-` allowed,
+/// at least one integer digit and no leading zero, the point followed by exactly `d`
+/// digits, at most [`CANONICAL_DIGITS`] digits.
+#[inline]
+fn canonical_fixed(t: &[u8], d: usize) -> bool {
+    let s = t.strip_prefix(b"-").unwrap_or(t);
+    let Some(p) = s.len().checked_sub(d + 1) else {
+        return false;
+    };
+    d > 0
+        && p > 0
+        && s[p] == b'.'
+        && s[0].is_ascii_digit()
+        && (p == 1 || s[0] != b'0')
+        && s.len() - 1 <= CANONICAL_DIGITS
+}
+
 /// Test inputs for the readers' fast paths: tables of tokens that are mostly plain
 /// numbers, sometimes not (exponents, `nan`, lone signs, several points, non-ASCII
 /// spaces, vertical tabs), with blank lines, CRLF line ends, tabs and runs of spaces.
@@ -368,6 +629,125 @@ mod tests {
         }
     }
 
+    /// `text` (any table) re-rendered by `core::fmt` (which equals C's `%Wd` / `%W.Df`)
+    /// from the values this module parses from it, `None` where a field does not parse:
+    /// the reference for [`is_canonical`]'s promise.
+    fn rerender(text: &str, cols: &[Col]) -> Option<String> {
+        let mut lines = text.split_inclusive('\n');
+        let head = lines.next()?;
+        let n: usize = head.trim_end_matches('\n').parse().ok()?;
+        let mut out = format!("{n}\n");
+        for (row, line) in lines.enumerate() {
+            let f: Vec<&str> = line.split_ascii_whitespace().collect();
+            if f.len() != cols.len() {
+                return None;
+            }
+            for (c, (tok, col)) in f.iter().zip(cols).enumerate() {
+                if c > 0 {
+                    out.push(' ');
+                }
+                match *col {
+                    Col::Int(w) => out.push_str(&format!("{:w$}", int(tok.as_bytes())?)),
+                    Col::RowNumber(w) => out.push_str(&format!("{:w$}", row + 1)),
+                    Col::Fixed(w, d) => out.push_str(&format!("{:w$.d$}", float(tok.as_bytes())?)),
+                }
+            }
+            out.push('\n');
+        }
+        Some(out)
+    }
+
+    const COLS: [Col; 6] = [
+        Col::RowNumber(4),
+        Col::Fixed(9, 3),
+        Col::Fixed(10, 4),
+        Col::Int(5),
+        Col::Int(0),
+        Col::Fixed(0, 1),
+    ];
+
+    fn table(rows: &[(f64, f64, i32, i32, f64)]) -> String {
+        let mut s = format!("{}\n", rows.len());
+        for (i, &(a, b, c, d, e)) in rows.iter().enumerate() {
+            s.push_str(&format!("{:4} {a:9.3} {b:10.4} {c:5} {d} {e:.1}\n", i + 1));
+        }
+        s
+    }
+
+    #[test]
+    fn canonical_tables_and_what_is_not() {
+        let t = table(&[
+            (-0.0, 1280.00004, -1, 0, 3.25),
+            (12.5, -0.00001, 99999, -7, -0.0),
+        ]);
+        assert_eq!(
+            t,
+            "2\n   1    -0.000  1280.0000    -1 0 3.2\n   2    12.500    -0.0000 99999 -7 -0.0\n"
+        );
+        assert!(is_canonical(t.as_bytes(), 2, &COLS));
+        assert_eq!(rerender(&t, &COLS).as_deref(), Some(&t[..]));
+        assert!(is_canonical(b"0\n", 0, &COLS));
+        // Each of these differs from what the writers print in one place.
+        for (from, to) in [
+            ("2\n", "02\n"),              // header with a leading zero
+            ("2\n", " 2\n"),              // header padded
+            ("   1 ", "  01 "),           // leading zero
+            ("   2 ", "   3 "),           // wrong row number
+            ("-0.000", "+0.000"),         // plus sign
+            ("12.500", "12.50 "),         // fewer decimals
+            ("12.500", " 12.50"),         // same width, one decimal fewer
+            ("   -1", "   -0"),           // "-0" integer
+            ("    -1", "     -1"),        // too much padding
+            ("99999 -7", "99999  -7"),    // two separators
+            ("3.2\n", "3.2\r\n"),         // CRLF
+            ("3.2\n", "3.2 \n"),          // trailing space
+            (" 1280.0000", "01280.0000"), // leading zero instead of padding
+        ] {
+            let bad = t.replacen(from, to, 1);
+            assert_ne!(bad, t, "{from:?}");
+            assert!(!is_canonical(bad.as_bytes(), 2, &COLS), "{bad:?}");
+        }
+        // Another value's canonical text: accepted (the caller compares the values, and
+        // 0.0 is not -0.0 bit for bit).
+        let other = t.replacen("-0.000", " 0.000", 1);
+        assert!(is_canonical(other.as_bytes(), 2, &COLS));
+        assert_eq!(rerender(&other, &COLS).as_deref(), Some(&other[..]));
+        assert!(
+            !is_canonical(t.as_bytes(), 3, &COLS),
+            "header/rows mismatch"
+        );
+        assert!(
+            !is_canonical(t.trim_end().as_bytes(), 2, &COLS),
+            "no last newline"
+        );
+        assert!(
+            !is_canonical(format!("{t}\n").as_bytes(), 2, &COLS),
+            "blank line after"
+        );
+        assert!(
+            !is_canonical(format!("{t}x").as_bytes(), 2, &COLS),
+            "data after"
+        );
+        // More digits than round-trip for sure: refused even though they are canonical text.
+        let big = table(&[(1234567890123.0, 0.0, 0, 0, 0.0)]);
+        assert!(!is_canonical(big.as_bytes(), 1, &COLS), "{big}");
+        let ok = table(&[(123456789012.0, 0.0, 0, 0, 0.0)]);
+        assert!(is_canonical(ok.as_bytes(), 1, &COLS), "{ok}");
+        // Integers beyond 9 digits are not canonical here.
+        let wide = "1\n   1     0.000     0.0000 1234567890 0 0.0\n";
+        assert!(!is_canonical(wide.as_bytes(), 1, &COLS));
+    }
+
+    /// One byte of `t` replaced: the texts a careless edit or another writer produces.
+    fn mutate(t: &str, at: usize, b: u8) -> String {
+        let mut v = t.as_bytes().to_vec();
+        if !v.is_empty() {
+            let i = at % v.len();
+            v[i] = b;
+        }
+        String::from_utf8(v).unwrap_or_default()
+    }
+
     proptest! {
         #[test]
         fn floats_equal_str_parse(int_part in 0u64..100_000_000_000, frac in 0u64..10_000_000_000,
@@ -377,6 +757,30 @@ mod tests {
             let s = format!("{}{int_part}.{f}", if neg { "-" } else { "" });
             prop_assert_eq!(float(s.as_bytes()).map(f64::to_bits),
                             s.parse::<f64>().ok().map(f64::to_bits), "{}", s);
+        }
+
+        /// The promise: a canonical text is exactly what the writers print for the values
+        /// parsed from it; the writers' own output is canonical.
+        #[test]
+        fn canonical_means_rerendered_identically(
+            rows in proptest::collection::vec(
+                (-1e7f64..1e7, -1e5f64..1e5, -99999i32..99999, -9i32..9, -1e3f64..1e3), 0..5),
+            edits in proptest::collection::vec((0usize..1000, prop::sample::select(
+                b" 0123456789-+.\n\r".to_vec())), 0..3),
+        ) {
+            let t = table(&rows);
+            prop_assert!(is_canonical(t.as_bytes(), rows.len(), &COLS), "{}", t);
+            prop_assert_eq!(rerender(&t, &COLS), Some(t.clone()));
+            let mut m = t.clone();
+            for (at, b) in edits {
+                m = mutate(&m, at, b);
+            }
+            let n = m.split('\n').next().and_then(|h| h.parse::<usize>().ok());
+            if let Some(n) = n {
+                if is_canonical(m.as_bytes(), n, &COLS) {
+                    prop_assert_eq!(rerender(&m, &COLS), Some(m.clone()));
+                }
+            }
         }
 
         #[test]
