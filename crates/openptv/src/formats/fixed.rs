@@ -105,6 +105,76 @@ pub fn push_int(out: &mut String, v: i64, width: usize) {
     out.push_str(std::str::from_utf8(&buf[i..]).unwrap_or_default());
 }
 
+/// Widest field the byte writers right-align in place (wider ones go through `core::fmt`).
+const FIELD: usize = 32;
+
+/// [`push_fixed`] into bytes: the field is built right-aligned in a space-filled buffer
+/// and appended with one copy (no per-character pushes, no UTF-8 check).
+#[inline]
+pub fn push_fixed_bytes(out: &mut Vec<u8>, x: f64, width: usize, decimals: usize) {
+    match scaled(x, decimals) {
+        // at most 10 integer digits + point + 9 decimals + sign < FIELD
+        Some((negative, mut k)) if width <= FIELD => {
+            let mut buf = [b' '; FIELD];
+            let mut i = FIELD;
+            for _ in 0..decimals {
+                i -= 1;
+                buf[i] = b'0' + (k % 10) as u8;
+                k /= 10;
+            }
+            if decimals > 0 {
+                i -= 1;
+                buf[i] = b'.';
+            }
+            loop {
+                i -= 1;
+                buf[i] = b'0' + (k % 10) as u8;
+                k /= 10;
+                if k == 0 {
+                    break;
+                }
+            }
+            if negative {
+                i -= 1;
+                buf[i] = b'-';
+            }
+            out.extend_from_slice(&buf[i.min(FIELD - width)..]);
+        }
+        _ => out.extend_from_slice(format!("{x:width$.decimals$}").as_bytes()),
+    }
+}
+
+/// [`push_int`] into bytes (see [`push_fixed_bytes`]).
+#[inline]
+pub fn push_int_bytes(out: &mut Vec<u8>, v: i64, width: usize) {
+    if width > FIELD {
+        out.extend_from_slice(format!("{v:width$}").as_bytes());
+        return;
+    }
+    // 20 digits and a sign at most
+    let mut buf = [b' '; FIELD];
+    let mut i = FIELD;
+    let mut k = v.unsigned_abs();
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (k % 10) as u8;
+        k /= 10;
+        if k == 0 {
+            break;
+        }
+    }
+    if v < 0 {
+        i -= 1;
+        buf[i] = b'-';
+    }
+    out.extend_from_slice(&buf[i.min(FIELD - width)..]);
+}
+
+/// The text of bytes that the writers above produced (ASCII only).
+pub fn into_text(bytes: Vec<u8>) -> String {
+    String::from_utf8(bytes).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,13 +185,21 @@ mod tests {
         s
     }
 
-    /// The reference is `core::fmt` itself (exact decimal expansion).
+    /// The reference is `core::fmt` itself (exact decimal expansion); both writers.
     fn check(x: f64, w: usize, d: usize) {
+        let reference = format!("{x:w$.d$}");
         assert_eq!(
             fixed(x, w, d),
-            format!("{x:w$.d$}"),
+            reference,
             "x = {x:e} ({:#x}) w {w} d {d}",
             x.to_bits()
+        );
+        let mut b = b"ab".to_vec();
+        push_fixed_bytes(&mut b, x, w, d);
+        assert_eq!(
+            into_text(b),
+            format!("ab{reference}"),
+            "bytes: x = {x:e} w {w} d {d}"
         );
     }
 
@@ -193,7 +271,16 @@ mod tests {
             123.4565,
             1280.00005,
         ] {
-            for (w, d) in [(9, 4), (10, 3), (0, 0), (1, 9), (30, 2)] {
+            for (w, d) in [
+                (9, 4),
+                (10, 3),
+                (0, 0),
+                (1, 9),
+                (30, 2),
+                (32, 3),
+                (33, 3),
+                (40, 1),
+            ] {
                 check(x, w, d);
             }
         }
@@ -215,10 +302,13 @@ mod tests {
             i64::MIN,
             1 << 40,
         ] {
-            for w in [0, 1, 4, 5, 25] {
+            for w in [0, 1, 4, 5, 25, 32, 33] {
                 let mut s = String::new();
                 push_int(&mut s, v, w);
                 assert_eq!(s, format!("{v:w$}"));
+                let mut b = Vec::new();
+                push_int_bytes(&mut b, v, w);
+                assert_eq!(into_text(b), format!("{v:w$}"));
             }
         }
     }

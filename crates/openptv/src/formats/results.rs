@@ -11,12 +11,11 @@
 //! liboptv writes `-1` as the header of a frame it could not read (an empty `rt_is`); such a
 //! file parses as zero records here.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use super::atomic::write_atomic;
 use super::fast_table::{self, Col};
-use super::fixed::{push_fixed, push_int};
+use super::fixed::{into_text, push_fixed_bytes, push_int_bytes};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
 use crate::vec3::Vec3;
@@ -279,23 +278,23 @@ pub fn read_rt_is(path: &Path) -> Result<Vec<RtIsRecord>> {
 
 /// Formats `rt_is` as liboptv writes it (at least 4 camera columns, padded with -1).
 pub fn format_rt_is(recs: &[RtIsRecord]) -> String {
-    let mut s = String::with_capacity(16 + 50 * recs.len());
-    let _ = writeln!(s, "{}", recs.len());
+    let mut s = Vec::with_capacity(16 + 50 * recs.len());
+    s.extend_from_slice(format!("{}\n", recs.len()).as_bytes());
     for (i, r) in recs.iter().enumerate() {
         // "{:4} {:9.3} {:9.3} {:9.3}" then " {:4}" per camera
-        push_int(&mut s, i as i64 + 1, 4);
+        push_int_bytes(&mut s, i as i64 + 1, 4);
         for x in r.pos {
-            s.push(' ');
-            push_fixed(&mut s, x, 9, 3);
+            s.push(b' ');
+            push_fixed_bytes(&mut s, x, 9, 3);
         }
         let ncol = r.p.len().max(4);
         for c in 0..ncol {
-            s.push(' ');
-            push_int(&mut s, r.p.get(c).copied().unwrap_or(-1).into(), 4);
+            s.push(b' ');
+            push_int_bytes(&mut s, r.p.get(c).copied().unwrap_or(-1).into(), 4);
         }
-        s.push('\n');
+        s.push(b'\n');
     }
-    s
+    into_text(s)
 }
 
 /// Writes an `rt_is` file atomically.
@@ -346,24 +345,24 @@ fn general_links(path: &Path, text: &str, with_prio: bool) -> Result<Vec<LinkRec
 /// Formats `ptv_is` (`with_prio == false`) or `added` content as liboptv writes it.
 /// `header` is normally the record count; liboptv writes `-1` for an unreadable frame.
 pub fn format_links(header: i64, recs: &[LinkRecord], with_prio: bool) -> String {
-    let mut s = String::with_capacity(16 + 50 * recs.len());
-    let _ = writeln!(s, "{header}");
+    let mut s = Vec::with_capacity(16 + 50 * recs.len());
+    s.extend_from_slice(format!("{header}\n").as_bytes());
     for r in recs {
         // "{:4} {:4} {:10.3} {:10.3} {:10.3}" [" {prio}"]
-        push_int(&mut s, r.prev.into(), 4);
-        s.push(' ');
-        push_int(&mut s, r.next.into(), 4);
+        push_int_bytes(&mut s, r.prev.into(), 4);
+        s.push(b' ');
+        push_int_bytes(&mut s, r.next.into(), 4);
         for x in r.pos {
-            s.push(' ');
-            push_fixed(&mut s, x, 10, 3);
+            s.push(b' ');
+            push_fixed_bytes(&mut s, x, 10, 3);
         }
         if with_prio {
-            s.push(' ');
-            push_int(&mut s, r.prio.into(), 0);
+            s.push(b' ');
+            push_int_bytes(&mut s, r.prio.into(), 0);
         }
-        s.push('\n');
+        s.push(b'\n');
     }
-    s
+    into_text(s)
 }
 
 #[cfg(test)]

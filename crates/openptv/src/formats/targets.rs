@@ -4,12 +4,11 @@
 //! Content: a line `N`, then N lines `pnr x y n nx ny sumg tnr` (pixel coordinates), written
 //! as `"%4d %9.4f %9.4f %5d %5d %5d %5d %5d"`.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::atomic::write_atomic;
 use super::fast_table::{self, Col};
-use super::fixed::{push_fixed, push_int};
+use super::fixed::{into_text, push_fixed_bytes, push_int_bytes};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
 use crate::target::Target;
@@ -178,22 +177,22 @@ pub fn read_targets(path: &Path) -> Result<Vec<Target>> {
 
 /// Formats targets exactly as liboptv's `write_targets`.
 pub fn format_targets(targets: &[Target]) -> String {
-    let mut s = String::with_capacity(16 + 56 * targets.len());
-    let _ = writeln!(s, "{}", targets.len());
+    let mut s = Vec::with_capacity(16 + 56 * targets.len());
+    s.extend_from_slice(format!("{}\n", targets.len()).as_bytes());
     for t in targets {
         // "{:4} {:9.4} {:9.4} {:5} {:5} {:5} {:5} {:5}"
-        push_int(&mut s, t.pnr.into(), 4);
-        s.push(' ');
-        push_fixed(&mut s, t.x, 9, 4);
-        s.push(' ');
-        push_fixed(&mut s, t.y, 9, 4);
+        push_int_bytes(&mut s, t.pnr.into(), 4);
+        s.push(b' ');
+        push_fixed_bytes(&mut s, t.x, 9, 4);
+        s.push(b' ');
+        push_fixed_bytes(&mut s, t.y, 9, 4);
         for v in [t.n, t.nx, t.ny, t.sumg, t.tnr] {
-            s.push(' ');
-            push_int(&mut s, v.into(), 5);
+            s.push(b' ');
+            push_int_bytes(&mut s, v.into(), 5);
         }
-        s.push('\n');
+        s.push(b'\n');
     }
-    s
+    into_text(s)
 }
 
 /// Writes a `_targets` file atomically.
