@@ -14,7 +14,7 @@
 use std::path::Path;
 
 use super::atomic::write_atomic;
-use super::fast_table::{self, Col};
+use super::fast_table;
 use super::fixed::{into_text, push_fixed_bytes, push_int_bytes};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
@@ -103,8 +103,8 @@ fn float(path: &Path, line: usize, s: &str, what: &str) -> Result<f64> {
 /// count is checked: a file whose header promises more records than it holds is an error,
 /// except the `-1` / `0` headers of empty frames).
 pub fn parse_rt_is(path: &Path, text: &str) -> Result<Vec<RtIsRecord>> {
-    match fast_rt_is(text, false) {
-        Some((r, _)) => Ok(r),
+    match fast_rt_is(text) {
+        Some(r) => Ok(r),
         None => general_rt_is(path, text),
     }
 }
@@ -147,81 +147,19 @@ fn general_rt_is(path: &Path, text: &str) -> Result<Vec<RtIsRecord>> {
 
 /// The header of a result file for the fast readers: one plain integer alone on the
 /// first non-empty line.
-fn fast_header(
-    lines: &mut fast_table::Lines<'_>,
-    text: &str,
-    scan: Option<&mut fast_table::CanonicalScan>,
-) -> Option<i64> {
+fn fast_header(lines: &mut fast_table::Lines<'_>) -> Option<i64> {
     let head = lines.next_row()??;
     if head.len != 1 {
         return None;
     }
-    if let Some(s) = scan {
-        s.header(text.as_bytes(), &head);
-    }
     head.int(0).map(i64::from)
-}
-
-/// The columns of `rt_is` rows with 4 cameras, as [`format_rt_is`] prints them.
-pub const RT_IS_COLS: [Col; 8] = [
-    Col::RowNumber(4),
-    Col::Fixed(9, 3),
-    Col::Fixed(9, 3),
-    Col::Fixed(9, 3),
-    Col::Int(4),
-    Col::Int(4),
-    Col::Int(4),
-    Col::Int(4),
-];
-/// The columns of `ptv_is` rows ([`format_links`]).
-pub const PTV_IS_COLS: [Col; 5] = [
-    Col::Int(4),
-    Col::Int(4),
-    Col::Fixed(10, 3),
-    Col::Fixed(10, 3),
-    Col::Fixed(10, 3),
-];
-/// The columns of `added` rows ([`format_links`] with the priority).
-pub const ADDED_COLS: [Col; 6] = [
-    Col::Int(4),
-    Col::Int(4),
-    Col::Fixed(10, 3),
-    Col::Fixed(10, 3),
-    Col::Fixed(10, 3),
-    Col::Int(0),
-];
-
-/// [`parse_rt_is`], also telling whether `text` is canonical for 4 cameras
-/// ([`fast_table::is_canonical`] with [`RT_IS_COLS`] and the records' count; decided while
-/// parsing): then [`format_rt_is`] of the records gives `text` back.
-pub fn parse_rt_is_canonical(path: &Path, text: &str) -> Result<(Vec<RtIsRecord>, bool)> {
-    match fast_rt_is(text, true) {
-        Some(r) => Ok(r),
-        None => general_rt_is(path, text).map(|r| (r, false)),
-    }
-}
-
-/// [`parse_links`], also telling whether `text` is canonical ([`PTV_IS_COLS`] /
-/// [`ADDED_COLS`], decided while parsing): then [`format_links`] of the records (header:
-/// their count) gives `text` back.
-pub fn parse_links_canonical(
-    path: &Path,
-    text: &str,
-    with_prio: bool,
-) -> Result<(Vec<LinkRecord>, bool)> {
-    match fast_links(text, with_prio, true) {
-        Some(r) => Ok(r),
-        None => general_links(path, text, with_prio).map(|r| (r, false)),
-    }
 }
 
 /// [`parse_rt_is`] for plain content (see [`fast_table`]): the same records, or `None`
 /// (then the general reader decides, and reports any error).
-/// With `canonical`, also whether the text is canonical ([`parse_rt_is_canonical`]).
-fn fast_rt_is(text: &str, canonical: bool) -> Option<(Vec<RtIsRecord>, bool)> {
+fn fast_rt_is(text: &str) -> Option<Vec<RtIsRecord>> {
     let mut lines = fast_table::Lines::new(text);
-    let mut scan = canonical.then(|| fast_table::CanonicalScan::new(text, &RT_IS_COLS));
-    let n = fast_header(&mut lines, text, scan.as_mut())?;
+    let n = fast_header(&mut lines)?;
     let mut out = Vec::with_capacity(text.len() / 48);
     let mut r = fast_table::Row::new();
     while lines.fill(&mut r)? {
@@ -232,24 +170,17 @@ fn fast_rt_is(text: &str, canonical: bool) -> Option<(Vec<RtIsRecord>, bool)> {
         let pos = [r.float(1)?, r.float(2)?, r.float(3)?];
         let p = (4..r.len).map(|i| r.int(i)).collect::<Option<Vec<i32>>>()?;
         out.push(RtIsRecord { pos, p });
-        if let Some(s) = scan.as_mut() {
-            s.row(text.as_bytes(), &r);
-        }
     }
     if n > 0 && (out.len() as i64) < n {
         return None;
     }
-    let canon = scan.is_some_and(|s| s.finish(n, out.len()));
-    Some((out, canon))
+    Some(out)
 }
 
 /// [`parse_links`] for plain content (see [`fast_table`]): the same records, or `None`.
-/// With `canonical`, also whether the text is canonical ([`parse_links_canonical`]).
-fn fast_links(text: &str, with_prio: bool, canonical: bool) -> Option<(Vec<LinkRecord>, bool)> {
+fn fast_links(text: &str, with_prio: bool) -> Option<Vec<LinkRecord>> {
     let mut lines = fast_table::Lines::new(text);
-    let cols: &[Col] = if with_prio { &ADDED_COLS } else { &PTV_IS_COLS };
-    let mut scan = canonical.then(|| fast_table::CanonicalScan::new(text, cols));
-    let n = fast_header(&mut lines, text, scan.as_mut())?;
+    fast_header(&mut lines)?;
     let need = if with_prio { 6 } else { 5 };
     let mut out = Vec::with_capacity(text.len() / 40);
     let mut r = fast_table::Row::new();
@@ -263,12 +194,8 @@ fn fast_links(text: &str, with_prio: bool, canonical: bool) -> Option<(Vec<LinkR
             pos: [r.float(2)?, r.float(3)?, r.float(4)?],
             prio: if with_prio { r.int(5)? } else { 4 },
         });
-        if let Some(s) = scan.as_mut() {
-            s.row(text.as_bytes(), &r);
-        }
     }
-    let canon = scan.is_some_and(|s| s.finish(n, out.len()));
-    Some((out, canon))
+    Some(out)
 }
 
 /// Reads an `rt_is` file.
@@ -304,8 +231,8 @@ pub fn write_rt_is(path: &Path, recs: &[RtIsRecord]) -> Result<()> {
 
 /// Parses `ptv_is` (`with_prio == false`) or `added` (`with_prio == true`) content.
 pub fn parse_links(path: &Path, text: &str, with_prio: bool) -> Result<Vec<LinkRecord>> {
-    match fast_links(text, with_prio, false) {
-        Some((r, _)) => Ok(r),
+    match fast_links(text, with_prio) {
+        Some(r) => Ok(r),
         None => general_links(path, text, with_prio),
     }
 }
@@ -412,9 +339,7 @@ mod tests {
             for f in 10000..=10004 {
                 let p = refd.join(dir).join(format!("rt_is.{f}"));
                 let text = std::fs::read_to_string(&p).unwrap();
-                let fast = fast_rt_is(&text, false)
-                    .map(|r| r.0)
-                    .expect("plain content takes the fast path");
+                let fast = fast_rt_is(&text).expect("plain content takes the fast path");
                 assert_eq!(fast, general_rt_is(&p, &text).unwrap(), "{}", p.display());
                 if dir == "sequence" {
                     continue;
@@ -422,9 +347,7 @@ mod tests {
                 for (kind, prio) in [("ptv_is", false), ("added", true)] {
                     let p = refd.join(dir).join(format!("{kind}.{f}"));
                     let text = std::fs::read_to_string(&p).unwrap();
-                    let fast = fast_links(&text, prio, false)
-                        .map(|r| r.0)
-                        .expect("plain content: fast path");
+                    let fast = fast_links(&text, prio).expect("plain content: fast path");
                     assert_eq!(fast, general_links(&p, &text, prio).unwrap());
                 }
             }
@@ -437,11 +360,11 @@ mod tests {
             text in crate::formats::fast_table::gen::table(3..10)
         ) {
             let p = Path::new("r");
-            if let Some(fast) = fast_rt_is(&text, false).map(|r| r.0) {
+            if let Some(fast) = fast_rt_is(&text) {
                 proptest::prop_assert_eq!(Some(fast), general_rt_is(p, &text).ok());
             }
             for prio in [false, true] {
-                if let Some(fast) = fast_links(&text, prio, false).map(|r| r.0) {
+                if let Some(fast) = fast_links(&text, prio) {
                     proptest::prop_assert_eq!(Some(fast), general_links(p, &text, prio).ok());
                 }
             }
@@ -454,91 +377,15 @@ mod tests {
             added in crate::formats::fast_table::gen::plain_table("iifffi"),
         ) {
             let p = Path::new("r");
-            let fast = fast_rt_is(&rt, false).map(|r| r.0);
+            let fast = fast_rt_is(&rt);
             proptest::prop_assert!(fast.is_some());
             proptest::prop_assert_eq!(fast, general_rt_is(p, &rt).ok());
-            let fast = fast_links(&ptv, false, false).map(|r| r.0);
+            let fast = fast_links(&ptv, false);
             proptest::prop_assert!(fast.is_some());
             proptest::prop_assert_eq!(fast, general_links(p, &ptv, false).ok());
-            let fast = fast_links(&added, true, false).map(|r| r.0);
+            let fast = fast_links(&added, true);
             proptest::prop_assert!(fast.is_some());
             proptest::prop_assert_eq!(fast, general_links(p, &added, true).ok());
-        }
-    }
-
-    /// The canonical flag decided while parsing equals the byte-level reference
-    /// [`fast_table::is_canonical`], on liboptv's files (all canonical), on the writers'
-    /// output with one byte changed, and on arbitrary tables.
-    fn flags_agree(text: &str) {
-        let p = Path::new("r");
-        if let Ok((r, c)) = parse_rt_is_canonical(p, text) {
-            let four = r.iter().all(|x| x.p.len() == 4);
-            assert_eq!(
-                c,
-                four && fast_table::is_canonical(text.as_bytes(), r.len(), &RT_IS_COLS),
-                "{text:?}"
-            );
-            if c {
-                assert_eq!(format_rt_is(&r), text);
-            }
-        }
-        for (prio, cols) in [(false, &PTV_IS_COLS[..]), (true, &ADDED_COLS[..])] {
-            if let Ok((r, c)) = parse_links_canonical(p, text, prio) {
-                assert_eq!(
-                    c,
-                    fast_table::is_canonical(text.as_bytes(), r.len(), cols),
-                    "{text:?}"
-                );
-                if c {
-                    assert_eq!(format_links(r.len() as i64, &r, prio), text);
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn canonical_flags_on_liboptv_files() {
-        let refd =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity/reference_liboptv");
-        for dir in ["sequence", "forward", "backward"] {
-            for f in 10000..=10004 {
-                for (kind, prio) in [
-                    ("rt_is", None),
-                    ("ptv_is", Some(false)),
-                    ("added", Some(true)),
-                ] {
-                    let path = refd.join(dir).join(format!("{kind}.{f}"));
-                    let Ok(text) = std::fs::read_to_string(&path) else {
-                        continue;
-                    };
-                    flags_agree(&text);
-                    let c = match prio {
-                        None => parse_rt_is_canonical(&path, &text).unwrap().1,
-                        Some(p) => parse_links_canonical(&path, &text, p).unwrap().1,
-                    };
-                    assert!(c, "{} is liboptv's output: canonical", path.display());
-                }
-            }
-        }
-    }
-
-    proptest::proptest! {
-        #[test]
-        fn canonical_flags_equal_the_reference(
-            text in crate::formats::fast_table::gen::table(5..9),
-            pos in proptest::collection::vec((-1e4f64..1e4, -3i32..3000), 1..5),
-            edit in (0usize..400, proptest::sample::select(b" 0123456789-+.\n\r\t".to_vec())),
-        ) {
-            flags_agree(&text);
-            let recs: Vec<RtIsRecord> = pos.iter().map(|&(x, k)| RtIsRecord { pos: [x, -x, x / 3.0], p: vec![k, -1, k, 7] }).collect();
-            let links: Vec<LinkRecord> = pos.iter().map(|&(x, k)| LinkRecord { prev: k, next: -2, pos: [x, 0.0, -0.0], prio: k & 3 }).collect();
-            for t in [format_rt_is(&recs), format_links(links.len() as i64, &links, false), format_links(links.len() as i64, &links, true)] {
-                flags_agree(&t);
-                let mut b = t.into_bytes();
-                let i = edit.0 % b.len();
-                b[i] = edit.1;
-                flags_agree(&String::from_utf8(b).unwrap());
-            }
         }
     }
 

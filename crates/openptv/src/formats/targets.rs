@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use super::atomic::write_atomic;
-use super::fast_table::{self, Col};
+use super::fast_table;
 use super::fixed::{into_text, push_fixed_bytes, push_int_bytes};
 use super::tokens::read_text;
 use crate::error::{Error, Result};
@@ -36,8 +36,8 @@ pub fn targets_write_name(base: &str, frame: i32) -> String {
 
 /// Parses `_targets` content.
 pub fn parse_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
-    match fast_targets(text, false) {
-        Some((t, _)) => Ok(t),
+    match fast_targets(text) {
+        Some(t) => Ok(t),
         None => general_targets(path, text),
     }
 }
@@ -105,40 +105,12 @@ fn general_targets(path: &Path, text: &str) -> Result<Vec<Target>> {
 
 /// [`parse_targets`] for plain content (see [`fast_table`]): the same targets, or `None`
 /// (then the general reader decides, and reports any error).
-/// The columns of `_targets` rows, as [`format_targets`] prints them.
-pub const TARGETS_COLS: [Col; 8] = [
-    Col::Int(4),
-    Col::Fixed(9, 4),
-    Col::Fixed(9, 4),
-    Col::Int(5),
-    Col::Int(5),
-    Col::Int(5),
-    Col::Int(5),
-    Col::Int(5),
-];
-
-/// [`parse_targets`], also telling whether `text` is canonical
-/// ([`fast_table::is_canonical`] with [`TARGETS_COLS`] and the targets' count, nothing
-/// after them; decided while parsing): then [`format_targets`] of the targets gives
-/// `text` back.
-pub fn parse_targets_canonical(path: &Path, text: &str) -> Result<(Vec<Target>, bool)> {
-    match fast_targets(text, true) {
-        Some(t) => Ok(t),
-        None => general_targets(path, text).map(|t| (t, false)),
-    }
-}
-
-/// With `canonical`, also whether the text is canonical ([`parse_targets_canonical`]).
-fn fast_targets(text: &str, canonical: bool) -> Option<(Vec<Target>, bool)> {
+fn fast_targets(text: &str) -> Option<Vec<Target>> {
     let mut lines = fast_table::Lines::new(text);
     let head = lines.next_row()??;
     let h = head.field(0);
     if head.len != 1 || !h.iter().all(u8::is_ascii_digit) {
         return None;
-    }
-    let mut scan = canonical.then(|| fast_table::CanonicalScan::new(text, &TARGETS_COLS));
-    if let Some(s) = scan.as_mut() {
-        s.header(text.as_bytes(), &head);
     }
     let n = fast_table::int(h)? as usize;
     let mut out = Vec::with_capacity(n.min(text.len() / 16));
@@ -160,14 +132,9 @@ fn fast_targets(text: &str, canonical: bool) -> Option<(Vec<Target>, bool)> {
             sumg: r.int(6)?,
             tnr: r.int(7)?,
         });
-        if let Some(s) = scan.as_mut() {
-            s.row(text.as_bytes(), &r);
-        }
     }
-    // Like the general reader, whatever follows the n records is not read (but the text
-    // is then not canonical).
-    let canon = scan.is_some_and(|s| s.finish(n as i64, n));
-    Some((out, canon))
+    // Like the general reader, whatever follows the n records is not read.
+    Some(out)
 }
 
 /// Reads a `_targets` file.
@@ -230,9 +197,7 @@ mod tests {
             let p = e.unwrap().path();
             if p.to_string_lossy().ends_with("_targets") {
                 let text = std::fs::read_to_string(&p).unwrap();
-                let fast = fast_targets(&text, false)
-                    .map(|t| t.0)
-                    .expect("plain content takes the fast path");
+                let fast = fast_targets(&text).expect("plain content takes the fast path");
                 assert_eq!(fast, general_targets(&p, &text).unwrap(), "{}", p.display());
                 n += 1;
             }
@@ -245,7 +210,7 @@ mod tests {
         fn fast_reader_equals_the_general_one_or_declines(
             text in crate::formats::fast_table::gen::table(6..11)
         ) {
-            if let Some(fast) = fast_targets(&text, false).map(|t| t.0) {
+            if let Some(fast) = fast_targets(&text) {
                 proptest::prop_assert_eq!(Some(fast), general_targets(Path::new("t"), &text).ok());
             }
         }
@@ -254,66 +219,9 @@ mod tests {
         fn fast_reader_takes_plain_tables(
             text in crate::formats::fast_table::gen::plain_table("iffiiiii")
         ) {
-            let fast = fast_targets(&text, false).map(|t| t.0);
+            let fast = fast_targets(&text);
             proptest::prop_assert!(fast.is_some());
             proptest::prop_assert_eq!(fast, general_targets(Path::new("t"), &text).ok());
-        }
-    }
-
-    /// The canonical flag decided while parsing equals the byte-level reference
-    /// [`fast_table::is_canonical`]; where it is set, the writer gives the text back.
-    fn flag_agrees(text: &str) {
-        if let Ok((t, c)) = parse_targets_canonical(Path::new("t"), text) {
-            assert_eq!(
-                c,
-                fast_table::is_canonical(text.as_bytes(), t.len(), &TARGETS_COLS),
-                "{text:?}"
-            );
-            if c {
-                assert_eq!(format_targets(&t), text);
-            }
-        }
-    }
-
-    #[test]
-    fn canonical_flags_on_liboptv_files() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../data/test_cavity/reference_liboptv/detect");
-        for e in std::fs::read_dir(&dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.to_string_lossy().ends_with("_targets") {
-                let text = std::fs::read_to_string(&p).unwrap();
-                flag_agrees(&text);
-                assert!(
-                    parse_targets_canonical(&p, &text).unwrap().1,
-                    "{}",
-                    p.display()
-                );
-                // Something after the targets: read the same, not canonical.
-                let more = format!("{text}extra\n");
-                flag_agrees(&more);
-                assert!(!parse_targets_canonical(&p, &more).unwrap().1);
-            }
-        }
-    }
-
-    proptest::proptest! {
-        #[test]
-        fn canonical_flag_equals_the_reference(
-            text in crate::formats::fast_table::gen::table(7..10),
-            px in proptest::collection::vec((-2.0f64..2000.0, -1i32..200_000), 0..5),
-            edit in (0usize..400, proptest::sample::select(b" 0123456789-+.\n\r\t".to_vec())),
-        ) {
-            flag_agrees(&text);
-            let t: Vec<Target> = px.iter().enumerate().map(|(i, &(x, k))| Target {
-                pnr: i as i32, x, y: -x, n: k, nx: 3, ny: -0, sumg: k * 7, tnr: -1,
-            }).collect();
-            let text = format_targets(&t);
-            flag_agrees(&text);
-            let mut b = text.into_bytes();
-            let i = edit.0 % b.len();
-            b[i] = edit.1;
-            flag_agrees(&String::from_utf8(b).unwrap());
         }
     }
 

@@ -15,11 +15,10 @@ use crate::error::{Error, Result};
 use crate::formats::atomic::write_atomic;
 use crate::formats::fixed;
 use crate::formats::results::{
-    format_links, format_rt_is, parse_links_canonical, parse_rt_is_canonical, result_name,
-    LinkRecord, RtIsRecord,
+    format_links, format_rt_is, parse_links, parse_rt_is, result_name, LinkRecord, RtIsRecord,
 };
 use crate::formats::targets::{
-    format_targets, parse_targets_canonical, targets_read_name, targets_write_name,
+    format_targets, parse_targets, targets_read_name, targets_write_name,
 };
 use crate::formats::tokens::read_text;
 use crate::params::{ControlParams, TrackParams, VolumeParams};
@@ -127,126 +126,15 @@ fn particles_of(recs: &[RtIsRecord]) -> Vec<Particle> {
 /// Reads one frame. `links`: also `ptv_is` and `added` (backward).
 #[cfg(test)]
 fn read_frame(files: &TrackFiles, frame: i32, num_cams: usize, links: bool) -> Result<FrameData> {
-    read_frame_texts(files, frame, num_cams, links).map(|(f, ..)| f)
+    read_frame_texts(files, frame, num_cams, links).map(|(f, _)| f)
 }
 
-/// A frame, every file read for it with its text, and the canonical ones among them
-/// ([`Canonical`]).
-type FrameTexts = (FrameData, Vec<(PathBuf, String)>, Vec<(PathBuf, Canonical)>);
+/// A frame and every file read for it, with its text.
+type FrameTexts = (FrameData, Vec<(PathBuf, String)>);
 
-/// One camera's targets of a frame, the file read for them with its text (none for an
-/// unreadable frame's missing file), and its [`Canonical`] record when it is canonical.
-type CamTargets = (
-    Vec<Target>,
-    Option<(PathBuf, String)>,
-    Option<(PathBuf, Canonical)>,
-);
-
-/// A file read whose text is canonical (`formats::fast_table::is_canonical` with its
-/// kind's columns, decided while parsing), with
-/// the values parsed from it: the text is then exactly what [`format_frame_file`] prints
-/// for a frame that has these values ([`Canonical::unchanged`]), so that comparing the
-/// values decides, without formatting, that a rewrite would give the same bytes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Canonical {
-    /// Frame read.
-    pub frame: i32,
-    /// What the file is.
-    pub kind: FrameFile,
-    /// The values parsed from it.
-    pub values: CanonicalValues,
-}
-
-/// The values parsed from a canonical file (those its text prints).
-#[derive(Debug, Clone, PartialEq)]
-pub enum CanonicalValues {
-    /// `rt_is`: position and the 4 camera columns per row.
-    RtIs(Vec<(crate::vec3::Vec3, [i32; 4])>),
-    /// `ptv_is` / `added`: the rows (`prio` is compared for `added` only).
-    Links(Vec<LinkRecord>),
-    /// `_targets`: the targets.
-    Targets(Vec<Target>),
-}
-
-impl Canonical {
-    /// `rt_is` records parsed from a text, if it is `canonical` (4 cameras, not empty).
-    fn rt_is(frame: i32, canonical: bool, recs: &[RtIsRecord]) -> Option<Self> {
-        let four = recs.iter().all(|r| r.p.len() == 4);
-        (four && !recs.is_empty() && canonical).then(|| Canonical {
-            frame,
-            kind: FrameFile::RtIs,
-            values: CanonicalValues::RtIs(
-                recs.iter()
-                    .map(|r| (r.pos, [r.p[0], r.p[1], r.p[2], r.p[3]]))
-                    .collect(),
-            ),
-        })
-    }
-
-    /// `ptv_is` (`added == false`) or `added` records parsed from a `canonical` text.
-    fn links(frame: i32, canonical: bool, recs: &[LinkRecord], added: bool) -> Option<Self> {
-        (!recs.is_empty() && canonical).then(|| Canonical {
-            frame,
-            kind: if added {
-                FrameFile::Added
-            } else {
-                FrameFile::PtvIs
-            },
-            values: CanonicalValues::Links(recs.to_vec()),
-        })
-    }
-
-    /// Camera `cam`'s targets parsed from a `canonical` text.
-    fn targets(frame: i32, cam: usize, canonical: bool, t: &[Target]) -> Option<Self> {
-        canonical.then(|| Canonical {
-            frame,
-            kind: FrameFile::Targets(cam),
-            values: CanonicalValues::Targets(t.to_vec()),
-        })
-    }
-
-    /// Whether [`format_frame_file`]`(f, kind)` gives exactly the text this was parsed
-    /// from: `f` is the same frame, `kind` this file's, and every value the file prints is
-    /// the same (floats bit for bit: `-0.0` prints differently from `0.0`). An unreadable
-    /// frame (header `-1`) is never proven here. `false` only means "not proven".
-    pub fn unchanged(&self, f: &FrameData, kind: FrameFile) -> bool {
-        if self.frame != f.frame || self.kind != kind || f.unreadable {
-            return false;
-        }
-        let same = |a: crate::vec3::Vec3, b: crate::vec3::Vec3| {
-            a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits())
-        };
-        match (&self.values, kind) {
-            (CanonicalValues::RtIs(v), FrameFile::RtIs) => {
-                v.len() == f.particles.len()
-                    && v.iter()
-                        .zip(&f.particles)
-                        .all(|(r, p)| same(r.0, p.pos) && r.1 == p.corres)
-            }
-            (CanonicalValues::Links(v), FrameFile::PtvIs | FrameFile::Added) => {
-                let prio = kind == FrameFile::Added;
-                v.len() == f.particles.len()
-                    && v.iter().zip(&f.particles).all(|(r, p)| {
-                        same(r.pos, p.pos)
-                            && r.prev == p.prev
-                            && r.next == p.next
-                            && (!prio || r.prio == p.prio)
-                    })
-            }
-            (CanonicalValues::Targets(v), FrameFile::Targets(cam)) => {
-                let t = f.targets.get(cam).map_or(&[][..], |v| &v[..]);
-                v.len() == t.len()
-                    && v.iter().zip(t).all(|(a, b)| {
-                        a.pnr == b.pnr
-                            && a.x.to_bits() == b.x.to_bits()
-                            && a.y.to_bits() == b.y.to_bits()
-                            && (a.n, a.nx, a.ny, a.sumg, a.tnr) == (b.n, b.nx, b.ny, b.sumg, b.tnr)
-                    })
-            }
-            _ => false,
-        }
-    }
-}
+/// One camera's targets of a frame and the file read for them, with its text (none for an
+/// unreadable frame's missing file).
+type CamTargets = (Vec<Target>, Option<(PathBuf, String)>);
 
 /// [`read_frame`], also returning every file read with its text.
 fn read_frame_texts(
@@ -256,23 +144,19 @@ fn read_frame_texts(
     links: bool,
 ) -> Result<FrameTexts> {
     let mut texts = Vec::with_capacity(3 + num_cams);
-    let mut canon = Vec::with_capacity(3 + num_cams);
     let rt_path = res_path(&files.res_in, "rt_is", frame);
     let rt_text = read_text(&rt_path)?;
-    let (recs, c) = parse_rt_is_canonical(&rt_path, &rt_text)?;
-    canon.extend(Canonical::rt_is(frame, c, &recs).map(|c| (rt_path.clone(), c)));
+    let recs: Vec<RtIsRecord> = parse_rt_is(&rt_path, &rt_text)?;
     texts.push((rt_path.clone(), rt_text));
     let unreadable = recs.is_empty();
     let mut particles = particles_of(&recs);
     if links {
         let lp = res_path(&files.res_in, "ptv_is", frame);
         let lt = read_text(&lp)?;
-        let (l, lc) = parse_links_canonical(&lp, &lt, false)?;
+        let l = parse_links(&lp, &lt, false)?;
         let ap = res_path(&files.res_in, "added", frame);
         let at = read_text(&ap)?;
-        let (a, ac) = parse_links_canonical(&ap, &at, true)?;
-        canon.extend(Canonical::links(frame, lc, &l, false).map(|c| (lp.clone(), c)));
-        canon.extend(Canonical::links(frame, ac, &a, true).map(|c| (ap.clone(), c)));
+        let a: Vec<LinkRecord> = parse_links(&ap, &at, true)?;
         texts.push((lp.clone(), lt));
         texts.push((ap.clone(), at));
         for (path, n) in [(&lp, l.len()), (&ap, a.len())] {
@@ -301,27 +185,24 @@ fn read_frame_texts(
         .targets_in
         .par_iter()
         .take(num_cams)
-        .enumerate()
-        .map(|(cam, base)| {
+        .map(|base| {
             let tp = targets_in_path(base, frame);
             // liboptv does not read the targets of an unreadable frame; a missing file is
             // then no error.
             if unreadable && !tp.exists() {
-                Ok((Vec::new(), None, None))
+                Ok((Vec::new(), None))
             } else {
                 let text = read_text(&tp)?;
-                let (t, c) = parse_targets_canonical(&tp, &text)?;
-                let c = Canonical::targets(frame, cam, c, &t).map(|c| (tp.clone(), c));
-                Ok((t, Some((tp, text)), c))
+                let t = parse_targets(&tp, &text)?;
+                Ok((t, Some((tp, text))))
             }
         })
         .collect();
     let mut targets = Vec::with_capacity(num_cams);
     for r in read {
-        let (t, text, c) = r?;
+        let (t, text) = r?;
         targets.push(t);
         texts.extend(text);
-        canon.extend(c);
     }
     let f = FrameData {
         frame,
@@ -329,7 +210,7 @@ fn read_frame_texts(
         unreadable,
         targets,
     };
-    Ok((f, texts, canon))
+    Ok((f, texts))
 }
 
 /// One of the files the tracker writes per frame.
@@ -544,22 +425,18 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
         .collect();
     let mut frames = Vec::with_capacity(read.len());
     // The files as read: one that would be rewritten with the same bytes is left as it is.
-    // A canonical one is compared by its values (no formatting); the others by their
-    // text, formatted on the I/O threads.
     let mut current = HashMap::new();
-    let mut canonical: HashMap<PathBuf, Canonical> = HashMap::new();
     for r in read {
-        let (f, texts, canon) = r?;
+        let (f, texts) = r?;
         frames.push(f);
         current.extend(texts);
-        canonical.extend(canon);
     }
     let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
     // Every frame is handed to the I/O threads as soon as the tracker is done with it
     // (formatted there and written while the tracker works on the later frames).
     let kinds: Vec<FrameFile> = FrameFile::all(nc).collect();
     // Enough I/O threads for the last two frames' files (handed over together at the end)
-    // to wait on their `fsync`s at once: the tail of the run is one round of flushes.
+    // to wait on their `fsync`s at once, not in two rounds.
     let threads = IO_THREADS.max(2 * kinds.len()).min(4 * IO_THREADS);
     let (summary, written) = with_file_sink(&current, threads, |sink| {
         // The tracker never reads a frame again once handed over: it moves to the I/O
@@ -568,12 +445,10 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
             let f = Arc::new(std::mem::take(f));
             let at = (f.frame - run.first) as usize * kinds.len();
             for (k, &kind) in kinds.iter().enumerate() {
-                let path = files.out_path(kind, f.frame);
-                if canonical.get(&path).is_some_and(|c| c.unchanged(&f, kind)) {
-                    continue;
-                }
                 let fk = Arc::clone(&f);
-                sink.write_with(at + k, path, move || format_frame_file(&fk, kind));
+                sink.write_with(at + k, files.out_path(kind, f.frame), move || {
+                    format_frame_file(&fk, kind)
+                });
             }
         };
         if run.backward {
@@ -722,98 +597,6 @@ mod tests {
                 &reread_sequence_frame(10002, &recs, &frame.targets, nc).unwrap(),
                 &back
             );
-        }
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(64))]
-        /// A file is skipped by its values only when formatting the frame gives its text:
-        /// files written by the writers (canonical) compared with the same frame and with
-        /// frames changed in one value (a sign of zero, a link, a priority, a target
-        /// column), and hand-edited texts (not canonical: never proven, the byte
-        /// comparison decides).
-        #[test]
-        fn unchanged_by_values_only_where_the_text_is_the_same(
-            pos in proptest::collection::vec((-100.0f64..100.0, -100.0f64..100.0, -50.0f64..50.0, -1i32..5, -2i32..5), 1..6),
-            px in proptest::collection::vec((0.0f64..1280.0, 0.0f64..1024.0, -1i32..4), 0..6),
-            change in 0usize..12,
-            at in 0usize..6,
-        ) {
-            let dir = tempfile::tempdir().unwrap();
-            let nc = 2;
-            let particles: Vec<Particle> = pos
-                .iter()
-                .map(|&(x, y, z, c, l)| Particle {
-                    pos: [as_written(x, 3).unwrap(), y, if c == 0 { -0.0 } else { z }],
-                    corres: [c, -1, c, 0],
-                    prev: l.max(-1),
-                    next: l,
-                    prio: (l & 3) + 1,
-                })
-                .collect();
-            let targets: Vec<Target> = px
-                .iter()
-                .enumerate()
-                .map(|(k, &(x, y, t))| target(k as i32, as_written(x, 4).unwrap(), y, t))
-                .collect();
-            let frame = FrameData {
-                frame: 10001,
-                particles,
-                unreadable: false,
-                targets: vec![targets.clone(), targets],
-            };
-            let files = TrackFiles::in_place(dir.path(), &["img/cam1.".into(), "img/cam2.".into()]);
-            std::fs::create_dir_all(dir.path().join("img")).unwrap();
-            std::fs::create_dir_all(dir.path().join("res")).unwrap();
-            write_frame(&files, &frame, nc).unwrap();
-            let (back, texts, canon) = read_frame_texts(&files, 10001, nc, true).unwrap();
-            let texts: HashMap<PathBuf, String> = texts.into_iter().collect();
-            let canon: HashMap<PathBuf, Canonical> = canon.into_iter().collect();
-            // The writers' files are canonical; the frame read back reads as unchanged.
-            let tracked = reread_tracked_frame(&frame, nc).unwrap();
-            prop_assert_eq!(&back, &tracked);
-            for kind in FrameFile::all(nc) {
-                let path = files.out_path(kind, 10001);
-                let c = canon.get(&path);
-                prop_assert!(c.is_some(), "{:?} canonical", kind);
-                prop_assert!(c.unwrap().unchanged(&tracked, kind), "{:?}", kind);
-            }
-            // One value changed.
-            let mut f2 = tracked.clone();
-            let i = at % f2.particles.len();
-            match change {
-                0 => f2.particles[i].pos[0] = -f2.particles[i].pos[0],
-                1 => f2.particles[i].pos[2] = 0.0,
-                2 => f2.particles[i].pos[1] += 1e-9,
-                3 => f2.particles[i].prev += 1,
-                4 => f2.particles[i].next -= 1,
-                5 => f2.particles[i].prio = 2,
-                6 => f2.particles[i].corres[1] = 7,
-                7 => f2.particles.truncate(i),
-                8 => {
-                    let n = at % (f2.targets[1].len() + 1);
-                    f2.targets[1].truncate(n)
-                }
-                9 => f2.targets.iter_mut().flatten().take(1).for_each(|t| t.tnr = 9),
-                10 => f2.targets.iter_mut().flatten().take(1).for_each(|t| t.x = -t.x),
-                _ => f2.unreadable = f2.particles.is_empty(),
-            }
-            for kind in FrameFile::all(nc) {
-                let path = files.out_path(kind, 10001);
-                if canon[&path].unchanged(&f2, kind) {
-                    prop_assert_eq!(&format_frame_file(&f2, kind), &texts[&path], "{:?}", kind);
-                }
-                // A different frame number or kind is never proven.
-                let mut f3 = f2.clone();
-                f3.frame += 1;
-                prop_assert!(!canon[&path].unchanged(&f3, kind));
-            }
-            prop_assert!(!canon[&files.out_path(FrameFile::RtIs, 10001)].unchanged(&tracked, FrameFile::PtvIs));
-            // A hand-edited file (same values, one more space) is not canonical.
-            let rt = files.out_path(FrameFile::RtIs, 10001);
-            std::fs::write(&rt, texts[&rt].replacen('\n', " \n", 2)).unwrap();
-            let (_, _, canon) = read_frame_texts(&files, 10001, nc, true).unwrap();
-            prop_assert!(canon.iter().all(|(p, _)| *p != rt));
         }
     }
 
