@@ -1,5 +1,19 @@
 //! Atomic file output: every file the library writes goes through [`write_atomic`], so a
 //! reader never sees a half-written file and a crash leaves the old file intact.
+//!
+//! The scheme, per file: write a temporary file next to the target, `fsync` it (its data
+//! and size are on disk), rename it over the target. A crash at any point leaves either
+//! the old file or the complete new one, never a mix or a truncated file. Once
+//! [`write_atomic`] returns, the new content is on disk; the rename itself (the directory
+//! entry) is not `fsync`ed: it is journaled by the file system and reaches the disk with
+//! the next journal commit (ext4: within its commit interval, 5 s by default, or with any
+//! later `fsync` on that file system), so a power cut right after a run may show the old
+//! file, complete. Callers writing many files wait on the `fsync`s concurrently
+//! (`pipeline::write`; the tracker gives the last two frames' files one thread each), which
+//! costs less wall time than one after the other. Measured on the development machine's
+//! ext4 (virtio disk, 14 files of 60 kB): 2 threads ~22 ms, 8 threads ~11.8 ms, 14
+//! threads ~11.1 ms; one `syncfs` for all instead of the `fsync`s 48-67 ms (it flushes
+//! every dirty file of the file system, including other programs'), so it is not used.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
