@@ -435,7 +435,10 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
     // Every frame is handed to the I/O threads as soon as the tracker is done with it
     // (formatted there and written while the tracker works on the later frames).
     let kinds: Vec<FrameFile> = FrameFile::all(nc).collect();
-    let (summary, written) = with_file_sink(&current, IO_THREADS, |sink| {
+    // Enough I/O threads for the last two frames' files (handed over together at the end)
+    // to wait on their `fsync`s at once, not in two rounds.
+    let threads = IO_THREADS.max(2 * kinds.len()).min(4 * IO_THREADS);
+    let (summary, written) = with_file_sink(&current, threads, |sink| {
         // The tracker never reads a frame again once handed over: it moves to the I/O
         // threads without a copy (`frames` is not used after tracking).
         let mut done = |f: &mut FrameData| {
