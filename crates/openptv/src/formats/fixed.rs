@@ -4,26 +4,13 @@
 //!
 //! `core::fmt` formats a float exactly (big-integer arithmetic) for every value; for the
 //! magnitudes of result files (pixels, mm) a scaled product rounded to an integer gives the
-//! same digits, except within a hair of a rounding tie, where [`push_fixed`] falls back to
+//! same digits, except within a hair of a rounding tie, where [`push_fixed_bytes`] falls back to
 //! `core::fmt`. Bound: for `|x * 10^D| < 1e9` the product `s = x * 10^D` (with `10^D` exact)
 //! is within `|s| 2^-53 < 1.2e-7` of the exact product, so when the fraction of `s` is
 //! farther than `1e-6` from one half, `s.round()` is the correctly rounded exact value.
 
-use std::fmt::Write;
-
 /// Powers of ten that `f64` holds exactly, `10^0 ..= 10^9`.
 const SCALES: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
-
-/// Appends `x` as `format!("{x:width$.decimals$}")` would (right-aligned, `-` for negative
-/// values including `-0.0`, `decimals` digits after the point).
-pub fn push_fixed(out: &mut String, x: f64, width: usize, decimals: usize) {
-    match scaled(x, decimals) {
-        Some((negative, k)) => push_scaled(out, negative, k, width, decimals),
-        None => {
-            let _ = write!(out, "{x:width$.decimals$}");
-        }
-    }
-}
 
 /// `x` rounded to `decimals` decimals as `core::fmt` rounds it, as (sign bit, `|x| 10^D`
 /// rounded to an integer); `None` where the fast path cannot decide: non-finite values,
@@ -47,69 +34,12 @@ pub fn scale(decimals: usize) -> Option<f64> {
     SCALES.get(decimals).copied()
 }
 
-/// Appends the decimal digits of `k / 10^decimals`, sign and left padding to `width`.
-fn push_scaled(out: &mut String, negative: bool, mut k: u64, width: usize, decimals: usize) {
-    // at most 10 integer digits (k < 1e9 + 1) + point + 9 decimals
-    let mut buf = [0u8; 24];
-    let mut i = buf.len();
-    for _ in 0..decimals {
-        i -= 1;
-        buf[i] = b'0' + (k % 10) as u8;
-        k /= 10;
-    }
-    if decimals > 0 {
-        i -= 1;
-        buf[i] = b'.';
-    }
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (k % 10) as u8;
-        k /= 10;
-        if k == 0 {
-            break;
-        }
-    }
-    if negative {
-        i -= 1;
-        buf[i] = b'-';
-    }
-    let len = buf.len() - i;
-    for _ in len..width {
-        out.push(' ');
-    }
-    // only ASCII digits, '.', '-' were written
-    out.push_str(std::str::from_utf8(&buf[i..]).unwrap_or_default());
-}
-
-/// Appends `v` as `format!("{v:width$}")` would.
-pub fn push_int(out: &mut String, v: i64, width: usize) {
-    let mut buf = [0u8; 24];
-    let mut i = buf.len();
-    let mut k = v.unsigned_abs();
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (k % 10) as u8;
-        k /= 10;
-        if k == 0 {
-            break;
-        }
-    }
-    if v < 0 {
-        i -= 1;
-        buf[i] = b'-';
-    }
-    let len = buf.len() - i;
-    for _ in len..width {
-        out.push(' ');
-    }
-    out.push_str(std::str::from_utf8(&buf[i..]).unwrap_or_default());
-}
-
 /// Widest field the byte writers right-align in place (wider ones go through `core::fmt`).
 const FIELD: usize = 32;
 
-/// [`push_fixed`] into bytes: the field is built right-aligned in a space-filled buffer
-/// and appended with one copy (no per-character pushes, no UTF-8 check).
+/// Appends `x` as `format!("{x:width$.decimals$}")` would (right-aligned, `-` for negative
+/// values including `-0.0`, `decimals` digits after the point): the field is built
+/// right-aligned in a space-filled buffer and appended with one copy.
 #[inline]
 pub fn push_fixed_bytes(out: &mut Vec<u8>, x: f64, width: usize, decimals: usize) {
     match scaled(x, decimals) {
@@ -126,14 +56,7 @@ pub fn push_fixed_bytes(out: &mut Vec<u8>, x: f64, width: usize, decimals: usize
                 i -= 1;
                 buf[i] = b'.';
             }
-            loop {
-                i -= 1;
-                buf[i] = b'0' + (k % 10) as u8;
-                k /= 10;
-                if k == 0 {
-                    break;
-                }
-            }
+            i = integer_digits(&mut buf, i, k);
             if negative {
                 i -= 1;
                 buf[i] = b'-';
@@ -144,7 +67,7 @@ pub fn push_fixed_bytes(out: &mut Vec<u8>, x: f64, width: usize, decimals: usize
     }
 }
 
-/// [`push_int`] into bytes (see [`push_fixed_bytes`]).
+/// Appends `v` as `format!("{v:width$}")` would (see [`push_fixed_bytes`]).
 #[inline]
 pub fn push_int_bytes(out: &mut Vec<u8>, v: i64, width: usize) {
     if width > FIELD {
@@ -153,21 +76,26 @@ pub fn push_int_bytes(out: &mut Vec<u8>, v: i64, width: usize) {
     }
     // 20 digits and a sign at most
     let mut buf = [b' '; FIELD];
-    let mut i = FIELD;
-    let mut k = v.unsigned_abs();
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (k % 10) as u8;
-        k /= 10;
-        if k == 0 {
-            break;
-        }
-    }
+    let mut i = integer_digits(&mut buf, FIELD, v.unsigned_abs());
     if v < 0 {
         i -= 1;
         buf[i] = b'-';
     }
     out.extend_from_slice(&buf[i.min(FIELD - width)..]);
+}
+
+/// Writes the decimal digits of `k` (at least one) into `buf` ending before `end`, right
+/// to left; returns the index of the first digit.
+#[inline]
+fn integer_digits(buf: &mut [u8; FIELD], mut end: usize, mut k: u64) -> usize {
+    loop {
+        end -= 1;
+        buf[end] = b'0' + (k % 10) as u8;
+        k /= 10;
+        if k == 0 {
+            return end;
+        }
+    }
 }
 
 /// The text of bytes that the writers above produced (ASCII only).
@@ -179,27 +107,17 @@ pub fn into_text(bytes: Vec<u8>) -> String {
 mod tests {
     use super::*;
 
-    fn fixed(x: f64, w: usize, d: usize) -> String {
-        let mut s = String::new();
-        push_fixed(&mut s, x, w, d);
-        s
-    }
-
-    /// The reference is `core::fmt` itself (exact decimal expansion); both writers.
+    /// The reference is `core::fmt` itself (exact decimal expansion); appended after
+    /// existing bytes.
     fn check(x: f64, w: usize, d: usize) {
         let reference = format!("{x:w$.d$}");
-        assert_eq!(
-            fixed(x, w, d),
-            reference,
-            "x = {x:e} ({:#x}) w {w} d {d}",
-            x.to_bits()
-        );
         let mut b = b"ab".to_vec();
         push_fixed_bytes(&mut b, x, w, d);
         assert_eq!(
             into_text(b),
             format!("ab{reference}"),
-            "bytes: x = {x:e} w {w} d {d}"
+            "x = {x:e} ({:#x}) w {w} d {d}",
+            x.to_bits()
         );
     }
 
@@ -303,9 +221,6 @@ mod tests {
             1 << 40,
         ] {
             for w in [0, 1, 4, 5, 25, 32, 33] {
-                let mut s = String::new();
-                push_int(&mut s, v, w);
-                assert_eq!(s, format!("{v:w$}"));
                 let mut b = Vec::new();
                 push_int_bytes(&mut b, v, w);
                 assert_eq!(into_text(b), format!("{v:w$}"));

@@ -1297,6 +1297,17 @@ mod tests {
         Experiment::load(&dir).expect("data/test_cavity loads")
     }
 
+    /// The tracker of `exp` with the default options.
+    fn default_tracker(exp: &Experiment) -> Tracker<'_> {
+        Tracker::new(
+            &exp.control,
+            &exp.volume,
+            &exp.track,
+            &exp.cals,
+            TrackOptions::default(),
+        )
+    }
+
     /// Points in (and, every 7th, far beyond) the tracker's volume, world mm: the far ones
     /// make some fast projections refuse.
     fn points(tr: &Tracker, n: usize, seed: u64) -> Vec<Vec3> {
@@ -1364,13 +1375,7 @@ mod tests {
     #[test]
     fn pinhole_corners_match_pinhole() {
         let exp = cavity();
-        let tr = Tracker::new(
-            &exp.control,
-            &exp.volume,
-            &exp.track,
-            &exp.cals,
-            TrackOptions::default(),
-        );
+        let tr = default_tracker(&exp);
         for x in points(&tr, 100, 17) {
             let corners = quader_corners(x, tr.tpar);
             for cal in tr.cals.iter() {
@@ -1394,13 +1399,7 @@ mod tests {
     #[test]
     fn corners_from_pair_equal_the_8_lane_batch() {
         let exp = cavity();
-        let tr = Tracker::new(
-            &exp.control,
-            &exp.volume,
-            &exp.track,
-            &exp.cals,
-            TrackOptions::default(),
-        );
+        let tr = default_tracker(&exp);
         let (mut some, mut none) = (0, 0);
         for x in points(&tr, 200, 11) {
             let corners = quader_corners(x, tr.tpar);
@@ -1441,13 +1440,7 @@ mod tests {
     #[test]
     fn batched_pairs_equal_per_camera_pairs() {
         let exp = cavity();
-        let tr = Tracker::new(
-            &exp.control,
-            &exp.volume,
-            &exp.track,
-            &exp.cals,
-            TrackOptions::default(),
-        );
+        let tr = default_tracker(&exp);
         let mut frm = Slot::placeholder();
         frm.sorted = vec![true; MAX_CAMS];
         let (mut some, mut none) = (0, 0);
