@@ -340,13 +340,10 @@ fn lanes_soa<const N: usize>(
     mm: &MultimediaParams,
     pos: [Vec3; N],
 ) -> [Option<(f64, f64)>; N] {
-    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+    let Some((n12, n13, k12, k13)) = lane_ratios(mm) else {
         return [Some((1.0, 0.0)); N];
-    }
+    };
     const EPS: f64 = f64::EPSILON;
-    let n12 = mm.n1 / mm.n2;
-    let n13 = mm.n1 / mm.n3;
-    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
     let mut lanes: [Lane; N] = std::array::from_fn(|l| Lane::new(cam[l], mm, pos[l]));
     let r: [f64; N] = lanes.map(|l| l.r);
     let inv_h: [f64; N] = lanes.map(|l| l.inv_h);
@@ -416,6 +413,18 @@ fn lanes_soa<const N: usize>(
     lanes.map(|l| l.done.flatten())
 }
 
+/// The index ratios of the fast lanes' steps, `(n1/n2, n1/n3, 1 - (n1/n2)^2,
+/// 1 - (n1/n3)^2)`; `None` when every medium is air (then the radial factor is 1).
+#[inline(always)]
+fn lane_ratios(mm: &MultimediaParams) -> Option<(f64, f64, f64, f64)> {
+    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+        return None;
+    }
+    let n12 = mm.n1 / mm.n2;
+    let n13 = mm.n1 / mm.n3;
+    Some((n12, n13, 1.0 - n12 * n12, 1.0 - n13 * n13))
+}
+
 /// [`multimed_r_nlay_fast_lanes`] as each lane's scalar [`Lane::step`] loop: the one-point
 /// form ([`multimed_r_nlay_fast`]) and the reference of the structure-of-arrays form in
 /// tests.
@@ -424,12 +433,9 @@ fn multimed_r_nlay_fast_lanes_scalar<const N: usize>(
     mm: &MultimediaParams,
     pos: [Vec3; N],
 ) -> [Option<(f64, f64)>; N] {
-    if mm.n1 == 1.0 && mm.n2 == 1.0 && mm.n3 == 1.0 {
+    let Some((n12, n13, k12, k13)) = lane_ratios(mm) else {
         return [Some((1.0, 0.0)); N];
-    }
-    let n12 = mm.n1 / mm.n2;
-    let n13 = mm.n1 / mm.n3;
-    let (k12, k13) = (1.0 - n12 * n12, 1.0 - n13 * n13);
+    };
     let mut lanes: [Lane; N] = std::array::from_fn(|l| Lane::new(cam[l], mm, pos[l]));
     loop {
         let mut active = false;

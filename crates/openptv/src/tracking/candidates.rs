@@ -930,24 +930,11 @@ impl Nearest {
 ///
 /// Under these conditions the exact search sees the same 4 nearest targets in the same
 /// strict order, and liboptv's insertion chain returns exactly them.
+///
+/// Returns the found targets with their particles and the 4th one's distance ([`Nearest`]),
+/// from the grid's copies (no access to the targets themselves).
 #[allow(clippy::too_many_arguments)]
 pub fn candsearch_in_pix_guarded(
-    next: &[Target],
-    used: &UsedTargets,
-    cx: f64,
-    cy: f64,
-    q: &Quader,
-    cpar: &ControlParams,
-    g: &Guard,
-    inner: bool,
-) -> Option<[i32; MAX_CANDS]> {
-    candsearch_in_pix_guarded_nearest(next, used, cx, cy, q, cpar, g, inner).map(|r| r.ix)
-}
-
-/// [`candsearch_in_pix_guarded`] with the found targets' particles and the 4th one's
-/// distance ([`Nearest`]), from the grid's copies (no access to the targets themselves).
-#[allow(clippy::too_many_arguments)]
-pub fn candsearch_in_pix_guarded_nearest(
     next: &[Target],
     used: &UsedTargets,
     cx: f64,
@@ -1733,9 +1720,8 @@ mod equivalence {
                 let plain = candsearch_in_pix(&t, p[0], p[1], &q, &cpar).0;
                 let g = Guard::new(e, e, e);
                 let q_f = quader_from_corners(c_f.iter().copied(), p_f, &cpar);
-                let near = candsearch_in_pix_guarded_nearest(
-                    &t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false,
-                );
+                let near =
+                    candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_f, &cpar, &g, false);
                 if let Some(nr) = near {
                     // The grid's copies: the targets' particles, the 4th one's distance.
                     for (&ix, &tnr) in nr.ix.iter().zip(&nr.tnr) {
@@ -1757,7 +1743,9 @@ mod equivalence {
                 }
                 // inner: 2 of the corners
                 let q_in = quader_from_corners([c_f[1], c_f[6]], p_f, &cpar);
-                match candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_in, &cpar, &g, true) {
+                match candsearch_in_pix_guarded(&t, &used, p_f[0], p_f[1], &q_in, &cpar, &g, true)
+                    .map(|r| r.ix)
+                {
                     Some(r) => {
                         assert_eq!(r, plain, "scene {scene_no} inner");
                         decided[1] += 1;

@@ -10,7 +10,7 @@ use crate::transforms::{dist_to_flat, pixel_to_metric};
 use crate::vec3::{norm, sub, Vec3};
 
 use super::candidates::{
-    angle_acc, candsearch_in_pix_guarded_nearest, candsearch_in_pix_inner, candsearch_in_pix_rest,
+    angle_acc, candsearch_in_pix_guarded, candsearch_in_pix_inner, candsearch_in_pix_rest,
     candsearch_in_pix_rest_guarded, candsearch_in_pix_used, motion_ok, pos3d_in_bounds,
     quader_corners, quader_from_corners, rank_candidates, search_volume_center_moving, sort_links,
     window, FoundPix, Guard, Nearest, Quader, ADD_PART, MAX_CAMS, MAX_CANDS, PT_UNUSED, TR_UNUSED,
@@ -257,9 +257,9 @@ impl Tracker<'_> {
             known = Some((k, pair));
             let q_in = quader_from_corners(pair, p, self.cpar);
             let used = &frm.used[cam];
-            if let Some(r) = candsearch_in_pix_guarded_nearest(
-                targets, used, c[0], c[1], &q_in, self.cpar, &g, true,
-            ) {
+            if let Some(r) =
+                candsearch_in_pix_guarded(targets, used, c[0], c[1], &q_in, self.cpar, &g, true)
+            {
                 rec.used(cam, c, &q_in, g.edge, reach_of(&r, g.dist), self.cpar);
                 return Some(r.tnr);
             }
@@ -277,7 +277,7 @@ impl Tracker<'_> {
             }
         };
         let q = quader_from_corners(pc, p, self.cpar);
-        let r = candsearch_in_pix_guarded_nearest(
+        let r = candsearch_in_pix_guarded(
             targets,
             &frm.used[cam],
             c[0],
