@@ -1,12 +1,12 @@
-//! `openptv track EXP_DIR [--first N] [--last N] [--backward] [--out DIR]`: liboptv's
-//! tracker on the sequence step's results.
+//! `openptv track EXP_DIR [--first N] [--last N] [--backward | --both] [--out DIR]`:
+//! liboptv's tracker on the sequence step's results.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 use openptv::formats::experiment::short_base;
-use openptv::pipeline::track::{run_track, TrackFiles, TrackRun};
-use openptv::tracking::TrackOptions;
+use openptv::pipeline::track::{run_track, run_track_both, TrackFiles, TrackRun};
+use openptv::tracking::{TrackOptions, TrackSummary};
 
 /// Arguments of `openptv track`.
 #[derive(Debug, clap::Args)]
@@ -16,12 +16,19 @@ pub struct Args {
     #[command(flatten)]
     pub frames: crate::ctx::FrameRange,
     /// Backward pass over the forward results (run forward first).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "both")]
     pub backward: bool,
+    /// Forward, then backward over the forward's results, in one run: the files
+    /// `openptv track` then `openptv track --backward` leave (byte for byte), each input
+    /// read once and each output written once, the backward pass on the forward's
+    /// results in memory.
+    #[arg(long)]
+    pub both: bool,
     /// Result folder. Default: `EXP_DIR/res`, with the `_targets` files rewritten next to
     /// the images, as liboptv does. With `--out DIR` forward tracking reads `EXP_DIR/res`
     /// and writes `rt_is`/`ptv_is`/`added` and the `_targets` files into DIR; `--backward
-    /// --out DIR` then reads and writes DIR. The inputs are not modified.
+    /// --out DIR` then reads and writes DIR (`--both --out DIR`: both passes, the inputs
+    /// read from `EXP_DIR`). The inputs are not modified.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Fix: read a frame without particles as empty (liboptv: "unreadable", -1 header).
@@ -85,31 +92,44 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             fast_projection: !a.sequential,
         },
     };
-    let summary = run_track(&run, &files).with_context(|| {
+    let context = || {
         format!(
             "tracking {} frames {}..{}",
             a.exp_dir.display(),
             run.first,
             run.last
         )
-    })?;
+    };
+    let summaries = if a.both {
+        let s = run_track_both(&run, &files).with_context(context)?;
+        vec![s.forward].into_iter().chain(s.backward).collect()
+    } else {
+        vec![run_track(&run, &files).with_context(context)?]
+    };
     if !crate::ctx::global().quiet {
-        for s in &summary.steps {
-            println!(
-                "step: {}, curr: {}, next: {}, links: {}, lost: {}, add: {}",
-                s.step,
-                s.curr,
-                s.next,
-                s.links,
-                s.lost(),
-                s.added
-            );
+        for s in &summaries {
+            print_summary(s);
         }
-        let (np, nl) = (summary.avg_particles(), summary.avg_links());
-        println!(
-            "Average over sequence, particles: {np:5.1}, links: {nl:5.1}, lost: {:5.1}",
-            np - nl
-        );
     }
     Ok(())
+}
+
+/// Prints liboptv's per-step lines and average of one pass.
+fn print_summary(summary: &TrackSummary) {
+    for s in &summary.steps {
+        println!(
+            "step: {}, curr: {}, next: {}, links: {}, lost: {}, add: {}",
+            s.step,
+            s.curr,
+            s.next,
+            s.links,
+            s.lost(),
+            s.added
+        );
+    }
+    let (np, nl) = (summary.avg_particles(), summary.avg_links());
+    println!(
+        "Average over sequence, particles: {np:5.1}, links: {nl:5.1}, lost: {:5.1}",
+        np - nl
+    );
 }

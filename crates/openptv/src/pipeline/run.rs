@@ -5,7 +5,7 @@
 //! hands the results over in memory and writes each file once (see there); the stage
 //! subcommands call the stage functions it is made of, through the files.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -19,13 +19,10 @@ use crate::formats::targets::{format_targets, targets_path};
 use crate::pipeline::detect::{detect_frames, DetectOptions};
 use crate::pipeline::sequence::{process_frame, FrameOutput, FrameSummary, Scene, SequenceOptions};
 use crate::pipeline::track::{
-    format_frame_file, reread_sequence_frame, reread_tracked_frame, run_track, FrameFile,
-    TrackFiles, TrackRun,
+    reread_sequence_frame, run_track, track_forward_backward, FrameFile, TrackFiles, TrackRun,
 };
 use crate::pipeline::write::write_files;
-use crate::tracking::{
-    track_backward, track_forward, FrameData, TrackOptions, TrackSummary, Tracker,
-};
+use crate::tracking::{FrameData, TrackOptions, TrackSummary};
 
 /// A progress event: `done` of `total` units of `stage` are finished.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -121,23 +118,6 @@ fn write_sequence_outputs(
             None => format_rt_is(&o.rt_is),
         },
     )
-}
-
-/// Writes the given tracker files.
-fn write_frame_files(files: &TrackFiles, jobs: &[(&FrameData, FrameFile)]) -> Result<()> {
-    write_files(
-        jobs,
-        |&(f, kind)| files.out_path(kind, f.frame),
-        |&(f, kind)| format_frame_file(f, kind),
-    )
-}
-
-/// Every file of every frame.
-fn all_files(frames: &[FrameData], num_cams: usize) -> Vec<(&FrameData, FrameFile)> {
-    frames
-        .iter()
-        .flat_map(|f| FrameFile::all(num_cams).map(move |k| (f, k)))
-        .collect()
 }
 
 /// Detection + correspondences + 3D of `first..=last`, in memory. Returns the per-frame
@@ -325,7 +305,7 @@ pub fn run_pipeline(
     } else {
         None
     };
-    let Some(mut frames) = reread else {
+    let Some(frames) = reread else {
         // Through the files, as liboptv.
         let t0 = Instant::now();
         write_sequence_outputs(out_root, &bases, &outputs)?;
@@ -355,119 +335,20 @@ pub fn run_pipeline(
         });
     };
 
-    let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
-    let t0 = Instant::now();
-    let forward = match track_forward(&tracker, &mut frames) {
-        Ok(s) => s,
-        Err(e) => {
-            write_sequence_outputs(out_root, &bases, &outputs)?;
-            return Err(e);
-        }
-    };
-    stage(&mut timings, "track_forward", t0);
-    done("track_forward");
-
-    let bw_input: Option<Vec<FrameData>> = if opts.skip_backward {
-        None
-    } else {
-        frames.iter().map(|f| reread_tracked_frame(f, nc)).collect()
-    };
-    let backward = match bw_input {
-        None => {
-            let t0 = Instant::now();
-            write_frame_files(&files, &all_files(&frames, nc))?;
-            stage(&mut timings, "write results", t0);
-            if opts.skip_backward {
-                None
-            } else {
-                // A value the files would not hold: liboptv's error, from the files.
-                run.backward = true;
-                let t0 = Instant::now();
-                let s = run_track(&run, &files)?;
-                stage(&mut timings, "track_backward", t0);
-                done("track_backward");
-                Some(s)
-            }
-        }
-        Some(input) => {
-            let mut bw = input.clone();
-            // rt_is and _targets of the forward pass, written while the backward pass
-            // runs (it changes them only where it creates particles).
-            let early: Vec<(&FrameData, FrameFile)> = frames
-                .iter()
-                .flat_map(|f| {
-                    std::iter::once(FrameFile::RtIs)
-                        .chain((0..nc).map(FrameFile::Targets))
-                        .map(move |k| (f, k))
-                })
-                .collect();
-            let t0 = Instant::now();
-            let ((result, t_bw), (written_early, t_early)) = rayon::join(
-                || {
-                    let r = track_backward(&tracker, &mut bw);
-                    (r, t0.elapsed().as_secs_f64())
-                },
-                || {
-                    let r = write_frame_files(&files, &early);
-                    (r, t0.elapsed().as_secs_f64())
-                },
-            );
-            written_early?;
-            let (summary, rewritten) = match result {
-                Ok(r) => r,
-                Err(e) => {
-                    let rest: Vec<(&FrameData, FrameFile)> = frames
-                        .iter()
-                        .flat_map(|f| [(f, FrameFile::PtvIs), (f, FrameFile::Added)])
-                        .collect();
-                    write_frame_files(&files, &rest)?;
-                    return Err(e);
-                }
-            };
-            timings.push(StageTiming {
-                stage: "track_backward",
-                seconds: t_bw,
-                concurrent: false,
-            });
-            timings.push(StageTiming {
-                stage: "write (during backward)",
-                seconds: t_early,
-                concurrent: true,
-            });
-            done("track_backward");
-            // The files liboptv's backward pass writes, where they differ from what is
-            // there; the links of the frames it does not write from the forward pass.
-            let mut late: Vec<(&FrameData, FrameFile)> = Vec::new();
-            for ((fw, before), after) in frames.iter().zip(&input).zip(&bw) {
-                if !rewritten.contains(&after.frame) {
-                    late.push((fw, FrameFile::PtvIs));
-                    late.push((fw, FrameFile::Added));
-                    continue;
-                }
-                late.push((after, FrameFile::PtvIs));
-                late.push((after, FrameFile::Added));
-                if after.unreadable != before.unreadable
-                    || after.particles.len() != before.particles.len()
-                    || after
-                        .particles
-                        .iter()
-                        .zip(&before.particles)
-                        .any(|(a, b)| a.pos != b.pos || a.corres != b.corres)
-                {
-                    late.push((after, FrameFile::RtIs));
-                }
-                for cam in 0..nc {
-                    if after.targets.get(cam) != before.targets.get(cam) {
-                        late.push((after, FrameFile::Targets(cam)));
-                    }
-                }
-            }
-            let t0 = Instant::now();
-            write_frame_files(&files, &late)?;
-            stage(&mut timings, "write results", t0);
-            Some(summary)
-        }
-    };
+    // Forward and backward in memory, the files written while they run (the tracking
+    // step's own one-run mode, `openptv track --both`): nothing of the sequence step is
+    // on disk, every file it would write is rewritten by the forward pass.
+    let both = track_forward_backward(
+        &run,
+        &files,
+        frames,
+        opts.skip_backward,
+        &HashMap::new(),
+        &|| write_sequence_outputs(out_root, &bases, &outputs),
+        &done,
+    )?;
+    timings.extend(both.timings);
+    let (forward, backward) = (both.forward, both.backward);
     Ok(PipelineSummary {
         frames: (first, last),
         timings,

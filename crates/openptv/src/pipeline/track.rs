@@ -7,6 +7,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -22,6 +23,7 @@ use crate::formats::targets::{
 };
 use crate::formats::tokens::read_text;
 use crate::params::{ControlParams, TrackParams, VolumeParams};
+use crate::pipeline::run::StageTiming;
 use crate::pipeline::write::{with_file_sink, IO_THREADS};
 use crate::target::Target;
 use crate::tracking::{
@@ -398,10 +400,8 @@ pub fn reread_tracked_frame(f: &FrameData, num_cams: usize) -> Option<FrameData>
     })
 }
 
-/// Runs the tracking step: reads frames `first..=last`, tracks forward (or backward over
-/// forward results), writes the frames liboptv writes (forward: all; backward:
-/// `first..last-1`). All files are read before the first one is written.
-pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
+/// The frame range and target bases of `run` on `files`, checked.
+fn check_run(run: &TrackRun, files: &TrackFiles) -> Result<()> {
     if run.last < run.first {
         return Err(Error::invalid(
             "frame range",
@@ -418,27 +418,51 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
             format!("{nc} cameras need {nc} target file bases"),
         ));
     }
-    // The frames are read in parallel; the first failing frame (in frame order) reports.
+    Ok(())
+}
+
+/// Reads frames `first..=last` of `run` (with the links when `links`), in parallel; the
+/// first failing frame (in frame order) reports. Also returns every file read with its
+/// text: a file that would be rewritten with the same bytes is left as it is.
+fn read_frames(
+    run: &TrackRun,
+    files: &TrackFiles,
+    links: bool,
+) -> Result<(Vec<FrameData>, HashMap<PathBuf, String>)> {
+    let nc = run.cpar.num_cams;
     let read: Vec<Result<FrameTexts>> = (run.first..=run.last)
         .into_par_iter()
-        .map(|f| read_frame_texts(files, f, nc, run.backward))
+        .map(|f| read_frame_texts(files, f, nc, links))
         .collect();
     let mut frames = Vec::with_capacity(read.len());
-    // The files as read: one that would be rewritten with the same bytes is left as it is.
     let mut current = HashMap::new();
     for r in read {
         let (f, texts) = r?;
         frames.push(f);
         current.extend(texts);
     }
+    Ok((frames, current))
+}
+
+/// I/O threads for the tracker's files of `kinds` kinds per frame: enough for the last
+/// two frames' files (handed over together at the end) to wait on their `fsync`s at once,
+/// not in two rounds.
+fn track_io_threads(kinds: usize) -> usize {
+    IO_THREADS.max(2 * kinds).min(4 * IO_THREADS)
+}
+
+/// Runs the tracking step: reads frames `first..=last`, tracks forward (or backward over
+/// forward results), writes the frames liboptv writes (forward: all; backward:
+/// `first..last-1`). All files are read before the first one is written.
+pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
+    check_run(run, files)?;
+    let nc = run.cpar.num_cams;
+    let (mut frames, current) = read_frames(run, files, run.backward)?;
     let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
     // Every frame is handed to the I/O threads as soon as the tracker is done with it
     // (formatted there and written while the tracker works on the later frames).
     let kinds: Vec<FrameFile> = FrameFile::all(nc).collect();
-    // Enough I/O threads for the last two frames' files (handed over together at the end)
-    // to wait on their `fsync`s at once, not in two rounds.
-    let threads = IO_THREADS.max(2 * kinds.len()).min(4 * IO_THREADS);
-    let (summary, written) = with_file_sink(&current, threads, |sink| {
+    let (summary, written) = with_file_sink(&current, track_io_threads(kinds.len()), |sink| {
         // The tracker never reads a frame again once handed over: it moves to the I/O
         // threads without a copy (`frames` is not used after tracking).
         let mut done = |f: &mut FrameData| {
@@ -460,6 +484,213 @@ pub fn run_track(run: &TrackRun, files: &TrackFiles) -> Result<TrackSummary> {
     let summary = summary?;
     written?;
     Ok(summary)
+}
+
+/// What [`track_forward_backward`] (and [`run_track_both`]) did.
+#[derive(Debug, Clone)]
+pub struct BothSummary {
+    /// Forward pass statistics.
+    pub forward: TrackSummary,
+    /// Backward pass statistics (`None` when skipped).
+    pub backward: Option<TrackSummary>,
+    /// Wall time per stage: "track_forward", "track_backward" (each with the writes
+    /// running beside it, marked concurrent as "write (during tracking)"), "write results"
+    /// (after the tracking, until every file is written).
+    pub timings: Vec<StageTiming>,
+}
+
+/// The forward pass's and then the backward pass's tracking of `frames` (`run.first..`,
+/// exactly as the forward pass reads them from `files`), in memory, leaving the files
+/// liboptv's forward then backward passes leave (`run.backward` is not used; with
+/// `skip_backward`, those of the forward pass): each file is written once, with the
+/// content of its last write by liboptv, by I/O threads while the tracking runs.
+///
+/// The backward pass gets the forward's frames exactly as it would read them back from
+/// the files ([`reread_tracked_frame`]); where a value would not read back (non-finite),
+/// all forward files are written and the backward pass reads them ([`run_track`]), with
+/// liboptv's error naming the file and line. Files of `current` (path -> content as read)
+/// that would be rewritten with the same bytes are left untouched. The files:
+/// - `rt_is` and `_targets` of the forward pass, of every frame, as soon as the forward
+///   pass is done with the frame; those the backward pass changes (it creates particles
+///   only with `fix_backward_add`) again at the end;
+/// - `ptv_is` and `added` of the frames the backward pass rewrites (`first..last-1`) from
+///   it, as soon as it is done with each, those of the other frames (`last`) from the
+///   forward pass.
+///
+/// `on_forward_error` runs when the forward pass fails (before anything is written: its
+/// errors are those of its input), before the error is returned. `stage_done` is called
+/// with "track_forward" and "track_backward" as each pass ends.
+pub fn track_forward_backward(
+    run: &TrackRun,
+    files: &TrackFiles,
+    mut frames: Vec<FrameData>,
+    skip_backward: bool,
+    current: &HashMap<PathBuf, String>,
+    on_forward_error: &dyn Fn() -> Result<()>,
+    stage_done: &(dyn Fn(&'static str) + Sync),
+) -> Result<BothSummary> {
+    let nc = run.cpar.num_cams;
+    let first = frames.first().map_or(run.first, |f| f.frame);
+    let tracker = Tracker::new(run.cpar, run.vpar, run.tpar, run.cals, run.options);
+    let kinds: Vec<FrameFile> = FrameFile::all(nc).collect();
+    let nk = kinds.len();
+    let t0 = Instant::now();
+    let mut timings = Vec::new();
+    let mut stage = |name: &'static str, t: &Instant| {
+        timings.push(StageTiming {
+            stage: name,
+            seconds: t.elapsed().as_secs_f64(),
+            concurrent: false,
+        })
+    };
+    // Backward results that differ in `rt_is` / `_targets` from the forward's: written
+    // once the I/O threads are done (the same file is never in two of them at once).
+    let mut changed: Vec<(FrameData, FrameFile)> = Vec::new();
+    // Whether the backward pass must read the forward's files.
+    let mut through_files = false;
+    let mut t_tracked = t0;
+    let (result, written) = with_file_sink(current, track_io_threads(nk), |sink| {
+        let send = |f: &Arc<FrameData>, kind: FrameFile| {
+            let k = kinds.iter().position(|&k| k == kind).unwrap_or(0);
+            let at = (f.frame - first) as usize * nk + k;
+            let fk = Arc::clone(f);
+            sink.write_with(at, files.out_path(kind, f.frame), move || {
+                format_frame_file(&fk, kind)
+            });
+        };
+        let early: Vec<FrameFile> = if skip_backward {
+            kinds.clone()
+        } else {
+            std::iter::once(FrameFile::RtIs)
+                .chain((0..nc).map(FrameFile::Targets))
+                .collect()
+        };
+        let mut forward: Vec<Arc<FrameData>> = Vec::with_capacity(frames.len());
+        let mut input: Option<Vec<FrameData>> =
+            (!skip_backward).then(|| Vec::with_capacity(frames.len()));
+        let fw = track_forward_with(&tracker, &mut frames, &mut |f| {
+            // Final: the tracker does not read it again.
+            let f = Arc::new(std::mem::take(f));
+            if let Some(inp) = input.as_mut() {
+                match reread_tracked_frame(&f, nc) {
+                    Some(r) => inp.push(r),
+                    None => input = None,
+                }
+            }
+            for &kind in &early {
+                send(&f, kind);
+            }
+            forward.push(f);
+        });
+        let fw = match fw {
+            Ok(s) => s,
+            Err(e) => return Err(on_forward_error().err().unwrap_or(e)),
+        };
+        stage("track_forward", &t0);
+        stage_done("track_forward");
+        let links_of = |frames: &mut dyn Iterator<Item = &Arc<FrameData>>| {
+            for f in frames {
+                send(f, FrameFile::PtvIs);
+                send(f, FrameFile::Added);
+            }
+        };
+        if skip_backward {
+            t_tracked = Instant::now();
+            return Ok((fw, None));
+        }
+        let Some(input) = input else {
+            // A value the files would not hold: the backward pass reads the files.
+            links_of(&mut forward.iter());
+            through_files = true;
+            t_tracked = Instant::now();
+            return Ok((fw, None));
+        };
+        let t1 = Instant::now();
+        let mut bw = input.clone();
+        let back = track_backward_with(&tracker, &mut bw, &mut |after| {
+            let before = &input[(after.frame - first) as usize];
+            if after.unreadable != before.unreadable
+                || after.particles.len() != before.particles.len()
+                || after
+                    .particles
+                    .iter()
+                    .zip(&before.particles)
+                    .any(|(a, b)| a.pos != b.pos || a.corres != b.corres)
+            {
+                changed.push((after.clone(), FrameFile::RtIs));
+            }
+            for cam in 0..nc {
+                if after.targets.get(cam) != before.targets.get(cam) {
+                    changed.push((after.clone(), FrameFile::Targets(cam)));
+                }
+            }
+            let a = Arc::new(std::mem::take(after));
+            send(&a, FrameFile::PtvIs);
+            send(&a, FrameFile::Added);
+        });
+        let (bs, range) = match back {
+            Ok(r) => r,
+            Err(e) => {
+                // liboptv leaves the forward pass's files.
+                links_of(&mut forward.iter());
+                return Err(e);
+            }
+        };
+        stage("track_backward", &t1);
+        stage_done("track_backward");
+        // The frames the backward pass does not write keep the forward's links.
+        links_of(&mut forward.iter().filter(|f| !range.contains(&f.frame)));
+        t_tracked = Instant::now();
+        Ok((fw, Some(bs)))
+    });
+    let (forward, mut backward) = result?;
+    written?;
+    let jobs: Vec<(&FrameData, FrameFile)> = changed.iter().map(|(f, k)| (f, *k)).collect();
+    crate::pipeline::write::write_files(
+        &jobs,
+        |&(f, kind)| files.out_path(kind, f.frame),
+        |&(f, kind)| format_frame_file(f, kind),
+    )?;
+    timings.push(StageTiming {
+        stage: "write results",
+        seconds: t_tracked.elapsed().as_secs_f64(),
+        concurrent: false,
+    });
+    if through_files {
+        let t = Instant::now();
+        let mut bw_run = run.clone();
+        bw_run.backward = true;
+        let bw_files = TrackFiles {
+            res_in: files.res_out.clone(),
+            res_out: files.res_out.clone(),
+            targets_in: files.targets_out.clone(),
+            targets_out: files.targets_out.clone(),
+        };
+        backward = Some(run_track(&bw_run, &bw_files)?);
+        timings.push(StageTiming {
+            stage: "track_backward",
+            seconds: t.elapsed().as_secs_f64(),
+            concurrent: false,
+        });
+        stage_done("track_backward");
+    }
+    Ok(BothSummary {
+        forward,
+        backward,
+        timings,
+    })
+}
+
+/// Forward then backward tracking of `first..=last` in one run (`run.backward` is not
+/// used): the files `run_track` forward and then `run_track` backward leave, byte for
+/// byte, each input read once and each output written once ([`track_forward_backward`]).
+/// With `files.res_out` / `files.targets_out` elsewhere than the inputs, the backward
+/// pass works on the forward's results there, as `run_track` backward on them would. All
+/// inputs are read (and checked) before the first file is written.
+pub fn run_track_both(run: &TrackRun, files: &TrackFiles) -> Result<BothSummary> {
+    check_run(run, files)?;
+    let (frames, current) = read_frames(run, files, false)?;
+    track_forward_backward(run, files, frames, false, &current, &|| Ok(()), &|_| {})
 }
 
 #[cfg(test)]
