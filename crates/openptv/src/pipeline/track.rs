@@ -908,6 +908,68 @@ mod tests {
         assert_eq!(taken, expected, "backward with the frames taken");
     }
 
+    #[test]
+    fn values_the_files_cannot_hold_reach_the_backward_pass_through_the_files() {
+        // A forward result that `rt_is` cannot hold (a non-finite position): the backward
+        // pass of `track_forward_backward` reads the forward's files, as after
+        // `run_track` forward, and fails as it would, naming the file and the line; the
+        // forward's files are all written first (liboptv leaves them).
+        use crate::formats::experiment::Experiment;
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        let exp = Experiment::load(&root).unwrap();
+        let refd = root.join("reference_liboptv");
+        let nc = exp.control.num_cams;
+        let out = tempfile::tempdir().unwrap();
+        let files = TrackFiles {
+            res_in: refd.join("sequence"),
+            res_out: out.path().to_path_buf(),
+            targets_in: (1..=nc)
+                .map(|c| refd.join(format!("detect/cam{c}.")))
+                .collect(),
+            targets_out: (1..=nc)
+                .map(|c| out.path().join(format!("cam{c}.")))
+                .collect(),
+        };
+        let (first, last) = (10000, 10004);
+        let mut frames = plain_input(&files, first, last, nc);
+        let n = frames[2].particles.len();
+        frames[2].particles[n - 1].pos[1] = f64::NAN;
+        let run = TrackRun {
+            cpar: &exp.control,
+            vpar: &exp.volume,
+            tpar: &exp.track,
+            cals: &exp.cals,
+            first,
+            last,
+            backward: false,
+            options: TrackOptions::default(),
+        };
+        let err = track_forward_backward(
+            &run,
+            &files,
+            frames,
+            false,
+            &HashMap::new(),
+            &|| Ok(()),
+            &|_| {},
+        )
+        .unwrap_err();
+        let text = read_text(&out.path().join("rt_is.10002")).unwrap();
+        let line = text.lines().position(|l| l.to_ascii_lowercase().contains("nan")).unwrap() + 1;
+        match err {
+            Error::Parse { path, line: l, .. } => {
+                assert_eq!(path, out.path().join("rt_is.10002"));
+                assert_eq!(l, line);
+            }
+            e => panic!("unexpected error {e}"),
+        }
+        for f in first..=last {
+            for kind in FrameFile::all(nc) {
+                assert!(files.out_path(kind, f).exists(), "{kind:?} {f}");
+            }
+        }
+    }
+
     fn plain_input(files: &TrackFiles, first: i32, last: i32, nc: usize) -> Vec<FrameData> {
         (first..=last)
             .map(|f| read_frame(files, f, nc, false).unwrap())
