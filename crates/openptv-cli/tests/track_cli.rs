@@ -222,3 +222,26 @@ fn both_in_one_run_reports_bad_inputs_and_writes_nothing() {
         "nothing written on a bad rt_is line"
     );
 }
+
+#[test]
+fn both_in_one_run_with_a_backward_pass_creating_particles() {
+    // With --fix-backward-add the backward pass changes rt_is and _targets of the frames
+    // it creates particles in: those files are rewritten after the forward's.
+    let (two, one) = (experiment(), experiment());
+    let fix = "--fix-backward-add";
+    assert!(track(two.path(), &[fix]).status.success());
+    assert!(track(two.path(), &["--backward", fix]).status.success());
+    let forward_only = experiment();
+    assert!(track(forward_only.path(), &[fix]).status.success());
+    for f in ["res/rt_is.10002", "img/cam2.10002_targets"] {
+        let read = |d: &Path| std::fs::read(d.join(f)).unwrap();
+        assert_ne!(
+            read(forward_only.path()),
+            read(two.path()),
+            "backward changed {f}"
+        );
+    }
+    let o = track(one.path(), &["--both", fix]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(tree(one.path()), tree(two.path()));
+}

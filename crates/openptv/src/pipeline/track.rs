@@ -955,7 +955,11 @@ mod tests {
         )
         .unwrap_err();
         let text = read_text(&out.path().join("rt_is.10002")).unwrap();
-        let line = text.lines().position(|l| l.to_ascii_lowercase().contains("nan")).unwrap() + 1;
+        let line = text
+            .lines()
+            .position(|l| l.to_ascii_lowercase().contains("nan"))
+            .unwrap()
+            + 1;
         match err {
             Error::Parse { path, line: l, .. } => {
                 assert_eq!(path, out.path().join("rt_is.10002"));
