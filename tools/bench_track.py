@@ -10,10 +10,14 @@ Inputs (both sides, fresh copies in a temp folder for every repetition): data/te
 parameters/ and cal/, the sequence-step outputs reference_liboptv/sequence/rt_is.* as res/,
 reference_liboptv/detect/*_targets as img/. liboptv: `Tracker(...).full_forward()` then a
 new `Tracker(...).full_backward()`, timed inside Python (imports and parameter reading
-excluded: favourable to liboptv). openptv-rs: two whole processes `openptv track` and
-`openptv track --backward` (start-up, parameter reading, file I/O included). Repetitions
-alternate between the two. Prints the medians of wall time and of CPU time (user + system,
-all threads) and their ratios; on a loaded machine the CPU-time ratio is the steadier one.
+excluded: favourable to liboptv). openptv-rs, two modes: two whole processes `openptv track`
+and `openptv track --backward`, and one process `openptv track --both` (start-up, parameter
+reading, file I/O included). The order of the three rotates with the repetition. Prints the
+medians of wall time and of CPU time (user + system, all threads) and the ratios of both
+modes; on a loaded machine the CPU-time ratio is the steadier one. Checks that every
+result file (rt_is, ptv_is, added and the rewritten _targets) is identical in all three.
+`--openptv BIN` times another binary; one without `--both` (main before it) is timed in
+the two-process mode only.
 """
 import argparse, os, resource, shutil, statistics, subprocess, tempfile, time
 from pathlib import Path
@@ -68,27 +72,51 @@ def child_cpu():
     return r.ru_utime + r.ru_stime
 
 
+RNG = ["--first", str(a.first), "--last", str(a.last), "--quiet"]
+
+
 def ours(work):
-    rng = ["--first", str(a.first), "--last", str(a.last), "--quiet"]
     t0, c0 = time.perf_counter(), child_cpu()
-    subprocess.run([a.openptv, "track", str(work)] + rng, check=True)
-    subprocess.run([a.openptv, "track", str(work), "--backward"] + rng, check=True)
+    subprocess.run([a.openptv, "track", str(work)] + RNG, check=True)
+    subprocess.run([a.openptv, "track", str(work), "--backward"] + RNG, check=True)
     return time.perf_counter() - t0, child_cpu() - c0
 
 
-lib, rs, lib_cpu, rs_cpu, same = [], [], [], [], True
+def ours_both(work):
+    t0, c0 = time.perf_counter(), child_cpu()
+    subprocess.run([a.openptv, "track", str(work), "--both"] + RNG, check=True)
+    return time.perf_counter() - t0, child_cpu() - c0
+
+
+def outputs(work):
+    files = [f"res/{k}.{f}" for f in range(a.first, a.last + 1) for k in ["rt_is", "ptv_is", "added"]]
+    files += sorted(str(p.relative_to(work)) for p in (work / "img").glob("*_targets"))
+    return {f: (work / f).read_bytes() for f in files}
+
+
+has_both = b"--both" in subprocess.run([a.openptv, "track", "--help"], capture_output=True).stdout
+modes = {"liboptv": liboptv, "two": ours}
+if has_both:
+    modes["one"] = ours_both
+wall = {m: [] for m in modes}
+cpu = {m: [] for m in modes}
+same = True
 for rep in range(a.reps):
     with tempfile.TemporaryDirectory() as tmp:
-        wl, wr = Path(tmp) / "liboptv", Path(tmp) / "ours"
-        prepare(wl); prepare(wr)
-        if rep % 2:
-            r = ours(wr); l = liboptv(wl)
-        else:
-            l = liboptv(wl); r = ours(wr)
-        lib.append(l[0]); lib_cpu.append(l[1]); rs.append(r[0]); rs_cpu.append(r[1])
-        for f in range(a.first, a.last + 1):
-            for k in ["rt_is", "ptv_is", "added"]:
-                same &= (wl / f"res/{k}.{f}").read_bytes() == (wr / f"res/{k}.{f}").read_bytes()
+        order = list(modes)
+        order = order[rep % len(order):] + order[:rep % len(order)]
+        work = {}
+        for m in order:
+            work[m] = Path(tmp) / m
+            prepare(work[m])
+        for m in order:
+            w, c = modes[m](work[m])
+            wall[m].append(w); cpu[m].append(c)
+        ref = outputs(work["liboptv"])
+        for m in modes:
+            if m != "liboptv":
+                same &= outputs(work[m]) == ref
+lib, rs, lib_cpu, rs_cpu = wall["liboptv"], wall["two"], cpu["liboptv"], cpu["two"]
 
 med = statistics.median
 print(f"test_cavity frames {a.first}-{a.last}, forward + backward tracking, {a.reps} repetitions, "
@@ -98,4 +126,10 @@ print(f"openptv-rs (2 x `openptv track` process) : {med(rs) * 1000:9.1f} ms (med
 print(f"ratio liboptv / openptv-rs               : {med(lib) / med(rs):9.1f}x (median)")
 print(f"CPU time liboptv / openptv-rs         : {med(lib_cpu) * 1000:7.1f} / {med(rs_cpu) * 1000:.1f} ms"
       f" = {med(lib_cpu) / med(rs_cpu):.1f}x (medians; ours all threads)")
-print(f"result files identical                   : {same}")
+if has_both:
+    r1, r1_cpu = wall["one"], cpu["one"]
+    print(f"openptv-rs (1 x `openptv track --both`)   : {med(r1) * 1000:9.1f} ms (median; min {min(r1) * 1000:.1f})")
+    print(f"ratio liboptv / openptv-rs --both        : {med(lib) / med(r1):9.1f}x (median)")
+    print(f"CPU time liboptv / openptv-rs --both  : {med(lib_cpu) * 1000:7.1f} / {med(r1_cpu) * 1000:.1f} ms"
+          f" = {med(lib_cpu) / med(r1_cpu):.1f}x (medians; ours all threads)")
+print(f"result files identical (rt_is, ptv_is, added, _targets): {same}")
