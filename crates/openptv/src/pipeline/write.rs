@@ -111,29 +111,35 @@ pub fn with_file_sink<'a, R>(
     let (tx, rx) = mpsc::channel::<(usize, PathBuf, Content<'a>)>();
     let rx = Mutex::new(rx);
     let errors: Mutex<Vec<(usize, Error)>> = Mutex::new(Vec::new());
-    let r = std::thread::scope(|s| {
-        for _ in 0..threads.max(1) {
-            s.spawn(|| loop {
-                // A poisoned lock only means another I/O thread panicked; the queue is fine.
-                let msg = rx.lock().unwrap_or_else(|e| e.into_inner()).recv();
-                let Ok((i, path, content)) = msg else {
-                    break;
-                };
-                let text = match content {
-                    Content::Text(t) => t,
-                    Content::Later(f) => f(),
-                };
-                if current.get(&path).is_some_and(|old| *old == text) {
-                    continue;
-                }
-                if let Err(e) = write_atomic(&path, text.as_bytes()) {
-                    errors
-                        .lock()
-                        .unwrap_or_else(|e| e.into_inner())
-                        .push((i, e));
-                }
-            });
+    let serve = || loop {
+        // A poisoned lock only means another I/O thread panicked; the queue is fine.
+        let msg = rx.lock().unwrap_or_else(|e| e.into_inner()).recv();
+        let Ok((i, path, content)) = msg else {
+            break;
+        };
+        let text = match content {
+            Content::Text(t) => t,
+            Content::Later(f) => f(),
+        };
+        if current.get(&path).is_some_and(|old| *old == text) {
+            continue;
         }
+        if let Err(e) = write_atomic(&path, text.as_bytes()) {
+            errors
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((i, e));
+        }
+    };
+    let r = std::thread::scope(|s| {
+        // The first I/O thread starts the others (off the caller's thread: `body` starts
+        // at once, the spawning overlaps it), then serves the queue too.
+        s.spawn(move || {
+            for _ in 1..threads.max(1) {
+                s.spawn(serve);
+            }
+            serve()
+        });
         let sink = FileSink { tx };
         body(&sink)
         // `sink` is dropped here: the I/O threads end when the queue is empty.
