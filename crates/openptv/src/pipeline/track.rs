@@ -493,9 +493,10 @@ pub struct BothSummary {
     pub forward: TrackSummary,
     /// Backward pass statistics (`None` when skipped).
     pub backward: Option<TrackSummary>,
-    /// Wall time per stage: "track_forward", "track_backward" (each with the writes
-    /// running beside it, marked concurrent as "write (during tracking)"), "write results"
-    /// (after the tracking, until every file is written).
+    /// Wall time per stage: "track_forward", "track_backward" (each pass, the writes of
+    /// the frames it is done with running beside it), "write results" (after the
+    /// tracking, until every file is written), and where the backward pass reads the
+    /// files (see [`track_forward_backward`]) its "track_backward" after that.
     pub timings: Vec<StageTiming>,
 }
 
