@@ -271,8 +271,9 @@ impl GuardedBand {
     }
 }
 
-/// liboptv's quality ratio of two integer properties (`0/0` is NaN, as in C).
-#[inline]
+/// liboptv's quality ratio of two integer properties (`0/0` is NaN, as in C); the
+/// reference of [`score_props`]'s form.
+#[cfg(test)]
 fn ratio(a: i32, b: i32) -> f64 {
     if a < b {
         a as f64 / b as f64
@@ -295,20 +296,46 @@ fn score(r: &Target, t: &Target, vpar: &VolumeParams) -> Option<f64> {
     score_props(&props(r), &props(t), vpar)
 }
 
+///
+/// The four [`ratio`]s as `min / max` (the same operands: `a < b` gives `a / b`, else `b
+/// / a`), written over arrays so that the divisions are done two at a time (`divpd`;
+/// correctly rounded like `divsd`, so bit-equal).
 #[inline]
 fn score_props(r: &Props, t: &Props, vpar: &VolumeParams) -> Option<f64> {
-    let [rn, rnx, rny, rsumg] = *r;
-    let [tn, tnx, tny, tsumg] = *t;
-    let qn = ratio(rn, tn);
-    let qnx = ratio(rnx, tnx);
-    let qny = ratio(rny, tny);
-    let qsumg = ratio(rsumg, tsumg);
+    let num: [f64; 4] = std::array::from_fn(|k| r[k].min(t[k]) as f64);
+    let den: [f64; 4] = std::array::from_fn(|k| r[k].max(t[k]) as f64);
+    let [qn, qnx, qny, qsumg]: [f64; 4] = std::array::from_fn(|k| num[k] / den[k]);
+    let (rsumg, tsumg) = (r[3], t[3]);
     if qn < vpar.cn || qnx < vpar.cnx || qny < vpar.cny || qsumg <= vpar.csumg {
         return None;
     }
     // C adds the two ints (wrapping on overflow) before converting.
     let sum = rsumg.wrapping_add(tsumg) as f64;
     Some((4.0 * qsumg + 2.0 * qn + qnx + qny) * sum)
+}
+
+/// Sorts the geometric candidates `(index, distance)` by index (each index occurs once: a
+/// coordinate is in one cell of a layout, each cell visited once, so any sort gives the
+/// same order). The visits come in runs of ascending indices (the cells of a strip, the
+/// strips mostly in x order), so an insertion sort is cheap; after `4 len + 16` moves it
+/// hands over to `sort_unstable` (the steep bands walked against the x order).
+fn sort_by_index(v: &mut [(u32, f64)]) {
+    let mut budget = 4 * v.len() + 16;
+    for i in 1..v.len() {
+        let e = v[i];
+        let mut j = i;
+        while j > 0 && v[j - 1].0 > e.0 {
+            if budget == 0 {
+                v[j] = e;
+                v.sort_unstable_by_key(|e| e.0);
+                return;
+            }
+            budget -= 1;
+            v[j] = v[j - 1];
+            j -= 1;
+        }
+        v[j] = e;
+    }
 }
 
 /// liboptv's start index of the scan: an approximate binary search for `xa - tol`, minus 12.
@@ -725,7 +752,7 @@ impl CandidateGrid {
         if scratch.is_empty() {
             return SearchOutcome::Complete;
         }
-        scratch.sort_unstable_by_key(|e| e.0);
+        sort_by_index(scratch);
         let first = scan_start(crd, band.xa - band.tol) as u32;
         self.take(first, reference, vpar, max, out, scratch)
     }
@@ -789,7 +816,7 @@ impl CandidateGrid {
         if scratch.is_empty() {
             return Some((SearchOutcome::Complete, gb.ed));
         }
-        scratch.sort_unstable_by_key(|e| e.0);
+        sort_by_index(scratch);
         let first = scan_start_guarded(crd, gb.band.xa - gb.band.tol, gb.g).ok()? as u32;
         Some((self.take(first, reference, vpar, max, out, scratch), gb.ed))
     }
@@ -848,6 +875,92 @@ mod tests {
             dj /= 2;
         }
         Ok((j0 - 12).max(0) as usize)
+    }
+
+    #[test]
+    fn index_sort_equals_sort_unstable() {
+        // Unique indices in runs (as the cell visits give them), reversed runs and random
+        // orders, lengths 0 to 300: the same order as `sort_unstable_by_key`.
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut handed_over = 0;
+        for len in (0..60).chain([100, 200, 300]) {
+            for shape in 0..3 {
+                let mut idx: Vec<u32> = (0..len as u32).map(|k| k * 3 + 1).collect();
+                match shape {
+                    0 => {
+                        for run in idx.chunks_mut(7) {
+                            run.rotate_left(next() as usize % run.len().max(1));
+                        }
+                    }
+                    1 => idx.reverse(),
+                    _ => {
+                        for k in (1..idx.len()).rev() {
+                            idx.swap(k, next() as usize % (k + 1));
+                        }
+                    }
+                }
+                let mut v: Vec<(u32, f64)> = idx.iter().map(|&j| (j, j as f64 * 0.5)).collect();
+                let mut want = v.clone();
+                want.sort_unstable_by_key(|e| e.0);
+                sort_by_index(&mut v);
+                assert_eq!(v, want, "len {len} shape {shape}");
+                handed_over += (shape == 1 && len > 20) as usize;
+            }
+        }
+        assert!(handed_over > 10);
+    }
+
+    #[test]
+    fn score_in_min_max_form_equals_liboptv_ratios() {
+        // Reference: liboptv's `a < b ? a / b : b / a` per property ([`ratio`]), on random
+        // and equal, zero and negative properties (0/0 NaN: compared by bits).
+        let mut state = 0x0bad_cafe_dead_beefu64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let vpar = VolumeParams {
+            x_lay: [-40.0, 40.0],
+            zmin_lay: [-20.0, -20.0],
+            zmax_lay: [25.0, 25.0],
+            cn: 0.02,
+            cnx: 0.02,
+            cny: 0.02,
+            csumg: 0.02,
+            eps0: 0.2,
+            corrmin: 33.0,
+        };
+        let mut pass = 0;
+        for _ in 0..20000 {
+            let mut pick = || match next() % 8 {
+                0 => 0,
+                1 => -((next() % 5) as i32),
+                2 => 7,
+                _ => (next() % 60) as i32,
+            };
+            let r: Props = [pick(), pick(), pick(), pick()];
+            let t: Props = [pick(), pick(), pick(), pick()];
+            let q: Vec<f64> = (0..4).map(|k| ratio(r[k], t[k])).collect();
+            let want = if q[0] < vpar.cn || q[1] < vpar.cnx || q[2] < vpar.cny || q[3] <= vpar.csumg
+            {
+                None
+            } else {
+                let sum = r[3].wrapping_add(t[3]) as f64;
+                Some((4.0 * q[3] + 2.0 * q[0] + q[1] + q[2]) * sum)
+            };
+            let got = score_props(&r, &t, &vpar);
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{r:?} {t:?}");
+            pass += got.is_some() as usize;
+        }
+        assert!(pass > 1000);
     }
 
     #[test]

@@ -54,6 +54,11 @@ pub(crate) struct Buffers {
     sort: super::sort::SortScratch,
     is_exact: Vec<bool>,
     doubtful: Vec<usize>,
+    /// [`Selection::take_rounds`]'s cliques still alive, the round's chunk, sort scratch.
+    alive: Vec<(u64, u32)>,
+    chunk: Vec<(u64, u32)>,
+    tmp: Vec<(u64, u32)>,
+    counts: Vec<u32>,
 }
 
 /// Bound on the difference between a clique score `corr = sc / sd` (`npairs` pair terms,
@@ -131,6 +136,13 @@ pub(crate) struct Selection {
     pub exact_scores: usize,
     /// Use [`MaskSearch`] where it applies (default); `false`: always [`Search`] (tests).
     pub use_masks: bool,
+    /// Use [`Selection::take_rounds`] where it applies (default); `false`: always the full
+    /// sort (tests).
+    pub use_rounds: bool,
+    /// Stages decided by [`Selection::take_rounds`], and stages it left to the full sort
+    /// after starting (a tie or an uncertain order).
+    pub rounds_stages: usize,
+    pub rounds_undecided: usize,
     pub accepted: Vec<Accepted>,
     /// Accepted cliques per stage, largest size first (sizes `n` down to 2).
     pub counts: Vec<usize>,
@@ -166,6 +178,9 @@ impl Selection {
             doubt: false,
             exact_scores: 0,
             use_masks: true,
+            use_rounds: true,
+            rounds_stages: 0,
+            rounds_undecided: 0,
             accepted: Vec::new(),
             counts: vec![0; n.saturating_sub(1)],
             truncated_stages: 0,
@@ -377,6 +392,9 @@ impl Selection {
     /// Doubtful neighbours are settled once with `exact`: their scores are replaced by the
     /// exact ones (bound 0) and the order is sorted and checked again.
     fn take_best(&mut self, k: usize, lists: &[PairList], exact: Option<ExactDist>) -> usize {
+        if let Some(taken) = self.take_rounds(k, lists, exact) {
+            return taken;
+        }
         let n = self.n;
         let mut t = std::mem::take(&mut self.bufs.cand);
         let mut order = std::mem::take(&mut self.bufs.order);
@@ -439,14 +457,7 @@ impl Selection {
         let mut taken = 0;
         for &k in &order {
             let p = &t.p[k as usize * n..(k as usize + 1) * n];
-            // Without branches (which member clashes first is unpredictable): a member `q
-            // < 0` reads the camera's always-false last entry (`q as u32` is above every
-            // index, clamped to it).
-            let mut clash = false;
-            for (used, &q) in self.used.iter().zip(p) {
-                clash |= used[(q as u32 as usize).min(used.len() - 1)];
-            }
-            if clash {
+            if clashes(&self.used, p) {
                 continue;
             }
             for (cam, &q) in p.iter().enumerate() {
@@ -464,6 +475,194 @@ impl Selection {
         self.bufs.order = order;
         taken
     }
+
+    /// [`Selection::take_best`] without sorting the cliques that cannot be taken: `Some`
+    /// with the same accepted cliques, in the same order, or `None` (nothing changed) when
+    /// it cannot tell (then the full sort decides).
+    ///
+    /// In rounds: the [`ROUND`] (or a quarter of the alive, if more) best alive cliques are
+    /// selected (`select_nth_unstable`), sorted and taken greedily; then every alive clique
+    /// that clashes with a taken one is dropped unsorted. A dropped clique `B` clashes with
+    /// a taken `A` of strictly higher score, so `A` precedes `B` in any descending order
+    /// and `B` is rejected wherever liboptv's sort puts it; the cliques not dropped are
+    /// taken or rejected in their sorted order, as in the full greedy pass. This holds for
+    /// liboptv's tie order too provided no two considered (not dropped) cliques tie: so
+    /// every consecutive pair of a round's sorted chunk and the chunk's last against the
+    /// best of the rest must be strictly ordered (else `None`; -0.0 and +0.0 tie).
+    ///
+    /// With inexact distances (`dist_err > 0`) these orders must also be certain, as in
+    /// `take_best`: consecutive chunk scores farther apart than the sum of their
+    /// [`score_bound`]s, and the chunk's last `c` against the best rest score `r`: `c - r >
+    /// e_c + r rel`, where `rel` is twice `score_bound(1, sd_min)` (`sd_min` the smallest
+    /// distance sum of the stage): the bound is proportional to the score and decreases
+    /// with `sd` (`e / (sd - e)` with `e = a + b sd` has derivative `-a / (..)^2`), the
+    /// factor 2 covering the roundings; every score being positive (else `None`), each
+    /// rest score `s <= r` has bound `<= r rel`. Then the exact scores order the considered
+    /// cliques and each (taken, dropped) pair alike, so the exact greedy pass takes the same
+    /// cliques. Any doubt (or NaN) gives `None` and `take_best`'s full check.
+    fn take_rounds(
+        &mut self,
+        k: usize,
+        lists: &[PairList],
+        exact: Option<ExactDist>,
+    ) -> Option<usize> {
+        let len = self.bufs.cand.corr.len();
+        if !self.use_rounds || len < ROUNDS_MIN || self.doubt || self.bufs.cand.doubt {
+            return None;
+        }
+        let n = self.n;
+        let npairs = k * (k - 1) / 2;
+        let dist_err = self.dist_err;
+        let mut t = std::mem::take(&mut self.bufs.cand);
+        let mut positive = true;
+        let mut sd_min = f64::INFINITY;
+        for (&c, &s) in t.corr.iter().zip(&t.sd) {
+            positive &= c > 0.0;
+            sd_min = sd_min.min(s);
+        }
+        let rel = if dist_err > 0.0 {
+            2.0 * score_bound(1.0, sd_min, npairs, dist_err)
+        } else {
+            0.0
+        };
+        if !positive || !rel.is_finite() {
+            self.bufs.cand = t;
+            return None;
+        }
+        let bound = |t: &Tuples, is_exact: &[bool], i: usize| {
+            if dist_err > 0.0 && !is_exact[i] {
+                score_bound(t.corr[i], t.sd[i], npairs, dist_err)
+            } else {
+                0.0
+            }
+        };
+        let mut is_exact = std::mem::take(&mut self.bufs.is_exact);
+        is_exact.clear();
+        is_exact.resize(len, false);
+        let mut doubtful = std::mem::take(&mut self.bufs.doubtful);
+        let mut alive = std::mem::take(&mut self.bufs.alive);
+        let mut chunk = std::mem::take(&mut self.bufs.chunk);
+        alive.clear();
+        alive.extend(
+            t.corr
+                .iter()
+                .zip(0u32..)
+                .map(|(&c, i)| (super::sort::desc_key(c), i)),
+        );
+        let stage_start = self.accepted.len();
+        let mut certain = true;
+        'rounds: while !alive.is_empty() {
+            let kk = ROUND.max(alive.len() / 8).min(alive.len());
+            if kk < alive.len() {
+                alive.select_nth_unstable_by_key(kk, |e| e.0);
+            }
+            chunk.clear();
+            chunk.extend_from_slice(&alive[..kk]);
+            super::sort::bucket_sort(&mut chunk, &mut self.bufs.tmp, &mut self.bufs.counts);
+            let rest_best = alive.get(kk).map(|e| t.corr[e.1 as usize]);
+            let mut settled = false;
+            loop {
+                doubtful.clear();
+                let mut prev: Option<(usize, f64, f64)> = None;
+                for &(_, i) in chunk.iter() {
+                    let i = i as usize;
+                    let (c, e) = (t.corr[i], bound(&t, &is_exact, i));
+                    if let Some((pi, pc, pe)) = prev {
+                        if !(pc - c > pe + e) {
+                            doubtful.push(pi);
+                            doubtful.push(i);
+                        }
+                    }
+                    prev = Some((i, c, e));
+                }
+                if let (Some((pi, pc, pe)), Some(r)) = (prev, rest_best) {
+                    if !(pc - r > pe + r * rel) {
+                        doubtful.push(pi);
+                    }
+                }
+                if doubtful.is_empty() {
+                    break;
+                }
+                // As `take_best`: the doubtful scores replaced once by the exact ones.
+                let (Some(exact), false) = (exact, settled) else {
+                    certain = false;
+                    break 'rounds;
+                };
+                settled = true;
+                for &i in &doubtful {
+                    if !is_exact[i] {
+                        t.corr[i] = self.exact_score(&t.p[i * n..(i + 1) * n], lists, exact);
+                        is_exact[i] = true;
+                        self.exact_scores += 1;
+                    }
+                }
+                for e in chunk.iter_mut() {
+                    e.0 = super::sort::desc_key(t.corr[e.1 as usize]);
+                }
+                super::sort::bucket_sort(&mut chunk, &mut self.bufs.tmp, &mut self.bufs.counts);
+            }
+            for &(_, i) in chunk.iter() {
+                let p = &t.p[i as usize * n..(i as usize + 1) * n];
+                if clashes(&self.used, p) {
+                    continue;
+                }
+                for (cam, &q) in p.iter().enumerate() {
+                    if q >= 0 {
+                        self.used[cam][q as usize] = true;
+                    }
+                }
+                self.accepted.push(Accepted {
+                    p: p.to_vec(),
+                    corr: t.corr[i as usize],
+                });
+            }
+            let mut w = 0;
+            for r in kk..alive.len() {
+                let e = alive[r];
+                let i = e.1 as usize;
+                alive[w] = e;
+                w += !clashes(&self.used, &t.p[i * n..(i + 1) * n]) as usize;
+            }
+            alive.truncate(w);
+        }
+        let result = if certain {
+            self.rounds_stages += 1;
+            Some(self.accepted.len() - stage_start)
+        } else {
+            self.rounds_undecided += 1;
+            for a in self.accepted.drain(stage_start..) {
+                for (cam, &q) in a.p.iter().enumerate() {
+                    if q >= 0 {
+                        self.used[cam][q as usize] = false;
+                    }
+                }
+            }
+            None
+        };
+        self.bufs.alive = alive;
+        self.bufs.chunk = chunk;
+        self.bufs.is_exact = is_exact;
+        self.bufs.doubtful = doubtful;
+        self.bufs.cand = t;
+        result
+    }
+}
+
+/// Candidate cliques of a stage below which [`Selection::take_best`] sorts them all.
+const ROUNDS_MIN: usize = 2048;
+/// Cliques sorted per round of [`Selection::take_rounds`] (at least).
+const ROUND: usize = 1024;
+
+/// Whether a member of clique `p` (flat indices per camera, -1: none) is used. Without
+/// branches (which member clashes first is unpredictable): a member `q < 0` reads the
+/// camera's always-false last entry (`q as u32` is above every index, clamped to it).
+#[inline]
+fn clashes(used: &[Vec<bool>], p: &[i32]) -> bool {
+    let mut clash = false;
+    for (used, &q) in used.iter().zip(p) {
+        clash |= used[(q as u32 as usize).min(used.len() - 1)];
+    }
+    clash
 }
 
 /// Depth-first clique enumeration from one base target.

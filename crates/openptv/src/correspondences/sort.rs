@@ -78,7 +78,7 @@ pub(crate) struct SortScratch {
 /// [`f64::total_cmp`] (IEEE total order: sign bit set: all bits flipped, else the sign bit
 /// flipped; then complemented for descending).
 #[inline]
-fn desc_key(v: f64) -> u64 {
+pub(crate) fn desc_key(v: f64) -> u64 {
     let b = v.to_bits();
     !(if b >> 63 == 1 { !b } else { b | 1 << 63 })
 }
@@ -86,7 +86,11 @@ fn desc_key(v: f64) -> u64 {
 /// Sorts `keys` by their `u64` (not stable): one counting pass distributes them into about
 /// `len / 2` buckets of equal key ranges, each bucket is then sorted by comparison (a few
 /// keys on average). `tmp` and `counts` are scratch.
-fn bucket_sort(keys: &mut Vec<(u64, u32)>, tmp: &mut Vec<(u64, u32)>, counts: &mut Vec<u32>) {
+pub(crate) fn bucket_sort(
+    keys: &mut Vec<(u64, u32)>,
+    tmp: &mut Vec<(u64, u32)>,
+    counts: &mut Vec<u32>,
+) {
     let n = keys.len();
     let (mut kmin, mut kmax) = (u64::MAX, 0u64);
     for &(k, _) in keys.iter() {

@@ -235,6 +235,85 @@ fn mask_search_equals_plain_search_on_random_lists() {
 }
 
 #[test]
+fn selection_in_rounds_equals_the_full_sort() {
+    // Ground truth: the full sort of every candidate clique (liboptv's quicksort order,
+    // `use_rounds = false`). Dense random lists give thousands of cliques per stage;
+    // continuous scores (distinct: the rounds decide) and scores on a coarse lattice (ties:
+    // the rounds must leave the stage to the full sort), exact lists and lists with a
+    // distance bound (an exact oracle returning the list distance scaled by 1 + s, s from
+    // 0 to far beyond the bound).
+    let mut rng = Rng(0xc0ffee);
+    let (mut decided, mut undecided) = (0, 0);
+    for &(n, m, dens, coarse) in &[
+        (4usize, 60usize, 0.3, false),
+        (4, 60, 0.3, true),
+        (3, 120, 0.25, false),
+        (3, 120, 0.25, true),
+        (4, 40, 0.5, false),
+    ] {
+        let counts = vec![m; n];
+        let mut e = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                for i in 0..m {
+                    for j in 0..m {
+                        if rng.next() < dens {
+                            let (corr, dist) = if coarse {
+                                (
+                                    (1.0 + (rng.next() * 40.0).floor()) * 100.0,
+                                    0.05 * (1.0 + (rng.next() * 3.0).floor()),
+                                )
+                            } else {
+                                (100.0 + 4000.0 * rng.next(), 0.01 + 0.2 * rng.next())
+                            };
+                            e.push((a, b, i, j, corr, dist));
+                        }
+                    }
+                }
+            }
+        }
+        let l = lists(n, &counts, &e);
+        for (dist_err, scale) in [(0.0, 0.0), (1e-9, 0.0), (1e-9, 1e-12), (1e-6, 1e-7)] {
+            let exact = |c1: usize, i: usize, c2: usize, j: usize| {
+                let list = &l[c1 * (2 * n - c1 - 1) / 2 + (c2 - c1 - 1)];
+                list.find(i, j)
+                    .map_or(f64::NAN, |p| list.of(i)[p].dist * (1.0 + scale))
+            };
+            let oracle: ExactDistFn = &exact;
+            let mut a = Selection::new(n, &counts, Limits::LIBOPTV.max_cliques);
+            let mut b = Selection::new(n, &counts, Limits::LIBOPTV.max_cliques);
+            b.use_rounds = false;
+            for s in [&mut a, &mut b] {
+                s.dist_err = dist_err;
+                s.run_with(&l, 33.0, false, (dist_err > 0.0).then_some(oracle));
+            }
+            assert_eq!(b.rounds_stages + b.rounds_undecided, 0);
+            assert!(a.counts[0] > 0);
+            // The rounds never doubt where the full check does not (they check a subset
+            // of its neighbours); where neither doubts, the same cliques in the same order
+            // (scores settled by the oracle in the full check may differ by their bound).
+            assert!(!a.doubt || b.doubt);
+            if dist_err == 0.0 {
+                assert_eq!(a.doubt, b.doubt);
+                assert_eq!(a.accepted, b.accepted, "n {n} m {m} {coarse}");
+            }
+            if !a.doubt && !b.doubt {
+                assert_eq!(a.counts, b.counts, "n {n} m {m} {coarse} {dist_err}");
+                assert_eq!(a.accepted.len(), b.accepted.len());
+                for (x, y) in a.accepted.iter().zip(&b.accepted) {
+                    assert_eq!(x.p, y.p, "n {n} m {m} {coarse} {dist_err}");
+                    assert!((x.corr - y.corr).abs() <= 1e-6 * y.corr.abs());
+                }
+            }
+            decided += a.rounds_stages;
+            undecided += a.rounds_undecided;
+        }
+    }
+    // Both outcomes occur (the test is not vacuous).
+    assert!(decided > 4 && undecided > 2, "{decided} {undecided}");
+}
+
+#[test]
 fn greedy_selection_prefers_the_better_score_and_respects_corrmin() {
     // 2 cameras: both cam-0 targets see only cam-1 target 0; the better pair wins.
     let e = [(0, 1, 0, 0, 50.0, 1.0), (0, 1, 1, 0, 80.0, 1.0)];
