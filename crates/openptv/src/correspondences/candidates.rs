@@ -25,8 +25,9 @@ use super::FlatCoord;
 /// One candidate of an epipolar search.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
-    /// Index into the searched camera's x-sorted flat coordinates (not a target number).
-    pub index: usize,
+    /// Index into the searched camera's x-sorted flat coordinates (not a target number;
+    /// `u32`, as the grid's items, so that a candidate takes 16 bytes).
+    pub index: u32,
     /// Distance from the epipolar line, flat mm.
     pub dist: f64,
     /// liboptv's correlation score: `(4 qsumg + 2 qn + qnx + qny) * (sumg1 + sumg2)`.
@@ -432,7 +433,7 @@ pub fn find_candidate(
             return SearchOutcome::Truncated;
         }
         out.push(Candidate {
-            index: j,
+            index: j as u32,
             dist,
             corr,
         });
@@ -842,7 +843,7 @@ impl CandidateGrid {
                 return SearchOutcome::Truncated;
             }
             out.push(Candidate {
-                index: j as usize,
+                index: j,
                 dist,
                 corr,
             });

@@ -360,7 +360,7 @@ impl Selection {
                         continue;
                     }
                     let [c] = list.of(i) else { continue };
-                    if self.used[c2][c.index] {
+                    if self.used[c2][c.index as usize] {
                         continue;
                     }
                     let corr = c.corr / c.dist;
@@ -690,7 +690,7 @@ impl Search<'_> {
         for c in last_cam + 1..=n - (k - depth) {
             let base_list = &self.lists[pair_index(n, c0, c)];
             'cand: for cand in base_list.of(i) {
-                let p = cand.index;
+                let p = cand.index as usize;
                 if self.used[c][p] {
                     continue;
                 }
@@ -764,10 +764,12 @@ struct MaskSearch<'a> {
     base: Vec<&'a [super::Candidate]>,
     /// `masks[d * n + c]`: allowed base-list positions of camera `c` after `d` members.
     masks: Vec<u64>,
-    /// `terms[(d * n + c) * TERM_STRIDE + j + 1]`: (corr, dist) of the pair (member `d`,
-    /// camera `c`'s base candidate `j`), valid where the bit is set in `masks[(d + 1) * n +
-    /// c]`.
-    terms: Vec<(f64, f64)>,
+    /// `terms[(d * n + c) * TERM_STRIDE + j + 1]`: where the (corr, dist) of the pair
+    /// (member `d`, camera `c`'s base candidate `j`) is: its position in the `cands` of the
+    /// pair list of (member `d`'s camera, `c`); valid where the bit is set in `masks[(d +
+    /// 1) * n + c]`. (Positions, not the terms: the narrowing then reads only the lists'
+    /// `idx`, not their 24-byte candidates, most of which are not in the base list.)
+    terms: Vec<u32>,
     /// Camera and base-list position of each member chosen after the base.
     chosen: Vec<(usize, usize)>,
     /// The base target (flat index in camera `c0`).
@@ -781,7 +783,7 @@ struct MaskSearch<'a> {
 pub(crate) struct MaskState {
     pos: Vec<Vec<u8>>,
     masks: Vec<u64>,
-    terms: Vec<(f64, f64)>,
+    terms: Vec<u32>,
     chosen: Vec<(usize, usize)>,
 }
 
@@ -813,7 +815,7 @@ impl<'a> MaskSearch<'a> {
         masks.clear();
         masks.resize((k + 1) * n, 0);
         // Entries are read only where written first (see `terms`).
-        terms.resize(k * n * TERM_STRIDE, (0.0, 0.0));
+        terms.resize(k * n * TERM_STRIDE, 0);
         chosen.clear();
         MaskSearch {
             n,
@@ -855,8 +857,8 @@ impl<'a> MaskSearch<'a> {
         for c in c0 + 1..n {
             let mut m = 0u64;
             for (j, cand) in self.base[c].iter().enumerate() {
-                self.pos[c][cand.index] = j as u8 + 1;
-                m |= ((!self.used[c][cand.index]) as u64) << j;
+                self.pos[c][cand.index as usize] = j as u8 + 1;
+                m |= ((!self.used[c][cand.index as usize]) as u64) << j;
             }
             self.masks[n + c] = m;
         }
@@ -865,7 +867,7 @@ impl<'a> MaskSearch<'a> {
         self.extend(1, c0, corrmin, out);
         for c in c0 + 1..n {
             for cand in self.base[c] {
-                self.pos[c][cand.index] = 0;
+                self.pos[c][cand.index as usize] = 0;
             }
         }
         true
@@ -883,7 +885,7 @@ impl<'a> MaskSearch<'a> {
                 if depth + 1 == k {
                     self.emit(corrmin, out);
                 } else {
-                    let p = self.base[c][j].index;
+                    let p = self.base[c][j].index as usize;
                     // The cameras the next member can come from first: when none has a
                     // candidate left, the later cameras' masks are not needed.
                     let next_last = n - (k - depth - 1);
@@ -904,10 +906,10 @@ impl<'a> MaskSearch<'a> {
                             let (lo, hi) = (list.start[p], list.start[p + 1]);
                             let pos = self.pos[c2].as_slice();
                             let terms = &mut self.terms[t..t + TERM_STRIDE];
-                            for (e, &j) in list.cands[lo..hi].iter().zip(&list.idx[lo..hi]) {
+                            for (&j, e) in list.idx[lo..hi].iter().zip(lo as u32..) {
                                 let q = pos[j as usize] as usize;
                                 m |= ((q != 0) as u64) << (q.wrapping_sub(1) & (MASK_BITS - 1));
-                                terms[q] = (e.corr, e.dist);
+                                terms[q] = e;
                             }
                             m &= prev;
                         }
@@ -942,10 +944,12 @@ impl<'a> MaskSearch<'a> {
             sd += d;
         }
         for a in 1..k {
+            let ca = self.chosen[a - 1].0;
             for &(cb, jb) in &self.chosen[a..k - 1] {
-                let (c, d) = self.terms[(a * n + cb) * TERM_STRIDE + jb + 1];
-                sc += c;
-                sd += d;
+                let at = self.terms[(a * n + cb) * TERM_STRIDE + jb + 1] as usize;
+                let e = &self.lists[pair_index(n, ca, cb)].cands[at];
+                sc += e.corr;
+                sd += e.dist;
             }
         }
         let corr = sc / sd;

@@ -550,7 +550,7 @@ fn match_pairs_in(
             out.fallbacks += b.fallbacks;
             out.dist_err = out.dist_err.max(b.dist_err);
         }
-        list.idx.extend(list.cands.iter().map(|c| c.index as u32));
+        list.idx.extend(list.cands.iter().map(|c| c.index));
     }
     out.lists = lists;
     out.rays = rays;

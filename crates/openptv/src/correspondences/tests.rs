@@ -148,7 +148,7 @@ fn lists(
                     .iter()
                     .filter(|e| e.0 == a && e.1 == b && e.2 == i)
                     .map(|e| Candidate {
-                        index: e.3,
+                        index: e.3 as u32,
                         corr: e.4,
                         dist: e.5,
                     })
@@ -157,7 +157,7 @@ fn lists(
                 l.cands.extend(c);
                 l.start.push(l.cands.len());
             }
-            l.idx = l.cands.iter().map(|c| c.index as u32).collect();
+            l.idx = l.cands.iter().map(|c| c.index).collect();
             out.push(l);
         }
     }
