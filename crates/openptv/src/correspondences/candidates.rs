@@ -301,7 +301,7 @@ fn score(r: &Target, t: &Target, vpar: &VolumeParams) -> Option<f64> {
 /// The four [`ratio`]s as `min / max` (the same operands: `a < b` gives `a / b`, else `b
 /// / a`), written over arrays so that the divisions are done two at a time (`divpd`;
 /// correctly rounded like `divsd`, so bit-equal).
-#[inline]
+#[inline(always)]
 fn score_props(r: &Props, t: &Props, vpar: &VolumeParams) -> Option<f64> {
     let num: [f64; 4] = std::array::from_fn(|k| r[k].min(t[k]) as f64);
     let den: [f64; 4] = std::array::from_fn(|k| r[k].max(t[k]) as f64);
@@ -675,7 +675,8 @@ impl CandidateGrid {
     }
 
     /// [`CandidateGrid::visit`] by cell ranges: `f(items)` for each contiguous range of
-    /// `(index, x, y)` the band touches, in the same order.
+    /// `(index, x, y)` the band touches, in the same order (strip by strip, in ascending
+    /// x where the strips allow).
     fn visit_ranges(&self, band: &Band, mut f: impl FnMut(&[(u32, f64, f64)])) {
         let s = CELL_SLACK_MM;
         let (tol, m, b) = (band.tol, band.m, band.b);
@@ -714,7 +715,12 @@ impl CandidateGrid {
             // half / |m|.
             let nfx = self.row_dims.1;
             let w = half / m.abs() + 2.0 * s;
-            for cy in self.row_strip(by0)..=self.row_strip(by1) {
+            // With `m < 0` x falls as y rises: the strips from the top then, so that the
+            // coordinates come mostly in ascending x (index) order, cheap to sort (the
+            // visiting order is no part of any result: the searches sort what they keep).
+            let (s0, s1) = (self.row_strip(by0), self.row_strip(by1));
+            for t in 0..(s1 + 1).saturating_sub(s0) {
+                let cy = if m < 0.0 { s1 - t } else { s0 + t };
                 let yl = (self.y0 + cy as f64 * self.sw - s).max(by0);
                 let yr = (self.y0 + (cy + 1) as f64 * self.sw + s).min(by1);
                 let (x1, x2) = ((yl - b) / m, (yr - b) / m);
