@@ -13,6 +13,12 @@
 //!    whose pair list holds exactly one candidate);
 //! 3. each used target's `tnr` is set to its clique's row.
 //!
+//! The greedy pass of a large stage sorts only what it may take: the best alive cliques in
+//! rounds, the cliques clashing with a taken one dropped unsorted, which gives liboptv's
+//! result whenever the kept cliques are strictly (and, with the guarded distances,
+//! certainly) ordered; otherwise the whole stage is sorted as liboptv (see
+//! `cliques::Selection::take_rounds`).
+//!
 //! A clique's score is the sum of its pair correlations divided by the sum of its pair
 //! distances (pairs in lexicographic camera order, added in that order); it must exceed
 //! `corrmin` (a NaN score passes, as in liboptv). For 2-4 cameras the search order, scores and
