@@ -503,6 +503,51 @@ fn guarded_epipolar_equals_exact_on_test_cavity() {
 }
 
 #[test]
+fn selection_in_rounds_decides_every_large_test_cavity_stage() {
+    // test_cavity frames 10000-10004 (liboptv's detected targets), guarded pair lists as
+    // the default path builds them: every stage with enough cliques for the rounds is
+    // decided by them (quadruplets and triplets), with the full sort's result (ground
+    // truth: `use_rounds = false`), and no doubt is left.
+    let exp = cavity();
+    let (cpar, vpar) = (&exp.control, &exp.volume);
+    for frame in 10000..=10004 {
+        let (targets, flat) = cavity_frame(&exp, frame, usize::MAX, 4);
+        let t: Vec<&[Target]> = targets.iter().map(|t| t.as_slice()).collect();
+        let f: Vec<&[FlatCoord]> = flat.iter().map(|f| f.as_slice()).collect();
+        let opts = CorrespondenceOptions::default();
+        let pairs = match_pairs(&t, &f, &exp.cals, cpar, vpar, &opts, true);
+        let exact = |c1: usize, i: usize, c2: usize, j: usize| {
+            let Some(ray) = pairs.rays[c1][i].as_ref() else {
+                return f64::NAN;
+            };
+            let seg = epi_segment(ray, &exp.cals[c2], cpar, vpar);
+            let p = &flat[c2][j];
+            candidates::exact_distance(seg, vpar.eps0, &pairs.bounds[c2], p.x, p.y)
+                .unwrap_or(f64::NAN)
+        };
+        let counts: Vec<usize> = flat.iter().map(|f| f.len()).collect();
+        let run = |rounds: bool| {
+            let mut s = Selection::new(4, &counts, opts.limits.max_cliques);
+            s.use_rounds = rounds;
+            s.dist_err = pairs.dist_err;
+            s.run_with(&pairs.lists, vpar.corrmin, cpar.all_cam_flag, Some(&exact));
+            s
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(!a.doubt && !b.doubt, "frame {frame}");
+        assert_eq!(
+            (a.rounds_stages, a.rounds_undecided),
+            (2, 0),
+            "frame {frame}"
+        );
+        assert_eq!(a.counts, b.counts);
+        assert!(a.counts[0] > 400, "{:?}", a.counts);
+        let p = |s: &Selection| s.accepted.iter().map(|c| c.p.clone()).collect::<Vec<_>>();
+        assert_eq!(p(&a), p(&b), "frame {frame}");
+    }
+}
+
+#[test]
 fn guarded_epipolar_equals_exact_on_random_scenes() {
     // Random particles in test_cavity's volume seen by its 4 cameras (exact projections plus
     // 1e-4 mm noise), as tools/bench_corresp.py's generator, at two band widths.
