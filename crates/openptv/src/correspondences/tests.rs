@@ -148,7 +148,7 @@ fn lists(
                     .iter()
                     .filter(|e| e.0 == a && e.1 == b && e.2 == i)
                     .map(|e| Candidate {
-                        index: e.3,
+                        index: e.3 as u32,
                         corr: e.4,
                         dist: e.5,
                     })
@@ -157,7 +157,7 @@ fn lists(
                 l.cands.extend(c);
                 l.start.push(l.cands.len());
             }
-            l.idx = l.cands.iter().map(|c| c.index as u32).collect();
+            l.idx = l.cands.iter().map(|c| c.index).collect();
             out.push(l);
         }
     }
@@ -232,6 +232,85 @@ fn mask_search_equals_plain_search_on_random_lists() {
             assert_eq!(a.accepted, b.accepted, "n {n} m {m}");
         }
     }
+}
+
+#[test]
+fn selection_in_rounds_equals_the_full_sort() {
+    // Ground truth: the full sort of every candidate clique (liboptv's quicksort order,
+    // `use_rounds = false`). Dense random lists give thousands of cliques per stage;
+    // continuous scores (distinct: the rounds decide) and scores on a coarse lattice (ties:
+    // the rounds must leave the stage to the full sort), exact lists and lists with a
+    // distance bound (an exact oracle returning the list distance scaled by 1 + s, s from
+    // 0 to far beyond the bound).
+    let mut rng = Rng(0xc0ffee);
+    let (mut decided, mut undecided) = (0, 0);
+    for &(n, m, dens, coarse) in &[
+        (4usize, 60usize, 0.3, false),
+        (4, 60, 0.3, true),
+        (3, 120, 0.25, false),
+        (3, 120, 0.25, true),
+        (4, 40, 0.5, false),
+    ] {
+        let counts = vec![m; n];
+        let mut e = Vec::new();
+        for a in 0..n {
+            for b in a + 1..n {
+                for i in 0..m {
+                    for j in 0..m {
+                        if rng.next() < dens {
+                            let (corr, dist) = if coarse {
+                                (
+                                    (1.0 + (rng.next() * 40.0).floor()) * 100.0,
+                                    0.05 * (1.0 + (rng.next() * 3.0).floor()),
+                                )
+                            } else {
+                                (100.0 + 4000.0 * rng.next(), 0.01 + 0.2 * rng.next())
+                            };
+                            e.push((a, b, i, j, corr, dist));
+                        }
+                    }
+                }
+            }
+        }
+        let l = lists(n, &counts, &e);
+        for (dist_err, scale) in [(0.0, 0.0), (1e-9, 0.0), (1e-9, 1e-12), (1e-6, 1e-7)] {
+            let exact = |c1: usize, i: usize, c2: usize, j: usize| {
+                let list = &l[c1 * (2 * n - c1 - 1) / 2 + (c2 - c1 - 1)];
+                list.find(i, j)
+                    .map_or(f64::NAN, |p| list.of(i)[p].dist * (1.0 + scale))
+            };
+            let oracle: ExactDistFn = &exact;
+            let mut a = Selection::new(n, &counts, Limits::LIBOPTV.max_cliques);
+            let mut b = Selection::new(n, &counts, Limits::LIBOPTV.max_cliques);
+            b.use_rounds = false;
+            for s in [&mut a, &mut b] {
+                s.dist_err = dist_err;
+                s.run_with(&l, 33.0, false, (dist_err > 0.0).then_some(oracle));
+            }
+            assert_eq!(b.rounds_stages + b.rounds_undecided, 0);
+            assert!(a.counts[0] > 0);
+            // The rounds never doubt where the full check does not (they check a subset
+            // of its neighbours); where neither doubts, the same cliques in the same order
+            // (scores settled by the oracle in the full check may differ by their bound).
+            assert!(!a.doubt || b.doubt);
+            if dist_err == 0.0 {
+                assert_eq!(a.doubt, b.doubt);
+                assert_eq!(a.accepted, b.accepted, "n {n} m {m} {coarse}");
+            }
+            if !a.doubt && !b.doubt {
+                assert_eq!(a.counts, b.counts, "n {n} m {m} {coarse} {dist_err}");
+                assert_eq!(a.accepted.len(), b.accepted.len());
+                for (x, y) in a.accepted.iter().zip(&b.accepted) {
+                    assert_eq!(x.p, y.p, "n {n} m {m} {coarse} {dist_err}");
+                    assert!((x.corr - y.corr).abs() <= 1e-6 * y.corr.abs());
+                }
+            }
+            decided += a.rounds_stages;
+            undecided += a.rounds_undecided;
+        }
+    }
+    // Both outcomes occur (the test is not vacuous).
+    assert!(decided > 4 && undecided > 2, "{decided} {undecided}");
 }
 
 #[test]
@@ -420,6 +499,51 @@ fn guarded_epipolar_equals_exact_on_test_cavity() {
         let (targets, flat) = cavity_frame(&exp, frame, usize::MAX, 4);
         let fb = guarded_equals_exact(&targets, &flat, &exp, &exp.volume);
         assert!(fb < 10, "{fb} fallbacks");
+    }
+}
+
+#[test]
+fn selection_in_rounds_decides_every_large_test_cavity_stage() {
+    // test_cavity frames 10000-10004 (liboptv's detected targets), guarded pair lists as
+    // the default path builds them: every stage with enough cliques for the rounds is
+    // decided by them (quadruplets and triplets), with the full sort's result (ground
+    // truth: `use_rounds = false`), and no doubt is left.
+    let exp = cavity();
+    let (cpar, vpar) = (&exp.control, &exp.volume);
+    for frame in 10000..=10004 {
+        let (targets, flat) = cavity_frame(&exp, frame, usize::MAX, 4);
+        let t: Vec<&[Target]> = targets.iter().map(|t| t.as_slice()).collect();
+        let f: Vec<&[FlatCoord]> = flat.iter().map(|f| f.as_slice()).collect();
+        let opts = CorrespondenceOptions::default();
+        let pairs = match_pairs(&t, &f, &exp.cals, cpar, vpar, &opts, true);
+        let exact = |c1: usize, i: usize, c2: usize, j: usize| {
+            let Some(ray) = pairs.rays[c1][i].as_ref() else {
+                return f64::NAN;
+            };
+            let seg = epi_segment(ray, &exp.cals[c2], cpar, vpar);
+            let p = &flat[c2][j];
+            candidates::exact_distance(seg, vpar.eps0, &pairs.bounds[c2], p.x, p.y)
+                .unwrap_or(f64::NAN)
+        };
+        let counts: Vec<usize> = flat.iter().map(|f| f.len()).collect();
+        let run = |rounds: bool| {
+            let mut s = Selection::new(4, &counts, opts.limits.max_cliques);
+            s.use_rounds = rounds;
+            s.dist_err = pairs.dist_err;
+            s.run_with(&pairs.lists, vpar.corrmin, cpar.all_cam_flag, Some(&exact));
+            s
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(!a.doubt && !b.doubt, "frame {frame}");
+        assert_eq!(
+            (a.rounds_stages, a.rounds_undecided),
+            (2, 0),
+            "frame {frame}"
+        );
+        assert_eq!(a.counts, b.counts);
+        assert!(a.counts[0] > 400, "{:?}", a.counts);
+        let p = |s: &Selection| s.accepted.iter().map(|c| c.p.clone()).collect::<Vec<_>>();
+        assert_eq!(p(&a), p(&b), "frame {frame}");
     }
 }
 
