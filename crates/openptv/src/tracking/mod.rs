@@ -251,6 +251,9 @@ pub struct Tracker<'a> {
     pub volume: TrackVolume,
     /// Quirk fixes.
     pub options: TrackOptions,
+    /// Per camera, the diagonal corner pair `(k, 7 - k)` of the velocity box that the
+    /// inner candidate searches project (`track::pair_choice`; never affects results).
+    pub(crate) pairs: [usize; candidates::MAX_CAMS],
 }
 
 impl<'a> Tracker<'a> {
@@ -262,11 +265,13 @@ impl<'a> Tracker<'a> {
         cals: &'a [Calibration],
         options: TrackOptions,
     ) -> Self {
+        let volume = TrackVolume::new(vpar, cpar, cals, tpar);
         Tracker {
             cpar,
             cals,
             tpar,
-            volume: TrackVolume::new(vpar, cpar, cals, tpar),
+            pairs: track::pair_choice(cpar, cals, tpar, &volume),
+            volume,
             options,
         }
     }

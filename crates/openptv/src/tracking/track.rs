@@ -147,37 +147,22 @@ impl Tracker<'_> {
         }
     }
 
-    /// Index `k` of the diagonal corner pair `(k, 7 - k)` of the velocity box spanning the
-    /// largest window around `c` (pixels), chosen on a cheap pinhole projection of the
-    /// corners (`p`: the projected centre, pixels). The choice does not affect correctness
-    /// (see [`candsearch_in_pix_guarded`] and [`candsearch_in_pix_inner`]), only how often
-    /// the inner search decides.
-    fn pair_choice(&self, cam: usize, corners: &[Vec3; 8], p: [f64; 2], c: [f64; 2]) -> usize {
-        let ph = pinhole_corners(corners, &self.cals[cam], self.cpar);
-        let mut best = (f64::NEG_INFINITY, 0);
-        for k in 0..4 {
-            let q = quader_from_corners([ph[k], ph[7 - k]], p, self.cpar);
-            let [x0, x1, y0, y1] = window(c[0], c[1], &q, self.cpar);
-            let e = (c[0] - x0).min(x1 - c[0]).min(c[1] - y0).min(y1 - c[1]);
-            if e > best.0 {
-                best = (e, k);
-            }
-        }
-        best.1
+    /// Index `k` of the diagonal corner pair `(k, 7 - k)` of the velocity box that the
+    /// inner searches of camera `cam` use ([`Tracker::pairs`], chosen once by
+    /// [`pair_choice`]). The choice does not affect correctness (see
+    /// [`candsearch_in_pix_guarded`] and [`candsearch_in_pix_inner`]), only how often the
+    /// inner search decides.
+    #[inline]
+    fn pair_of(&self, cam: usize) -> usize {
+        self.pairs.get(cam).copied().unwrap_or(0) & 3
     }
 
     /// The fast projections (pixels, `None` where the fast path refuses) of every camera's
-    /// chosen corner pair ([`Self::pair_choice`]) for [`Self::fast_cam_search`], all 8 in
+    /// corner pair ([`Self::pair_of`]) for [`Self::fast_cam_search`], all 8 in
     /// one lane batch ([`point_to_pixel_fast_lanes`], whose lanes are independent: each is
     /// exactly the 2-lane call's result). `None` unless the fast path runs the inner search
     /// in all 4 cameras (then each camera projects its own pair).
-    fn batched_pairs(
-        &self,
-        corners: &[Vec3; 8],
-        proj: &Proj,
-        search: &Proj,
-        frm: &Slot,
-    ) -> Option<[FastPair; MAX_CAMS]> {
+    fn batched_pairs(&self, corners: &[Vec3; 8], frm: &Slot) -> Option<[FastPair; MAX_CAMS]> {
         let all = self.options.fast_projection
             && self.options.fast_search
             && self.ncams() == MAX_CAMS
@@ -185,8 +170,7 @@ impl Tracker<'_> {
         if !all {
             return None;
         }
-        let ks: [usize; MAX_CAMS] =
-            std::array::from_fn(|cam| self.pair_choice(cam, corners, proj[cam], search[cam]));
+        let ks: [usize; MAX_CAMS] = std::array::from_fn(|cam| self.pair_of(cam));
         let pos: [Vec3; 2 * MAX_CAMS] =
             std::array::from_fn(|l| corners[if l % 2 == 0 { ks[l / 2] } else { 7 - ks[l / 2] }]);
         let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
@@ -244,7 +228,7 @@ impl Tracker<'_> {
             let (k, [a, b]) = match pair {
                 Some(pr) => pr,
                 None => {
-                    let k = self.pair_choice(cam, corners, p, c);
+                    let k = self.pair_of(cam);
                     let pf = point_to_pixel_fast_lanes(
                         [corners[k], corners[7 - k]],
                         [cal; 2],
@@ -304,7 +288,7 @@ impl Tracker<'_> {
         let nc = self.ncams();
         let corners = quader_corners(center, self.tpar);
         let mut tnr = [[TR_UNUSED; MAX_CANDS]; MAX_CAMS];
-        let pairs = self.batched_pairs(&corners, proj, search, frm);
+        let pairs = self.batched_pairs(&corners, frm);
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let targets = &frm.targets[cam];
             let sorted = frm.sorted.get(cam).copied().unwrap_or(false);
@@ -335,10 +319,9 @@ impl Tracker<'_> {
                 self.exact(center, cam, search)
             };
             if self.options.fast_search && sorted {
-                // Exact projections of the diagonal corner pair spanning the largest
-                // window (chosen on an approximate pinhole projection; the choice does not
-                // affect correctness, see candsearch_in_pix_inner).
-                let k = self.pair_choice(cam, &corners, pc, c);
+                // Exact projections of the camera's diagonal corner pair (the choice does
+                // not affect correctness, see candsearch_in_pix_inner).
+                let k = self.pair_of(cam);
                 let pair = [
                     point_to_pixel(corners[k], cal, self.cpar),
                     point_to_pixel(corners[7 - k], cal, self.cpar),
@@ -539,6 +522,62 @@ fn pinhole_corners(
             crate::params::Chfield::Even => v / 2.0,
         };
         (hx + sx * f[0] * r, v)
+    })
+}
+
+/// Per camera, the index `k` of the diagonal corner pair `(k, 7 - k)` of the velocity box
+/// whose projections span the largest window around the projected box centre (a cheap
+/// pinhole projection, pixels) most often over a grid of box centres in the volume: the
+/// pair the inner searches use
+/// ([`Tracker::pairs`]). Chosen once: which pair spans the largest window depends mostly on
+/// the camera's orientation, and the choice never affects results (every pair spans a
+/// rectangle inside the full window), only how often the inner search decides. On
+/// test_cavity (10000-10004, forward) the inner search decided 27693 of 29420 searches
+/// with the pair chosen per search at its own centre (the former way), and with a fixed
+/// pair per camera never fewer than 27665 of the fixed choices tried (all cameras on
+/// pair 0, 1, 2 or 3, and mixes): a fixed choice costs ~0.1 % more full searches and
+/// saves the per-search choice (~3 % of the forward's one-thread CPU).
+pub(crate) fn pair_choice(
+    cpar: &crate::params::ControlParams,
+    cals: &[crate::camera::Calibration],
+    tpar: &crate::params::TrackParams,
+    volume: &super::TrackVolume,
+) -> [usize; MAX_CAMS] {
+    // A 5 x 5 x 5 grid over the volume (a non-finite range: its 0).
+    let at = |r: [f64; 2], i: usize| {
+        let v = r[0] + (r[1] - r[0]) * (i as f64 + 0.5) / 5.0;
+        if v.is_finite() {
+            v
+        } else {
+            0.0
+        }
+    };
+    std::array::from_fn(|cam| {
+        let Some(cal) = cals.get(cam) else {
+            return 0;
+        };
+        let mut votes = [0usize; 4];
+        for i in 0..125 {
+            let x = [
+                at(volume.x, i % 5),
+                at(volume.y, i / 5 % 5),
+                at(volume.z, i / 25),
+            ];
+            let ph = pinhole_corners(&quader_corners(x, tpar), cal, cpar);
+            let (u, v) = pinhole_corners(&[x; 8], cal, cpar)[0];
+            let mut best = (f64::NEG_INFINITY, 0);
+            for k in 0..4 {
+                let q = quader_from_corners([ph[k], ph[7 - k]], [u, v], cpar);
+                let [x0, x1, y0, y1] = window(u, v, &q, cpar);
+                let e = (u - x0).min(x1 - u).min(v - y0).min(y1 - v);
+                if e > best.0 {
+                    best = (e, k);
+                }
+            }
+            votes[best.1] += 1;
+        }
+        // The most votes, the lowest k on a tie.
+        (0..4).rev().max_by_key(|&k| votes[k]).unwrap_or(0)
     })
 }
 
@@ -1436,6 +1475,56 @@ mod tests {
         assert_eq!(other_corners(2), [0, 1, 3, 4, 6, 7]);
     }
 
+    /// test_cavity's frames 10000-10004 as the sequence step leaves them (liboptv's
+    /// reference outputs, the tracker's inputs).
+    fn cavity_frames(exp: &Experiment) -> Vec<FrameData> {
+        let refd = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/test_cavity/reference_liboptv");
+        let nc = exp.control.num_cams;
+        (10000..=10004)
+            .map(|f| {
+                let recs = crate::formats::results::read_rt_is(
+                    &refd.join("sequence").join(format!("rt_is.{f}")),
+                )
+                .expect("reference rt_is reads");
+                let targets: Vec<_> = (1..=nc)
+                    .map(|cam| {
+                        crate::formats::targets::read_targets(
+                            &refd.join("detect").join(format!("cam{cam}.{f}_targets")),
+                        )
+                        .expect("reference targets read")
+                    })
+                    .collect();
+                crate::pipeline::track::reread_sequence_frame(f, &recs, &targets, nc)
+                    .expect("finite reference values")
+            })
+            .collect()
+    }
+
+    /// The inner searches' corner pair never changes results: forward tracking with every
+    /// camera on each pair `k` (and a mix) gives the frames of the chosen pairs (which the
+    /// CLI tests pin to liboptv's output), with the fast paths on.
+    #[test]
+    fn any_corner_pair_gives_the_same_tracking() {
+        let exp = cavity();
+        let tr = default_tracker(&exp);
+        let mut want = cavity_frames(&exp);
+        track_forward(&tr, &mut want).expect("tracks");
+        for pairs in [
+            [0; MAX_CAMS],
+            [1; MAX_CAMS],
+            [2; MAX_CAMS],
+            [3; MAX_CAMS],
+            [3, 0, 1, 2],
+        ] {
+            let mut other = tr;
+            other.pairs = pairs;
+            let mut got = cavity_frames(&exp);
+            track_forward(&other, &mut got).expect("tracks");
+            assert!(got == want, "pairs {pairs:?} change the result");
+        }
+    }
+
     /// Every camera's corner pair from the 8-lane batch equals the pair projected alone.
     #[test]
     fn batched_pairs_equal_per_camera_pairs() {
@@ -1446,12 +1535,11 @@ mod tests {
         let (mut some, mut none) = (0, 0);
         for x in points(&tr, 300, 3) {
             let corners = quader_corners(x, tr.tpar);
-            let proj = tr.project(x);
             let pairs = tr
-                .batched_pairs(&corners, &proj, &proj, &frm)
+                .batched_pairs(&corners, &frm)
                 .expect("4 sorted cameras batch");
             for (cam, pair) in pairs.iter().enumerate() {
-                let k = tr.pair_choice(cam, &corners, proj[cam], proj[cam]);
+                let k = tr.pair_of(cam);
                 let alone = point_to_pixel_fast_lanes(
                     [corners[k], corners[7 - k]],
                     [&tr.cals[cam]; 2],
@@ -1474,9 +1562,8 @@ mod tests {
         assert!(some > 1000 && none > 0, "fast {some}, refused {none}");
         frm.sorted[2] = false;
         let x = points(&tr, 1, 5)[0];
-        let proj = tr.project(x);
         assert!(tr
-            .batched_pairs(&quader_corners(x, tr.tpar), &proj, &proj, &frm)
+            .batched_pairs(&quader_corners(x, tr.tpar), &frm)
             .is_none());
     }
 }
