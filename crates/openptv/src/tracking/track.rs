@@ -1061,6 +1061,11 @@ fn particle_work<A: Ahead>(
         let x3 = ahead.b2().x(wm.ftnr);
         let (x5, proj5) = (x5s[i], proj5s[i]);
         rec.frame = 3;
+        // `angle_acc(x1, x2, x3)` and `dist(x1, x3)`, computed once for `wm` when first
+        // needed (the same values at every use).
+        let (a013, d13) = (std::cell::OnceCell::new(), std::cell::OnceCell::new());
+        let a013 = || *a013.get_or_init(|| angle_acc(x1, x2, x3));
+        let d13 = || *d13.get_or_init(|| dist(x1, x3));
         // Only the cheapest link of a particle matters (liboptv keeps `decis[0]` after a
         // stable sort; an equal later one loses). The 4-frame links through `wm` cost at
         // least `lower` (every term of the cost rounded monotonically, the unknown ones
@@ -1068,10 +1073,10 @@ fn particle_work<A: Ahead>(
         // search in `buf[3]` is skipped. Nothing else depends on it: `links` is already
         // non-empty, and particle creation below does not use it.
         let skip = best.is_some_and(|b| {
-            let d13 = dist(x1, x3) / 2.0;
+            let d13 = d13() / 2.0;
             let (mut a0, mut g0) = (0.0, 0.0);
             if has_prev {
-                let (angle0, acc0) = angle_acc(x1, x2, x3);
+                let (angle0, acc0) = a013();
                 (a0, g0) = (acc0 / 2.0, angle0 / 2.0);
             }
             let q = (nc as i32 + wm.freq) as f64;
@@ -1084,7 +1089,7 @@ fn particle_work<A: Ahead>(
         let skip = skip
             || ahead.near3().is_some_and(|g| {
                 let r = if has_prev {
-                    2.0 * tpar.dacc - angle_acc(x1, x2, x3).1
+                    2.0 * tpar.dacc - a013().1
                 } else {
                     tpar.dacc
                 };
@@ -1106,16 +1111,12 @@ fn particle_work<A: Ahead>(
             let x4 = ahead.b3().x(wk.ftnr);
             if pos3d_in_bounds(sub(x4, x3), tpar) {
                 let (angle1, acc1) = angle_acc(x3, x4, x5);
-                let (angle0, acc0) = if has_prev {
-                    angle_acc(x1, x2, x3)
-                } else {
-                    (angle1, acc1)
-                };
+                let (angle0, acc0) = if has_prev { a013() } else { (angle1, acc1) };
                 let acc = (acc0 + acc1) / 2.0;
                 let angle = (angle0 + angle1) / 2.0;
                 let quali = wk.freq + wm.freq;
                 if motion_ok(angle, acc, tpar) {
-                    let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
+                    let dl = (d13() + dist(x4, x3)) / 2.0;
                     push(
                         &mut links,
                         &mut best,
@@ -1131,7 +1132,7 @@ fn particle_work<A: Ahead>(
             if in_volume && pos3d_in_bounds(sub(x3, x4), tpar) {
                 let (angle, acc) = angle_acc(x3, x4, x5);
                 if motion_ok(angle, acc, tpar) {
-                    let dl = (dist(x1, x3) + dist(x4, x3)) / 2.0;
+                    let dl = (d13() + dist(x4, x3)) / 2.0;
                     let q = (np.quali as i32 + wm.freq) as f64;
                     push(&mut links, &mut best, (tr.cost(dl, acc, angle, q), wm.ftnr));
                     if tpar.add {
@@ -1144,9 +1145,9 @@ fn particle_work<A: Ahead>(
             }
         }
         if links.is_empty() && has_prev && pos3d_in_bounds(sub(x3, x1), tpar) {
-            let (angle, acc) = angle_acc(x1, x2, x3);
+            let (angle, acc) = a013();
             if motion_ok(angle, acc, tpar) {
-                let dl = (dist(x1, x3) + dist(x0, x1)) / 2.0;
+                let dl = (d13() + dist(x0, x1)) / 2.0;
                 push(
                     &mut links,
                     &mut best,
@@ -1232,12 +1233,13 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
         currs
             .par_iter()
             .map(|&c| {
-                // Room for the usual particle's records (a search in `buf[2]` and one in
-                // `buf[3]`, a few created-particle searches): one allocation each.
+                // Room for the usual particle's used-target searches (on test_cavity
+                // 10000-10004: 4, 8, 12 or 16 for 1860, 1549, 556, 149 of 4114 particles)
+                // in one allocation; the found unused targets (none for 3496 of them) and
+                // skipped searches allocate when they occur.
                 let mut rec = Recorder {
                     on: true,
-                    used: Vec::with_capacity(2 * MAX_CAMS),
-                    rest: Vec::with_capacity(2 * MAX_CAMS),
+                    used: Vec::with_capacity(4 * MAX_CAMS),
                     ..Recorder::default()
                 };
                 particle_work(tr, b0r, t1, c, &mut ReadOnly(r2, r3, g3), &mut rec).map(|w| (w, rec))
