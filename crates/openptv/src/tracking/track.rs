@@ -533,10 +533,11 @@ fn pinhole_corners(
 /// the camera's orientation, and the choice never affects results (every pair spans a
 /// rectangle inside the full window), only how often the inner search decides. On
 /// test_cavity (10000-10004, forward) the inner search decided 27693 of 29420 searches
-/// with the pair chosen per search at its own centre (the former way), and with a fixed
-/// pair per camera never fewer than 27665 of the fixed choices tried (all cameras on
-/// pair 0, 1, 2 or 3, and mixes): a fixed choice costs ~0.1 % more full searches and
-/// saves the per-search choice (~3 % of the forward's one-thread CPU).
+/// with the pair chosen per search at its own centre (the former way), and never fewer
+/// than 27665 with the fixed choices tried (all cameras on pair 1; [0, 3, 2, 1],
+/// [0, 3, 2, 3], [0, 3, 0, 1], [3, 0, 1, 2]; this vote's [0, 1, 0, 3] was not counted): a
+/// fixed choice costs ~0.1 % more full searches and saves the per-search choice (~3 % of
+/// the forward's one-thread samples).
 pub(crate) fn pair_choice(
     cpar: &crate::params::ControlParams,
     cals: &[crate::camera::Calibration],
