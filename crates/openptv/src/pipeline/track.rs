@@ -589,8 +589,19 @@ pub fn track_forward_backward(
         };
         stage("track_forward", &t0);
         stage_done("track_forward");
+        // The last frame is never in the backward pass's range (`first..=last-1`, see
+        // `track_backward_with`), whatever happens next: its forward links are final now
+        // and go out at once, not in the tail after the backward pass.
+        let last_frame = forward.last().map(|f| f.frame);
+        if !skip_backward {
+            if let Some(f) = forward.last() {
+                send(f, FrameFile::PtvIs);
+                send(f, FrameFile::Added);
+            }
+        }
+        // The links of the other frames (the last one's are out already).
         let links_of = |frames: &mut dyn Iterator<Item = &Arc<FrameData>>| {
-            for f in frames {
+            for f in frames.filter(|f| Some(f.frame) != last_frame) {
                 send(f, FrameFile::PtvIs);
                 send(f, FrameFile::Added);
             }
