@@ -34,11 +34,20 @@ impl Tuples {
         self.doubt = false;
     }
 
-    fn append(&mut self, t: &Tuples) {
-        self.p.extend_from_slice(&t.p);
-        self.corr.extend_from_slice(&t.corr);
-        self.sd.extend_from_slice(&t.sd);
+    /// Appends `t`'s cliques (and its doubt) to these. When these are empty the buffers are
+    /// swapped instead of copied (`t` is left with the old, cleared ones): the same result.
+    fn append(&mut self, t: &mut Tuples) {
         self.doubt |= t.doubt;
+        if self.p.is_empty() && self.corr.is_empty() && self.sd.is_empty() {
+            std::mem::swap(&mut self.p, &mut t.p);
+            std::mem::swap(&mut self.corr, &mut t.corr);
+            std::mem::swap(&mut self.sd, &mut t.sd);
+            t.clear();
+        } else {
+            self.p.extend_from_slice(&t.p);
+            self.corr.extend_from_slice(&t.corr);
+            self.sd.extend_from_slice(&t.sd);
+        }
     }
 }
 
@@ -331,7 +340,7 @@ impl Selection {
                         }
                         *state = m.into_state();
                     });
-                for (t, _) in &parts[..nchunks] {
+                for (t, _) in &mut parts[..nchunks] {
                     all.append(t);
                 }
                 if let Some(max) = self.max_cliques {

@@ -546,17 +546,23 @@ fn match_pairs_in(
         list.idx.clear();
         list.start.push(0);
         let mut total = 0;
-        for b in &ws.chunks[first[p]..first[p + 1]] {
+        for b in &mut ws.chunks[first[p]..first[p + 1]] {
             for &l in &b.lens {
                 total += l;
                 list.start.push(total);
             }
-            list.cands.extend_from_slice(&b.cands);
+            list.idx.extend(b.cands.iter().map(|c| c.index));
+            if list.cands.is_empty() {
+                // The pair's first candidates: take the chunk's buffer instead of copying
+                // it (the chunk keeps the list's old, empty one for the next frame).
+                std::mem::swap(&mut list.cands, &mut b.cands);
+            } else {
+                list.cands.extend_from_slice(&b.cands);
+            }
             out.truncated += b.trunc;
             out.fallbacks += b.fallbacks;
             out.dist_err = out.dist_err.max(b.dist_err);
         }
-        list.idx.extend(list.cands.iter().map(|c| c.index));
     }
     out.lists = lists;
     out.rays = rays;
