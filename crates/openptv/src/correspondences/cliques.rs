@@ -390,6 +390,25 @@ impl Selection {
         self.limit();
     }
 
+    /// liboptv's greedy step for one clique `p` (flat indices per camera, -1: none) of score
+    /// `corr`: taken (its targets marked used) unless a member is already used; whether taken.
+    #[inline]
+    fn take_unless_clash(&mut self, p: &[i32], corr: f64) -> bool {
+        if clashes(&self.used, p) {
+            return false;
+        }
+        for (cam, &q) in p.iter().enumerate() {
+            if q >= 0 {
+                self.used[cam][q as usize] = true;
+            }
+        }
+        self.accepted.push(Accepted {
+            p: p.to_vec(),
+            corr,
+        });
+        true
+    }
+
     /// liboptv's `take_best_candidates`: sort by descending score (its quicksort), take each
     /// clique none of whose targets is used yet, and mark its targets. Returns the count.
     ///
@@ -466,19 +485,7 @@ impl Selection {
         let mut taken = 0;
         for &k in &order {
             let p = &t.p[k as usize * n..(k as usize + 1) * n];
-            if clashes(&self.used, p) {
-                continue;
-            }
-            for (cam, &q) in p.iter().enumerate() {
-                if q >= 0 {
-                    self.used[cam][q as usize] = true;
-                }
-            }
-            self.accepted.push(Accepted {
-                p: p.to_vec(),
-                corr: t.corr[k as usize],
-            });
-            taken += 1;
+            taken += self.take_unless_clash(p, t.corr[k as usize]) as usize;
         }
         self.bufs.cand = t;
         self.bufs.order = order;
@@ -618,18 +625,7 @@ impl Selection {
             }
             for &(_, i) in chunk.iter() {
                 let p = &t.p[i as usize * n..(i as usize + 1) * n];
-                if clashes(&self.used, p) {
-                    continue;
-                }
-                for (cam, &q) in p.iter().enumerate() {
-                    if q >= 0 {
-                        self.used[cam][q as usize] = true;
-                    }
-                }
-                self.accepted.push(Accepted {
-                    p: p.to_vec(),
-                    corr: t.corr[i as usize],
-                });
+                self.take_unless_clash(p, t.corr[i as usize]);
             }
             let mut w = 0;
             for r in kk..alive.len() {
