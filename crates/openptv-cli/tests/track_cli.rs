@@ -245,3 +245,44 @@ fn both_in_one_run_with_a_backward_pass_creating_particles() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(tree(one.path()), tree(two.path()));
 }
+
+#[test]
+fn both_in_one_run_with_an_empty_frame() {
+    // An empty frame in the middle (no particles, its targets unused; liboptv reads the
+    // empty rt_is as -1 particles: the frame is
+    // unreadable and its slot keeps the previous frame's targets): the backward pass may
+    // rewrite that frame's rt_is / _targets even without creating particles, and
+    // `--both` leaves the files of the two commands, in liboptv's compatible default and
+    // with --fix-empty-frames.
+    for extra in [&[][..], &["--fix-empty-frames"][..]] {
+        let (two, one) = (experiment(), experiment());
+        for d in [two.path(), one.path()] {
+            std::fs::write(d.join("res/rt_is.10002"), "0\n").unwrap();
+            // The frame's targets stay, none used by a particle (tnr -1).
+            for cam in 1..=4 {
+                let p = d.join(format!("img/cam{cam}.10002_targets"));
+                let text = std::fs::read_to_string(&p).unwrap();
+                let mut lines = text.lines();
+                let mut out = format!("{}\n", lines.next().unwrap());
+                for l in lines {
+                    let mut f: Vec<&str> = l.split_whitespace().collect();
+                    *f.last_mut().unwrap() = "-1";
+                    out += &f.join(" ");
+                    out.push('\n');
+                }
+                std::fs::write(&p, out).unwrap();
+            }
+        }
+        let mut back = vec!["--backward"];
+        back.extend_from_slice(extra);
+        for args in [extra, &back[..]] {
+            let o = track(two.path(), args);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        }
+        let mut both = vec!["--both"];
+        both.extend_from_slice(extra);
+        let o = track(one.path(), &both);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(tree(one.path()), tree(two.path()), "{extra:?}");
+    }
+}

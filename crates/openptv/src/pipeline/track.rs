@@ -27,8 +27,8 @@ use crate::pipeline::run::StageTiming;
 use crate::pipeline::write::{with_file_sink, IO_THREADS};
 use crate::target::Target;
 use crate::tracking::{
-    track_backward_with, track_forward_with, FrameData, Particle, TrackOptions, TrackSummary,
-    Tracker,
+    backward_creates, track_backward_with, track_forward_with, FrameData, Particle, TrackOptions,
+    TrackSummary, Tracker,
 };
 
 /// Where the tracking step reads and writes.
@@ -618,9 +618,24 @@ pub fn track_forward_backward(
             return Ok((fw, None));
         };
         let t1 = Instant::now();
-        let mut bw = input.clone();
+        // The frames whose rt_is / _targets the backward pass may change, as they went in:
+        // all when it can create particles, else only the unreadable ones (their slot's
+        // targets are not loaded, liboptv's quirk); a readable frame without creations
+        // comes back with its positions, correspondences and targets
+        // ([`backward_creates`]), so it is not copied.
+        let creates = backward_creates(&tracker);
+        let before: Vec<Option<FrameData>> = input
+            .iter()
+            .map(|f| (creates || f.unreadable).then(|| f.clone()))
+            .collect();
+        let mut bw = input;
         let back = track_backward_with(&tracker, &mut bw, &mut |after| {
-            let before = &input[(after.frame - first) as usize];
+            let Some(before) = &before[(after.frame - first) as usize] else {
+                let a = Arc::new(std::mem::take(after));
+                send(&a, FrameFile::PtvIs);
+                send(&a, FrameFile::Added);
+                return;
+            };
             if after.unreadable != before.unreadable
                 || after.particles.len() != before.particles.len()
                 || after

@@ -66,6 +66,16 @@ pub fn track_backward_with(
     Ok((summary, step.max(first)..=last - 1))
 }
 
+/// Whether the backward pass can create particles: only with `add` and
+/// `fix_backward_add` (liboptv leaves the y range of its creations empty) and a non-empty
+/// y range of the volume. Without creations, the backward pass changes only links
+/// (`prev`, `next`, the link decisions): the positions, correspondences and targets of a
+/// readable frame come back as they went in (targets change only in
+/// [`super::frame::Slot::add_particle`]).
+pub fn backward_creates(tr: &Tracker) -> bool {
+    tr.tpar.add && tr.options.fix_backward_add && tr.volume.y[0] < tr.volume.y[1]
+}
+
 /// One step of `trackback_c`: `buf[0]` is the later frame, `buf[2]` the earlier one.
 fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     let [b0, mut b1, mut b2, b3] = take4(ring);
@@ -106,6 +116,7 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     // another and are worked on in parallel, and the search for unused targets, whose
     // result could only feed a creation, is skipped.
     let can_add = tpar.add && y_range[0] < y_range[1];
+    debug_assert_eq!(can_add, backward_creates(tr));
     if !can_add && tr.options.parallel {
         use rayon::prelude::*;
         let found: Vec<Vec<(f64, i32)>> = todo

@@ -21,7 +21,7 @@ pub mod frame;
 mod reach;
 mod track;
 
-pub use backward::{track_backward, track_backward_with};
+pub use backward::{backward_creates, track_backward, track_backward_with};
 pub use frame::{FrameData, Particle, NEXT_NONE, PREV_NONE};
 pub use track::stats as search_stats;
 pub use track::{track_forward, track_forward_with};
