@@ -630,25 +630,21 @@ pub fn track_forward_backward(
             .collect();
         let mut bw = input;
         let back = track_backward_with(&tracker, &mut bw, &mut |after| {
-            let Some(before) = &before[(after.frame - first) as usize] else {
-                let a = Arc::new(std::mem::take(after));
-                send(&a, FrameFile::PtvIs);
-                send(&a, FrameFile::Added);
-                return;
-            };
-            if after.unreadable != before.unreadable
-                || after.particles.len() != before.particles.len()
-                || after
-                    .particles
-                    .iter()
-                    .zip(&before.particles)
-                    .any(|(a, b)| a.pos != b.pos || a.corres != b.corres)
-            {
-                changed.push((after.clone(), FrameFile::RtIs));
-            }
-            for cam in 0..nc {
-                if after.targets.get(cam) != before.targets.get(cam) {
-                    changed.push((after.clone(), FrameFile::Targets(cam)));
+            if let Some(before) = &before[(after.frame - first) as usize] {
+                if after.unreadable != before.unreadable
+                    || after.particles.len() != before.particles.len()
+                    || after
+                        .particles
+                        .iter()
+                        .zip(&before.particles)
+                        .any(|(a, b)| a.pos != b.pos || a.corres != b.corres)
+                {
+                    changed.push((after.clone(), FrameFile::RtIs));
+                }
+                for cam in 0..nc {
+                    if after.targets.get(cam) != before.targets.get(cam) {
+                        changed.push((after.clone(), FrameFile::Targets(cam)));
+                    }
                 }
             }
             let a = Arc::new(std::mem::take(after));
