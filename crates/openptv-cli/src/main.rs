@@ -18,6 +18,7 @@ mod export;
 mod gui;
 mod info;
 mod ipr;
+mod memory;
 mod progress;
 mod run;
 mod score;
@@ -99,6 +100,10 @@ fn main() -> ExitCode {
             });
         }
     };
+    // Before ctx::init starts rayon's threads.
+    if !matches!(cli.command, Command::Gui(_)) {
+        memory::tune_for_batch();
+    }
     if let Err(e) = ctx::init(cli.global) {
         eprintln!("error: {e:#}");
         return ExitCode::from(exit::USAGE);
