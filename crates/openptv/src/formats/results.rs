@@ -103,9 +103,24 @@ fn float(path: &Path, line: usize, s: &str, what: &str) -> Result<f64> {
 /// count is checked: a file whose header promises more records than it holds is an error,
 /// except the `-1` / `0` headers of empty frames).
 pub fn parse_rt_is(path: &Path, text: &str) -> Result<Vec<RtIsRecord>> {
-    match fast_rt_is(text) {
+    parse_rt_is_rows(path, text, |pos, p| RtIsRecord { pos, p: p.to_vec() })
+}
+
+/// [`parse_rt_is`] with each record handed to `row` as its position (world mm) and camera
+/// columns (`pnr` or -1), in file order; the results collected. The same records and
+/// errors as [`parse_rt_is`], without a `Vec` per record for callers that keep other
+/// types (the tracker's particles).
+pub fn parse_rt_is_rows<T>(
+    path: &Path,
+    text: &str,
+    mut row: impl FnMut(Vec3, &[i32]) -> T,
+) -> Result<Vec<T>> {
+    match fast_rt_is(text, &mut row) {
         Some(r) => Ok(r),
-        None => general_rt_is(path, text),
+        None => Ok(general_rt_is(path, text)?
+            .iter()
+            .map(|r| row(r.pos, &r.p))
+            .collect()),
     }
 }
 
@@ -157,19 +172,22 @@ fn fast_header(lines: &mut fast_table::Lines<'_>) -> Option<i64> {
 
 /// [`parse_rt_is`] for plain content (see [`fast_table`]): the same records, or `None`
 /// (then the general reader decides, and reports any error).
-fn fast_rt_is(text: &str) -> Option<Vec<RtIsRecord>> {
+fn fast_rt_is<T>(text: &str, row: &mut impl FnMut(Vec3, &[i32]) -> T) -> Option<Vec<T>> {
     let mut lines = fast_table::Lines::new(text);
     let n = fast_header(&mut lines)?;
     let mut out = Vec::with_capacity(text.len() / 48);
     let mut r = fast_table::Row::new();
+    let mut p = [0i32; fast_table::MAX_FIELDS];
     while lines.fill(&mut r)? {
         if r.len < 5 || r.len > fast_table::MAX_FIELDS {
             return None;
         }
         r.int(0)?;
         let pos = [r.float(1)?, r.float(2)?, r.float(3)?];
-        let p = (4..r.len).map(|i| r.int(i)).collect::<Option<Vec<i32>>>()?;
-        out.push(RtIsRecord { pos, p });
+        for i in 4..r.len {
+            p[i - 4] = r.int(i)?;
+        }
+        out.push(row(pos, &p[..r.len - 4]));
     }
     if n > 0 && (out.len() as i64) < n {
         return None;
@@ -205,19 +223,25 @@ pub fn read_rt_is(path: &Path) -> Result<Vec<RtIsRecord>> {
 
 /// Formats `rt_is` as liboptv writes it (at least 4 camera columns, padded with -1).
 pub fn format_rt_is(recs: &[RtIsRecord]) -> String {
-    let mut s = Vec::with_capacity(16 + 50 * recs.len());
-    s.extend_from_slice(format!("{}\n", recs.len()).as_bytes());
-    for (i, r) in recs.iter().enumerate() {
+    format_rt_is_rows(recs.iter().map(|r| (r.pos, &r.p[..])))
+}
+
+/// [`format_rt_is`] of rows given as position (world mm) and camera columns: the same
+/// text, without building [`RtIsRecord`]s.
+pub fn format_rt_is_rows<'a>(rows: impl ExactSizeIterator<Item = (Vec3, &'a [i32])>) -> String {
+    let mut s = Vec::with_capacity(16 + 50 * rows.len());
+    s.extend_from_slice(format!("{}\n", rows.len()).as_bytes());
+    for (i, (pos, p)) in rows.enumerate() {
         // "{:4} {:9.3} {:9.3} {:9.3}" then " {:4}" per camera
         push_int_bytes(&mut s, i as i64 + 1, 4);
-        for x in r.pos {
+        for x in pos {
             s.push(b' ');
             push_fixed_bytes(&mut s, x, 9, 3);
         }
-        let ncol = r.p.len().max(4);
+        let ncol = p.len().max(4);
         for c in 0..ncol {
             s.push(b' ');
-            push_int_bytes(&mut s, r.p.get(c).copied().unwrap_or(-1).into(), 4);
+            push_int_bytes(&mut s, p.get(c).copied().unwrap_or(-1).into(), 4);
         }
         s.push(b'\n');
     }
@@ -296,6 +320,14 @@ pub fn format_links(header: i64, recs: &[LinkRecord], with_prio: bool) -> String
 mod tests {
     use super::*;
 
+    /// The fast reader's records (None where the general reader decides).
+    fn fast_records(text: &str) -> Option<Vec<RtIsRecord>> {
+        fast_rt_is(text, &mut |pos, p: &[i32]| RtIsRecord {
+            pos,
+            p: p.to_vec(),
+        })
+    }
+
     // First rows of liboptv/tests/testing_fodder/rt_is.818 and ptv_is.818 (spec §4.5-4.7).
     const RT: &str = "2\n   1     9.170   -20.365    20.781   57   74   32   49\n   2     6.526   -22.297    34.317  106  123   18   44\n";
 
@@ -339,7 +371,7 @@ mod tests {
             for f in 10000..=10004 {
                 let p = refd.join(dir).join(format!("rt_is.{f}"));
                 let text = std::fs::read_to_string(&p).unwrap();
-                let fast = fast_rt_is(&text).expect("plain content takes the fast path");
+                let fast = fast_records(&text).expect("plain content takes the fast path");
                 assert_eq!(fast, general_rt_is(&p, &text).unwrap(), "{}", p.display());
                 if dir == "sequence" {
                     continue;
@@ -360,7 +392,7 @@ mod tests {
             text in crate::formats::fast_table::gen::table(3..10)
         ) {
             let p = Path::new("r");
-            if let Some(fast) = fast_rt_is(&text) {
+            if let Some(fast) = fast_records(&text) {
                 proptest::prop_assert_eq!(Some(fast), general_rt_is(p, &text).ok());
             }
             for prio in [false, true] {
@@ -377,7 +409,7 @@ mod tests {
             added in crate::formats::fast_table::gen::plain_table("iifffi"),
         ) {
             let p = Path::new("r");
-            let fast = fast_rt_is(&rt);
+            let fast = fast_records(&rt);
             proptest::prop_assert!(fast.is_some());
             proptest::prop_assert_eq!(fast, general_rt_is(p, &rt).ok());
             let fast = fast_links(&ptv, false);

@@ -16,7 +16,8 @@ use crate::error::{Error, Result};
 use crate::formats::atomic::write_atomic;
 use crate::formats::fixed;
 use crate::formats::results::{
-    format_links, format_rt_is, parse_links, parse_rt_is, result_name, LinkRecord, RtIsRecord,
+    format_links, format_rt_is_rows, parse_links, parse_rt_is_rows, result_name, LinkRecord,
+    RtIsRecord,
 };
 use crate::formats::targets::{
     format_targets, parse_targets, targets_read_name, targets_write_name,
@@ -30,6 +31,7 @@ use crate::tracking::{
     backward_creates, track_backward_with, track_forward_with, FrameData, Particle, TrackOptions,
     TrackSummary, Tracker,
 };
+use crate::vec3::Vec3;
 
 /// Where the tracking step reads and writes.
 #[derive(Debug, Clone)]
@@ -105,24 +107,20 @@ fn res_path(dir: &Path, kind: &str, frame: i32) -> PathBuf {
     dir.join(result_name(kind, frame))
 }
 
-/// The particles of `rt_is` records as liboptv's `read_frame` takes them: camera columns
+/// The particle of an `rt_is` record as liboptv's `read_frame` takes it: camera columns
 /// beyond the fourth dropped, missing ones -1; links -1 / -2, priority 4.
-fn particles_of(recs: &[RtIsRecord]) -> Vec<Particle> {
-    recs.iter()
-        .map(|r| {
-            let mut corres = [-1; 4];
-            for (c, v) in corres.iter_mut().zip(&r.p) {
-                *c = *v;
-            }
-            Particle {
-                pos: r.pos,
-                corres,
-                prev: -1,
-                next: -2,
-                prio: 4,
-            }
-        })
-        .collect()
+fn particle_of(pos: Vec3, p: &[i32]) -> Particle {
+    let mut corres = [-1; 4];
+    for (c, v) in corres.iter_mut().zip(p) {
+        *c = *v;
+    }
+    Particle {
+        pos,
+        corres,
+        prev: -1,
+        next: -2,
+        prio: 4,
+    }
 }
 
 /// Reads one frame. `links`: also `ptv_is` and `added` (backward).
@@ -148,10 +146,9 @@ fn read_frame_texts(
     let mut texts = Vec::with_capacity(3 + num_cams);
     let rt_path = res_path(&files.res_in, "rt_is", frame);
     let rt_text = read_text(&rt_path)?;
-    let recs: Vec<RtIsRecord> = parse_rt_is(&rt_path, &rt_text)?;
+    let mut particles = parse_rt_is_rows(&rt_path, &rt_text, particle_of)?;
     texts.push((rt_path.clone(), rt_text));
-    let unreadable = recs.is_empty();
-    let mut particles = particles_of(&recs);
+    let unreadable = particles.is_empty();
     if links {
         let lp = res_path(&files.res_in, "ptv_is", frame);
         let lt = read_text(&lp)?;
@@ -273,15 +270,7 @@ pub fn format_frame_file(f: &FrameData, kind: FrameFile) -> String {
             if f.unreadable {
                 format!("{}\n", f.header())
             } else {
-                let rt: Vec<RtIsRecord> = f
-                    .particles
-                    .iter()
-                    .map(|p| RtIsRecord {
-                        pos: p.pos,
-                        p: p.corres.to_vec(),
-                    })
-                    .collect();
-                format_rt_is(&rt)
+                format_rt_is_rows(f.particles.iter().map(|p| (p.pos, &p.corres[..])))
             }
         }
         FrameFile::PtvIs => format_links(f.header(), &links(), false),
@@ -364,7 +353,7 @@ pub fn reread_sequence_frame(
         // A camera without targets file: the tracker would read whatever the folder holds.
         return None;
     }
-    let mut particles = particles_of(recs);
+    let mut particles: Vec<Particle> = recs.iter().map(|r| particle_of(r.pos, &r.p)).collect();
     for p in particles.iter_mut() {
         for v in p.pos.iter_mut() {
             *v = as_written(*v, POS_DECIMALS)?;
@@ -719,7 +708,7 @@ pub fn run_track_both(run: &TrackRun, files: &TrackFiles) -> Result<BothSummary>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::formats::results::{parse_rt_is, write_rt_is};
+    use crate::formats::results::{format_rt_is, parse_rt_is, write_rt_is};
     use crate::formats::targets::{parse_targets, write_targets};
     use proptest::prelude::*;
 
