@@ -125,16 +125,14 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
             .collect();
         for (&(h, _, _), links) in todo.iter().zip(found) {
             let p = &mut b1.parts[h];
-            p.decis.clear();
-            p.linkdecis.clear();
+            p.links.clear();
             for (rr, c) in links {
                 p.register(rr, c);
             }
         }
     }
     for &(h, x1, _) in todo.iter().filter(|_| can_add || !tr.options.parallel) {
-        b1.parts[h].decis.clear();
-        b1.parts[h].linkdecis.clear();
+        b1.parts[h].links.clear();
         let (x0, x2, proj2, mut links) = links_of(x1, b1.parts[h].next, &b2);
         if can_add && links.is_empty() {
             let np = tr.assess_new_position(x2, &proj2, &b2, &mut Recorder::off());
@@ -159,14 +157,14 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     let n1 = b1.len();
     for p in b1.parts[..n1].iter_mut() {
         if p.inlist() > 0 {
-            sort_links(&mut p.decis, &mut p.linkdecis);
+            sort_links(&mut p.links);
         }
     }
     let mut count1 = 0;
     let mut num_added = 0;
     for h in 0..n1 {
         if b1.parts[h].inlist() > 0 {
-            let l0 = b1.parts[h].linkdecis[0];
+            let l0 = b1.parts[h].links[0].1;
             let r = b2.part(l0);
             if r.prev == PREV_NONE && r.next == NEXT_NONE {
                 link_back(&mut b1, &mut b2, h, l0);
@@ -207,7 +205,7 @@ fn backward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
 
 fn link_back(b1: &mut Slot, b2: &mut Slot, h: usize, l0: i32) {
     let p = &mut b1.parts[h];
-    p.finaldecis = p.decis[0];
+    p.finaldecis = p.links[0].0;
     p.prev = l0;
     if let Some(r) = b2.part_mut(l0) {
         r.next = h as i32;

@@ -1363,16 +1363,15 @@ fn bubble_by_freq(item: &mut [FoundPix]) {
     }
 }
 
-/// liboptv's `sort(n, float a[], int b[])`: repeated bubble passes, ascending by `a` with
-/// strict `>`, permuting `b` alongside.
-pub fn sort_links(a: &mut [f32], b: &mut [i32]) {
-    let n = a.len();
+/// liboptv's `sort(n, float a[], int b[])` on `(a, b)` pairs: repeated bubble passes,
+/// ascending by `a` with strict `>`.
+pub fn sort_links(links: &mut [(f32, i32)]) {
+    let n = links.len();
     loop {
         let mut swapped = false;
         for i in 0..n.saturating_sub(1) {
-            if a[i] > a[i + 1] {
-                a.swap(i, i + 1);
-                b.swap(i, i + 1);
+            if links[i].0 > links[i + 1].0 {
+                links.swap(i, i + 1);
                 swapped = true;
             }
         }
@@ -1564,11 +1563,14 @@ mod tests {
 
     #[test]
     fn bubble_sort_of_fitness() {
-        let mut a = [1.0f32, 2200.2, 0.3, -0.8, 100.0];
-        let mut b = [0, 1, 2, 3, 4];
-        sort_links(&mut a, &mut b);
-        assert_eq!(a[0], -0.8);
-        assert_eq!(b, [3, 2, 0, 4, 1]);
+        let mut l = [(1.0f32, 0), (2200.2, 1), (0.3, 2), (-0.8, 3), (100.0, 4)];
+        sort_links(&mut l);
+        assert_eq!(l[0].0, -0.8);
+        assert_eq!(l.map(|x| x.1), [3, 2, 0, 4, 1]);
+        // Equal fitness keeps the order of registration (strict `>`).
+        let mut l = [(2.0f32, 0), (1.0, 1), (2.0, 2), (1.0, 3)];
+        sort_links(&mut l);
+        assert_eq!(l.map(|x| x.1), [1, 3, 0, 2]);
     }
 }
 

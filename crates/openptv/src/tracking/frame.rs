@@ -71,9 +71,9 @@ pub(crate) struct PathInfo {
     pub prev: i32,
     pub next: i32,
     pub prio: i32,
-    /// Link candidates: fitness (f32, as liboptv's `fitness_t`) and particle index.
-    pub decis: Vec<f32>,
-    pub linkdecis: Vec<i32>,
+    /// Link candidates (liboptv's `decis` / `linkdecis`): fitness (f32, as liboptv's
+    /// `fitness_t`) and particle index.
+    pub links: Vec<(f32, i32)>,
     pub finaldecis: f32,
     pub corres: [i32; MAX_CAMS],
 }
@@ -86,8 +86,7 @@ impl PathInfo {
             prev: 0,
             next: 0,
             prio: 0,
-            decis: Vec::new(),
-            linkdecis: Vec::new(),
+            links: Vec::new(),
             finaldecis: 0.0,
             corres: [0; MAX_CAMS],
         }
@@ -95,19 +94,17 @@ impl PathInfo {
 
     #[inline]
     pub(crate) fn inlist(&self) -> usize {
-        self.decis.len()
+        self.links.len()
     }
 
     /// liboptv's `register_link_candidate` (no POSI bound: a Vec).
     #[inline]
     pub(crate) fn register(&mut self, fitness: f64, cand: i32) {
-        self.decis.push(fitness as f32);
-        self.linkdecis.push(cand);
+        self.links.push((fitness as f32, cand));
     }
 
     fn reset_transient(&mut self) {
-        self.decis.clear();
-        self.linkdecis.clear();
+        self.links.clear();
         self.finaldecis = FINALDECIS_INIT;
     }
 }

@@ -993,7 +993,8 @@ struct Curr {
 /// Result of one particle's work: its link candidates and the number of particles it
 /// created; `None` when a read-only run reached a particle creation.
 struct Work {
-    links: Vec<(f64, i32)>,
+    /// Fitness (f32, as registered) and candidate.
+    links: Vec<(f32, i32)>,
     added: i32,
 }
 
@@ -1009,7 +1010,7 @@ fn particle_work<A: Ahead>(
     let tpar = tr.tpar;
     let nc = tr.ncams();
     let mut added = 0;
-    let mut links: Vec<(f64, i32)> = Vec::new();
+    let mut links: Vec<(f32, i32)> = Vec::new();
     let mut best: Option<f32> = None;
     let x1 = c.x;
     let has_prev = c.prev >= 0;
@@ -1184,14 +1185,15 @@ fn particle_work<A: Ahead>(
     Some(Work { links, added })
 }
 
-/// Registers a link candidate and keeps the lowest fitness (f32, as stored) seen so far.
+/// Registers a link candidate (fitness stored as f32, as liboptv's `register_link_candidate`
+/// does) and keeps the lowest fitness seen so far.
 #[inline]
-fn push(links: &mut Vec<(f64, i32)>, best: &mut Option<f32>, l: (f64, i32)) {
+fn push(links: &mut Vec<(f32, i32)>, best: &mut Option<f32>, l: (f64, i32)) {
     let f = l.0 as f32;
     if best.is_none_or(|b| f < b) {
         *best = Some(f);
     }
-    links.push(l);
+    links.push((f, l.1));
 }
 
 fn y_sorted(s: &Slot) -> bool {
@@ -1221,8 +1223,7 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
         })
         .collect();
     for p in b1.parts[..orig_parts].iter_mut() {
-        p.decis.clear();
-        p.linkdecis.clear();
+        p.links.clear();
     }
     let speculate = tr.options.parallel && y_sorted(&b2) && y_sorted(&b3);
     let mut near3 = tr
@@ -1276,10 +1277,8 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
                 .expect("sequential work never aborts"),
         };
         num_added += work.added;
-        let p = &mut b1.parts[h];
-        for (rr, cand) in work.links {
-            p.register(rr, cand);
-        }
+        // `p.links` was cleared above: the candidates move in (no copy).
+        b1.parts[h].links = work.links;
     }
     drop(wr);
 
@@ -1287,9 +1286,8 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
     let n1 = b1.len();
     for p in b1.parts[..n1].iter_mut() {
         if p.inlist() > 0 {
-            sort_links(&mut p.decis, &mut p.linkdecis);
-            p.finaldecis = p.decis[0];
-            p.next = p.linkdecis[0];
+            sort_links(&mut p.links);
+            (p.finaldecis, p.next) = p.links[0];
         }
     }
     let mut count1 = 0;
