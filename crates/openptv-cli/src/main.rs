@@ -101,8 +101,8 @@ fn main() -> ExitCode {
         }
     };
     // Before ctx::init starts rayon's threads.
-    if !matches!(cli.command, Command::Gui(_)) {
-        memory::tune_for_batch();
+    if matches!(cli.command, Command::Track(_)) {
+        memory::tune_for_tracking();
     }
     if let Err(e) = ctx::init(cli.global) {
         eprintln!("error: {e:#}");

@@ -1,26 +1,29 @@
-//! Memory settings of the `openptv` process for a batch run (glibc on Linux only).
+//! Memory settings of the `openptv track` process (glibc on Linux only).
 //!
-//! A batch command touches its memory once: a few MiB to a few hundred MiB of heap that
-//! glibc's malloc hands out in 4 KiB pages, each faulted in on its first touch. On the
-//! benchmark VM (docs/benchmarks.md) a minor page fault costs 1.5-2.2 us, so that the 3,300
-//! faults of `openptv track --both` on test_cavity cost about 5 ms of its 85 ms CPU, and the
-//! 9,800 of `openptv run` more. Several threads also spread the heap over per-thread arenas
-//! that fault their own pages.
+//! Tracking holds a few frames' particles and targets, a few MiB that glibc's malloc hands
+//! out in 4 KiB pages, each faulted in on its first touch; several threads also spread
+//! them over per-thread arenas that fault their own pages. On the benchmark VM
+//! (docs/benchmarks.md) a minor page fault costs 1.5-2.2 us, and `openptv track --both` on
+//! test_cavity took 3,200 of them: about 5 ms of its 70 ms CPU.
 //!
-//! [`tune_for_batch`] therefore sets, before any other thread exists:
+//! [`tune_for_tracking`] therefore sets, before any other thread exists:
 //! - one malloc arena (`M_ARENA_MAX` 1): all threads share the main heap and reuse each
 //!   other's freed memory;
 //! - a 64 MiB top pad and a 256 MiB trim threshold: the heap grows in large steps and
 //!   freed memory is kept for reuse instead of being returned and faulted in again;
-//! - no `mmap` below 32 MiB (`M_MMAP_THRESHOLD`): large buffers come from the same heap;
+//! - no `mmap` below 4 MiB (`M_MMAP_THRESHOLD`): the frames' buffers come from that heap;
 //! - `madvise(MADV_HUGEPAGE)` on the heap's first 64 MiB: with transparent huge pages in
 //!   `madvise` mode (the usual default), one fault maps 2 MiB.
 //!
-//! Measured (interleaved runs, docs/benchmarks.md): `track --both` 3,300 -> 750 faults and
-//! about 5 ms less CPU; `openptv run` 9,800 -> 700 faults, 168 -> 145 ms wall. Nothing is
-//! computed differently: the outputs are the same bytes. `OPENPTV_MALLOC=system` leaves
-//! glibc's defaults (for comparisons). The long-running `openptv gui` does not use it (it
-//! would keep freed memory), and the Python package never changes its host's allocator.
+//! Measured (25 interleaved runs, docs/benchmarks.md): `track --both` 3,100 -> 740 faults,
+//! CPU 67 -> 62 ms, wall 46 -> 38 ms. Nothing is computed differently: the outputs are the same
+//! bytes. `OPENPTV_MALLOC=system` keeps glibc's defaults (for comparisons).
+//!
+//! Only `openptv track` uses it. The image stages of `openptv run` allocate large zeroed
+//! buffers from several threads: on a synthetic 8,000-particle experiment the same settings
+//! made `run` about 9 % slower (one arena shared by the threads; zeroed buffers from the
+//! heap are cleared by `calloc`, fresh `mmap` pages are not), so `run` and the other
+//! commands keep the defaults. The Python package never changes its host's allocator.
 
 /// Environment variable: `system` keeps glibc's malloc defaults.
 pub const ENV: &str = "OPENPTV_MALLOC";
@@ -31,7 +34,7 @@ const TOP_PAD: usize = 64 << 20;
 
 /// Applies the settings of the module docs (glibc on Linux; elsewhere nothing). Call it
 /// first in `main`, before any thread is spawned.
-pub fn tune_for_batch() {
+pub fn tune_for_tracking() {
     if std::env::var_os(ENV).is_some_and(|v| v == "system") {
         return;
     }
@@ -54,7 +57,7 @@ mod glibc {
             libc::mallopt(libc::M_ARENA_MAX, 1);
             libc::mallopt(libc::M_TOP_PAD, TOP_PAD as libc::c_int);
             libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
-            libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 4 << 20);
         }
         // SAFETY: `sbrk(0)` only returns the current program break (it moves nothing).
         // `malloc` / `free` are paired and the block is never touched (`free(NULL)` is
