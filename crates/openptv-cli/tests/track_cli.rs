@@ -286,3 +286,28 @@ fn both_in_one_run_with_an_empty_frame() {
         assert_eq!(tree(one.path()), tree(two.path()), "{extra:?}");
     }
 }
+
+/// The tracking command's malloc settings (crates/openptv-cli/src/memory.rs) change no byte:
+/// `--both` with them and with glibc's defaults (`OPENPTV_MALLOC=system`) leaves the same
+/// folder, whose rt_is/ptv_is/added are liboptv 0.3.2's backward results.
+#[test]
+fn malloc_settings_change_no_output() {
+    let (tuned, system) = (experiment(), experiment());
+    let o = track(tuned.path(), &["--both"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(env!("CARGO_BIN_EXE_openptv"))
+        .env("OPENPTV_MALLOC", "system")
+        .arg("track")
+        .arg(system.path())
+        .args(["--first", "10000", "--last", "10004", "--quiet", "--both"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(tree(tuned.path()), tree(system.path()));
+    let refd = cavity().join("reference_liboptv/backward");
+    let want = std::fs::read(refd.join("ptv_is.10002")).unwrap();
+    assert_eq!(
+        std::fs::read(tuned.path().join("res/ptv_is.10002")).unwrap(),
+        want
+    );
+}
