@@ -35,7 +35,7 @@ pub fn trans_cam_point(ex: &Exterior, mm: &MultimediaParams, glass: Vec3, pos: V
 /// The camera's part of [`trans_cam_point`] and [`back_trans_point`], computed once per
 /// camera: the same expressions on the same inputs as there, so every value, and every
 /// point's [`GlassCam::frame`] and [`GlassCam::back`], is bit-equal to theirs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct GlassCam {
     glass: Vec3,
     /// `|glass|`, mm.

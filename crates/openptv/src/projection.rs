@@ -138,10 +138,29 @@ fn flat_fast_lanes<const N: usize>(
     // The camera constants once when all lanes share one calibration (the epipolar
     // segments), else per lane; the same values either way.
     let gc: [GlassCam; N] = if cals.iter().all(|c| std::ptr::eq(*c, cals[0])) {
-        [GlassCam::new(&cals[0].ext, mm, cals[0].glass); N]
+        [glass_cam(cals[0], mm); N]
     } else {
-        std::array::from_fn(|l| GlassCam::new(&cals[l].ext, mm, cals[l].glass))
+        std::array::from_fn(|l| glass_cam(cals[l], mm))
     };
+    flat_fast_lanes_with(pos, cals, gc.each_ref(), mm)
+}
+
+/// The camera constants of the refraction for `cal` ([`flat_fast_lanes_with`]; callers
+/// that project many points with fixed cameras compute them once).
+#[inline]
+pub(crate) fn glass_cam(cal: &Calibration, mm: &MultimediaParams) -> GlassCam {
+    GlassCam::new(&cal.ext, mm, cal.glass)
+}
+
+/// [`flat_fast_lanes`] with each lane's camera constants given (`gc[l]` =
+/// [`glass_cam`]`(cals[l], mm)`): the same values.
+#[inline]
+fn flat_fast_lanes_with<const N: usize>(
+    pos: [Vec3; N],
+    cals: [&Calibration; N],
+    gc: [&GlassCam; N],
+    mm: &MultimediaParams,
+) -> [Option<((f64, f64), f64)>; N] {
     let fr: [(GlassFrame, GlassRadial); N] = std::array::from_fn(|l| gc[l].frame(pos[l]));
     let f =
         multimed_r_nlay_fast_lanes(fr.map(|g| [0.0, 0.0, g.0.cam_z]), mm, fr.map(|g| g.0.pos_t));
@@ -203,6 +222,30 @@ pub fn point_to_pixel_fast_lanes<const N: usize>(
     cpar: &ControlParams,
 ) -> [Option<(f64, f64)>; N] {
     let flat = flat_fast_lanes(pos, cals, &cpar.mm);
+    pixels_of_fast_flat(flat, cals, cpar)
+}
+
+/// [`point_to_pixel_fast_lanes`] with each lane's camera constants given (`gc[l]` =
+/// [`glass_cam`]`(cals[l], &cpar.mm)`, computed once per camera by the caller): the same
+/// values.
+pub(crate) fn point_to_pixel_fast_lanes_with<const N: usize>(
+    pos: [Vec3; N],
+    cals: [&Calibration; N],
+    gc: [&GlassCam; N],
+    cpar: &ControlParams,
+) -> [Option<(f64, f64)>; N] {
+    let flat = flat_fast_lanes_with(pos, cals, gc, &cpar.mm);
+    pixels_of_fast_flat(flat, cals, cpar)
+}
+
+/// The pixel coordinates of fast flat projections and their bounds (the second half of
+/// [`point_to_pixel_fast_lanes`]).
+#[inline]
+fn pixels_of_fast_flat<const N: usize>(
+    flat: [Option<((f64, f64), f64)>; N],
+    cals: [&Calibration; N],
+    cpar: &ControlParams,
+) -> [Option<(f64, f64)>; N] {
     std::array::from_fn(|l| {
         let cal = cals[l];
         let Some(((x, y), err)) = flat[l] else {

@@ -254,6 +254,10 @@ pub struct Tracker<'a> {
     /// Per camera, the diagonal corner pair `(k, 7 - k)` of the velocity box that the
     /// inner candidate searches project (`track::pair_choice`; never affects results).
     pub(crate) pairs: [usize; candidates::MAX_CAMS],
+    /// Per camera, the refraction's camera constants of the fast projections
+    /// (`projection::glass_cam`), computed once instead of per projected point (zero for
+    /// slots beyond the calibrations, which are never projected).
+    pub(crate) glass: [crate::multimedia::GlassCam; candidates::MAX_CAMS],
 }
 
 impl<'a> Tracker<'a> {
@@ -271,6 +275,11 @@ impl<'a> Tracker<'a> {
             cals,
             tpar,
             pairs: track::pair_choice(cpar, cals, tpar, &volume),
+            glass: std::array::from_fn(|cam| {
+                cals.get(cam)
+                    .map(|c| crate::projection::glass_cam(c, &cpar.mm))
+                    .unwrap_or_default()
+            }),
             volume,
             options,
         }

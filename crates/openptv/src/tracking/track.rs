@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::projection::{
-    point_to_pixel, point_to_pixel_fast, point_to_pixel_fast_lanes, FAST_PX_BOUND,
+    point_to_pixel, point_to_pixel_fast, point_to_pixel_fast_lanes_with, FAST_PX_BOUND,
 };
 use crate::reconstruction::point_position;
 use crate::transforms::{dist_to_flat, pixel_to_metric};
@@ -84,7 +84,13 @@ impl Tracker<'_> {
         let mut fast4 = [None; MAX_CAMS];
         if self.options.fast_projection && nc == MAX_CAMS {
             let cals = [&self.cals[0], &self.cals[1], &self.cals[2], &self.cals[3]];
-            fast4 = point_to_pixel_fast_lanes([x; MAX_CAMS], cals, self.cpar);
+            let g = &self.glass;
+            fast4 = point_to_pixel_fast_lanes_with(
+                [x; MAX_CAMS],
+                cals,
+                [&g[0], &g[1], &g[2], &g[3]],
+                self.cpar,
+            );
         }
         for (cam, cal) in self.cals.iter().enumerate().take(nc) {
             let fast = if !self.options.fast_projection {
@@ -120,7 +126,8 @@ impl Tracker<'_> {
             let pos: [Vec3; 2 * MAX_CAMS] = std::array::from_fn(|l| x[l / MAX_CAMS]);
             let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
                 std::array::from_fn(|l| &self.cals[l % MAX_CAMS]);
-            let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
+            let gc = std::array::from_fn(|l| &self.glass[l % MAX_CAMS]);
+            let pf = point_to_pixel_fast_lanes_with(pos, cals, gc, self.cpar);
             for (i, oi) in o.iter_mut().enumerate() {
                 for cam in 0..MAX_CAMS {
                     let ((u, v), e) = match pf[i * MAX_CAMS + cam] {
@@ -175,7 +182,8 @@ impl Tracker<'_> {
             std::array::from_fn(|l| corners[if l % 2 == 0 { ks[l / 2] } else { 7 - ks[l / 2] }]);
         let cals: [&crate::camera::Calibration; 2 * MAX_CAMS] =
             std::array::from_fn(|l| &self.cals[l / 2]);
-        let pf = point_to_pixel_fast_lanes(pos, cals, self.cpar);
+        let gc = std::array::from_fn(|l| &self.glass[l / 2]);
+        let pf = point_to_pixel_fast_lanes_with(pos, cals, gc, self.cpar);
         Some(std::array::from_fn(|cam| {
             (ks[cam], [pf[2 * cam], pf[2 * cam + 1]])
         }))
@@ -192,8 +200,12 @@ impl Tracker<'_> {
         pair: [(f64, f64); 2],
     ) -> Option<[(f64, f64); 8]> {
         let others = other_corners(k);
-        let pf =
-            point_to_pixel_fast_lanes(others.map(|i| corners[i]), [&self.cals[cam]; 6], self.cpar);
+        let pf = point_to_pixel_fast_lanes_with(
+            others.map(|i| corners[i]),
+            [&self.cals[cam]; 6],
+            [&self.glass[cam]; 6],
+            self.cpar,
+        );
         let mut pc = [(0.0, 0.0); 8];
         pc[k] = pair[0];
         pc[7 - k] = pair[1];
@@ -229,9 +241,10 @@ impl Tracker<'_> {
                 Some(pr) => pr,
                 None => {
                     let k = self.pair_of(cam);
-                    let pf = point_to_pixel_fast_lanes(
+                    let pf = point_to_pixel_fast_lanes_with(
                         [corners[k], corners[7 - k]],
                         [cal; 2],
+                        [&self.glass[cam]; 2],
                         self.cpar,
                     );
                     (k, pf)
@@ -252,7 +265,12 @@ impl Tracker<'_> {
             // The pair's projections are reused: the other 6 corners only.
             Some((k, pair)) => self.all_corners_from_pair(cam, corners, k, pair)?,
             None => {
-                let pf = point_to_pixel_fast_lanes(*corners, [cal; 8], self.cpar);
+                let pf = point_to_pixel_fast_lanes_with(
+                    *corners,
+                    [cal; 8],
+                    [&self.glass[cam]; 8],
+                    self.cpar,
+                );
                 let mut pc = [(0.0, 0.0); 8];
                 for (k, p) in pf.iter().enumerate() {
                     pc[k] = (*p)?;
@@ -1329,6 +1347,7 @@ fn forward_step(tr: &Tracker, ring: &mut Ring, step: i32) -> StepStats {
 mod tests {
     use super::*;
     use crate::formats::experiment::Experiment;
+    use crate::projection::point_to_pixel_fast_lanes;
     use crate::tracking::TrackOptions;
 
     fn cavity() -> Experiment {
