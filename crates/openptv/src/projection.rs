@@ -166,7 +166,7 @@ fn flat_fast_lanes_with<const N: usize>(
         multimed_r_nlay_fast_lanes(fr.map(|g| [0.0, 0.0, g.0.cam_z]), mm, fr.map(|g| g.0.pos_t));
     std::array::from_fn(|l| {
         let (f, err_rq) = f[l]?;
-        let ((x, y), gain) = finish_flat(&gc[l], fr[l].0, &fr[l].1, f, cals[l]);
+        let ((x, y), gain) = finish_flat(gc[l], fr[l].0, &fr[l].1, f, cals[l]);
         // |delta pos_t[0] * f| <= err_rq (1 + 4 eps); back_trans_point moves the point along
         // a unit vector; the pinhole step amplifies by `gain`; 1e-15 mm covers the roundings
         // of the shared arithmetic at slightly different inputs.
