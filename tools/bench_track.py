@@ -18,12 +18,14 @@ modes; on a loaded machine the CPU-time ratio is the steadier one. Checks that e
 result file (rt_is, ptv_is, added and the rewritten _targets) is identical in all three.
 `--openptv BIN` times another binary; one without `--both` (main before it) is timed in
 the two-process mode only.
+
+Where the interpreter also has openptv's Python package (`import openptv`, e.g. the venv of
+tools/test_python.sh: `target/venv-py/bin/python tools/bench_track.py`), a fourth mode runs
+the same in-process script as liboptv's with openptv's optv-compatible `Tracker` (same
+timing: parameter reading excluded): the comparison a PyPTV user sees.
 """
-import argparse, os, resource, shutil, statistics, subprocess, tempfile, time
+import argparse, importlib, importlib.util, os, resource, shutil, statistics, subprocess, tempfile, time
 from pathlib import Path
-from optv.calibration import Calibration
-from optv.parameters import ControlParams, VolumeParams, TrackingParams, SequenceParams
-from optv.tracker import Tracker, default_naming
 
 root = Path(__file__).resolve().parent.parent
 ap = argparse.ArgumentParser()
@@ -42,7 +44,14 @@ def prepare(dst):
     shutil.copytree(cav / "reference_liboptv/detect", dst / "img")
 
 
-def liboptv(work):
+def in_process(mod, work):
+    """optv's (or openptv's) Tracker: full_forward, then a new Tracker's full_backward."""
+    Calibration = importlib.import_module(mod + ".calibration").Calibration
+    par = importlib.import_module(mod + ".parameters")
+    ControlParams, VolumeParams = par.ControlParams, par.VolumeParams
+    TrackingParams, SequenceParams = par.TrackingParams, par.SequenceParams
+    trk = importlib.import_module(mod + ".tracker")
+    Tracker, default_naming = trk.Tracker, trk.default_naming
     cwd = os.getcwd()
     os.chdir(work)
     n = int(open("parameters/ptv.par").readline())
@@ -65,6 +74,14 @@ def liboptv(work):
     os.dup2(saved, 1); os.close(devnull); os.close(saved)
     os.chdir(cwd)
     return dt, dc
+
+
+def liboptv(work):
+    return in_process("optv", work)
+
+
+def ours_python(work):
+    return in_process("openptv", work)
 
 
 def child_cpu():
@@ -98,6 +115,9 @@ has_both = b"--both" in subprocess.run([a.openptv, "track", "--help"], capture_o
 modes = {"liboptv": liboptv, "two": ours}
 if has_both:
     modes["one"] = ours_both
+has_py = importlib.util.find_spec("openptv") is not None
+if has_py:
+    modes["py"] = ours_python
 wall = {m: [] for m in modes}
 cpu = {m: [] for m in modes}
 same = True
@@ -132,4 +152,8 @@ if has_both:
     print(f"ratio liboptv / openptv-rs --both        : {med(lib) / med(r1):9.1f}x (median)")
     print(f"CPU time liboptv / openptv-rs --both  : {med(lib_cpu) * 1000:7.1f} / {med(r1_cpu) * 1000:.1f} ms"
           f" = {med(lib_cpu) / med(r1_cpu):.1f}x (medians; ours all threads)")
+if has_py:
+    rp, rp_cpu = wall["py"], cpu["py"]
+    print(f"openptv-rs Python Tracker (in-process)    : {med(rp) * 1000:9.1f} ms (median; min {min(rp) * 1000:.1f})")
+    print(f"ratio liboptv / openptv-rs Python        : {med(lib) / med(rp):9.1f}x (median)")
 print(f"result files identical (rt_is, ptv_is, added, _targets): {same}")
