@@ -934,17 +934,7 @@ mod tests {
             state ^= state << 17;
             state
         };
-        let vpar = VolumeParams {
-            x_lay: [-40.0, 40.0],
-            zmin_lay: [-20.0, -20.0],
-            zmax_lay: [25.0, 25.0],
-            cn: 0.02,
-            cnx: 0.02,
-            cny: 0.02,
-            csumg: 0.02,
-            eps0: 0.2,
-            corrmin: 33.0,
-        };
+        let vpar = crate::correspondences::tests::vpar(0.2);
         let mut pass = 0;
         for _ in 0..20000 {
             let mut pick = || match next() % 8 {

@@ -6,7 +6,7 @@ use super::cliques::Selection;
 use super::*;
 use crate::params::VolumeParams;
 
-fn vpar(eps0: f64) -> VolumeParams {
+pub(super) fn vpar(eps0: f64) -> VolumeParams {
     VolumeParams {
         x_lay: [-40.0, 40.0],
         zmin_lay: [-20.0, -20.0],
@@ -29,6 +29,31 @@ impl Rng {
         self.0 ^= self.0 << 17;
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
+}
+
+/// Random candidate edges `(cam a, cam b, i, j, corr, dist)` among `n` cameras of `m`
+/// targets each: every pair `(a < b, i, j)` with probability `dens`, scored by `score`.
+fn random_edges(
+    rng: &mut Rng,
+    n: usize,
+    m: usize,
+    dens: f64,
+    mut score: impl FnMut(&mut Rng) -> (f64, f64),
+) -> Vec<(usize, usize, usize, usize, f64, f64)> {
+    let mut e = Vec::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            for i in 0..m {
+                for j in 0..m {
+                    if rng.next() < dens {
+                        let (corr, dist) = score(rng);
+                        e.push((a, b, i, j, corr, dist));
+                    }
+                }
+            }
+        }
+    }
+    e
 }
 
 fn scene(rng: &mut Rng, n: usize) -> (Vec<Target>, Vec<FlatCoord>) {
@@ -204,20 +229,11 @@ fn mask_search_equals_plain_search_on_random_lists() {
         (5, 30, 0.3),
     ] {
         let counts = vec![m; n];
-        let mut e = Vec::new();
-        for a in 0..n {
-            for b in a + 1..n {
-                for i in 0..m {
-                    for j in 0..m {
-                        if rng.next() < dens {
-                            let corr = (1.0 + (rng.next() * 4.0).floor()) * 100.0;
-                            let dist = 0.05 * (1.0 + (rng.next() * 3.0).floor());
-                            e.push((a, b, i, j, corr, dist));
-                        }
-                    }
-                }
-            }
-        }
+        let e = random_edges(&mut rng, n, m, dens, |rng| {
+            let corr = (1.0 + (rng.next() * 4.0).floor()) * 100.0;
+            let dist = 0.05 * (1.0 + (rng.next() * 3.0).floor());
+            (corr, dist)
+        });
         let l = lists(n, &counts, &e);
         let long = l.iter().any(|l| (0..m).any(|i| l.of(i).len() > 64));
         assert_eq!(long, m > 64, "n {n} m {m}");
@@ -252,26 +268,16 @@ fn selection_in_rounds_equals_the_full_sort() {
         (4, 40, 0.5, false),
     ] {
         let counts = vec![m; n];
-        let mut e = Vec::new();
-        for a in 0..n {
-            for b in a + 1..n {
-                for i in 0..m {
-                    for j in 0..m {
-                        if rng.next() < dens {
-                            let (corr, dist) = if coarse {
-                                (
-                                    (1.0 + (rng.next() * 40.0).floor()) * 100.0,
-                                    0.05 * (1.0 + (rng.next() * 3.0).floor()),
-                                )
-                            } else {
-                                (100.0 + 4000.0 * rng.next(), 0.01 + 0.2 * rng.next())
-                            };
-                            e.push((a, b, i, j, corr, dist));
-                        }
-                    }
-                }
+        let e = random_edges(&mut rng, n, m, dens, |rng| {
+            if coarse {
+                (
+                    (1.0 + (rng.next() * 40.0).floor()) * 100.0,
+                    0.05 * (1.0 + (rng.next() * 3.0).floor()),
+                )
+            } else {
+                (100.0 + 4000.0 * rng.next(), 0.01 + 0.2 * rng.next())
             }
-        }
+        });
         let l = lists(n, &counts, &e);
         for (dist_err, scale) in [(0.0, 0.0), (1e-9, 0.0), (1e-9, 1e-12), (1e-6, 1e-7)] {
             let exact = |c1: usize, i: usize, c2: usize, j: usize| {
