@@ -136,24 +136,27 @@ for rep in range(a.reps):
         for m in modes:
             if m != "liboptv":
                 same &= outputs(work[m]) == ref
-lib, rs, lib_cpu, rs_cpu = wall["liboptv"], wall["two"], cpu["liboptv"], cpu["two"]
+lib, lib_cpu = wall["liboptv"], cpu["liboptv"]
 
 med = statistics.median
 print(f"test_cavity frames {a.first}-{a.last}, forward + backward tracking, {a.reps} repetitions, "
       f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
 print(f"liboptv (optv 0.3.2 Tracker, in-process) : {med(lib) * 1000:9.1f} ms (median; min {min(lib) * 1000:.1f})")
-print(f"openptv-rs (2 x `openptv track` process) : {med(rs) * 1000:9.1f} ms (median; min {min(rs) * 1000:.1f})")
-print(f"ratio liboptv / openptv-rs               : {med(lib) / med(rs):9.1f}x (median)")
-print(f"CPU time liboptv / openptv-rs         : {med(lib_cpu) * 1000:7.1f} / {med(rs_cpu) * 1000:.1f} ms"
-      f" = {med(lib_cpu) / med(rs_cpu):.1f}x (medians; ours all threads)")
+
+
+def report(mode, label, suffix, with_cpu):
+    """One openptv-rs mode's lines: its wall time, the ratio, optionally the CPU ratio."""
+    w, c = wall[mode], cpu[mode]
+    print(f"{label:41s}: {med(w) * 1000:9.1f} ms (median; min {min(w) * 1000:.1f})")
+    print(f"{'ratio liboptv / openptv-rs' + suffix:41s}: {med(lib) / med(w):9.1f}x (median)")
+    if with_cpu:
+        print(f"{'CPU time liboptv / openptv-rs' + suffix:38s}: {med(lib_cpu) * 1000:7.1f} / {med(c) * 1000:.1f} ms"
+              f" = {med(lib_cpu) / med(c):.1f}x (medians; ours all threads)")
+
+
+report("two", "openptv-rs (2 x `openptv track` process) ", "", True)
 if has_both:
-    r1, r1_cpu = wall["one"], cpu["one"]
-    print(f"openptv-rs (1 x `openptv track --both`)   : {med(r1) * 1000:9.1f} ms (median; min {min(r1) * 1000:.1f})")
-    print(f"ratio liboptv / openptv-rs --both        : {med(lib) / med(r1):9.1f}x (median)")
-    print(f"CPU time liboptv / openptv-rs --both  : {med(lib_cpu) * 1000:7.1f} / {med(r1_cpu) * 1000:.1f} ms"
-          f" = {med(lib_cpu) / med(r1_cpu):.1f}x (medians; ours all threads)")
+    report("one", "openptv-rs (1 x `openptv track --both`)  ", " --both", True)
 if has_py:
-    rp, rp_cpu = wall["py"], cpu["py"]
-    print(f"openptv-rs Python Tracker (in-process)    : {med(rp) * 1000:9.1f} ms (median; min {min(rp) * 1000:.1f})")
-    print(f"ratio liboptv / openptv-rs Python        : {med(lib) / med(rp):9.1f}x (median)")
+    report("py", "openptv-rs Python Tracker (in-process)   ", " Python", False)
 print(f"result files identical (rt_is, ptv_is, added, _targets): {same}")
