@@ -96,9 +96,31 @@ pub fn existing_target_flag(exp: &Experiment) -> Result<bool> {
     }
 }
 
+/// The image as the detection sees it (PyPTV's batch preprocessing): optional negative,
+/// optional background subtraction, highpass when `control.hp_flag`. Shared by the
+/// detection and the dense methods (IPR, STB), so both see the same grey values.
+pub fn preprocess_image<T: Pixel>(
+    img: &GreyImage<T>,
+    background: Option<&GreyImage<T>>,
+    control: &ControlParams,
+    opts: &DetectOptions,
+) -> Result<GreyImage<T>> {
+    let neg = opts.negative.then(|| negative(img));
+    let cur = neg.as_ref().unwrap_or(img);
+    let sub = match background {
+        Some(bg) => Some(subtract_generic(cur, bg, opts.background_mode)?),
+        None => None,
+    };
+    let cur = sub.as_ref().unwrap_or(cur);
+    if control.hp_flag {
+        highpass_pyptv(cur, control.chfield)
+    } else {
+        Ok(cur.clone())
+    }
+}
+
 /// Preprocessing and detection of one camera image (the algorithm part of the stage):
-/// optional negative and background subtraction, highpass when `control.hp_flag`,
-/// `targ_rec` for camera `cam`, y-sort.
+/// [`preprocess_image`], `targ_rec` for camera `cam`, y-sort.
 pub fn detect_in_image<T: Pixel>(
     img: &GreyImage<T>,
     background: Option<&GreyImage<T>>,
@@ -107,22 +129,52 @@ pub fn detect_in_image<T: Pixel>(
     cam: usize,
     opts: &DetectOptions,
 ) -> Result<Vec<Target>> {
-    let neg = opts.negative.then(|| negative(img));
-    let cur = neg.as_ref().unwrap_or(img);
-    let sub = match background {
-        Some(bg) => Some(subtract_generic(cur, bg, opts.background_mode)?),
-        None => None,
-    };
-    let cur = sub.as_ref().unwrap_or(cur);
-    let hp = if control.hp_flag {
-        Some(highpass_pyptv(cur, control.chfield)?)
-    } else {
-        None
-    };
-    let cur = hp.as_ref().unwrap_or(cur);
-    let mut t = targ_rec(cur, tpar, cam, &opts.targ_rec)?;
+    let cur = preprocess_image(img, background, control, opts)?;
+    let mut t = targ_rec(&cur, tpar, cam, &opts.targ_rec)?;
     sort_targets_y(&mut t);
     Ok(t)
+}
+
+/// Camera `cam`'s image of `frame` as the detection sees it ([`preprocess_image`] at the
+/// grey depth of `opts.depth`, with the background of `opts.background`), as grey values
+/// and the sensor's largest value at that depth (255 or 65535).
+pub fn preprocessed_image(
+    exp: &Experiment,
+    cam: usize,
+    frame: i32,
+    opts: &DetectOptions,
+) -> Result<(Vec<f32>, f32)> {
+    let (c, path) = (&exp.control, exp.image_path(cam, frame));
+    let background = match &opts.background {
+        None => None,
+        Some(pattern) => {
+            let p = exp.dir.join(format_frame_name(pattern, cam as i32 + 1));
+            Some(read_image_sized(&p, c.imx, c.imy)?)
+        }
+    };
+    let img = read_image_sized(&path, c.imx, c.imy)?;
+    fn grey<T: Pixel>(g: &GreyImage<T>) -> Vec<f32> {
+        g.data().iter().map(|v| v.to_i64() as f32).collect()
+    }
+    Ok(match (img, opts.depth) {
+        (Image::U16(g), Depth::Native) => {
+            let bg = match background {
+                Some(Image::U16(b)) => Some(b),
+                Some(Image::U8(b)) => Some(GreyImage::new(
+                    b.width(),
+                    b.height(),
+                    b.data().iter().map(|&v| (v as u16) << 8).collect(),
+                )?),
+                None => None,
+            };
+            (grey(&preprocess_image(&g, bg.as_ref(), c, opts)?), 65535.0)
+        }
+        (img, _) => {
+            let g = img.into_u8_pyptv();
+            let bg = background.map(Image::into_u8_pyptv);
+            (grey(&preprocess_image(&g, bg.as_ref(), c, opts)?), 255.0)
+        }
+    })
 }
 
 fn subtract_generic<T: Pixel>(
