@@ -19,6 +19,7 @@
 //! overlaps summed, saturation clipped. Units: positions world mm, image quantities pixels
 //! and grey values.
 
+pub mod model;
 pub mod peaks;
 pub mod residual;
 pub mod shake;
@@ -50,6 +51,9 @@ pub struct IprParams {
     pub saturation: f32,
     /// 2D peak threshold, grey values above the background. Default 15.
     pub peak_threshold: f32,
+    /// Per camera 2D peak thresholds (grey values above the background); empty: every
+    /// camera uses [`IprParams::peak_threshold`]. Default empty.
+    pub peak_thresholds: Vec<f32>,
     /// Outer loops with all cameras. Default 6.
     pub outer_loops: usize,
     /// Outer loops per reduced subset (one camera left out). Default 2.
@@ -97,6 +101,7 @@ impl Default for IprParams {
             background: Vec::new(),
             saturation: 255.0,
             peak_threshold: 15.0,
+            peak_thresholds: Vec::new(),
             outer_loops: 6,
             reduced_loops: 2,
             shake_iterations: 4,
@@ -423,7 +428,12 @@ pub fn run_ipr(
                 if !subset.contains(&k) {
                     return Vec::new();
                 }
-                peaks::find_peaks(&res[k], cpar.imx, cpar.imy, prm.peak_threshold)
+                let thr = prm
+                    .peak_thresholds
+                    .get(k)
+                    .copied()
+                    .unwrap_or(prm.peak_threshold);
+                peaks::find_peaks(&res[k], cpar.imx, cpar.imy, thr)
             })
             .collect();
         let grids: Vec<PeakGrid> = pk
