@@ -44,6 +44,7 @@
 //! Deterministic for any thread count (ordered parallel maps, sorted one-to-one choices).
 
 pub mod grid;
+pub mod motion;
 pub mod predict;
 
 use std::time::Instant;
