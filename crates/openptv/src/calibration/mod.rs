@@ -15,6 +15,7 @@ pub mod plate;
 pub mod raw_orient;
 pub mod report;
 pub mod sortgrid;
+pub mod vsc;
 
 pub use dumbbell::{
     calibrate_dumbbell, pair_dumbbell_ends, DumbbellFrame, DumbbellOptions, DumbbellResult,
