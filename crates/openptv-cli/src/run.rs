@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use openptv::correspondences::Limits;
+use openptv::pipeline::dense::{run_dense, DenseMethod, DenseOptions, DenseProgress};
 use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
 
 /// Arguments of `openptv run`.
@@ -26,6 +27,37 @@ pub struct Args {
     /// Skip the backward tracking pass.
     #[arg(long)]
     pub no_backward: bool,
+    /// Reconstruction method: `liboptv` (detection, correspondences, 4-frame tracking;
+    /// liboptv's results), or a dense method configured from the experiment: `stb`
+    /// (Shake-The-Box) or `ipr` (iterative particle reconstruction per frame).
+    #[arg(long, value_enum, default_value_t = Method::Liboptv)]
+    pub method: Method,
+    /// Dense methods: Gaussian sigma of the particle images, pixels, all cameras
+    /// [default: measured per camera from the isolated targets].
+    #[arg(long, value_name = "PX")]
+    pub sigma: Option<f64>,
+    /// Dense methods: 2D peak threshold, grey values above the background [default per
+    /// camera: targ_rec.par's grey threshold or 4 noise sigmas, the larger].
+    #[arg(long, value_name = "GREY")]
+    pub threshold: Option<f32>,
+    /// STB: search radius of a new track's first link, object-space pixels [default:
+    /// from the displacements of liboptv-method tracks, within track.par's bounds].
+    #[arg(long, value_name = "PX")]
+    pub search_px: Option<f64>,
+    /// STB: tracking passes, alternating in direction [default: 3].
+    #[arg(long, value_name = "N")]
+    pub passes: Option<usize>,
+}
+
+/// `openptv run --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// liboptv's pipeline (the default; byte-identical results).
+    Liboptv,
+    /// Shake-The-Box.
+    Stb,
+    /// Iterative particle reconstruction, per frame.
+    Ipr,
 }
 
 /// Runs `openptv run`.
@@ -37,6 +69,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .frames
         .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
+    if args.method != Method::Liboptv {
+        return run_dense_method(&args, &exp, first, last, &out_root);
+    }
     let mut opts = PipelineOptions::default();
     if args.no_limits {
         opts.sequence.corresp.limits = Limits::NONE;
@@ -99,6 +134,111 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for t in &s.timings {
         let note = if t.concurrent { "  (concurrent)" } else { "" };
         println!("{:>24}: {:8.3} s{note}", t.stage, t.seconds);
+    }
+    println!("{:>24}: {:8.3} s", "total (wall)", s.seconds);
+    Ok(())
+}
+
+/// `openptv run --method stb|ipr`: [`run_dense`] into `OUT/res`.
+fn run_dense_method(
+    args: &Args,
+    exp: &openptv::formats::experiment::Experiment,
+    first: i32,
+    last: i32,
+    out_root: &std::path::Path,
+) -> anyhow::Result<()> {
+    let method = match args.method {
+        Method::Stb => DenseMethod::Stb,
+        _ => DenseMethod::Ipr,
+    };
+    let mut opts = DenseOptions::new(method);
+    opts.sigma_px = args.sigma;
+    opts.threshold = args.threshold;
+    opts.search_px = args.search_px;
+    if let Some(p) = args.passes {
+        opts.stb.passes = p.max(1);
+    }
+    opts.stb.backward = !args.no_backward;
+    let res = out_root.join("res");
+    let quiet = crate::ctx::global().quiet;
+    let stages = crate::progress::Stages::new();
+    let report = |p: DenseProgress| stages.report(p.stage, p.done, p.total);
+    let s = run_dense(exp, first, last, &res, &opts, &report);
+    stages.finish();
+    let s = s?;
+    if quiet {
+        return Ok(());
+    }
+    println!(
+        "frames {}..{}, {} results under {}",
+        s.frames.0,
+        s.frames.1,
+        match method {
+            DenseMethod::Stb => "stb",
+            DenseMethod::Ipr => "ipr",
+        },
+        res.display()
+    );
+    if let Some(v) = &s.setup.vsc {
+        println!(
+            "volume self-calibration from {} particles: disparity < 1 px {} -> {}, < 0.5 px {} -> {} (median of those < 1 px {:.2} -> {:.2} px); {}",
+            v.before.observations,
+            v.before.below_1px,
+            v.after.below_1px,
+            v.before.below_half_px,
+            v.after.below_half_px,
+            v.before.median_below_1px,
+            v.after.median_below_1px,
+            if s.setup.vsc_used {
+                "refined calibrations used, written to res/vsc/"
+            } else {
+                "kept the experiment's calibrations"
+            }
+        );
+    }
+    for (k, m) in s.setup.models.iter().enumerate() {
+        match m {
+            Some(m) => println!(
+                "camera {}: particle images sigma {:.2} px ({:.2} x {:.2} at {:.0} deg, {} isolated spots, median peak {:.0}), noise {:.1}, threshold {:.1}",
+                k + 1,
+                s.setup.sigma_px[k],
+                m.sigma_major,
+                m.sigma_minor,
+                m.angle.to_degrees(),
+                m.spots,
+                m.peak_median,
+                m.noise,
+                s.setup.thresholds[k]
+            ),
+            None => println!(
+                "camera {}: too few isolated targets to measure the particle images; sigma {:.2} px, threshold {:.1}",
+                k + 1,
+                s.setup.sigma_px[k],
+                s.setup.thresholds[k]
+            ),
+        }
+    }
+    if let Some(m) = &s.setup.motion {
+        println!(
+            "motion from {} matched particles of consecutive frames: median {:.3} mm, 95 % {:.3} mm per frame; search radius {:.1} px ({:.3} mm)",
+            m.links,
+            m.median_mm,
+            m.p95_mm,
+            s.setup.search_px,
+            s.setup.search_px * s.setup.mm_per_px
+        );
+    } else if method == DenseMethod::Stb {
+        println!(
+            "no particles matched between frames: search radius {:.1} px",
+            s.setup.search_px
+        );
+    }
+    println!("{:>6}  {:>9}", "frame", "particles");
+    for (i, r) in s.rows.iter().enumerate() {
+        println!("{:>6}  {:>9}", s.frames.0 + i as i32, r);
+    }
+    if method == DenseMethod::Stb {
+        println!("tracks: {}", s.tracks);
     }
     println!("{:>24}: {:8.3} s", "total (wall)", s.seconds);
     Ok(())

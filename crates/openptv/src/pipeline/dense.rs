@@ -13,13 +13,23 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::calibration::vsc::{volume_self_calibration, Observation, VscOptions, VscResult};
+use crate::camera::Calibration;
 use crate::error::{Error, Result};
 use crate::formats::atomic::write_atomic;
 use crate::formats::experiment::Experiment;
 use crate::formats::image::{read_image_sized, Image};
+use crate::formats::ori::write_calibration;
 use crate::formats::results::{format_links, result_name, write_rt_is, LinkRecord, RtIsRecord};
-use crate::ipr::IprParticle;
-use crate::stb::{frame_rows, StbResult};
+use crate::ipr::model::{estimate_camera_model, CameraImageModel, ModelOptions};
+use crate::ipr::{IprParams, IprParticle, IprSetup};
+use crate::pipeline::detect::{preprocessed_image, DetectOptions};
+use crate::pipeline::run::detect_and_match;
+use crate::pipeline::sequence::SequenceOptions;
+use crate::stb::motion::{estimate_motion, CloudMatchOptions, MotionEstimate};
+use crate::stb::{frame_rows, StbParams, StbResult};
+use crate::vec3::norm;
+use rayon::prelude::*;
 
 /// One camera image as grey values (`imx * imy`, row-major) and the sensor's largest
 /// value (255 for 8-bit, 65535 for 16-bit images); the size is checked against `ptv.par`.
@@ -205,4 +215,411 @@ pub fn write_stb_points(out: &Path, first: i32, ncams: usize, res: &StbResult) -
         }
     }
     write_atomic(&out.join("stb_points.csv"), csv.as_bytes())
+}
+
+/// A dense method of `openptv run --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DenseMethod {
+    /// Iterative particle reconstruction per frame ([`crate::ipr`]).
+    Ipr,
+    /// Shake-The-Box over the sequence ([`crate::stb`]).
+    Stb,
+}
+
+/// Options of [`run_dense`]: the method, the preprocessing, and overrides of what is
+/// otherwise measured from the experiment (`None`: measured).
+#[derive(Debug, Clone)]
+pub struct DenseOptions {
+    /// The method.
+    pub method: DenseMethod,
+    /// Preprocessing as the detection (negative, background, depth; the highpass follows
+    /// `ptv.par`).
+    pub detect: DetectOptions,
+    /// Gaussian sigma of the particle images, pixels, all cameras (default: measured per
+    /// camera, [`crate::ipr::model`]).
+    pub sigma_px: Option<f64>,
+    /// 2D peak threshold, grey values above the background (default per camera: the
+    /// larger of `targ_rec.par`'s grey threshold and 4 noise standard deviations).
+    pub threshold: Option<f32>,
+    /// Search radius of a new track's first link, object-space pixels (default:
+    /// measured, [`crate::stb::motion`]).
+    pub search_px: Option<f64>,
+    /// STB's parameters (image model, thresholds and search radius are set from the
+    /// measurements above).
+    pub stb: StbParams,
+    /// IPR's parameters for [`DenseMethod::Ipr`].
+    pub ipr: IprParams,
+    /// Refine the cameras' exterior orientations from liboptv's correspondences of the
+    /// same frames first ([`crate::calibration::vsc`]); the refined calibrations are used
+    /// when more particles agree to 1 px with them. Default true.
+    pub self_calibrate: bool,
+    /// Subtract each pixel's minimum over the run's frames (per camera) after the
+    /// preprocessing, when the run has at least 3 frames: what does not move (walls,
+    /// reflections, hot pixels) is removed, a particle only where it stays on the same
+    /// pixel in every frame. Default false: on test_cavity's 5 frames it also removed
+    /// the slow particles (STB kept 781 instead of 1 302 particles per frame,
+    /// `docs/stb.md`).
+    pub static_background: bool,
+}
+
+impl DenseOptions {
+    /// The defaults of a method (the settings measured best, `docs/stb.md`).
+    pub fn new(method: DenseMethod) -> Self {
+        DenseOptions {
+            method,
+            detect: DetectOptions::default(),
+            sigma_px: None,
+            threshold: None,
+            search_px: None,
+            stb: dense_stb_defaults(),
+            ipr: IprParams::default(),
+            self_calibrate: true,
+            static_background: false,
+        }
+    }
+}
+
+/// STB's defaults for real experiments: the dense settings of `docs/stb.md` (tracks
+/// predicted from their second point, a linear predictor, 6 residual IPR loops, 3
+/// passes).
+pub fn dense_stb_defaults() -> StbParams {
+    let mut p = StbParams {
+        long_len: 2,
+        fit_degree: 1,
+        passes: 3,
+        ..StbParams::default()
+    };
+    p.residual_ipr.outer_loops = 6;
+    p
+}
+
+/// What [`run_dense`] measured and used.
+#[derive(Debug, Clone)]
+pub struct DenseSetup {
+    /// Per camera: the particle image model measured (None: too few isolated targets).
+    pub models: Vec<Option<CameraImageModel>>,
+    /// Per camera: the sigma used, pixels.
+    pub sigma_px: Vec<f64>,
+    /// Per camera: the 2D peak threshold used, grey values above the background.
+    pub thresholds: Vec<f32>,
+    /// The motion measured from liboptv-method tracks (STB only).
+    pub motion: Option<MotionEstimate>,
+    /// Search radius used, object-space pixels (STB only).
+    pub search_px: f64,
+    /// Object-space size of a pixel at the volume centre, mm.
+    pub mm_per_px: f64,
+    /// The volume self-calibration (None: not run or failed).
+    pub vsc: Option<VscResult>,
+    /// Whether the refined calibrations were used (then also written to `out/vsc/`).
+    pub vsc_used: bool,
+}
+
+/// What [`run_dense`] did.
+#[derive(Debug, Clone)]
+pub struct DenseSummary {
+    /// First and last frame.
+    pub frames: (i32, i32),
+    /// The measured setup.
+    pub setup: DenseSetup,
+    /// Rows written per frame.
+    pub rows: Vec<usize>,
+    /// Tracks written (STB).
+    pub tracks: usize,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// A progress event of [`run_dense`]: `done` of `total` units of `stage` ("setup",
+/// "ipr", "stb") are finished.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DenseProgress {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Units done.
+    pub done: usize,
+    /// Units in the stage.
+    pub total: usize,
+}
+
+/// The frames `first..=last` as the detection sees them ([`preprocessed_image`]),
+/// indexed `[frame - first][camera]`, and the sensor's largest value.
+pub fn read_preprocessed_frames(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    opts: &DetectOptions,
+) -> Result<(Vec<Vec<Vec<f32>>>, f32)> {
+    if last < first {
+        return Err(Error::invalid(
+            "frames",
+            format!("last frame {last} is before first frame {first}"),
+        ));
+    }
+    let n = exp.cals.len();
+    let jobs: Vec<(i32, usize)> = (first..=last)
+        .flat_map(|f| (0..n).map(move |c| (f, c)))
+        .collect();
+    let imgs: Vec<(Vec<f32>, f32)> = jobs
+        .par_iter()
+        .map(|&(f, c)| preprocessed_image(exp, c, f, opts))
+        .collect::<Result<_>>()?;
+    let sat = imgs.iter().map(|x| x.1).fold(0.0, f32::max);
+    let mut it = imgs.into_iter().map(|x| x.0);
+    let frames = (first..=last)
+        .map(|_| (0..n).map(|_| it.next().unwrap_or_default()).collect())
+        .collect();
+    Ok((frames, sat))
+}
+
+/// Subtracts from every image (`frames[t][camera]`) its camera's per-pixel minimum over
+/// the frames.
+pub fn subtract_temporal_minimum(frames: &mut [Vec<Vec<f32>>]) {
+    let Some(first) = frames.first() else { return };
+    let ncam = first.len();
+    for k in 0..ncam {
+        let mut min = frames[0][k].clone();
+        for f in frames.iter().skip(1) {
+            for (m, &v) in min.iter_mut().zip(&f[k]) {
+                *m = m.min(v);
+            }
+        }
+        for f in frames.iter_mut() {
+            for (v, &m) in f[k].iter_mut().zip(&min) {
+                *v -= m;
+            }
+        }
+    }
+}
+
+/// Runs a dense method over the frames `first..=last` of an experiment, configured from
+/// the experiment itself, and writes its result files into `out` (module
+/// documentation):
+/// 1. the images through the detection's preprocessing ([`preprocessed_image`]);
+/// 2. per camera the particle image model measured from the isolated targets the
+///    detection finds ([`crate::ipr::model`]): sigma, noise, and the peak threshold
+///    (the larger of `targ_rec.par`'s grey threshold and 4 noise sigmas);
+/// 3. for STB the motion from the particle clouds of liboptv's correspondences in the
+///    same frames ([`crate::stb::motion`]): the search radius of the first links is 1.25
+///    x the 95th percentile of the matched displacements, within `track.par`'s bounds;
+/// 4. the method, [`write_ipr_frame`] / [`write_stb`].
+pub fn run_dense(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    out: &Path,
+    opts: &DenseOptions,
+    progress: &(dyn Fn(DenseProgress) + Sync),
+) -> Result<DenseSummary> {
+    let t0 = std::time::Instant::now();
+    let n = exp.cals.len();
+    let nframes = (last - first + 1).max(0) as usize;
+    let (mut frames, sat) = read_preprocessed_frames(exp, first, last, &opts.detect)?;
+    if opts.static_background && frames.len() >= 3 {
+        subtract_temporal_minimum(&mut frames);
+    }
+    // liboptv's detection and correspondences of the same frames (in memory): the
+    // isolated targets calibrate the image model, the 3D clouds give the motion.
+    let det = DetectOptions {
+        existing_targets: Some(false),
+        ..opts.detect.clone()
+    };
+    let (matched, _) = detect_and_match(
+        exp,
+        first,
+        last,
+        &det,
+        &SequenceOptions::default(),
+        &|_, _| {},
+    )?;
+    let models: Vec<Option<CameraImageModel>> = (0..n)
+        .map(|k| {
+            estimate_camera_model(
+                &frames[0][k],
+                exp.control.imx,
+                exp.control.imy,
+                sat,
+                &matched[0].targets[k],
+                &ModelOptions::default(),
+            )
+        })
+        .collect();
+    // Volume self-calibration from the particles liboptv matched in 3 or more cameras.
+    let obs: Vec<Observation> = matched
+        .iter()
+        .flat_map(|o| {
+            o.rt_is.iter().filter_map(move |r| {
+                let seen: Observation = (0..n)
+                    .map(|k| {
+                        let i = *r.p.get(k)?;
+                        let t = o.targets[k].get(usize::try_from(i).ok()?)?;
+                        Some((t.x, t.y))
+                    })
+                    .collect();
+                (seen.iter().flatten().count() >= 3.min(n)).then_some(seen)
+            })
+        })
+        .collect();
+    let vsc = if opts.self_calibrate && n >= 2 {
+        volume_self_calibration(&obs, &exp.cals, &exp.control, &VscOptions::default()).ok()
+    } else {
+        None
+    };
+    let vsc_used = vsc
+        .as_ref()
+        .is_some_and(|v| v.after.below_1px > v.before.below_1px);
+    let cals: Vec<Calibration> = match (&vsc, vsc_used) {
+        (Some(v), true) => v.cals.clone(),
+        _ => exp.cals.clone(),
+    };
+    if vsc_used {
+        let dir = out.join("vsc");
+        for (k, c) in cals.iter().enumerate() {
+            let name = format!("cam{}", k + 1);
+            write_calibration(
+                c,
+                &dir.join(format!("{name}.ori")),
+                &dir.join(format!("{name}.addpar")),
+            )?;
+        }
+    }
+    let default_sigma = IprParams::default().sigma_px[0];
+    let sigma_px: Vec<f64> = models
+        .iter()
+        .map(|m| {
+            opts.sigma_px
+                .unwrap_or_else(|| m.map_or(default_sigma, |m| m.sigma))
+        })
+        .collect();
+    let thresholds: Vec<f32> = (0..n)
+        .map(|k| {
+            opts.threshold.unwrap_or_else(|| {
+                let gv = exp.targets.gvthres.get(k).copied().unwrap_or(0) as f32;
+                let noise = models[k].map_or(0.0, |m| 4.0 * m.noise) as f32;
+                gv.max(noise).max(1.0)
+            })
+        })
+        .collect();
+    progress(DenseProgress {
+        stage: "setup",
+        done: 1,
+        total: 1,
+    });
+    let configure = |p: &mut IprParams| {
+        p.sigma_px = sigma_px.clone();
+        p.peak_thresholds = thresholds.clone();
+        p.peak_threshold = thresholds.iter().copied().fold(f32::INFINITY, f32::min);
+        p.saturation = sat;
+    };
+    let setup0 = IprSetup::new(&frames[0], &cals, &exp.control, &exp.volume, &{
+        let mut p = opts.ipr.clone();
+        configure(&mut p);
+        p
+    })?;
+    let mm_per_px = setup0.mm_per_px;
+    match opts.method {
+        DenseMethod::Ipr => {
+            let mut prm = opts.ipr.clone();
+            configure(&mut prm);
+            let mut rows = Vec::with_capacity(nframes);
+            for (i, images) in frames.iter().enumerate() {
+                let r = crate::ipr::run_ipr(images, &cals, &exp.control, &exp.volume, &prm)?;
+                write_ipr_frame(out, first + i as i32, &r.particles, n)?;
+                rows.push(r.particles.len());
+                progress(DenseProgress {
+                    stage: "ipr",
+                    done: i + 1,
+                    total: nframes,
+                });
+            }
+            Ok(DenseSummary {
+                frames: (first, last),
+                setup: DenseSetup {
+                    models,
+                    sigma_px,
+                    thresholds,
+                    motion: None,
+                    search_px: 0.0,
+                    mm_per_px,
+                    vsc,
+                    vsc_used,
+                },
+                rows,
+                tracks: 0,
+                seconds: t0.elapsed().as_secs_f64(),
+            })
+        }
+        DenseMethod::Stb => {
+            let mut prm = opts.stb.clone();
+            configure(&mut prm.ipr);
+            configure(&mut prm.residual_ipr);
+            let t = &exp.track;
+            let bound_mm = [
+                t.dvxmin.abs().max(t.dvxmax.abs()),
+                t.dvymin.abs().max(t.dvymax.abs()),
+                t.dvzmin.abs().max(t.dvzmax.abs()),
+            ];
+            let bound_px = norm(bound_mm) / mm_per_px;
+            // Particles of 3 or more cameras (fewer ghosts than pairs).
+            let clouds: Vec<Vec<[f64; 3]>> = matched
+                .iter()
+                .map(|o| {
+                    o.rt_is
+                        .iter()
+                        .filter(|r| r.p.iter().filter(|&&k| k >= 0).count() >= 3.min(n))
+                        .map(|r| r.pos)
+                        .filter(|p| p.iter().all(|v| v.is_finite()))
+                        .collect()
+                })
+                .collect();
+            let motion = estimate_motion(
+                &clouds,
+                &CloudMatchOptions {
+                    max_mm: norm(bound_mm),
+                    ratio: 0.5,
+                },
+            );
+            let search_px = opts.search_px.unwrap_or_else(|| {
+                let measured = motion
+                    .as_ref()
+                    .map_or(prm.search_px, |m| 1.25 * m.p95_mm / mm_per_px);
+                measured.max(prm.link_px * 2.0).min(bound_px)
+            });
+            prm.search_px = search_px;
+            let done = std::sync::atomic::AtomicUsize::new(0);
+            let total = nframes * prm.passes.max(1);
+            let on_frame = |_: &crate::stb::FrameStats| {
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(DenseProgress {
+                    stage: "stb",
+                    done: d.min(total),
+                    total,
+                });
+            };
+            let res = crate::stb::run_stb_with(
+                &frames,
+                &cals,
+                &exp.control,
+                &exp.volume,
+                &prm,
+                &on_frame,
+            )?;
+            let rows = write_stb(out, first, nframes, n, &res)?;
+            Ok(DenseSummary {
+                frames: (first, last),
+                setup: DenseSetup {
+                    models,
+                    sigma_px,
+                    thresholds,
+                    motion,
+                    search_px,
+                    mm_per_px,
+                    vsc,
+                    vsc_used,
+                },
+                rows,
+                tracks: res.tracks.len(),
+                seconds: t0.elapsed().as_secs_f64(),
+            })
+        }
+    }
 }

@@ -122,7 +122,7 @@ fn write_sequence_outputs(
 
 /// Detection + correspondences + 3D of `first..=last`, in memory. Returns the per-frame
 /// results and the detection's wall time (s).
-fn detect_and_match(
+pub fn detect_and_match(
     exp: &Experiment,
     first: i32,
     last: i32,
