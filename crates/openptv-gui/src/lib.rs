@@ -9,15 +9,23 @@
 //! export functions), and nothing is written except by "Run", which writes what
 //! `openptv run EXP_DIR [--out DIR]` writes ([`Gui::with_out_root`]).
 //!
-//! The routing is a plain function, [`Gui::handle`] (method, URL) -> [`Response`], so it is
-//! tested without a network; [`serve`] only moves requests and responses.
+//! The routing is a plain function, [`Gui::handle`] ([`Request`]: method, URL, headers) ->
+//! [`Response`], so it is tested without a network; [`Server`] only moves requests and
+//! responses.
+//!
+//! Every request must pass the rules of [`Access`] first (module `access`: a random
+//! token, the served address in `Host`, the served origin in `Origin` of a POST), else it is
+//! answered 403 and changes nothing. No route names a file: cameras are indices checked
+//! against the experiment, frames are numbers, and the files read or written are the
+//! experiment's own names (images, `_targets`, `res/`) under the experiment folder and the
+//! results folder.
 //!
 //! HTTP API (GET unless noted; JSON unless noted; positions world mm, image positions
 //! pixels):
 //!
 //! | route | answer |
 //! |---|---|
-//! | `/` | the page |
+//! | `/?token=T` | the page, with a cookie holding the token (later loads of `/` need no `?token=`) |
 //! | `/api/experiment` | folder, cameras (positions), image size, frame range |
 //! | `/api/image?cam=C&frame=F[&hp=1]` | PNG of camera C (0-based) at frame F, highpassed as the detection sees it with `hp=1` |
 //! | `/api/targets?cam=C&frame=F` | the frame's `_targets` file, or a detection run on the image when there is none: `[x, y, n, sumg, tnr]` rows |
@@ -51,6 +59,9 @@ use openptv::projection::point_to_pixel;
 use openptv::trajectories::{Derivatives, Trajectory};
 use serde_json::{json, Value};
 
+mod access;
+pub use access::{Access, Request, Token};
+
 /// Errors of the server itself (the routes answer errors as JSON instead).
 #[derive(Debug, thiserror::Error)]
 pub enum GuiError {
@@ -62,6 +73,12 @@ pub enum GuiError {
         /// Why.
         message: String,
     },
+    /// A token given by the user is not usable.
+    #[error("bad token: {0}")]
+    Token(String),
+    /// The operating system's random generator failed.
+    #[error("no random token: {0}")]
+    Random(String),
 }
 
 /// One HTTP answer.
@@ -75,6 +92,8 @@ pub struct Response {
     pub body: Vec<u8>,
     /// A file name to download the body as (`Content-Disposition: attachment`).
     pub download: Option<String>,
+    /// More headers (`Set-Cookie`).
+    pub headers: Vec<(String, String)>,
 }
 
 impl Response {
@@ -84,6 +103,7 @@ impl Response {
             content_type: "application/json",
             body: v.to_string().into_bytes(),
             download: None,
+            headers: Vec::new(),
         }
     }
 
@@ -118,12 +138,16 @@ pub struct RunState {
 #[derive(Debug)]
 pub struct Gui {
     exp: Experiment,
+    access: Access,
     out_root: PathBuf,
     res_dir: PathBuf,
     run: Arc<Mutex<RunState>>,
 }
 
 type Query = HashMap<String, String>;
+
+/// The most frames one request may name (`first..last`).
+const MAX_FRAMES: i64 = 1_000_000;
 
 /// The paths [`Gui::handle`] answers (with other methods: 405).
 const ROUTES: [&str; 12] = [
@@ -202,19 +226,21 @@ fn png(img: &GreyImage<u8>) -> Result<Vec<u8>, Response> {
 
 impl Gui {
     /// The GUI of `exp`, with its results (`_targets`, `res/`) in the experiment folder, as
-    /// liboptv and `openptv run EXP_DIR` keep them.
-    pub fn new(exp: Experiment) -> Self {
+    /// liboptv and `openptv run EXP_DIR` keep them, answering the requests that `access`
+    /// allows.
+    pub fn new(exp: Experiment, access: Access) -> Self {
         let root = exp.dir.clone();
-        Self::with_out_root(exp, root)
+        Self::with_out_root(exp, root, access)
     }
 
     /// The GUI of `exp` with its results under `out_root` (as `openptv run --out
     /// OUT_ROOT` writes them: `_targets` at the images' relative paths, `res/`): read from
     /// there, and written there by "Run". The experiment folder is then only read.
-    pub fn with_out_root(exp: Experiment, out_root: PathBuf) -> Self {
+    pub fn with_out_root(exp: Experiment, out_root: PathBuf, access: Access) -> Self {
         let res_dir = out_root.join("res");
         Gui {
             exp,
+            access,
             out_root,
             res_dir,
             run: Arc::new(Mutex::new(RunState::default())),
@@ -226,33 +252,62 @@ impl Gui {
         &self.exp
     }
 
+    /// The access rules (token, address served).
+    pub fn access(&self) -> &Access {
+        &self.access
+    }
+
     /// The state of the background run.
     pub fn run_state(&self) -> RunState {
         self.run.lock().map(|s| s.clone()).unwrap_or_default()
     }
 
-    /// Answers one request: `method` ("GET", "POST") and `url` (path and query).
-    pub fn handle(&self, method: &str, url: &str) -> Response {
-        let (path, query) = url.split_once('?').unwrap_or((url, ""));
+    /// Answers one request: 403 unless [`Access`] allows it, else its route's answer.
+    pub fn handle(&self, req: &Request) -> Response {
+        let (path, query) = req.url.split_once('?').unwrap_or((&req.url, ""));
         let q = parse_query(query);
+        let page = matches!(path, "/" | "/index.html");
+        let proof = match self.access.check(req, q.get("token").map(String::as_str)) {
+            Ok(p) => p,
+            Err(access::Refused(why)) if page => {
+                return Response {
+                    status: 403,
+                    content_type: "text/plain; charset=utf-8",
+                    body: format!("403 Forbidden: {why}\n").into_bytes(),
+                    download: None,
+                    headers: Vec::new(),
+                }
+            }
+            Err(access::Refused(why)) => return Response::error(403, why),
+        };
+        let mut r = self.route(&req.method, path, &q);
+        if page && r.status == 200 && proof == access::Proof::Query {
+            r.headers
+                .push(("Set-Cookie".into(), self.access.set_cookie()));
+        }
+        r
+    }
+
+    fn route(&self, method: &str, path: &str, q: &Query) -> Response {
         let r = match (method, path) {
             ("GET", "/") | ("GET", "/index.html") => Ok(Response {
                 status: 200,
                 content_type: "text/html; charset=utf-8",
                 body: include_str!("index.html").as_bytes().to_vec(),
                 download: None,
+                headers: Vec::new(),
             }),
             ("GET", "/api/experiment") => Ok(self.experiment_json()),
-            ("GET", "/api/image") => self.image(&q),
-            ("GET", "/api/targets") => self.targets(&q),
-            ("GET", "/api/points") => self.points(&q),
-            ("GET", "/api/trajectories") => self.trajectories(&q),
-            ("GET", "/api/epipolar") => self.epipolar(&q),
+            ("GET", "/api/image") => self.image(q),
+            ("GET", "/api/targets") => self.targets(q),
+            ("GET", "/api/points") => self.points(q),
+            ("GET", "/api/trajectories") => self.trajectories(q),
+            ("GET", "/api/epipolar") => self.epipolar(q),
             ("GET", "/api/stats") => Ok(self.stats()),
             ("GET", "/api/run") => Ok(Response::json(200, &run_json(&self.run_state()))),
-            ("POST", "/api/run") => self.start_run(&q),
-            ("GET", "/api/export.csv") => self.export(&q, false),
-            ("GET", "/api/export.vtk") => self.export(&q, true),
+            ("POST", "/api/run") => self.start_run(q),
+            ("GET", "/api/export.csv") => self.export(q, false),
+            ("GET", "/api/export.vtk") => self.export(q, true),
             (_, p) if ROUTES.contains(&p) => Err(Response::error(
                 405,
                 format!("{method} {p} is not supported"),
@@ -321,6 +376,7 @@ impl Gui {
             content_type: "image/png",
             body: png(&img)?,
             download: None,
+            headers: Vec::new(),
         })
     }
 
@@ -427,6 +483,12 @@ impl Gui {
             return Err(Response::error(
                 400,
                 format!("first {first} is after last {last}"),
+            ));
+        }
+        if i64::from(last) - i64::from(first) >= MAX_FRAMES {
+            return Err(Response::error(
+                400,
+                format!("frames {first}..{last}: at most {MAX_FRAMES} frames at a time"),
             ));
         }
         Ok((first, last, min_len))
@@ -623,6 +685,7 @@ impl Gui {
             content_type: mime,
             body: text.into_bytes(),
             download: Some(name.to_string()),
+            headers: Vec::new(),
         })
     }
 }
@@ -669,22 +732,42 @@ impl Server {
         self.addr
     }
 
-    /// Serves `gui` until the process ends; each request on its own thread.
+    /// The access rules of this server with `token`: for the [`Gui`] it serves.
+    pub fn access(&self, token: Token) -> Access {
+        Access::new(token, self.addr)
+    }
+
+    /// Serves `gui` (built with [`Server::access`]) until the process ends; each request
+    /// on its own thread.
     pub fn serve(self, gui: Gui) {
         let gui = Arc::new(gui);
         for req in self.inner.incoming_requests() {
             let gui = Arc::clone(&gui);
             std::thread::spawn(move || {
-                let method = req.method().as_str().to_ascii_uppercase();
-                let r = gui.handle(&method, req.url());
+                let mut r = Request::new(req.method().as_str(), req.url());
+                r.headers = req
+                    .headers()
+                    .iter()
+                    .map(|h| (h.field.as_str().to_string(), h.value.to_string()))
+                    .collect();
+                let r = gui.handle(&r);
                 let mut resp = tiny_http::Response::from_data(r.body).with_status_code(r.status);
-                let mut headers = vec![format!("Content-Type: {}", r.content_type)];
+                let mut headers = vec![
+                    format!("Content-Type: {}", r.content_type),
+                    "Cache-Control: no-store".into(),
+                    // No framing (clickjacking of "Run"), no sniffing, no Referer (the
+                    // page's address may hold the token).
+                    "X-Frame-Options: DENY".into(),
+                    "Content-Security-Policy: frame-ancestors 'none'".into(),
+                    "X-Content-Type-Options: nosniff".into(),
+                    "Referrer-Policy: no-referrer".into(),
+                ];
                 if let Some(name) = &r.download {
                     headers.push(format!(
                         "Content-Disposition: attachment; filename=\"{name}\""
                     ));
                 }
-                headers.push("Cache-Control: no-store".into());
+                headers.extend(r.headers.iter().map(|(k, v)| format!("{k}: {v}")));
                 for h in headers {
                     if let Ok(h) = h.parse::<tiny_http::Header>() {
                         resp.add_header(h);
@@ -695,12 +778,4 @@ impl Server {
             });
         }
     }
-}
-
-/// Binds `addr`, calls `ready` with the address bound, and serves `gui`.
-pub fn serve(gui: Gui, addr: &str, ready: impl FnOnce(SocketAddr)) -> Result<(), GuiError> {
-    let server = Server::bind(addr)?;
-    ready(server.addr());
-    server.serve(gui);
-    Ok(())
 }

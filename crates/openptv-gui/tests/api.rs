@@ -1,30 +1,63 @@
 //! The GUI's routes on test_cavity, without a browser: every answer is checked against
 //! the library's own functions or liboptv 0.3.2's reference files
-//! (data/test_cavity/reference_liboptv/, from tools/liboptv_reference.py), and one request
-//! goes over a real socket.
+//! (data/test_cavity/reference_liboptv/, from tools/liboptv_reference.py). The requests
+//! pass the access rules as the page's do; the rules themselves and the socket are
+//! tested in security.rs.
 
-use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use openptv::formats::experiment::Experiment;
 use openptv::formats::image::{read_image, Image};
 use openptv::formats::targets::read_targets;
-use openptv_gui::{Gui, Server};
+use openptv_gui::{Access, Gui, Request, Response, Token};
+
+const TOKEN: &str = "test-token-8b1f0c3e";
+
+/// The address the routers below are told they serve (no socket: [`Gui::handle`] only).
+const ADDR: &str = "127.0.0.1:8765";
 
 fn cavity() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity")
 }
 
+fn access() -> Access {
+    Access::new(Token::new(TOKEN).unwrap(), ADDR.parse().unwrap())
+}
+
 fn gui_with_out(out: &Path) -> Gui {
-    Gui::with_out_root(Experiment::load(&cavity()).unwrap(), out.to_path_buf())
+    Gui::with_out_root(
+        Experiment::load(&cavity()).unwrap(),
+        out.to_path_buf(),
+        access(),
+    )
+}
+
+/// A request as the page sends it: the served Host, the token's cookie, and for other
+/// methods than GET the page's Origin.
+fn call(gui: &Gui, method: &str, url: &str) -> Response {
+    let mut r = Request::new(method, url)
+        .header("Host", ADDR)
+        .header("Cookie", &format!("openptv-gui-token-8765={TOKEN}"));
+    if method != "GET" {
+        r = r.header("Origin", &format!("http://{ADDR}"));
+    }
+    gui.handle(&r)
+}
+
+fn get(gui: &Gui, url: &str) -> Response {
+    call(gui, "GET", url)
+}
+
+fn post(gui: &Gui, url: &str) -> Response {
+    call(gui, "POST", url)
 }
 
 #[test]
 fn experiment_image_and_detection_on_the_fly() {
     let out = tempfile::tempdir().unwrap();
     let gui = gui_with_out(out.path());
-    let e = gui.handle("GET", "/api/experiment").body_json().unwrap();
+    let e = get(&gui, "/api/experiment").body_json().unwrap();
     assert_eq!(e["num_cams"], 4);
     assert_eq!(
         (e["imx"].as_u64(), e["imy"].as_u64()),
@@ -33,20 +66,19 @@ fn experiment_image_and_detection_on_the_fly() {
     assert_eq!(e["cameras"].as_array().unwrap().len(), 4);
 
     // The PNG holds exactly the image's pixels.
-    let r = gui.handle("GET", "/api/image?cam=2&frame=10001");
+    let r = get(&gui, "/api/image?cam=2&frame=10001");
     assert_eq!((r.status, r.content_type), (200, "image/png"));
     let png = image::load_from_memory(&r.body).unwrap().to_luma8();
     let Image::U8(orig) = read_image(&cavity().join("img/cam3.10001")).unwrap() else {
         panic!("8-bit image expected")
     };
     assert_eq!(png.as_raw(), orig.data());
-    let hp = gui.handle("GET", "/api/image?cam=2&frame=10001&hp=1");
+    let hp = get(&gui, "/api/image?cam=2&frame=10001&hp=1");
     assert_eq!(hp.status, 200);
     assert_ne!(hp.body, r.body);
 
     // No _targets under the results folder yet: detected on the fly, equal to liboptv's.
-    let t = gui
-        .handle("GET", "/api/targets?cam=1&frame=10002")
+    let t = get(&gui, "/api/targets?cam=1&frame=10002")
         .body_json()
         .unwrap();
     assert_eq!(t["source"], "detected");
@@ -62,19 +94,19 @@ fn experiment_image_and_detection_on_the_fly() {
     }
 
     // Bad requests say what is wrong.
-    let r = gui.handle("GET", "/api/targets?cam=7&frame=10002");
+    let r = get(&gui, "/api/targets?cam=7&frame=10002");
     assert_eq!(r.status, 400);
     assert!(r.body_json().unwrap()["error"]
         .as_str()
         .unwrap()
         .contains("camera 7"));
-    assert_eq!(gui.handle("GET", "/api/image?cam=x&frame=1").status, 400);
-    assert_eq!(gui.handle("GET", "/api/image?cam=0").status, 400);
-    assert_eq!(gui.handle("GET", "/api/image?cam=0&frame=99").status, 404);
-    assert_eq!(gui.handle("GET", "/api/points?frame=10001").status, 404);
-    assert_eq!(gui.handle("DELETE", "/api/run").status, 405);
-    assert_eq!(gui.handle("GET", "/nowhere").status, 404);
-    let page = gui.handle("GET", "/");
+    assert_eq!(get(&gui, "/api/image?cam=x&frame=1").status, 400);
+    assert_eq!(get(&gui, "/api/image?cam=0").status, 400);
+    assert_eq!(get(&gui, "/api/image?cam=0&frame=99").status, 404);
+    assert_eq!(get(&gui, "/api/points?frame=10001").status, 404);
+    assert_eq!(call(&gui, "DELETE", "/api/run").status, 405);
+    assert_eq!(get(&gui, "/nowhere").status, 404);
+    let page = get(&gui, "/");
     assert!(String::from_utf8(page.body)
         .unwrap()
         .contains("/api/experiment"));
@@ -86,12 +118,12 @@ fn experiment_image_and_detection_on_the_fly() {
 fn run_then_results() {
     let out = tempfile::tempdir().unwrap();
     let gui = gui_with_out(out.path());
-    let s = gui.handle("GET", "/api/stats").body_json().unwrap();
+    let s = get(&gui, "/api/stats").body_json().unwrap();
     assert!(s["frames"][0]["points"].is_null());
-    let r = gui.handle("POST", "/api/run?first=10000&last=10004");
+    let r = post(&gui, "/api/run?first=10000&last=10004");
     assert_eq!(r.status, 202, "{:?}", r.body_json());
     // A second run is refused while one runs.
-    assert_eq!(gui.handle("POST", "/api/run").status, 409);
+    assert_eq!(post(&gui, "/api/run").status, 409);
     let t0 = Instant::now();
     while gui.run_state().running {
         assert!(
@@ -112,10 +144,7 @@ fn run_then_results() {
             assert!(got == want, "{name}.{f} differs from liboptv's");
         }
     }
-    let p = gui
-        .handle("GET", "/api/points?frame=10003")
-        .body_json()
-        .unwrap();
+    let p = get(&gui, "/api/points?frame=10003").body_json().unwrap();
     let rt =
         std::fs::read_to_string(cavity().join("reference_liboptv/backward/rt_is.10003")).unwrap();
     let n: usize = rt.lines().next().unwrap().trim().parse().unwrap();
@@ -123,7 +152,7 @@ fn run_then_results() {
     assert_eq!(p["points"][0].as_array().unwrap().len(), 3 + 4);
 
     // The results of the run now feed the other routes (sequence.par's range 10001..10004).
-    let s = gui.handle("GET", "/api/stats").body_json().unwrap();
+    let s = get(&gui, "/api/stats").body_json().unwrap();
     let f0 = &s["frames"][0];
     assert_eq!(f0["frame"], 10001);
     assert!(f0["targets"]
@@ -131,52 +160,23 @@ fn run_then_results() {
         .unwrap()
         .iter()
         .all(|v| v.as_u64().unwrap() > 0));
-    let tr = gui
-        .handle("GET", "/api/trajectories?first=10000&last=10004&min_len=2")
+    let tr = get(&gui, "/api/trajectories?first=10000&last=10004&min_len=2")
         .body_json()
         .unwrap();
     // 962 trajectories of 2+ frames: flowtracks' count on liboptv's files (export_cli.rs).
     assert_eq!(tr["trajectories"].as_array().unwrap().len(), 962);
-    let csv = gui.handle("GET", "/api/export.csv?first=10000&last=10004");
+    let csv = get(&gui, "/api/export.csv?first=10000&last=10004");
     assert_eq!(csv.download.as_deref(), Some("trajectories.csv"));
     assert_eq!(
         String::from_utf8(csv.body).unwrap().lines().count(),
         1 + 2775
     );
-    let t = gui
-        .handle("GET", "/api/targets?cam=0&frame=10001")
+    let t = get(&gui, "/api/targets?cam=0&frame=10001")
         .body_json()
         .unwrap();
     assert_eq!(t["source"], "file");
     // A reversed range is refused.
-    assert_eq!(
-        gui.handle("POST", "/api/run?first=10004&last=10000").status,
-        400
-    );
-}
-
-#[test]
-fn serves_over_http() {
-    let out = tempfile::tempdir().unwrap();
-    let server = Server::bind("127.0.0.1:0").unwrap();
-    let addr = server.addr();
-    let gui = gui_with_out(out.path());
-    std::thread::spawn(move || server.serve(gui));
-    let mut s = std::net::TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-    write!(s, "GET /api/experiment HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
-    let mut text = String::new();
-    s.read_to_string(&mut text).unwrap();
-    assert!(
-        text.starts_with("HTTP/1.0 200") || text.starts_with("HTTP/1.1 200"),
-        "{text}"
-    );
-    assert!(
-        text.to_ascii_lowercase()
-            .contains("content-type: application/json"),
-        "{text}"
-    );
-    assert!(text.contains("\"num_cams\":4"), "{text}");
+    assert_eq!(post(&gui, "/api/run?first=10004&last=10000").status, 400);
 }
 
 /// Distance (px) from `p` to the polyline `pts`.
@@ -229,13 +229,12 @@ fn epipolar_curves_and_projected_trajectories_meet_the_targets() {
             continue;
         }
         let t0 = &targets[0][f[0] as usize];
-        let e = gui
-            .handle(
-                "GET",
-                &format!("/api/epipolar?cam=0&x={}&y={}&n=40", t0.x, t0.y),
-            )
-            .body_json()
-            .unwrap();
+        let e = get(
+            &gui,
+            &format!("/api/epipolar?cam=0&x={}&y={}&n=40", t0.x, t0.y),
+        )
+        .body_json()
+        .unwrap();
         let curves = e["curves"].as_array().unwrap();
         assert_eq!(curves.len(), 3);
         for cv in curves {
@@ -265,13 +264,12 @@ fn epipolar_curves_and_projected_trajectories_meet_the_targets() {
     // camera's calibration. (How close they land to the targets is the calibration's
     // business: optv's own projection of test_cavity's quadruplets misses their targets by
     // 4.4 px in the median.)
-    let tr = gui
-        .handle(
-            "GET",
-            "/api/trajectories?first=10000&last=10004&min_len=2&cam=1",
-        )
-        .body_json()
-        .unwrap();
+    let tr = get(
+        &gui,
+        "/api/trajectories?first=10000&last=10004&min_len=2&cam=1",
+    )
+    .body_json()
+    .unwrap();
     let exp = Experiment::load(&c).unwrap();
     let mut n = 0;
     for t in tr["trajectories"].as_array().unwrap() {
@@ -293,16 +291,12 @@ fn epipolar_curves_and_projected_trajectories_meet_the_targets() {
         }
     }
     assert_eq!(n, 2775);
-    let plain = gui
-        .handle("GET", "/api/trajectories?first=10000&last=10004")
+    let plain = get(&gui, "/api/trajectories?first=10000&last=10004")
         .body_json()
         .unwrap();
     assert!(plain["trajectories"][0].get("px").is_none());
-    assert_eq!(
-        gui.handle("GET", "/api/epipolar?cam=0&x=1&y=nan").status,
-        400
-    );
-    assert_eq!(gui.handle("GET", "/api/epipolar?cam=9&x=1&y=1").status, 400);
+    assert_eq!(get(&gui, "/api/epipolar?cam=0&x=1&y=nan").status, 400);
+    assert_eq!(get(&gui, "/api/epipolar?cam=9&x=1&y=1").status, 400);
 }
 
 /// Detection tuning: `detect=1` with overrides runs `targ_rec` with them (nothing written);
@@ -312,20 +306,18 @@ fn epipolar_curves_and_projected_trajectories_meet_the_targets() {
 fn detection_tuning_overrides_targ_rec() {
     let out = tempfile::tempdir().unwrap();
     let gui = gui_with_out(out.path());
-    let base = gui
-        .handle("GET", "/api/targets?cam=0&frame=10001&detect=1")
+    let base = get(&gui, "/api/targets?cam=0&frame=10001&detect=1")
         .body_json()
         .unwrap();
     let want = read_targets(&cavity().join("reference_liboptv/detect/cam1.10001_targets")).unwrap();
     assert_eq!(base["targets"].as_array().unwrap().len(), want.len());
     assert_eq!(base["targ_rec"]["gvthres"], 9);
-    let tuned = gui
-        .handle(
-            "GET",
-            "/api/targets?cam=0&frame=10001&detect=1&gvthres=40&sumg_min=300",
-        )
-        .body_json()
-        .unwrap();
+    let tuned = get(
+        &gui,
+        "/api/targets?cam=0&frame=10001&detect=1&gvthres=40&sumg_min=300",
+    )
+    .body_json()
+    .unwrap();
     let t = tuned["targets"].as_array().unwrap();
     assert!(
         !t.is_empty() && t.len() < want.len(),
@@ -337,13 +329,11 @@ fn detection_tuning_overrides_targ_rec() {
     assert_eq!(tuned["targ_rec"]["gvthres"], 40);
     assert_eq!(tuned["targ_rec"]["sumg_min"], 300);
     assert_eq!(
-        gui.handle("GET", "/api/targets?cam=0&frame=10001&detect=1&nnmin=x")
-            .status,
+        get(&gui, "/api/targets?cam=0&frame=10001&detect=1&nnmin=x").status,
         400
     );
     assert_eq!(
-        gui.handle("GET", "/api/targets?cam=0&frame=10001&detect=1&gvthres=-1")
-            .status,
+        get(&gui, "/api/targets?cam=0&frame=10001&detect=1&gvthres=-1").status,
         400
     );
     assert_eq!(std::fs::read_dir(out.path()).unwrap().count(), 0);
