@@ -120,6 +120,11 @@ const wait = (ms) => new Promise((r) => setTimeout(r, ms));
     const cookies = await context.cookies(gui.base);
     const c = cookies.find((k) => k.name.startsWith("openptv-gui-token-"));
     check(c && c.httpOnly && c.sameSite === "Strict", "cookie HttpOnly, SameSite=Strict", JSON.stringify(c));
+    await page.waitForLoadState("networkidle");  // no request of the first load cut short
+    images.length = 0;
+    const reloaded = await page.reload();
+    check(reloaded.status() === 200 && new URL(page.url()).search === "",
+      "reload of / without the token in the address (the cookie): 200", reloaded.status());
     await page.waitForFunction(() => document.getElementById("exp").textContent.length > 0, null, { timeout: 30000 });
     const ncams = await page.evaluate(() => E.num_cams);
     // The targets overlay: each camera's canvas gets its title once the targets are drawn.
@@ -219,6 +224,6 @@ const wait = (ms) => new Promise((r) => setTimeout(r, ms));
     fs.rmSync(tmp, { recursive: true, force: true });
   }
   console.log(`screenshots: ${artifacts}`);
-  console.log(`gui browser test: ${passed} passed, ${failed} failed`);
+  console.log(`browser: ${passed} passed, ${failed} failed`);
   process.exit(failed === 0 ? 0 : 1);
 })().catch((e) => { console.error(e); process.exit(1); });
