@@ -1,7 +1,8 @@
 //! # openptv-gui: the local browser GUI of openptv-rs
 //!
-//! `openptv gui EXP_DIR` starts this HTTP server on localhost (127.0.0.1 only) and the
-//! user opens the printed address in a browser. The page (`index.html`, plain JavaScript,
+//! `openptv gui EXP_DIR` starts this HTTP server on 127.0.0.1 (another address only with
+//! `--host`) and the user opens the printed address, which holds the token
+//! (`http://127.0.0.1:PORT/?token=T`), in a browser. The page (`index.html`, plain JavaScript,
 //! no network access needed) shows each camera's image of a frame with its detected
 //! targets, the 3D trajectories, per-frame counts, runs the whole pipeline with a progress
 //! bar and downloads the trajectory exports. Like the CLI it is a thin front end: every
