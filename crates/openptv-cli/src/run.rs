@@ -179,6 +179,21 @@ fn run_dense_method(
         },
         res.display()
     );
+    print_dense_setup(&s);
+    println!("{:>6}  {:>9}", "frame", "particles");
+    for (i, r) in s.rows.iter().enumerate() {
+        println!("{:>6}  {:>9}", s.frames.0 + i as i32, r);
+    }
+    if method == DenseMethod::Stb {
+        println!("tracks: {}", s.tracks);
+    }
+    println!("{:>24}: {:8.3} s", "total (wall)", s.seconds);
+    Ok(())
+}
+
+/// Prints what a dense run measured: the self-calibration, the particle image model per
+/// camera and the motion.
+pub fn print_dense_setup(s: &openptv::pipeline::dense::DenseSummary) {
     if let Some(v) = &s.setup.vsc {
         println!(
             "volume self-calibration from {} particles: disparity < 1 px {} -> {}, < 0.5 px {} -> {} (median of those < 1 px {:.2} -> {:.2} px); {}",
@@ -227,19 +242,10 @@ fn run_dense_method(
             s.setup.search_px,
             s.setup.search_px * s.setup.mm_per_px
         );
-    } else if method == DenseMethod::Stb {
+    } else if s.stb.is_some() {
         println!(
             "no particles matched between frames: search radius {:.1} px",
             s.setup.search_px
         );
     }
-    println!("{:>6}  {:>9}", "frame", "particles");
-    for (i, r) in s.rows.iter().enumerate() {
-        println!("{:>6}  {:>9}", s.frames.0 + i as i32, r);
-    }
-    if method == DenseMethod::Stb {
-        println!("tracks: {}", s.tracks);
-    }
-    println!("{:>24}: {:8.3} s", "total (wall)", s.seconds);
-    Ok(())
 }

@@ -325,6 +325,8 @@ pub struct DenseSummary {
     pub rows: Vec<usize>,
     /// Tracks written (STB).
     pub tracks: usize,
+    /// The STB result (STB only).
+    pub stb: Option<StbResult>,
     /// Wall time, seconds.
     pub seconds: f64,
 }
@@ -464,9 +466,10 @@ pub fn run_dense(
     } else {
         None
     };
+    // Used only for a clear gain: 10 % more particles agreeing to 0.5 px.
     let vsc_used = vsc
         .as_ref()
-        .is_some_and(|v| v.after.below_1px > v.before.below_1px);
+        .is_some_and(|v| v.after.below_half_px as f64 > 1.1 * v.before.below_half_px as f64 + 5.0);
     let cals: Vec<Calibration> = match (&vsc, vsc_used) {
         (Some(v), true) => v.cals.clone(),
         _ => exp.cals.clone(),
@@ -545,6 +548,7 @@ pub fn run_dense(
                 },
                 rows,
                 tracks: 0,
+                stb: None,
                 seconds: t0.elapsed().as_secs_f64(),
             })
         }
@@ -618,6 +622,7 @@ pub fn run_dense(
                 },
                 rows,
                 tracks: res.tracks.len(),
+                stb: Some(res),
                 seconds: t0.elapsed().as_secs_f64(),
             })
         }
