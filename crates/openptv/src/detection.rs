@@ -432,7 +432,7 @@ fn targ_rec_isa<T: Pixel>(
 /// the middle element as pivot, **not stable**: equal y keep the order this produces),
 /// then `pnr` renumbered to the new index.
 pub fn sort_targets_y(targets: &mut [Target]) {
-    crate::correspondences::sort::hoare_sort(targets, |t| t.y, |a, b| a < b);
+    crate::sort::hoare_sort(targets, |t| t.y, |a, b| a < b);
     for (k, t) in targets.iter_mut().enumerate() {
         t.pnr = k as i32;
     }

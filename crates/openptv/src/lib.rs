@@ -35,6 +35,7 @@ pub mod params;
 pub mod pipeline;
 pub mod projection;
 pub mod reconstruction;
+mod sort;
 pub mod target;
 pub mod tracking;
 pub mod trajectories;
