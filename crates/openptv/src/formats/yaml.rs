@@ -32,7 +32,7 @@ fn key_line(text: &str, key: &str) -> usize {
         .map_or(1, |i| i + 1)
 }
 
-fn yaml_error(path: &Path, e: &serde_yaml::Error) -> Error {
+fn yaml_error(path: &Path, e: &yaml_serde::Error) -> Error {
     let line = e.location().map_or(1, |l| l.line());
     let mut msg = e.to_string();
     if let Some(i) = msg.find(" at line ") {
@@ -67,7 +67,7 @@ fn check_len(path: &Path, text: &str, key: &str, len: usize, n: usize) -> Result
 
 /// Parses PyPTV 0.4 YAML `text` (the content of `path`).
 pub fn parse_yaml(path: &Path, text: &str) -> Result<ParameterSet> {
-    let doc: Doc = serde_yaml::from_str(text).map_err(|e| yaml_error(path, &e))?;
+    let doc: Doc = yaml_serde::from_str(text).map_err(|e| yaml_error(path, &e))?;
     let n = doc.num_cams;
     if n == 0 {
         return Err(Error::Parse {
@@ -435,7 +435,7 @@ fn to_doc(ps: &ParameterSet) -> Result<Doc> {
 
 /// PyPTV 0.4 YAML text of `ps`.
 pub fn format_yaml(ps: &ParameterSet) -> Result<String> {
-    serde_yaml::to_string(&to_doc(ps)?)
+    yaml_serde::to_string(&to_doc(ps)?)
         .map_err(|e| Error::invalid("parameter set", format!("cannot write YAML: {e}")))
 }
 
@@ -484,7 +484,7 @@ pub(crate) fn format_extra(ps: &ParameterSet) -> Result<Option<String>> {
     {
         return Ok(None);
     }
-    let body = serde_yaml::to_string(&x)
+    let body = yaml_serde::to_string(&x)
         .map_err(|e| Error::invalid("parameter set", format!("cannot write YAML: {e}")))?;
     Ok(Some(format!(
         "# Values of PyPTV 0.4's YAML that no legacy .par file holds (written by openptv).\n{body}"
@@ -493,7 +493,7 @@ pub(crate) fn format_extra(ps: &ParameterSet) -> Result<Option<String>> {
 
 /// Applies a side file (`pyptv_extra.yaml`) read from `path` to `ps`.
 pub(crate) fn apply_extra(path: &Path, text: &str, ps: &mut ParameterSet) -> Result<()> {
-    let x: Extra = serde_yaml::from_str(text).map_err(|e| yaml_error(path, &e))?;
+    let x: Extra = yaml_serde::from_str(text).map_err(|e| yaml_error(path, &e))?;
     let missing = |section: &str| Error::Parse {
         path: path.to_path_buf(),
         line: key_line(text, section),
