@@ -1,13 +1,13 @@
 //! `openptv check EXP_DIR`: validates an experiment folder before a long run and lists every
 //! problem found (missing files, malformed lines as file:line, inconsistent camera counts,
-//! missing images or images of the wrong size; images are checked from their headers only).
+//! missing images or images of the wrong size; images are checked from their headers only),
+//! then every warning: what liboptv goes on past (a missing `.addpar`: no distortion).
 
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use openptv::formats::experiment::format_frame_name;
-use openptv::formats::ori;
+use openptv::formats::experiment::{format_frame_name, read_camera_calibration};
 use openptv::formats::parameter_set::ParameterSet;
 
 use crate::exit::BadInput;
@@ -22,14 +22,28 @@ pub struct Args {
     pub frames: crate::ctx::FrameRange,
 }
 
-/// All problems of the folder, as printable lines.
-pub fn problems(args: &Args) -> Vec<String> {
+/// What `check` found, as printable lines.
+#[derive(Debug, Default)]
+pub struct Findings {
+    /// What stops a run (exit code 3).
+    pub problems: Vec<String>,
+    /// What a run goes on past as liboptv does (listed, exit code 0): the library's
+    /// [`openptv::formats::experiment::LoadWarning`]s.
+    pub warnings: Vec<String>,
+}
+
+/// All problems and warnings of the folder.
+pub fn findings(args: &Args) -> Findings {
     let dir = &args.exp_dir;
     if !dir.is_dir() {
-        return vec![format!("{}: experiment folder not found", dir.display())];
+        return Findings {
+            problems: vec![format!("{}: experiment folder not found", dir.display())],
+            warnings: Vec::new(),
+        };
     }
     let source = ctx::params_source(dir);
-    let mut out = Vec::new();
+    let mut found = Findings::default();
+    let out = &mut found.problems;
     let ps = if source.is_file() {
         match ParameterSet::load(&source) {
             Ok(ps) => Some(ps),
@@ -43,17 +57,17 @@ pub fn problems(args: &Args) -> Vec<String> {
             Ok(ps) => Some(ps),
             Err(errs) => {
                 out.extend(errs.iter().map(|e| e.to_string()));
-                sequence_count_problem(&source, &mut out);
+                sequence_count_problem(&source, out);
                 None
             }
         }
     };
     if let Some(ps) = ps {
-        consistency(&ps, &source, &mut out);
-        calibrations(dir, &ps, &mut out);
-        images(dir, &ps, args, &mut out);
+        consistency(&ps, &source, out);
+        calibrations(dir, &ps, &mut found);
+        images(dir, &ps, args, &mut found.problems);
     }
-    out
+    found
 }
 
 /// With a broken `sequence.par`, say whether its name count disagrees with `ptv.par`.
@@ -120,22 +134,12 @@ fn consistency(ps: &ParameterSet, source: &Path, out: &mut Vec<String>) {
     }
 }
 
-fn calibrations(dir: &Path, ps: &ParameterSet, out: &mut Vec<String>) {
-    for base in &ps.control.cal_img_base_names {
-        let ori_path = dir.join(format!("{base}.ori"));
-        let add_path = dir.join(format!("{base}.addpar"));
-        // As liboptv, a missing .addpar means no distortion: a note, not a problem.
-        let add = if add_path.exists() {
-            Some(add_path.as_path())
-        } else {
-            ctx::say(format!(
-                "note: {} not found; camera used without distortion (as liboptv)",
-                add_path.display()
-            ));
-            None
-        };
-        if let Err(e) = ori::read_calibration(&ori_path, add) {
-            out.push(e.to_string());
+fn calibrations(dir: &Path, ps: &ParameterSet, found: &mut Findings) {
+    for (cam, base) in ps.control.cal_img_base_names.iter().enumerate() {
+        // As the library's loader (and liboptv): a missing .addpar is a warning.
+        match read_camera_calibration(dir, base, cam) {
+            Ok((_, warning)) => found.warnings.extend(warning.map(|w| w.to_string())),
+            Err(e) => found.problems.push(e.to_string()),
         }
     }
 }
@@ -197,19 +201,27 @@ fn image_problem(path: &Path, w: usize, h: usize) -> Option<String> {
 
 /// Runs `openptv check`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let found = problems(&args);
-    if found.is_empty() {
-        ctx::say(format!("{}: no problems found", args.exp_dir.display()));
-        return Ok(());
-    }
-    for p in &found {
+    let found = findings(&args);
+    for p in &found.problems {
         println!("{p}");
     }
+    for w in &found.warnings {
+        ctx::say(format!("warning: {w}"));
+    }
+    let dir = args.exp_dir.display();
+    let warnings = match found.warnings.len() {
+        0 => String::new(),
+        1 => ", 1 warning".to_string(),
+        n => format!(", {n} warnings"),
+    };
+    if found.problems.is_empty() {
+        ctx::say(format!("{dir}: no problems found{warnings}"));
+        return Ok(());
+    }
     Err(BadInput(format!(
-        "{} problem{} found in {}",
-        found.len(),
-        if found.len() == 1 { "" } else { "s" },
-        args.exp_dir.display()
+        "{} problem{} found in {dir}{warnings}",
+        found.problems.len(),
+        if found.problems.len() == 1 { "" } else { "s" },
     ))
     .into())
 }

@@ -77,11 +77,29 @@ pub fn params_source(exp_dir: &Path) -> PathBuf {
 }
 
 /// Loads the experiment in `exp_dir` with the parameter source of the global flags.
+/// Its warnings (what liboptv goes on past, e.g. a missing `.addpar`) are shown by [`warn`].
 pub fn load_experiment(exp_dir: &Path) -> anyhow::Result<Experiment> {
-    Ok(Experiment::load_with_params(
-        exp_dir,
-        &params_source(exp_dir),
-    )?)
+    let exp = Experiment::load_with_params(exp_dir, &params_source(exp_dir))?;
+    for w in &exp.warnings {
+        warn(w);
+    }
+    Ok(exp)
+}
+
+/// Shows a warning on stderr unless `--quiet`: a `warning: ...` line, or with
+/// `--progress json` a JSON line `{"warning":"..."}` (stderr then holds JSON lines only).
+pub fn warn(msg: impl std::fmt::Display) {
+    let g = global();
+    if g.progress == crate::progress::ProgressMode::Json {
+        eprintln!("{}", warning_json(&msg.to_string()));
+    } else if !g.quiet {
+        eprintln!("warning: {msg}");
+    }
+}
+
+/// The JSON line of a warning: `{"warning":"..."}`.
+pub fn warning_json(msg: &str) -> String {
+    serde_json::json!({ "warning": msg }).to_string()
 }
 
 /// The `--first`/`--last` flags of the subcommands that walk the frame sequence.

@@ -286,13 +286,61 @@ fn missing_file_exits_3_naming_it() {
     let out = stdout(&o);
     assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
     assert!(out.contains("cal/cam2.tif.ori: "), "{out}");
-    // A missing .addpar means no distortion, as in liboptv: a note only.
+    // A missing .addpar means no distortion, as in liboptv: listed as a warning, not a
+    // problem.
     assert!(
-        out.contains("note: ") && out.contains("cal/cam3.tif.addpar not found"),
+        out.lines().any(|l| l.starts_with("warning: ")
+            && l.contains("cal/cam3.tif.addpar: not found; camera 3 is used without distortion")),
         "{out}"
     );
     assert!(out.contains("img/cam3.10002: image not found"), "{out}");
-    assert!(stderr(&o).contains("2 problems found"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 problems found in ") && stderr(&o).contains(", 1 warning"),
+        "{}",
+        stderr(&o)
+    );
+    // Only the warning left: listed, exit 0; the commands that load the experiment go on
+    // and warn on stderr naming the file.
+    std::fs::copy(
+        cavity().join("cal/cam2.tif.ori"),
+        exp.path().join("cal/cam2.tif.ori"),
+    )
+    .unwrap();
+    std::fs::copy(
+        cavity().join("img/cam3.10002"),
+        exp.path().join("img/cam3.10002"),
+    )
+    .unwrap();
+    let o = openptv(&["check", s(exp.path())]);
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("warning: ") && out.contains("cal/cam3.tif.addpar: not found"),
+        "{out}"
+    );
+    assert!(out.contains("no problems found, 1 warning"), "{out}");
+    let o = openptv(&["info", s(exp.path())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o)
+            .lines()
+            .any(|l| l.starts_with("warning: ") && l.contains("cal/cam3.tif.addpar: not found")),
+        "{}",
+        stderr(&o)
+    );
+    let o = openptv(&["info", s(exp.path()), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o), "", "--quiet hides warnings");
+    let o = openptv(&["info", s(exp.path()), "--progress", "json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = stderr(&o);
+    let v: serde_json::Value = serde_json::from_str(line.trim()).expect("one JSON line");
+    assert!(
+        v["warning"]
+            .as_str()
+            .is_some_and(|w| w.contains("cam3.tif.addpar: not found")),
+        "{line}"
+    );
     let o = openptv(&["info", s(&exp.path().join("nowhere"))]);
     assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
     assert!(

@@ -3,12 +3,14 @@ matrix, byte-exact writing, errors."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
 import openptv.calibration as ocal
 import optv.calibration as rcal
-from conftest import all_ori_files
+from conftest import CAVITY, all_ori_files
 from helpers import cal_pair
 
 GETTERS = [
@@ -108,6 +110,27 @@ def test_addpar_fallback_like_optv(tmp_path):
     )
     assert_same_cal(o, r)
     assert o.get_radial_distortion()[0] == 1e-3
+
+
+def test_missing_addpar_is_no_distortion_like_optv_and_warns(tmp_path):
+    from openptv.errors import LoadWarning
+
+    ori = CAVITY / "cal" / "cam1.tif.ori"
+    missing = tmp_path / "missing.addpar"
+    o, r = ocal.Calibration(), rcal.Calibration()
+    with pytest.warns(LoadWarning, match=r"missing\.addpar: not found; .* without distortion"):
+        o.from_file(str(ori), str(missing))
+    r.from_file(str(ori).encode(), str(missing).encode())  # optv prints a line
+    assert_same_cal(o, r)
+    np.testing.assert_array_equal(o.get_affine(), [1.0, 0.0])
+    # Both names in the warning when the fallback is missing too.
+    with pytest.warns(LoadWarning, match=r"missing\.addpar nor .*gone\.addpar: not found"):
+        ocal.Calibration().from_file(str(ori), str(missing), str(tmp_path / "gone.addpar"))
+    # No distortion file asked for: nothing to warn about.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ocal.Calibration().from_file(str(ori))
+        ocal.Calibration().from_file(str(ori), str(CAVITY / "cal" / "cam1.tif.addpar"))
 
 
 @pytest.mark.parametrize(

@@ -9,12 +9,14 @@ mm). Files are read and written by the Rust core with liboptv's formats.
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any
 
 import numpy as np
 
 from . import _openptv
 from ._util import fspath, vector
+from .errors import LoadWarning
 
 __all__ = ["Calibration"]
 
@@ -82,7 +84,9 @@ class Calibration:
         add_file - optional path to file containing distortion parameters.
         fallback_file - optional path to file used in case ``add_file`` fails to open.
 
-        When neither distortion file can be opened, no distortion is used (as optv).
+        When neither distortion file can be opened, no distortion is used (as optv) and,
+        where one was named, an ``openptv.errors.LoadWarning`` naming it is issued (optv
+        prints "no addpar fallback used").
         Raises ``openptv.errors.FileError`` / ``ParseError`` (``OSError`` subclasses) for a
         missing or malformed ``.ori`` (optv crashes or leaves an empty object instead).
         """
@@ -91,6 +95,13 @@ class Calibration:
             if cand is not None and os.path.isfile(fspath(cand)):
                 add = fspath(cand)
                 break
+        if add is None and (add_file is not None or fallback_file is not None):
+            named = " nor ".join(fspath(c) for c in (add_file, fallback_file) if c is not None)
+            warnings.warn(
+                f"{named}: not found; the camera is used without distortion (as liboptv)",
+                LoadWarning,
+                stacklevel=2,
+            )
         self._v = np.array(_openptv.read_calibration(fspath(ori_file), add), dtype=np.float64)
 
     def write(self, filename: Any, add_file: Any) -> None:

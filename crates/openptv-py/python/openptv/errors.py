@@ -17,6 +17,7 @@ __all__ = [
     "InvalidInputError",
     "ComputationError",
     "CalibrationError",
+    "LoadWarning",
 ]
 
 
@@ -55,3 +56,8 @@ class ComputationError(OpenPTVError, RuntimeError):
 class CalibrationError(ComputationError, ValueError):
     """A camera orientation failed (optv raises ``ValueError`` with the same message
     start: "Orientation iteration failed, need better setup.")."""
+
+
+class LoadWarning(UserWarning):
+    """A file liboptv goes on without is missing (a camera's ``.addpar``: no distortion);
+    the warning names it. Loading goes on as in optv, which prints a line instead."""

@@ -1,6 +1,7 @@
 //! An experiment folder as liboptv and PyPTV lay it out: `parameters/*.par`, `cal/*.ori`,
 //! images named by `sequence.par`.
 
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 use super::parameter_set::ParameterSet;
@@ -28,6 +29,36 @@ pub struct Experiment {
     pub track: TrackParams,
     /// One calibration per camera, from `ptv.par`'s calibration base names + `.ori`/`.addpar`.
     pub cals: Vec<Calibration>,
+    /// What the loader went on past as liboptv does (which prints a line and goes on), in
+    /// camera order; the library prints nothing, front ends show these.
+    pub warnings: Vec<LoadWarning>,
+}
+
+/// Something an experiment folder lacks that liboptv goes on without (printing a line): the
+/// experiment loads as liboptv loads it, and front ends show the warning.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LoadWarning {
+    /// Camera `cam`'s (0-based) `.addpar` does not exist: the camera is used without
+    /// distortion (k1..k3, p1, p2 = 0, scx = 1, she = 0), as liboptv's `read_calibration`.
+    MissingAddpar {
+        /// The camera, 0-based.
+        cam: usize,
+        /// The `.addpar` file looked for.
+        path: PathBuf,
+    },
+}
+
+impl fmt::Display for LoadWarning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LoadWarning::MissingAddpar { cam, path } => write!(
+                f,
+                "{}: not found; camera {} is used without distortion (as liboptv)",
+                path.display(),
+                cam + 1
+            ),
+        }
+    }
 }
 
 impl Experiment {
@@ -50,7 +81,7 @@ impl Experiment {
         let volume = par::read_volume_par(&params_dir.join("criteria.par"))?;
         let targets = par::read_target_par(&params_dir.join("targ_rec.par"))?;
         let track = par::read_track_par(&params_dir.join("track.par"))?;
-        let cals = read_cals(dir, &control)?;
+        let (cals, warnings) = read_cals(dir, &control)?;
         Ok(Experiment {
             dir: dir.to_path_buf(),
             params_dir: params_dir.to_path_buf(),
@@ -60,6 +91,7 @@ impl Experiment {
             targets,
             track,
             cals,
+            warnings,
         })
     }
 
@@ -70,6 +102,7 @@ impl Experiment {
         params_source: &Path,
         ps: &ParameterSet,
     ) -> Result<Experiment> {
+        let (cals, warnings) = read_cals(dir, &ps.control)?;
         Ok(Experiment {
             dir: dir.to_path_buf(),
             params_dir: params_source.to_path_buf(),
@@ -78,7 +111,8 @@ impl Experiment {
             volume: ps.criteria,
             targets: ps.targ_rec.clone(),
             track: ps.track,
-            cals: read_cals(dir, &ps.control)?,
+            cals,
+            warnings,
         })
     }
 
@@ -91,16 +125,38 @@ impl Experiment {
 }
 
 /// One calibration per camera: `dir/<cal base>.ori` and `.addpar`.
-fn read_cals(dir: &Path, control: &ControlParams) -> Result<Vec<Calibration>> {
+fn read_cals(dir: &Path, control: &ControlParams) -> Result<(Vec<Calibration>, Vec<LoadWarning>)> {
     let mut cals = Vec::with_capacity(control.num_cams);
-    for base in &control.cal_img_base_names {
-        let ori_path = dir.join(format!("{base}.ori"));
-        let add_path = dir.join(format!("{base}.addpar"));
-        // liboptv falls back to no distortion when the .addpar cannot be opened
-        let add = add_path.exists().then_some(add_path.as_path());
-        cals.push(ori::read_calibration(&ori_path, add)?);
+    let mut warnings = Vec::new();
+    for (cam, base) in control.cal_img_base_names.iter().enumerate() {
+        let (cal, warning) = read_camera_calibration(dir, base, cam)?;
+        cals.push(cal);
+        warnings.extend(warning);
     }
-    Ok(cals)
+    Ok((cals, warnings))
+}
+
+/// Camera `cam`'s calibration as liboptv reads it: `dir/<base>.ori` (required) and
+/// `dir/<base>.addpar`; a missing `.addpar` means no distortion and comes back as a
+/// [`LoadWarning::MissingAddpar`] (a malformed one is an error).
+pub fn read_camera_calibration(
+    dir: &Path,
+    base: &str,
+    cam: usize,
+) -> Result<(Calibration, Option<LoadWarning>)> {
+    let ori_path = dir.join(format!("{base}.ori"));
+    let add_path = dir.join(format!("{base}.addpar"));
+    if add_path.exists() {
+        return Ok((ori::read_calibration(&ori_path, Some(&add_path))?, None));
+    }
+    let cal = ori::read_calibration(&ori_path, None)?;
+    Ok((
+        cal,
+        Some(LoadWarning::MissingAddpar {
+            cam,
+            path: add_path,
+        }),
+    ))
 }
 
 /// Formats an image base name with a frame number: a printf integer pattern (`%d`, `%5d`,
@@ -163,5 +219,57 @@ mod tests {
         assert_eq!(a.targets, b.targets);
         assert_eq!(a.track, b.track);
         assert_eq!(a.cals.len(), b.cals.len());
+        assert_eq!(a.warnings, []);
+        assert_eq!(b.warnings, []);
+    }
+
+    /// A copy of test_cavity's parameters and calibrations (no images) in a temp folder.
+    fn cavity_params_copy() -> tempfile::TempDir {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity");
+        let tmp = tempfile::tempdir().unwrap();
+        for sub in ["parameters", "cal"] {
+            std::fs::create_dir_all(tmp.path().join(sub)).unwrap();
+            for e in std::fs::read_dir(src.join(sub)).unwrap() {
+                let e = e.unwrap();
+                if e.file_type().unwrap().is_file() {
+                    std::fs::copy(e.path(), tmp.path().join(sub).join(e.file_name())).unwrap();
+                }
+            }
+        }
+        tmp
+    }
+
+    #[test]
+    fn missing_addpar_loads_without_distortion_and_warns_naming_the_file() {
+        let tmp = cavity_params_copy();
+        // test_cavity's cameras have no distortion: give camera 3 some first.
+        let add = tmp.path().join("cal/cam3.tif.addpar");
+        std::fs::write(&add, "0.001 0 0 0 0 1.01 0.002").unwrap();
+        let full = Experiment::load(tmp.path()).unwrap();
+        assert_eq!(full.warnings, []);
+        assert_eq!(full.cals[2].added.k1, 0.001);
+        std::fs::remove_file(&add).unwrap();
+        let exp = Experiment::load(tmp.path()).unwrap();
+        assert_eq!(
+            exp.warnings,
+            [LoadWarning::MissingAddpar {
+                cam: 2,
+                path: add.clone()
+            }]
+        );
+        let msg = exp.warnings[0].to_string();
+        assert!(msg.starts_with(&add.display().to_string()), "{msg}");
+        assert!(msg.contains("camera 3"), "{msg}");
+        // Camera 3 without distortion, the others as before; same through the YAML path.
+        assert_eq!(exp.cals[2].added, crate::camera::AddedPar::default());
+        assert_eq!(exp.cals[2].ext, full.cals[2].ext);
+        assert_eq!(exp.cals[1], full.cals[1]);
+        let ps = ParameterSet::load_dir(&tmp.path().join("parameters")).unwrap();
+        let y = Experiment::from_parameter_set(tmp.path(), tmp.path(), &ps).unwrap();
+        assert_eq!(y.warnings, exp.warnings);
+        // A missing .ori stays an error.
+        std::fs::remove_file(tmp.path().join("cal/cam3.tif.ori")).unwrap();
+        let e = Experiment::load(tmp.path()).unwrap_err().to_string();
+        assert!(e.contains("cam3.tif.ori"), "{e}");
     }
 }
