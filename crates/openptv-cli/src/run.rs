@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use openptv::correspondences::Limits;
 use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
+use openptv::tracking::TrackSummary;
 
 /// Arguments of `openptv run`.
 #[derive(Debug, clap::Args)]
@@ -26,6 +27,15 @@ pub struct Args {
     /// Skip the backward tracking pass.
     #[arg(long)]
     pub no_backward: bool,
+}
+
+/// The averages of a tracking pass for the summary; a pass without steps (the backward
+/// pass over two frames, where liboptv divides by zero) has none.
+fn averages(pass: &TrackSummary) -> String {
+    match pass.averages() {
+        Some((np, nl)) => format!("avg particles {np:.1}, avg links {nl:.1}"),
+        None => "no averages (no step to average over)".to_string(),
+    }
 }
 
 /// Runs `openptv run`.
@@ -79,18 +89,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let fw = &s.forward;
     println!(
-        "tracking forward : {} steps, avg particles {:.1}, avg links {:.1}, added {}",
+        "tracking forward : {} steps, {}, added {}",
         fw.steps.len(),
-        fw.avg_particles(),
-        fw.avg_links(),
+        averages(fw),
         fw.steps.iter().map(|st| st.added).sum::<i32>()
     );
     if let Some(bw) = &s.backward {
         println!(
-            "tracking backward: {} steps, avg particles {:.1}, avg links {:.1}, links made backward {} (liboptv's \"add\" count; the backward pass creates no particles)",
+            "tracking backward: {} steps, {}, links made backward {} (liboptv's \"add\" count; the backward pass creates no particles)",
             bw.steps.len(),
-            bw.avg_particles(),
-            bw.avg_links(),
+            averages(bw),
             bw.steps.iter().map(|st| st.added).sum::<i32>()
         );
     }

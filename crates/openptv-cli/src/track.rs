@@ -127,9 +127,12 @@ fn print_summary(summary: &TrackSummary) {
             s.added
         );
     }
-    let (np, nl) = (summary.avg_particles(), summary.avg_links());
-    println!(
-        "Average over sequence, particles: {np:5.1}, links: {nl:5.1}, lost: {:5.1}",
-        np - nl
-    );
+    // liboptv divides by zero for a pass without steps (prints nan): say so instead.
+    match summary.averages() {
+        Some((np, nl)) => println!(
+            "Average over sequence, particles: {np:5.1}, links: {nl:5.1}, lost: {:5.1}",
+            np - nl
+        ),
+        None => println!("Average over sequence: no step to average over"),
+    }
 }

@@ -265,6 +265,55 @@ fn run_reports_each_stage_as_json_lines() {
 }
 
 #[test]
+fn run_summary_of_a_pass_without_steps_has_no_nan() {
+    // Two frames: the backward pass makes no step (liboptv divides 0 by 0 for its average).
+    let exp = cavity_copy();
+    let o = openptv(&[
+        "run",
+        s(exp.path()),
+        "--first",
+        "10001",
+        "--last",
+        "10002",
+        "--progress",
+        "none",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(!text.to_lowercase().contains("nan"), "{text}");
+    let bw = text
+        .lines()
+        .find(|l| l.starts_with("tracking backward:"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        bw.starts_with("tracking backward: 0 steps, no averages (no step to average over),"),
+        "{bw}"
+    );
+    let fw = text
+        .lines()
+        .find(|l| l.starts_with("tracking forward :"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(fw.contains("avg particles "), "{fw}");
+    // `openptv track --backward` over the same two frames says the same.
+    let o = openptv(&[
+        "track",
+        s(exp.path()),
+        "--backward",
+        "--first",
+        "10001",
+        "--last",
+        "10002",
+    ]);
+    let text = stdout(&o);
+    assert!(o.status.success(), "{text}{}", stderr(&o));
+    assert!(!text.to_lowercase().contains("nan"), "{text}");
+    assert!(
+        text.contains("Average over sequence: no step to average over"),
+        "{text}"
+    );
+}
+
+#[test]
 fn missing_file_exits_3_naming_it() {
     let exp = cavity_copy();
     std::fs::remove_file(exp.path().join("parameters/track.par")).unwrap();

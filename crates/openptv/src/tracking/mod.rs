@@ -135,6 +135,42 @@ impl TrackSummary {
     pub fn avg_links(&self) -> f64 {
         self.nlinks as f64 / self.range as f64
     }
+
+    /// (average particles, average links) per step, or `None` when the pass made no step
+    /// or liboptv's divisor is not positive (a backward pass over two frames, a one-frame
+    /// forward pass), where [`TrackSummary::avg_particles`] is liboptv's NaN or infinity.
+    pub fn averages(&self) -> Option<(f64, f64)> {
+        (!self.steps.is_empty() && self.range > 0).then(|| (self.avg_particles(), self.avg_links()))
+    }
+}
+
+#[cfg(test)]
+mod summary_tests {
+    use super::*;
+
+    #[test]
+    fn averages_need_a_step_and_a_positive_divisor() {
+        let step = StepStats {
+            step: 1,
+            curr: 6,
+            next: 5,
+            links: 4,
+            added: 0,
+        };
+        let s = |steps: Vec<StepStats>, range| TrackSummary {
+            npart: steps.iter().map(|s| s.curr as i64).sum(),
+            nlinks: steps.iter().map(|s| s.links as i64).sum(),
+            steps,
+            range,
+        };
+        assert_eq!(s(vec![step, step], 2).averages(), Some((6.0, 4.0)));
+        // A backward pass over two frames: no step, liboptv divides 0 by 0.
+        let none = s(Vec::new(), 0);
+        assert!(none.avg_particles().is_nan());
+        assert_eq!(none.averages(), None);
+        assert_eq!(s(vec![step], 0).averages(), None);
+        assert_eq!(s(Vec::new(), 3).averages(), None);
+    }
 }
 
 /// The observation volume the tracker checks created particles against, as liboptv's
