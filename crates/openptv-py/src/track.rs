@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use openptv::camera::Calibration;
 use openptv::params::TrackParams;
-use openptv::pipeline::track::{run_track, TrackFiles, TrackRun};
+use openptv::pipeline::track::{run_track, ResultNames, TrackFiles, TrackRun};
 use openptv::tracking::TrackOptions;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -16,8 +16,10 @@ use crate::convert::{checked_cal, cpar_from, to_py, vpar_from, CAL_LEN};
 type Summary = (Vec<(i32, i32, i32, i32, i32)>, i64, i64);
 
 /// Tracks frames `first..=last` forward (or backward over forward results): reads
-/// `res_dir/rt_is.N` (backward also `ptv_is.N`, `added.N`) and the `_targets` of every
-/// camera (`target_bases[cam]` + liboptv's naming), writes what liboptv writes.
+/// `<corres>.N` (backward also `<linkage>.N`, `<prio>.N`), `result_bases` = [corres,
+/// linkage, prio] as optv's `naming` (any names, e.g. `res/rt_is`, `res/ptv_is`,
+/// `res/added`), and the `_targets` of every camera (`target_bases[cam]` + liboptv's
+/// naming), writes what liboptv writes.
 /// `track` = dvxmin dvxmax dvymin dvymax dvzmin dvzmax dangle dacc add.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
@@ -30,7 +32,7 @@ fn run_track_files(
     first: i32,
     last: i32,
     backward: bool,
-    res_dir: PathBuf,
+    result_bases: [String; 3],
     target_bases: Vec<PathBuf>,
     flatten_tol: f64,
 ) -> PyResult<Summary> {
@@ -71,9 +73,16 @@ fn run_track_files(
         backward,
         options,
     };
+    let [corres, linkage, prio] = result_bases;
+    // Empty folders: the bases are the paths, relative to the current folder as in optv.
     let files = TrackFiles {
-        res_in: res_dir.clone(),
-        res_out: res_dir,
+        res_in: PathBuf::new(),
+        res_out: PathBuf::new(),
+        names: ResultNames {
+            corres,
+            linkage,
+            prio,
+        },
         targets_in: target_bases.clone(),
         targets_out: target_bases,
     };

@@ -90,10 +90,36 @@ def test_forward_matches_liboptv_reference_and_stepwise_api(tmp_path):
             ).read_bytes(), f"{kind}.{f}"
 
 
-def test_unsupported_naming_is_a_valueerror():
-    oc, _ = cavity_control()
-    ov, _ = cavity_volume()
-    ocs, _ = cavity_cals()
-    tpar, spar = params(opar)
-    with pytest.raises(ValueError, match="rt_is"):
-        otrk.Tracker(oc, ov, tpar, spar, ocs, naming={"corres": "res/particles"})
+@pytest.mark.parametrize("backward", [False, True])
+def test_any_naming_works_like_optv(tmp_path, backward):
+    # Other base names than rt_is / ptv_is / added, in two folders: optv reads the particles
+    # from <corres>.N and writes <corres>.N, <linkage>.N, <prio>.N; so must openptv.
+    naming = {"corres": b"res/particles", "linkage": b"links/linkage", "prio": b"res/prio"}
+    oc, rc = cavity_control()
+    ov, rv = cavity_volume()
+    ocs, rcs = cavity_cals()
+    for side, lib, trk, cpar, vpar, cals, names in [
+        ("o", opar, otrk, oc, ov, ocs, {k: v.decode() for k, v in naming.items()}),
+        ("r", rpar, rtrk, rc, rv, rcs, naming),
+    ]:
+        root = tmp_path / side
+        prepare(root)
+        (root / "links").mkdir()
+        for f in FRAMES:
+            (root / "res" / f"rt_is.{f}").rename(root / "res" / f"particles.{f}")
+        old = os.getcwd()
+        os.chdir(root)
+        try:
+            tpar, spar = params(lib)
+            t = trk.Tracker(cpar, vpar, tpar, spar, cals, naming=names)
+            t.full_forward()
+            if backward:
+                t.full_backward()
+        finally:
+            os.chdir(old)
+    o, r = tree(tmp_path / "o"), tree(tmp_path / "r")
+    assert sorted(o) == sorted(r)
+    assert "links/linkage.10001" in o and "res/prio.10001" in o
+    assert not any(k.startswith("res/rt_is") or k.startswith("res/ptv_is") for k in o)
+    for name in r:
+        assert o[name] == r[name], name

@@ -128,7 +128,7 @@ def run_track_files(
     first: int,
     last: int,
     backward: bool,
-    res_dir: _Path,
+    result_bases: Sequence[_Path],
     target_bases: Sequence[_Path],
     flatten_tol: float,
 ) -> tuple[list[tuple[int, int, int, int, int]], int, int]: ...

@@ -2,12 +2,12 @@
 
 ``Tracker`` runs the core's tracking step (liboptv's 4-frame tracker, forward and backward)
 on the files the sequence step wrote: ``res/rt_is.N`` and the cameras' ``_targets``; it
-writes ``rt_is.N``, ``ptv_is.N``, ``added.N`` and rewrites the ``_targets`` as liboptv.
+writes ``rt_is.N``, ``ptv_is.N``, ``added.N`` (or the names of ``naming``) and rewrites the
+``_targets`` as liboptv.
 """
 
 from __future__ import annotations
 
-import os
 from typing import Any, Sequence
 
 from . import _openptv
@@ -19,7 +19,8 @@ __all__ = ["Tracker", "default_naming"]
 
 default_naming = {"corres": b"res/rt_is", "linkage": b"res/ptv_is", "prio": b"res/added"}
 
-_KINDS = {"corres": "rt_is", "linkage": "ptv_is", "prio": "added"}
+#: The naming keys in the core's order: particles (rt_is), links (ptv_is), priorities (added).
+_KEYS = ("corres", "linkage", "prio")
 
 
 class Tracker:
@@ -30,9 +31,9 @@ class Tracker:
     cpar, vpar, tpar, spar - the usual parameter objects; ``spar``'s image base names are
         the base names of the ``_targets`` files, its frame range the frames tracked.
     cals - a list of Calibration objects.
-    naming - {'corres', 'linkage', 'prio'} base names of the result files (str or bytes);
-        missing keys take ``default_naming``. The core names its files ``rt_is``, ``ptv_is``
-        and ``added`` in one folder: other names raise ValueError.
+    naming - {'corres', 'linkage', 'prio'} base names of the result files (str or bytes,
+        any names, as optv): frame N's files are ``<base>.N``; missing keys take
+        ``default_naming``.
     flatten_tol - tolerance (mm) of the distortion correction of created particles.
 
     Differences from optv: the frames are tracked when ``finalize()`` runs (the whole run
@@ -52,18 +53,7 @@ class Tracker:
     ) -> None:
         names = dict(default_naming)
         names.update(naming or {})
-        dirs = set()
-        for key, kind in _KINDS.items():
-            path = fspath(names[key])
-            if os.path.basename(path) != kind:
-                raise ValueError(
-                    f"naming[{key!r}] = {path!r}: openptv's tracker writes '{kind}' files "
-                    "(only the folder can be chosen)"
-                )
-            dirs.add(os.path.dirname(path))
-        if len(dirs) != 1:
-            raise ValueError("the corres, linkage and prio files must share one folder")
-        self._res_dir = dirs.pop() or "."
+        self._names = [fspath(names[key]) for key in _KEYS]
         self._cpar, self._vpar, self._tpar, self._spar = cpar, vpar, tpar, spar
         self._cals = list(cals)
         self._flatten_tol = float(flatten_tol)
@@ -80,7 +70,7 @@ class Tracker:
             self._spar.get_first(),
             self._spar.get_last(),
             backward,
-            self._res_dir,
+            self._names,
             [self._spar.get_img_base_name(cam) for cam in range(n)],
             self._flatten_tol,
         )

@@ -33,6 +33,30 @@ use crate::tracking::{
 };
 use crate::vec3::Vec3;
 
+/// Base names of the tracker's result files, liboptv's `tracking_run` naming (optv's
+/// `Tracker(naming=...)`): frame N of a base is `<base>.N`, joined to the result folders of
+/// [`TrackFiles`] (a base may hold a folder part; with empty folders the bases are the paths).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ResultNames {
+    /// The particles (`corres`): liboptv's `rt_is`.
+    pub corres: String,
+    /// The links (`linkage`): liboptv's `ptv_is`.
+    pub linkage: String,
+    /// The priorities (`prio`): liboptv's `added`.
+    pub prio: String,
+}
+
+impl Default for ResultNames {
+    /// liboptv's names: `rt_is`, `ptv_is`, `added`.
+    fn default() -> Self {
+        ResultNames {
+            corres: "rt_is".into(),
+            linkage: "ptv_is".into(),
+            prio: "added".into(),
+        }
+    }
+}
+
 /// Where the tracking step reads and writes.
 #[derive(Debug, Clone)]
 pub struct TrackFiles {
@@ -40,6 +64,8 @@ pub struct TrackFiles {
     pub res_in: PathBuf,
     /// Folder receiving `rt_is.N`, `ptv_is.N`, `added.N`.
     pub res_out: PathBuf,
+    /// The result files' base names in those folders (default `rt_is`, `ptv_is`, `added`).
+    pub names: ResultNames,
     /// Per camera: base of the input `_targets` files (`EXP/img/cam1.` reads
     /// `EXP/img/cam1.10001_targets`).
     pub targets_in: Vec<PathBuf>,
@@ -55,6 +81,7 @@ impl TrackFiles {
         TrackFiles {
             res_in: exp_dir.join("res"),
             res_out: exp_dir.join("res"),
+            names: ResultNames::default(),
             targets_in: bases.clone(),
             targets_out: bases,
         }
@@ -144,16 +171,16 @@ fn read_frame_texts(
     links: bool,
 ) -> Result<FrameTexts> {
     let mut texts = Vec::with_capacity(3 + num_cams);
-    let rt_path = res_path(&files.res_in, "rt_is", frame);
+    let rt_path = res_path(&files.res_in, &files.names.corres, frame);
     let rt_text = read_text(&rt_path)?;
     let mut particles = parse_rt_is_rows(&rt_path, &rt_text, particle_of)?;
     texts.push((rt_path.clone(), rt_text));
     let unreadable = particles.is_empty();
     if links {
-        let lp = res_path(&files.res_in, "ptv_is", frame);
+        let lp = res_path(&files.res_in, &files.names.linkage, frame);
         let lt = read_text(&lp)?;
         let l = parse_links(&lp, &lt, false)?;
-        let ap = res_path(&files.res_in, "added", frame);
+        let ap = res_path(&files.res_in, &files.names.prio, frame);
         let at = read_text(&ap)?;
         let a: Vec<LinkRecord> = parse_links(&ap, &at, true)?;
         texts.push((lp.clone(), lt));
@@ -237,11 +264,11 @@ impl FrameFile {
 impl TrackFiles {
     /// Where the tracker writes `kind` of `frame`.
     pub fn out_path(&self, kind: FrameFile, frame: i32) -> PathBuf {
-        let d = &self.res_out;
+        let (d, n) = (&self.res_out, &self.names);
         match kind {
-            FrameFile::RtIs => res_path(d, "rt_is", frame),
-            FrameFile::PtvIs => res_path(d, "ptv_is", frame),
-            FrameFile::Added => res_path(d, "added", frame),
+            FrameFile::RtIs => res_path(d, &n.corres, frame),
+            FrameFile::PtvIs => res_path(d, &n.linkage, frame),
+            FrameFile::Added => res_path(d, &n.prio, frame),
             FrameFile::Targets(cam) => targets_out_path(&self.targets_out[cam], frame),
         }
     }
@@ -675,6 +702,7 @@ pub fn track_forward_backward(
         let bw_files = TrackFiles {
             res_in: files.res_out.clone(),
             res_out: files.res_out.clone(),
+            names: files.names.clone(),
             targets_in: files.targets_out.clone(),
             targets_out: files.targets_out.clone(),
         };
@@ -873,6 +901,7 @@ mod tests {
         let files = TrackFiles {
             res_in: refd.join("sequence"),
             res_out: PathBuf::new(),
+            names: ResultNames::default(),
             targets_in: (1..=nc)
                 .map(|c| refd.join(format!("detect/cam{c}.")))
                 .collect(),
@@ -935,6 +964,7 @@ mod tests {
         let files = TrackFiles {
             res_in: refd.join("sequence"),
             res_out: out.path().to_path_buf(),
+            names: ResultNames::default(),
             targets_in: (1..=nc)
                 .map(|c| refd.join(format!("detect/cam{c}.")))
                 .collect(),
@@ -990,5 +1020,33 @@ mod tests {
         (first..=last)
             .map(|f| read_frame(files, f, nc, false).unwrap())
             .collect()
+    }
+
+    #[test]
+    fn result_names_name_the_files_read_and_written() {
+        let mut files = TrackFiles::in_place(Path::new("/x"), &["img/cam1.".to_string()]);
+        assert_eq!(
+            files.out_path(FrameFile::PtvIs, 7),
+            Path::new("/x/res/ptv_is.7")
+        );
+        // optv's naming {"corres": "res/particles", "linkage": "links/linkage", ...}.
+        files.res_in = PathBuf::new();
+        files.res_out = PathBuf::new();
+        files.names = ResultNames {
+            corres: "res/particles".into(),
+            linkage: "links/linkage".into(),
+            prio: "res/prio".into(),
+        };
+        assert_eq!(
+            files.out_path(FrameFile::RtIs, 7),
+            Path::new("res/particles.7")
+        );
+        assert_eq!(
+            files.out_path(FrameFile::PtvIs, 7),
+            Path::new("links/linkage.7")
+        );
+        assert_eq!(files.out_path(FrameFile::Added, 7), Path::new("res/prio.7"));
+        let e = read_frame(&files, 7, 1, false).unwrap_err().to_string();
+        assert!(e.contains("res/particles.7"), "{e}");
     }
 }
