@@ -123,6 +123,16 @@ fn consistency(ps: &ParameterSet, source: &Path, out: &mut Vec<String>) {
             ));
         }
     }
+    // liboptv reads any chfield and uses it as it is (so does every command): a code other
+    // than 0, 1, 2 then means a full frame, which is not what its author wrote.
+    let chfield = ps.control.chfield;
+    if !chfield.is_documented() {
+        out.push(format!(
+            "{src}: ptv.par's chfield is {}, not 0 (frame), 1 (odd field) or 2 (even field); \
+             liboptv (and openptv) use it as 0 (full frame)",
+            chfield.code()
+        ));
+    }
     let v = &ps.criteria;
     for side in 0..2 {
         if v.zmin_lay[side] > v.zmax_lay[side] {
@@ -138,7 +148,17 @@ fn calibrations(dir: &Path, ps: &ParameterSet, found: &mut Findings) {
     for (cam, base) in ps.control.cal_img_base_names.iter().enumerate() {
         // As the library's loader (and liboptv): a missing .addpar is a warning.
         match read_camera_calibration(dir, base, cam) {
-            Ok((_, warning)) => found.warnings.extend(warning.map(|w| w.to_string())),
+            Ok((cal, warning)) => {
+                // Read and used as liboptv does, but no camera looks like that.
+                if cal.int.cc == 0.0 {
+                    found.problems.push(format!(
+                        "{}: cc (principal distance) is 0: every point projects onto the \
+                         principal point",
+                        dir.join(format!("{base}.ori")).display()
+                    ));
+                }
+                found.warnings.extend(warning.map(|w| w.to_string()));
+            }
             Err(e) => found.problems.push(e.to_string()),
         }
     }

@@ -400,6 +400,44 @@ fn missing_file_exits_3_naming_it() {
 }
 
 #[test]
+fn what_liboptv_reads_runs_and_check_reports_it() {
+    // A chfield other than 0, 1, 2 and a principal distance of 0: liboptv reads both and
+    // goes on, so do the commands; `check` is the stricter one and lists both as problems.
+    let exp = cavity_copy();
+    let ptv = exp.path().join("parameters/ptv.par");
+    let mut lines: Vec<String> = std::fs::read_to_string(&ptv)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
+    assert_eq!(lines[16], "0", "ptv.par line 17 is chfield");
+    lines[16] = "17".into();
+    std::fs::write(&ptv, lines.join("\n") + "\n").unwrap();
+    let ori = exp.path().join("cal/cam2.tif.ori");
+    let text = std::fs::read_to_string(&ori).unwrap();
+    let cc_line = text.lines().nth(8).unwrap().to_string();
+    assert!(cc_line.trim().parse::<f64>().unwrap() > 0.0, "{cc_line}");
+    std::fs::write(&ori, text.replacen(&cc_line, "      0.0000", 1)).unwrap();
+    let o = openptv(&["info", s(exp.path())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = openptv(&["check", s(exp.path())]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains(
+            "ptv.par's chfield is 17, not 0 (frame), 1 (odd field) or 2 (even field); \
+             liboptv (and openptv) use it as 0 (full frame)"
+        ),
+        "{out}"
+    );
+    assert!(
+        out.contains("cal/cam2.tif.ori: cc (principal distance) is 0"),
+        "{out}"
+    );
+    assert!(stderr(&o).contains("2 problems found"), "{}", stderr(&o));
+}
+
+#[test]
 fn bad_line_exits_3_with_file_and_line() {
     let exp = cavity_copy();
     let crit = exp.path().join("parameters/criteria.par");

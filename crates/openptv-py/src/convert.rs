@@ -4,7 +4,7 @@
 //! Layouts (all `f64`):
 //! * calibration, 19 values: `x0 y0 z0` (world mm), `omega phi kappa` (rad), `xh yh cc`
 //!   (sensor mm), `k1 k2 k3 p1 p2`, `scx she`, glass vector `gx gy gz` (world mm);
-//! * control, 9 values: `imx imy` (pixels), `pix_x pix_y` (mm), `chfield` (0/1/2),
+//! * control, 9 values: `imx imy` (pixels), `pix_x pix_y` (mm), `chfield` (liboptv's code),
 //!   `n1 n2 n3 d` (media, d in mm);
 //! * media, 4 values: `n1 n2 n3 d`;
 //! * volume, 12 values: `X_lay[0..2] Zmin_lay[0..2] Zmax_lay[0..2] cn cnx cny csumg eps0
@@ -42,7 +42,7 @@ pub fn cal_from(v: &[f64; CAL_LEN]) -> Calibration {
     }
 }
 
-/// A calibration from its 19 values, validated for projection (finite, `cc != 0`, affine
+/// A calibration from its 19 values, validated for projection (finite values, affine
 /// invertible): `ValueError` otherwise.
 pub fn checked_cal(v: &[f64; CAL_LEN]) -> PyResult<Calibration> {
     let c = cal_from(v);
@@ -69,11 +69,22 @@ pub fn mm_from(v: &[f64; 4]) -> MultimediaParams {
     }
 }
 
+/// liboptv's `chfield` code (any C int, as optv's `ControlParams.set_chfield`).
+pub fn chfield_from(code: f64) -> PyResult<Chfield> {
+    if code.fract() != 0.0 {
+        return Err(PyValueError::new_err(format!(
+            "chfield must be an integer, not {code}"
+        )));
+    }
+    Chfield::from_code(code as i64)
+        .ok_or_else(|| PyValueError::new_err(format!("chfield {code} does not fit a C int")))
+}
+
 /// Control parameters (one camera, no names) from the 9 control values; `ValueError` for
-/// a bad chfield or a non-positive size.
+/// a chfield that is not a C int or a negative size. Any chfield code is used as liboptv
+/// uses it (see `Chfield::Other`).
 pub fn cpar_from(v: &[f64; 9]) -> PyResult<ControlParams> {
-    let chfield = Chfield::from_code(v[4] as i64)
-        .ok_or_else(|| PyValueError::new_err(format!("chfield must be 0, 1 or 2, not {}", v[4])))?;
+    let chfield = chfield_from(v[4])?;
     if !(v[0] >= 0.0 && v[1] >= 0.0) {
         return Err(PyValueError::new_err("image size must be >= 0 pixels"));
     }

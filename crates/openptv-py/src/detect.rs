@@ -19,7 +19,8 @@ fn grey(img: &PyReadonlyArray2<'_, u8>) -> PyResult<GreyImage<u8>> {
 }
 
 /// liboptv's `prepare_image`: highpass (image minus its `fast_box_blur(lowpass_dim)`,
-/// clamped at 0), field split for `chfield` 1/2, then `lowpass_3` when `filter_hp == 1`.
+/// clamped at 0), field split for `chfield` 1/2 (any other code: none), then `lowpass_3`
+/// when `filter_hp == 1`.
 #[pyfunction]
 fn preprocess_arr<'py>(
     py: Python<'py>,
@@ -38,9 +39,8 @@ fn preprocess_arr<'py>(
             )))
         }
     };
-    let field = Chfield::from_code(chfield as i64).ok_or_else(|| {
-        PyValueError::new_err(format!("chfield must be 0, 1 or 2, not {chfield}"))
-    })?;
+    // Any code, as liboptv's `prepare_image`: codes other than 1 and 2 split nothing.
+    let field = Chfield::from_code(chfield.into()).unwrap_or(Chfield::Other(chfield));
     let out = py
         .allow_threads(|| prepare_image(&g, lowpass_dim, &filter, field))
         .map_err(to_py)?;

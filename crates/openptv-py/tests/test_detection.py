@@ -45,7 +45,8 @@ def test_preprocess_image_equals_optv(name, filter_hp, dim):
 def test_preprocess_interlaced_fields_equal_optv():
     oc, rc = cavity_control()
     img = image("img/cam2.10001")
-    for chfield in (1, 2):
+    # Codes other than 0, 1, 2 are read and used as liboptv uses them: no split (a frame).
+    for chfield in (1, 2, 3, 4, 17, -1):
         oc.set_chfield(chfield), rc.set_chfield(chfield)
         np.testing.assert_array_equal(
             oip.preprocess_image(img, 0, oc, 25), rip.preprocess_image(img, 0, rc, 25)

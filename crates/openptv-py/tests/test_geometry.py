@@ -61,7 +61,8 @@ def test_distortion_functions_equal_optv(fn, rng):
 def test_pixel_metric_conversions_equal_optv(rng):
     oc, rc = cavity_control()
     pix = rng.uniform(0, 1280, (300, 2))
-    for chfield in (0, 1, 2):
+    # Codes other than 0, 1, 2 as liboptv uses them: a full frame for the coordinates.
+    for chfield in (0, 1, 2, 3, 17, -1):
         oc.set_chfield(chfield), rc.set_chfield(chfield)
         np.testing.assert_array_equal(
             otr.convert_arr_pixel_to_metric(pix, oc), rtr.convert_arr_pixel_to_metric(pix, rc)
@@ -190,9 +191,26 @@ def test_input_errors_like_optv():
         assert str(oe.value) == str(re_.value)
 
 
-def test_invalid_calibration_is_an_error_not_nan():
-    """optv projects with cc = 0 into inf/NaN; openptv raises (never a silently wrong
-    result)."""
-    oc, _ = cavity_control()
-    with pytest.raises(ValueError, match="principal distance"):
-        oimg.image_coordinates(np.zeros((1, 3)), ocal.Calibration(), oc.get_multimedia_params())
+def test_zero_principal_distance_is_accepted_like_optv(rng, tmp_path):
+    """optv accepts cc = 0 (every point projects onto the principal point); so does openptv,
+    set, read from an .ori, and projected (`openptv check` is where cc = 0 is refused)."""
+    oc, rc = cavity_control()
+    ocs, rcs = cavity_cals()
+    o, r = ocs[0], rcs[0]
+    pp = o.get_primary_point()
+    pp[2] = 0.0
+    o.set_primary_point(pp), r.set_primary_point(pp)
+    pts = volume_points(rng, 50)
+    for fn in ("image_coordinates", "flat_image_coordinates"):
+        a = getattr(oimg, fn)(pts, o, oc.get_multimedia_params())
+        b = getattr(rimg, fn)(pts, r, rc.get_multimedia_params())
+        np.testing.assert_array_equal(a, b, err_msg=fn)
+    o.write(str(tmp_path / "c.ori"), str(tmp_path / "c.addpar"))
+    back_o, back_r = ocal.Calibration(), rcal.Calibration()
+    back_o.from_file(str(tmp_path / "c.ori"), str(tmp_path / "c.addpar"))
+    back_r.from_file(str(tmp_path / "c.ori").encode(), str(tmp_path / "c.addpar").encode())
+    assert back_o.get_primary_point()[2] == back_r.get_primary_point()[2] == 0.0
+    np.testing.assert_array_equal(
+        oimg.image_coordinates(pts, back_o, oc.get_multimedia_params()),
+        rimg.image_coordinates(pts, back_r, rc.get_multimedia_params()),
+    )

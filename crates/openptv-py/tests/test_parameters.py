@@ -13,22 +13,6 @@ from conftest import CAVITY, FODDER
 CONTROL_FILES = [CAVITY / "parameters" / "ptv.par", FODDER / "py_tests" / "control_parameters" / "control.par"]
 
 
-def fixed_control_par(path, tmp_path):
-    """optv accepts any chfield (liboptv treats unknown codes as 0); the core rejects codes
-    other than 0/1/2 with a ParseError. The fodder control.par holds 17: compare on a copy
-    with 0 and check the error on the original."""
-    lines = path.read_text().splitlines()
-    if lines[16].strip() not in ("0", "1", "2"):
-        from openptv.errors import ParseError
-
-        with pytest.raises(ParseError, match=r"control.par:17: expected chfield"):
-            opar.ControlParams(1).read_control_par(str(path))
-        lines[16] = "0"
-        path = tmp_path / path.name
-        path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 def same(a, b, what=""):
     if isinstance(b, np.ndarray):
         assert isinstance(a, np.ndarray), what
@@ -61,12 +45,30 @@ def compare_mm(om, rm):
 
 
 @pytest.mark.parametrize("path", CONTROL_FILES, ids=lambda p: p.name)
-def test_read_control_par_matches_optv(path, tmp_path):
-    path = fixed_control_par(path, tmp_path)
+def test_read_control_par_matches_optv(path):
+    # The fodder control.par holds chfield 17: liboptv reads it and uses it as it is.
     o, r = opar.ControlParams(1), rpar.ControlParams(1)
     o.read_control_par(str(path))
     r.read_control_par(str(path))
     compare_control(o, r)
+
+
+@pytest.mark.parametrize("chfield", [3, 17, -1, 4])
+def test_any_chfield_is_read_and_set_like_optv(chfield, tmp_path):
+    lines = (CAVITY / "parameters" / "ptv.par").read_text().splitlines()
+    chline = 1 + 2 * 4 + 3 + 4  # after num_cams, 4 x (image, cal), 3 flags, imx imy pix_x pix_y
+    assert lines[chline].strip() in ("0", "1", "2")
+    lines[chline] = str(chfield)
+    path = tmp_path / "ptv.par"
+    path.write_text("\n".join(lines) + "\n")
+    o, r = opar.ControlParams(4), rpar.ControlParams(4)
+    o.read_control_par(str(path))
+    r.read_control_par(str(path))
+    compare_control(o, r)
+    assert o.get_chfield() == chfield
+    o2, r2 = opar.ControlParams(4), rpar.ControlParams(4)
+    o2.set_chfield(chfield), r2.set_chfield(chfield)
+    same(o2.get_chfield(), r2.get_chfield(), "set_chfield")
 
 
 def test_control_constructor_matches_optv():

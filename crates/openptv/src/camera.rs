@@ -159,8 +159,9 @@ pub struct Calibration {
 }
 
 impl Calibration {
-    /// A calibration with validated values (finite numbers, `cc != 0`, `scx != 0`,
-    /// `cos(she) != 0`).
+    /// A calibration with validated values (finite numbers, `scx != 0`, `cos(she) != 0`).
+    /// A principal distance `cc` of 0 is accepted, as liboptv and optv do (every point then
+    /// projects onto the principal point); `openptv check` reports it.
     pub fn new(ext: Exterior, int: Interior, glass: Vec3, added: AddedPar) -> Result<Self> {
         let c = Calibration {
             ext,
@@ -205,9 +206,6 @@ impl Calibration {
         ];
         if vals.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("calibration", "all values must be finite"));
-        }
-        if self.int.cc == 0.0 {
-            return Err(Error::invalid("cc", "principal distance must not be 0"));
         }
         if self.added.scx == 0.0 || self.added.she.cos() == 0.0 {
             return Err(Error::invalid("scx/she", "affine terms must be invertible"));

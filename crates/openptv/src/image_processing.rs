@@ -405,13 +405,16 @@ fn nine<T: Pixel>(d: &[T], i: usize, imx: usize) -> [i64; 9] {
 /// liboptv's `split(img, field)`: for an odd (even) field, rows `2y + 1` (`2y`) are packed
 /// into the top `height / 2` rows; then every pixel from linear index `width*height / 2` on
 /// is set to 2 (so the bottom half starts in the middle of a row for odd heights).
-/// `Chfield::Frame` leaves the image unchanged.
+/// `Chfield::Frame` leaves the image unchanged; another code splits as liboptv's
+/// `half_selector % 2` decides (odd rows for an odd code, even rows for an even one).
 pub fn split<T: Pixel>(img: &mut GreyImage<T>, field: Chfield) {
     let (imx, imy) = (img.width, img.height);
     let offset = match field {
         Chfield::Frame => return,
         Chfield::Odd => imx,
         Chfield::Even => 0,
+        Chfield::Other(c) if c % 2 != 0 => imx,
+        Chfield::Other(_) => 0,
     };
     for i in 0..imy / 2 {
         let src = 2 * imx * i + offset;
@@ -420,6 +423,14 @@ pub fn split<T: Pixel>(img: &mut GreyImage<T>, field: Chfield) {
     let half = imx * imy / 2;
     let two = T::from_i64_wrapping(2);
     img.data[half..].iter_mut().for_each(|v| *v = two);
+}
+
+/// `prepare_image`'s field split: [`split`] for `chfield` 1 and 2 only (liboptv's
+/// `if (cpar->chfield == 1 || cpar->chfield == 2)`); any other code leaves the image whole.
+pub fn split_fields<T: Pixel>(img: &mut GreyImage<T>, chfield: Chfield) {
+    if matches!(chfield, Chfield::Odd | Chfield::Even) {
+        split(img, chfield);
+    }
 }
 
 /// The optional 3×3 filter `prepare_image` applies after the highpass (`filter_hp`).
@@ -436,7 +447,7 @@ pub enum HighpassFilter {
 
 /// liboptv's `prepare_image(img, img_hp, dim_lp, filter_hp, filter_file, cpar)`: subtracts
 /// the `fast_box_blur(dim_lp)` lowpass (clamped at 0), splits interlaced fields when
-/// `chfield` asks for it, then applies `filter`. PyPTV's batch calls it with
+/// `chfield` is 1 or 2 ([`split_fields`]), then applies `filter`. PyPTV's batch calls it with
 /// `dim_lp = 25, filter = None` (see [`PYPTV_HIGHPASS_SIZE`]).
 pub fn prepare_image<T: Pixel>(
     img: &GreyImage<T>,
@@ -445,7 +456,7 @@ pub fn prepare_image<T: Pixel>(
     chfield: Chfield,
 ) -> Result<GreyImage<T>> {
     let mut hp = subtract_box_blur(dim_lp, img)?;
-    split(&mut hp, chfield);
+    split_fields(&mut hp, chfield);
     match filter {
         HighpassFilter::None => {}
         HighpassFilter::Lowpass3 => lowpass_3_in_place(&mut hp),
@@ -573,6 +584,19 @@ mod tests {
         let mut frame = block();
         split(&mut frame, Chfield::Frame);
         assert_eq!(frame, block());
+        // Other codes as liboptv's `half_selector % 2`: odd (also negative) as 1, even as 2.
+        for (code, like) in [(3, &odd), (-1, &odd), (4, &even), (-2, &even)] {
+            let mut img = block();
+            split(&mut img, Chfield::from_code(code).unwrap());
+            assert_eq!(&img, like, "chfield {code}");
+            // prepare_image's split: only 1 and 2.
+            let mut img = block();
+            super::split_fields(&mut img, Chfield::from_code(code).unwrap());
+            assert_eq!(img, block(), "chfield {code}");
+        }
+        let mut img = block();
+        super::split_fields(&mut img, Chfield::Odd);
+        assert_eq!(&img, &odd);
     }
 
     /// check_image_proc.c `test_subtract_img` and `test_subtract_mask`.

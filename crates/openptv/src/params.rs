@@ -47,16 +47,23 @@ pub enum Chfield {
     Odd,
     /// 2: even field (pixel row y is sensor row 2y).
     Even,
+    /// Any other code (never 0, 1 or 2 from [`Chfield::from_code`]): liboptv reads it and
+    /// uses it as it is, so do we, which makes it a full frame: pixel <-> metric remap
+    /// nothing (liboptv's `switch` has no case for it) and `prepare_image` splits only for
+    /// 1 and 2 ([`crate::image_processing::split_fields`]). Only liboptv's `split` called
+    /// directly with such a code splits, by its parity ([`crate::image_processing::split`]).
+    /// `openptv check` reports such a code.
+    Other(i32),
 }
 
 impl Chfield {
-    /// From liboptv's integer code.
+    /// From liboptv's integer code (a C `int`: `None` outside `i32`).
     pub fn from_code(code: i64) -> Option<Chfield> {
         match code {
             0 => Some(Chfield::Frame),
             1 => Some(Chfield::Odd),
             2 => Some(Chfield::Even),
-            _ => None,
+            _ => i32::try_from(code).ok().map(Chfield::Other),
         }
     }
 
@@ -66,7 +73,13 @@ impl Chfield {
             Chfield::Frame => 0,
             Chfield::Odd => 1,
             Chfield::Even => 2,
+            Chfield::Other(c) => c,
         }
+    }
+
+    /// One of liboptv's documented codes 0, 1, 2.
+    pub fn is_documented(self) -> bool {
+        !matches!(self, Chfield::Other(_))
     }
 }
 

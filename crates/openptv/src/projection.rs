@@ -255,8 +255,8 @@ fn pixels_of_fast_flat<const N: usize>(
         let (xd, yd) = flat_to_dist(x, y, cal);
         let (u, v) = metric_to_pixel(xd, yd, cpar);
         let scale = match cpar.chfield {
-            Chfield::Frame => 1.0,
-            _ => 0.5,
+            Chfield::Odd | Chfield::Even => 0.5,
+            Chfield::Frame | Chfield::Other(_) => 1.0,
         };
         let err_px = err * distortion_gain(x, y, cal) / cpar.pix_x.abs().min(cpar.pix_y.abs())
             * scale

@@ -17,8 +17,9 @@ use crate::params::{Chfield, ControlParams};
 
 /// Pixel (x right, y down) to metric sensor mm (x right, y up), liboptv's `pixel_to_metric`.
 pub fn pixel_to_metric(x_pix: f64, y_pix: f64, cpar: &ControlParams) -> (f64, f64) {
+    // liboptv's switch: codes other than 1 and 2 (see `Chfield::Other`) remap nothing.
     let y_p = match cpar.chfield {
-        Chfield::Frame => y_pix,
+        Chfield::Frame | Chfield::Other(_) => y_pix,
         Chfield::Odd => 2.0 * y_pix + 1.0,
         Chfield::Even => 2.0 * y_pix,
     };
@@ -32,7 +33,7 @@ pub fn metric_to_pixel(x_m: f64, y_m: f64, cpar: &ControlParams) -> (f64, f64) {
     let x_p = x_m / cpar.pix_x + cpar.imx as f64 / 2.;
     let y_p = cpar.imy as f64 / 2. - y_m / cpar.pix_y;
     let y_p = match cpar.chfield {
-        Chfield::Frame => y_p,
+        Chfield::Frame | Chfield::Other(_) => y_p,
         Chfield::Odd => (y_p - 1.0) / 2.0,
         Chfield::Even => y_p / 2.0,
     };

@@ -126,18 +126,20 @@ fn ori_wrong_count() {
     let text = format!("{GOOD_ORI}  1.0\n");
     let f = files(&text, GOOD_ADDPAR, GOOD_PTV);
     assert_parse(cal_err(&f), &f.ori, 12, "21 values");
-    // and a row of the rotation matrix with 2 values only: the values shift by one, the
-    // glass vector's 0 (line 11) lands in cc, which is rejected there
+    // and a row of the rotation matrix with 2 values only: the values shift by one and the
+    // file ends before the glass vector's z
     let text = replace_line(GOOD_ORI, 4, "    -0.9864053 -0.0171842");
     let f = files(&text, GOOD_ADDPAR, GOOD_PTV);
-    assert_parse(cal_err(&f), &f.ori, 11, "cc (principal distance, mm) != 0");
+    assert_parse(cal_err(&f), &f.ori, 12, "glass vector z");
 }
 
 #[test]
-fn ori_zero_principal_distance() {
+fn ori_zero_principal_distance_is_read_as_liboptv() {
+    // liboptv (and optv) read and use cc = 0; `openptv check` reports it.
     let text = replace_line(GOOD_ORI, 9, "     0.0000");
     let f = files(&text, GOOD_ADDPAR, GOOD_PTV);
-    assert_parse(cal_err(&f), &f.ori, 9, "cc (principal distance, mm) != 0");
+    let cal = read_calibration(&f.ori, Some(&f.addpar)).unwrap();
+    assert_eq!(cal.int.cc, 0.0);
 }
 
 #[test]

@@ -572,8 +572,8 @@ class ControlParams:
         return self._chfield
 
     def set_chfield(self, chfield: int) -> None:
-        if int(chfield) not in (0, 1, 2):
-            raise ValueError(f"chfield must be 0, 1 or 2, not {chfield}")
+        """Any code, as optv: 0 frame, 1 odd field, 2 even field; liboptv uses any other
+        code as it is, which acts as 0 (a full frame)."""
         self._chfield = int(chfield)
 
     def get_img_base_name(self, cam: int) -> str:

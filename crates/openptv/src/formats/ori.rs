@@ -19,8 +19,9 @@ use crate::error::{Error, Result};
 /// Parses `.ori` content into exterior, interior and glass.
 ///
 /// Errors name the file, the line and the value expected: a missing, non-numeric or
-/// non-finite value, `cc == 0`, or values after the 21st (liboptv ignores those; a file with
-/// more numbers than the format is not an `.ori` we can trust).
+/// non-finite value, or values after the 21st (liboptv ignores those; a file with more
+/// numbers than the format is not an `.ori` we can trust). `cc == 0` is read, as liboptv
+/// reads it (`openptv check` reports it).
 pub fn parse_ori(path: &Path, text: &str) -> Result<(Exterior, Interior, [f64; 3])> {
     let mut t = Tokens::new(path, text);
     let x0 = t.next_f64("x0 (projection centre, mm)")?;
@@ -38,16 +39,7 @@ pub fn parse_ori(path: &Path, text: &str) -> Result<(Exterior, Interior, [f64; 3
     }
     let xh = t.next_f64("xh (principal point, mm)")?;
     let yh = t.next_f64("yh (principal point, mm)")?;
-    let cc_line = t.line();
     let cc = t.next_f64("cc (principal distance, mm)")?;
-    if cc == 0.0 {
-        return Err(Error::Parse {
-            path: path.to_path_buf(),
-            line: cc_line,
-            expected: "cc (principal distance, mm) != 0".into(),
-            found: "0".into(),
-        });
-    }
     let gx = t.next_f64("glass vector x (mm)")?;
     let gy = t.next_f64("glass vector y (mm)")?;
     let gz = t.next_f64("glass vector z (mm)")?;
@@ -120,7 +112,7 @@ pub fn read_calibration(ori: &Path, addpar: Option<&Path>) -> Result<Calibration
         Some(p) => parse_addpar(p, &read_text(p)?)?,
         None => AddedPar::default(),
     };
-    // every value was checked above (finite, cc != 0, scx != 0, cos(she) != 0)
+    // every value was checked above (finite, scx != 0, cos(she) != 0)
     Calibration::new(ext, int, glass, added).map_err(|e| Error::Parse {
         path: ori.to_path_buf(),
         line: 1,

@@ -54,11 +54,13 @@ pub fn parse_control_par(path: &Path, text: &str) -> Result<ControlParams> {
     let pix_x = t.next_f64("pix_x (pixel pitch, mm)")?;
     let pix_y = t.next_f64("pix_y (pixel pitch, mm)")?;
     let chline = t.line();
+    // liboptv reads any int and uses it as it is (see `Chfield::Other`); `openptv check`
+    // reports a code other than 0, 1, 2.
     let code = t.next_i64("chfield (0, 1 or 2)")?;
     let chfield = Chfield::from_code(code).ok_or_else(|| Error::Parse {
         path: path.to_path_buf(),
         line: chline,
-        expected: "chfield (0, 1 or 2)".into(),
+        expected: "chfield (a C int: 0, 1 or 2)".into(),
         found: code.to_string(),
     })?;
     let n1 = t.next_f64("n1 (refractive index, camera side)")?;
@@ -480,6 +482,27 @@ mod tests {
         assert_eq!(format_target_par(&g).unwrap(), fields);
         let o = parse_orient_par(p, "3 1 0 1 0 1 0 1 0 1 0 1").unwrap();
         assert_eq!(parse_orient_par(p, &format_orient_par(&o)).unwrap(), o);
+    }
+
+    #[test]
+    fn any_chfield_code_is_read_and_written_as_liboptv() {
+        // liboptv's fodder control.par holds 17; any C int is read and kept.
+        let p = Path::new("x");
+        for (code, want) in [
+            ("17", Chfield::Other(17)),
+            ("-1", Chfield::Other(-1)),
+            ("2", Chfield::Even),
+        ] {
+            let text = PTV.replace("\n0.012\n0\n1\n", &format!("\n0.012\n{code}\n1\n"));
+            let c = parse_control_par(p, &text).unwrap();
+            assert_eq!(c.chfield, want, "{code}");
+            let written = format_control_par(&c);
+            assert!(written.contains(&format!("\n{code}\n")), "{written}");
+            assert_eq!(parse_control_par(p, &written).unwrap(), c);
+        }
+        let big = PTV.replace("\n0.012\n0\n1\n", "\n0.012\n4294967296\n1\n");
+        let e = parse_control_par(p, &big).unwrap_err().to_string();
+        assert!(e.starts_with("x:17: expected chfield (a C int"), "{e}");
     }
 
     #[test]

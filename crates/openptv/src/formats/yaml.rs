@@ -84,7 +84,7 @@ pub fn parse_yaml(path: &Path, text: &str) -> Result<ParameterSet> {
     let chfield = Chfield::from_code(p.chfield).ok_or_else(|| Error::Parse {
         path: path.to_path_buf(),
         line: key_line(text, "chfield"),
-        expected: "ptv.chfield 0, 1 or 2".into(),
+        expected: "ptv.chfield (a C int: 0, 1 or 2)".into(),
         found: p.chfield.to_string(),
     })?;
     let control = ControlParams {

@@ -19,7 +19,7 @@ use crate::formats::image::{read_image_sized, read_image_sized_reusing, Image};
 use crate::formats::par::read_single_int;
 use crate::formats::targets::{read_targets, targets_read_name};
 use crate::image_processing::{
-    highpass_pyptv, negative, split, subtract_background, subtract_box_blur_reusing,
+    highpass_pyptv, negative, split_fields, subtract_background, subtract_box_blur_reusing,
     BackgroundMode, BlurScratch, GreyImage, Pixel, PYPTV_HIGHPASS_SIZE,
 };
 use crate::params::{ControlParams, TargetParams};
@@ -193,7 +193,7 @@ fn detect_u8_reusing(
     let hp = if control.hp_flag {
         let out = s.pool.pop().unwrap_or_default();
         let mut hp = subtract_box_blur_reusing(PYPTV_HIGHPASS_SIZE, &g, &mut s.blur, out)?;
-        split(&mut hp, control.chfield);
+        split_fields(&mut hp, control.chfield);
         s.pool.push(g.into_data());
         hp
     } else {

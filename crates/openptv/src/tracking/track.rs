@@ -535,7 +535,7 @@ fn pinhole_corners(
         let r = 1.0 / f[2];
         let v = hy + sy * f[1] * r;
         let v = match cpar.chfield {
-            crate::params::Chfield::Frame => v,
+            crate::params::Chfield::Frame | crate::params::Chfield::Other(_) => v,
             crate::params::Chfield::Odd => (v - 1.0) / 2.0,
             crate::params::Chfield::Even => v / 2.0,
         };
