@@ -1,9 +1,10 @@
-//! liboptv's quicksorts (`qs_target_y`, `qs_coord2d_x`, `qs_con`), reproduced exactly.
+//! liboptv's quicksorts of the correspondence stage (`qs_coord2d_x`, `qs_con`), reproduced
+//! exactly.
 //!
 //! They are Hoare-style with the middle element as pivot and are **not stable**: elements with
 //! equal keys end up in whatever order this particular algorithm leaves them, and that order
 //! decides ties downstream (candidate order, which clique wins). So the same comparisons and
-//! swaps are replayed ([`crate::sort::hoare_sort`], shared with detection's
+//! swaps are replayed (`crate::sort::hoare_sort`, shared with detection's
 //! `quicksort_target_y`); `slice::sort_by` would give different tie orders.
 
 use super::FlatCoord;
