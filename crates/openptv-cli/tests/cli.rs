@@ -265,6 +265,55 @@ fn run_reports_each_stage_as_json_lines() {
 }
 
 #[test]
+fn run_summary_of_a_pass_without_steps_has_no_nan() {
+    // Two frames: the backward pass makes no step (liboptv divides 0 by 0 for its average).
+    let exp = cavity_copy();
+    let o = openptv(&[
+        "run",
+        s(exp.path()),
+        "--first",
+        "10001",
+        "--last",
+        "10002",
+        "--progress",
+        "none",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(!text.to_lowercase().contains("nan"), "{text}");
+    let bw = text
+        .lines()
+        .find(|l| l.starts_with("tracking backward:"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        bw.starts_with("tracking backward: 0 steps, no averages (no step to average over),"),
+        "{bw}"
+    );
+    let fw = text
+        .lines()
+        .find(|l| l.starts_with("tracking forward :"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(fw.contains("avg particles "), "{fw}");
+    // `openptv track --backward` over the same two frames says the same.
+    let o = openptv(&[
+        "track",
+        s(exp.path()),
+        "--backward",
+        "--first",
+        "10001",
+        "--last",
+        "10002",
+    ]);
+    let text = stdout(&o);
+    assert!(o.status.success(), "{text}{}", stderr(&o));
+    assert!(!text.to_lowercase().contains("nan"), "{text}");
+    assert!(
+        text.contains("Average over sequence: no step to average over"),
+        "{text}"
+    );
+}
+
+#[test]
 fn missing_file_exits_3_naming_it() {
     let exp = cavity_copy();
     std::fs::remove_file(exp.path().join("parameters/track.par")).unwrap();
@@ -286,13 +335,61 @@ fn missing_file_exits_3_naming_it() {
     let out = stdout(&o);
     assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
     assert!(out.contains("cal/cam2.tif.ori: "), "{out}");
-    // A missing .addpar means no distortion, as in liboptv: a note only.
+    // A missing .addpar means no distortion, as in liboptv: listed as a warning, not a
+    // problem.
     assert!(
-        out.contains("note: ") && out.contains("cal/cam3.tif.addpar not found"),
+        out.lines().any(|l| l.starts_with("warning: ")
+            && l.contains("cal/cam3.tif.addpar: not found; camera 3 is used without distortion")),
         "{out}"
     );
     assert!(out.contains("img/cam3.10002: image not found"), "{out}");
-    assert!(stderr(&o).contains("2 problems found"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 problems found in ") && stderr(&o).contains(", 1 warning"),
+        "{}",
+        stderr(&o)
+    );
+    // Only the warning left: listed, exit 0; the commands that load the experiment go on
+    // and warn on stderr naming the file.
+    std::fs::copy(
+        cavity().join("cal/cam2.tif.ori"),
+        exp.path().join("cal/cam2.tif.ori"),
+    )
+    .unwrap();
+    std::fs::copy(
+        cavity().join("img/cam3.10002"),
+        exp.path().join("img/cam3.10002"),
+    )
+    .unwrap();
+    let o = openptv(&["check", s(exp.path())]);
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("warning: ") && out.contains("cal/cam3.tif.addpar: not found"),
+        "{out}"
+    );
+    assert!(out.contains("no problems found, 1 warning"), "{out}");
+    let o = openptv(&["info", s(exp.path())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o)
+            .lines()
+            .any(|l| l.starts_with("warning: ") && l.contains("cal/cam3.tif.addpar: not found")),
+        "{}",
+        stderr(&o)
+    );
+    let o = openptv(&["info", s(exp.path()), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o), "", "--quiet hides warnings");
+    let o = openptv(&["info", s(exp.path()), "--progress", "json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = stderr(&o);
+    let v: serde_json::Value = serde_json::from_str(line.trim()).expect("one JSON line");
+    assert!(
+        v["warning"]
+            .as_str()
+            .is_some_and(|w| w.contains("cam3.tif.addpar: not found")),
+        "{line}"
+    );
     let o = openptv(&["info", s(&exp.path().join("nowhere"))]);
     assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT));
     assert!(
@@ -300,6 +397,44 @@ fn missing_file_exits_3_naming_it() {
         "{}",
         stderr(&o)
     );
+}
+
+#[test]
+fn what_liboptv_reads_runs_and_check_reports_it() {
+    // A chfield other than 0, 1, 2 and a principal distance of 0: liboptv reads both and
+    // goes on, so do the commands; `check` is the stricter one and lists both as problems.
+    let exp = cavity_copy();
+    let ptv = exp.path().join("parameters/ptv.par");
+    let mut lines: Vec<String> = std::fs::read_to_string(&ptv)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect();
+    assert_eq!(lines[16], "0", "ptv.par line 17 is chfield");
+    lines[16] = "17".into();
+    std::fs::write(&ptv, lines.join("\n") + "\n").unwrap();
+    let ori = exp.path().join("cal/cam2.tif.ori");
+    let text = std::fs::read_to_string(&ori).unwrap();
+    let cc_line = text.lines().nth(8).unwrap().to_string();
+    assert!(cc_line.trim().parse::<f64>().unwrap() > 0.0, "{cc_line}");
+    std::fs::write(&ori, text.replacen(&cc_line, "      0.0000", 1)).unwrap();
+    let o = openptv(&["info", s(exp.path())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = openptv(&["check", s(exp.path())]);
+    assert_eq!(o.status.code(), Some(EXIT_BAD_INPUT), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains(
+            "ptv.par's chfield is 17, not 0 (frame), 1 (odd field) or 2 (even field); \
+             liboptv (and openptv) use it as 0 (full frame)"
+        ),
+        "{out}"
+    );
+    assert!(
+        out.contains("cal/cam2.tif.ori: cc (principal distance) is 0"),
+        "{out}"
+    );
+    assert!(stderr(&o).contains("2 problems found"), "{}", stderr(&o));
 }
 
 #[test]
