@@ -1,15 +1,14 @@
-//! `openptv ipr EXP_DIR`: per-frame Iterative Particle Reconstruction (dense seeding).
-//!
-//! Reads each frame's images (`sequence.par` names, 8 or 16 bit grey), runs
-//! `openptv::ipr::run_ipr` with the experiment's calibrations, `ptv.par` and `criteria.par`,
-//! and writes `rt_is.FRAME` into `--out` (default `EXP_DIR/res`). IPR does not use
-//! `_targets`, so every camera column is -1.
+//! `openptv ipr EXP_DIR`: per-frame Iterative Particle Reconstruction (dense seeding),
+//! configured from the experiment (`openptv::pipeline::dense::run_dense`, the same as
+//! `openptv run --method ipr`): the images through the detection's preprocessing, the
+//! particle image model and peak threshold measured per camera, the cameras refined by
+//! volume self-calibration. Writes `rt_is.FRAME` into `--out` (default `EXP_DIR/res`);
+//! IPR does not use `_targets`, so every camera column is -1.
 
 use std::path::PathBuf;
 
 use openptv::formats::results::result_name;
-use openptv::ipr::{run_ipr, IprParams};
-use openptv::pipeline::dense::{read_frame, write_ipr_frame};
+use openptv::pipeline::dense::{run_dense, DenseMethod, DenseOptions, DenseProgress};
 
 /// Arguments of `openptv ipr`.
 #[derive(Debug, clap::Args)]
@@ -21,15 +20,20 @@ pub struct Args {
     /// Output folder of the rt_is files [default: EXP_DIR/res].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Gaussian sigma of the particle images, pixels (all cameras).
-    #[arg(long, default_value_t = 1.2)]
-    pub sigma: f64,
-    /// 2D peak threshold, grey values above the background.
-    #[arg(long, default_value_t = 15.0)]
-    pub threshold: f32,
+    /// Gaussian sigma of the particle images, pixels (all cameras) [default: measured
+    /// per camera from the isolated targets].
+    #[arg(long, value_name = "PX")]
+    pub sigma: Option<f64>,
+    /// 2D peak threshold, grey values above the background [default per camera:
+    /// targ_rec.par's grey threshold or 4 noise sigmas, the larger].
+    #[arg(long, value_name = "GREY")]
+    pub threshold: Option<f32>,
     /// Outer loops with all cameras.
     #[arg(long, default_value_t = 6)]
     pub outer_loops: usize,
+    /// Use the experiment's calibrations as they are (no volume self-calibration).
+    #[arg(long)]
+    pub no_self_calibration: bool,
 }
 
 /// Runs `openptv ipr`.
@@ -40,25 +44,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .frames
         .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out = args.out.clone().unwrap_or_else(|| exp.dir.join("res"));
-    let mut prm = IprParams {
-        sigma_px: vec![args.sigma],
-        peak_threshold: args.threshold,
-        outer_loops: args.outer_loops,
-        ..IprParams::default()
-    };
-    for frame in first..=last {
-        let (images, sat) = read_frame(&exp, frame)?;
-        prm.saturation = sat;
-        let t0 = std::time::Instant::now();
-        let res = run_ipr(&images, &exp.cals, &exp.control, &exp.volume, &prm)?;
-        write_ipr_frame(&out, frame, &res.particles, exp.cals.len())?;
-        let path = out.join(result_name("rt_is", frame));
+    let mut opts = DenseOptions::new(DenseMethod::Ipr);
+    opts.sigma_px = args.sigma;
+    opts.threshold = args.threshold;
+    opts.ipr.outer_loops = args.outer_loops;
+    opts.self_calibrate = !args.no_self_calibration;
+    let quiet = crate::ctx::global().quiet;
+    let stages = crate::progress::Stages::new();
+    let report = |d: DenseProgress| stages.report(d.stage, d.done, d.total);
+    let s = run_dense(&exp, first, last, &out, &opts, &report);
+    stages.finish();
+    let s = s?;
+    if quiet {
+        return Ok(());
+    }
+    crate::run::print_dense_setup(&s);
+    for (i, n) in s.rows.iter().enumerate() {
+        let frame = first + i as i32;
         println!(
-            "frame {frame}: {} particles in {:.2} s -> {}",
-            res.particles.len(),
-            t0.elapsed().as_secs_f64(),
-            path.display()
+            "frame {frame}: {n} particles -> {}",
+            out.join(result_name("rt_is", frame)).display()
         );
     }
+    println!("ipr: {} frames in {:.2} s", s.rows.len(), s.seconds);
     Ok(())
 }
