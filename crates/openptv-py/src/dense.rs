@@ -17,7 +17,9 @@ use openptv::camera::Calibration;
 use openptv::formats::experiment::Experiment;
 use openptv::ipr::{run_ipr, IprParams, IprParticle, IprResult};
 use openptv::params::{ControlParams, VolumeParams};
-use openptv::pipeline::dense::{read_frame, read_frames, write_ipr_frame, write_stb};
+use openptv::pipeline::dense::{
+    read_frame, read_frames, run_dense, write_ipr_frame, write_stb, DenseMethod, DenseOptions,
+};
 use openptv::score::match_points;
 use openptv::stb::{run_stb, FrameStats, StbParams, StbResult};
 use openptv::synth::{self, SynthParams};
@@ -473,6 +475,64 @@ fn stb_run_experiment<'py>(
     Ok(d)
 }
 
+/// `openptv run EXP_DIR --method stb|ipr` (`pipeline::dense::run_dense`): the dense
+/// method configured from the experiment, its files written into `out` (default
+/// `EXP_DIR/res`). `sigma`, `threshold`, `search_px`, `passes` override the measured or
+/// default settings. Returns a dict: `rows` (per frame), `tracks`, `seconds`,
+/// `sigma_px` and `thresholds` (per camera), `search_px`, `self_calibrated`, and the
+/// disparity counts `vsc_below_1px` (before, after) when the self-calibration ran.
+#[pyfunction]
+#[pyo3(signature = (exp_dir, method, first=None, last=None, out=None, sigma=None, threshold=None, search_px=None, passes=None, self_calibrate=true))]
+#[allow(clippy::too_many_arguments)]
+fn dense_run<'py>(
+    py: Python<'py>,
+    exp_dir: PathBuf,
+    method: &str,
+    first: Option<i32>,
+    last: Option<i32>,
+    out: Option<PathBuf>,
+    sigma: Option<f64>,
+    threshold: Option<f32>,
+    search_px: Option<f64>,
+    passes: Option<usize>,
+    self_calibrate: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let method = match method {
+        "stb" => DenseMethod::Stb,
+        "ipr" => DenseMethod::Ipr,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "method must be 'stb' or 'ipr', not {m:?}"
+            )))
+        }
+    };
+    let (exp, first, last, out) = open_exp(&exp_dir, first, last, out)?;
+    let mut opts = DenseOptions::new(method);
+    opts.sigma_px = sigma;
+    opts.threshold = threshold;
+    opts.search_px = search_px;
+    opts.self_calibrate = self_calibrate;
+    if let Some(p) = passes {
+        opts.stb.passes = p.max(1);
+    }
+    let s = py
+        .allow_threads(|| run_dense(&exp, first, last, &out, &opts, &|_| {}))
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("first", first)?;
+    d.set_item("rows", s.rows.clone())?;
+    d.set_item("tracks", s.tracks)?;
+    d.set_item("seconds", s.seconds)?;
+    d.set_item("sigma_px", s.setup.sigma_px.clone())?;
+    d.set_item("thresholds", s.setup.thresholds.clone())?;
+    d.set_item("search_px", s.setup.search_px)?;
+    d.set_item("self_calibrated", s.setup.vsc_used)?;
+    if let Some(v) = &s.setup.vsc {
+        d.set_item("vsc_below_1px", (v.before.below_1px, v.after.below_1px))?;
+    }
+    Ok(d)
+}
+
 /// A synthetic sequence as `openptv synth` makes it, in memory: `particles` particles in
 /// the observation box of `volume` (criteria.par), carried by synth's flow with the
 /// largest speed `speed` mm/frame (default 2 % of the box's largest extent), rendered
@@ -581,6 +641,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(stb_run, m)?)?;
     m.add_function(wrap_pyfunction!(ipr_run_experiment, m)?)?;
     m.add_function(wrap_pyfunction!(stb_run_experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(dense_run, m)?)?;
     m.add_function(wrap_pyfunction!(synth_sequence, m)?)?;
     m.add_function(wrap_pyfunction!(match_points_arr, m)?)?;
     Ok(())

@@ -168,3 +168,22 @@ def test_stb_experiment_writes_files(synth_exp, stb_res):
     np.testing.assert_allclose(csv, res.trajectories(), atol=5e-5)
     assert (out / "stb_frames.csv").read_text().startswith("frame,predicted")
 
+
+
+def test_experiment_run_dense_configures_itself(synth_exp, seq):
+    """``Experiment.run_dense("stb")`` (``openptv run --method stb``) with no setting
+    given: the particle image width is measured per camera (synth draws sigma 0.9-1.5
+    px), the cameras are exact so no self-calibration is used, and the tracks recall the
+    synth truth with few ghosts (the CLI test's bars)."""
+    out = synth_exp / "dense"
+    s = openptv.Experiment(synth_exp).run_dense("stb", 10000, 10000 + FRAMES - 1, out=out)
+    assert len(s["rows"]) == FRAMES and s["tracks"] > 250
+    assert all(0.8 <= x <= 1.8 for x in s["sigma_px"]), s["sigma_px"]
+    assert not s["self_calibrated"]
+    for k, f in enumerate(range(10000, 10000 + FRAMES)):
+        rows = np.loadtxt(out / f"rt_is.{f}", skiprows=1).reshape(-1, 8)
+        assert rows.shape[0] == s["rows"][k]
+        m = openptv.synth.match(seq[1][k], rows[:, 1:4])
+        assert m["recall"] >= 0.97 and m["ghost_fraction"] <= 0.02, (f, m)
+    with pytest.raises(ValueError, match="method"):
+        openptv.Experiment(synth_exp).run_dense("tomo", out=out)

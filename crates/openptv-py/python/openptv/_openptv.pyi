@@ -183,6 +183,18 @@ def stb_run_experiment(
     out: _Path | None = None,
     params: dict[str, Any] | None = None,
 ) -> dict[str, Any]: ...
+def dense_run(
+    exp_dir: _Path,
+    method: str,
+    first: int | None = None,
+    last: int | None = None,
+    out: _Path | None = None,
+    sigma: float | None = None,
+    threshold: float | None = None,
+    search_px: float | None = None,
+    passes: int | None = None,
+    self_calibrate: bool = True,
+) -> dict[str, Any]: ...
 def synth_sequence(
     cals: Sequence[_Vals],
     control: _Vals,

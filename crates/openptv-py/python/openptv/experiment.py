@@ -235,6 +235,25 @@ class Experiment:
             last = self.sequence_params.get_last()
             progress("track", last, 1, 1)
 
+    def run_dense(
+        self,
+        method: str = "stb",
+        first: int | None = None,
+        last: int | None = None,
+        out: str | None = None,
+        **overrides: Any,
+    ) -> dict[str, Any]:
+        """``openptv run EXP_DIR --method stb|ipr``: Shake-The-Box (or IPR per frame)
+        configured from the experiment (the detection's preprocessing, the particle image
+        model and threshold measured per camera, volume self-calibration, the motion from
+        liboptv's particle clouds), writing ``res/rt_is.*`` (and for STB ``ptv_is.*``,
+        ``trajectories.csv``) into ``out`` (default ``<path>/res``). ``overrides``:
+        ``sigma``, ``threshold``, ``search_px``, ``passes``, ``self_calibrate``.
+
+        Returns a summary dict (``rows`` per frame, ``tracks``, ``seconds``, ``sigma_px``,
+        ``thresholds``, ``search_px``, ``self_calibrated``)."""
+        return _openptv.dense_run(self.path, method, first, last, out, **overrides)
+
     def trajectories(self) -> np.ndarray:
         """The tracking result as trajectories: an (m, 5) array of rows
         ``(trajectory id, frame, x, y, z)`` (world mm), following ``ptv_is``'s links from

@@ -281,12 +281,15 @@ impl DenseOptions {
 
 /// STB's defaults for real experiments: the dense settings of `docs/stb.md` (tracks
 /// predicted from their second point, a linear predictor, 6 residual IPR loops, 3
-/// passes).
+/// passes) and tolerances scaled to the measured reconstruction error (`tol_sigmas` 3:
+/// on test_cavity's real images 2 067 instead of 1 302 particles per frame, and 0.665
+/// instead of 0.546 of liboptv's self-consistent tracked points within 0.2 mm).
 pub fn dense_stb_defaults() -> StbParams {
     let mut p = StbParams {
         long_len: 2,
         fit_degree: 1,
         passes: 3,
+        tol_sigmas: 3.0,
         ..StbParams::default()
     };
     p.residual_ipr.outer_loops = 6;
