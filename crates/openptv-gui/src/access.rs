@@ -9,7 +9,7 @@
 //!   `localhost:PORT` when that is a loopback address; any IP literal with the port when the
 //!   server listens on all interfaces (`0.0.0.0`, `::`). Other names are refused: a web page
 //!   whose domain an attacker points at 127.0.0.1 (DNS rebinding) sends its own name.
-//! * Requests other than GET and HEAD (`POST /api/run`) need an `Origin` header naming a
+//! * Requests other than GET and HEAD (`POST /api/run`, `POST /api/params`) need an `Origin` header naming a
 //!   served origin (`http://` + an allowed host). Without `Origin` they are accepted only
 //!   when the `Authorization` header carries the token: browsers send `Origin` on every
 //!   such request, and a cross-site page cannot set `Authorization` without a CORS
@@ -95,6 +95,8 @@ pub struct Request {
     pub url: String,
     /// The headers, names as sent (compared without regard to case).
     pub headers: Vec<(String, String)>,
+    /// The body (`POST /api/params`: JSON).
+    pub body: Vec<u8>,
 }
 
 impl Request {
@@ -104,7 +106,14 @@ impl Request {
             method: method.to_ascii_uppercase(),
             url: url.to_string(),
             headers: Vec::new(),
+            body: Vec::new(),
         }
+    }
+
+    /// The request with `body`.
+    pub fn with_body(mut self, body: impl Into<Vec<u8>>) -> Request {
+        self.body = body.into();
+        self
     }
 
     /// `GET url`.

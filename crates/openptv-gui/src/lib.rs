@@ -43,7 +43,7 @@ use std::collections::HashMap;
 use std::io::Cursor;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock};
 
 use openptv::epipolar::epipolar_curve;
 use openptv::formats::experiment::Experiment;
@@ -61,6 +61,7 @@ use openptv::trajectories::{Derivatives, Trajectory};
 use serde_json::{json, Value};
 
 mod access;
+pub mod params;
 pub use access::{Access, Request, Token};
 
 /// Errors of the server itself (the routes answer errors as JSON instead).
@@ -138,12 +139,17 @@ pub struct RunState {
 /// The GUI's view of one experiment folder.
 #[derive(Debug)]
 pub struct Gui {
-    exp: Experiment,
+    exp: RwLock<Arc<Experiment>>,
     access: Access,
     out_root: PathBuf,
     res_dir: PathBuf,
     run: Arc<Mutex<RunState>>,
+    /// Held while the parameters are written (one save at a time).
+    saving: Mutex<()>,
 }
+
+/// The largest request body read (`POST /api/params`), bytes.
+pub const MAX_BODY: usize = 1 << 20;
 
 type Query = HashMap<String, String>;
 
@@ -151,7 +157,7 @@ type Query = HashMap<String, String>;
 const MAX_FRAMES: i64 = 1_000_000;
 
 /// The paths [`Gui::handle`] answers (with other methods: 405).
-const ROUTES: [&str; 12] = [
+const ROUTES: [&str; 13] = [
     "/",
     "/index.html",
     "/api/experiment",
@@ -162,6 +168,7 @@ const ROUTES: [&str; 12] = [
     "/api/epipolar",
     "/api/stats",
     "/api/run",
+    "/api/params",
     "/api/export.csv",
     "/api/export.vtk",
 ];
@@ -188,6 +195,22 @@ fn num<T: std::str::FromStr>(q: &Query, key: &str) -> Result<Option<T>, Response
 
 fn need<T: std::str::FromStr>(q: &Query, key: &str) -> Result<T, Response> {
     num(q, key)?.ok_or_else(|| Response::error(400, format!("missing query parameter {key}")))
+}
+
+/// An error of the parameter editor as an answer: invalid values 400 with `fields` (id ->
+/// message), else as [`lib_error`].
+fn params_error(e: params::ParamsError) -> Response {
+    match e {
+        params::ParamsError::Invalid(fields) => Response::json(
+            400,
+            &json!({
+                "error": format!("{} invalid value(s); nothing written", fields.len()),
+                "fields": fields,
+            }),
+        ),
+        params::ParamsError::Library(e) => lib_error(e),
+        params::ParamsError::Scratch(m) => Response::error(500, m),
+    }
 }
 
 /// An error of the library as an answer: missing files 404, bad input 422, else 500.
@@ -240,17 +263,25 @@ impl Gui {
     pub fn with_out_root(exp: Experiment, out_root: PathBuf, access: Access) -> Self {
         let res_dir = out_root.join("res");
         Gui {
-            exp,
+            exp: RwLock::new(Arc::new(exp)),
             access,
             out_root,
             res_dir,
             run: Arc::new(Mutex::new(RunState::default())),
+            saving: Mutex::new(()),
         }
     }
 
-    /// The experiment shown.
-    pub fn experiment(&self) -> &Experiment {
-        &self.exp
+    /// The experiment shown (reloaded after the parameters are saved).
+    pub fn experiment(&self) -> Arc<Experiment> {
+        self.exp()
+    }
+
+    fn exp(&self) -> Arc<Experiment> {
+        match self.exp.read() {
+            Ok(e) => Arc::clone(&e),
+            Err(poisoned) => Arc::clone(&poisoned.into_inner()),
+        }
     }
 
     /// The access rules (token, address served).
@@ -281,7 +312,7 @@ impl Gui {
             }
             Err(access::Refused(why)) => return Response::error(403, why),
         };
-        let mut r = self.route(&req.method, path, &q);
+        let mut r = self.route(req, path, &q);
         if page && r.status == 200 && proof == access::Proof::Query {
             r.headers
                 .push(("Set-Cookie".into(), self.access.set_cookie()));
@@ -289,7 +320,8 @@ impl Gui {
         r
     }
 
-    fn route(&self, method: &str, path: &str, q: &Query) -> Response {
+    fn route(&self, req: &Request, path: &str, q: &Query) -> Response {
+        let method = req.method.as_str();
         let r = match (method, path) {
             ("GET", "/") | ("GET", "/index.html") => Ok(Response {
                 status: 200,
@@ -307,6 +339,10 @@ impl Gui {
             ("GET", "/api/stats") => Ok(self.stats()),
             ("GET", "/api/run") => Ok(Response::json(200, &run_json(&self.run_state()))),
             ("POST", "/api/run") => self.start_run(q),
+            ("GET", "/api/params") => params::describe(&self.params_source())
+                .map(|v| Response::json(200, &v))
+                .map_err(params_error),
+            ("POST", "/api/params") => self.save_params(req),
             ("GET", "/api/export.csv") => self.export(q, false),
             ("GET", "/api/export.vtk") => self.export(q, true),
             (_, p) if ROUTES.contains(&p) => Err(Response::error(
@@ -319,7 +355,7 @@ impl Gui {
     }
 
     fn experiment_json(&self) -> Response {
-        let e = &self.exp;
+        let e = self.exp();
         let cams: Vec<Value> = e
             .cals
             .iter()
@@ -360,15 +396,15 @@ impl Gui {
     }
 
     fn read_image(&self, cam: usize, frame: i32) -> Result<Image, Response> {
-        let path = self.exp.image_path(cam, frame);
-        read_image_sized(&path, self.exp.control.imx, self.exp.control.imy).map_err(lib_error)
+        let path = self.exp().image_path(cam, frame);
+        read_image_sized(&path, self.exp().control.imx, self.exp().control.imy).map_err(lib_error)
     }
 
     fn image(&self, q: &Query) -> Result<Response, Response> {
         let (cam, frame) = self.cam_frame(q)?;
         let img = grey_u8(self.read_image(cam, frame)?);
         let img = if q.get("hp").is_some_and(|v| v == "1") {
-            highpass_pyptv(&img, self.exp.control.chfield).map_err(lib_error)?
+            highpass_pyptv(&img, self.exp().control.chfield).map_err(lib_error)?
         } else {
             img
         };
@@ -383,7 +419,7 @@ impl Gui {
 
     fn targets(&self, q: &Query) -> Result<Response, Response> {
         let (cam, frame) = self.cam_frame(q)?;
-        let file = targets_file(&self.exp, &self.out_root, cam, frame);
+        let file = targets_file(&self.exp(), &self.out_root, cam, frame);
         let detect = q.get("detect").is_some_and(|v| v == "1");
         let tpar = self.tuned_targ_rec(q, cam)?;
         let (source, targets) = if file.exists() && !detect {
@@ -392,8 +428,8 @@ impl Gui {
             let img = self.read_image(cam, frame)?;
             let opts = DetectOptions::default();
             let t = match &img {
-                Image::U8(g) => detect_in_image(g, None, &self.exp.control, &tpar, cam, &opts),
-                Image::U16(g) => detect_in_image(g, None, &self.exp.control, &tpar, cam, &opts),
+                Image::U8(g) => detect_in_image(g, None, &self.exp().control, &tpar, cam, &opts),
+                Image::U16(g) => detect_in_image(g, None, &self.exp().control, &tpar, cam, &opts),
             }
             .map_err(lib_error)?;
             ("detected", t)
@@ -429,7 +465,7 @@ impl Gui {
         q: &Query,
         cam: usize,
     ) -> Result<openptv::params::TargetParams, Response> {
-        let mut t = self.exp.targets.clone();
+        let mut t = self.exp().targets.clone();
         if let Some(g) = num::<i32>(q, "gvthres")? {
             if !(0..=65535).contains(&g) {
                 return Err(Response::error(
@@ -477,8 +513,8 @@ impl Gui {
     }
 
     fn range(&self, q: &Query) -> Result<(i32, i32, usize), Response> {
-        let first = num(q, "first")?.unwrap_or(self.exp.sequence.first);
-        let last = num(q, "last")?.unwrap_or(self.exp.sequence.last);
+        let first = num(q, "first")?.unwrap_or(self.exp().sequence.first);
+        let last = num(q, "last")?.unwrap_or(self.exp().sequence.last);
         let min_len = num(q, "min_len")?.unwrap_or(2usize).max(1);
         if last < first {
             return Err(Response::error(
@@ -502,12 +538,12 @@ impl Gui {
     }
 
     fn camera(&self, cam: usize) -> Result<usize, Response> {
-        if cam >= self.exp.control.num_cams {
+        if cam >= self.exp().control.num_cams {
             return Err(Response::error(
                 400,
                 format!(
                     "camera {cam}: the experiment has cameras 0..{}",
-                    self.exp.control.num_cams
+                    self.exp().control.num_cams
                 ),
             ));
         }
@@ -524,15 +560,16 @@ impl Gui {
                 "x and y must be finite pixel positions",
             ));
         }
-        let curves: Vec<Value> = (0..self.exp.control.num_cams)
+        let exp = self.exp();
+        let curves: Vec<Value> = (0..exp.control.num_cams)
             .filter(|&k| k != cam)
             .map(|k| {
                 let pts = epipolar_curve(
                     (x, y),
-                    &self.exp.cals[cam],
-                    &self.exp.cals[k],
-                    &self.exp.control,
-                    &self.exp.volume,
+                    &exp.cals[cam],
+                    &exp.cals[k],
+                    &exp.control,
+                    &exp.volume,
                     n,
                 );
                 let pts: Vec<[f64; 2]> = pts.into_iter().map(|(a, b)| [a, b]).collect();
@@ -551,6 +588,7 @@ impl Gui {
             self.camera(c)?;
         }
         let (first, last, trajs) = self.load(q)?;
+        let exp = self.exp();
         let list: Vec<Value> = trajs
             .iter()
             .map(|t| {
@@ -571,8 +609,7 @@ impl Gui {
                         .points
                         .iter()
                         .map(|p| {
-                            let (x, y) =
-                                point_to_pixel(p.pos, &self.exp.cals[c], &self.exp.control);
+                            let (x, y) = point_to_pixel(p.pos, &exp.cals[c], &exp.control);
                             [x, y]
                         })
                         .collect();
@@ -588,12 +625,13 @@ impl Gui {
     }
 
     fn stats(&self) -> Response {
-        let (first, last) = (self.exp.sequence.first, self.exp.sequence.last);
+        let exp = self.exp();
+        let (first, last) = (exp.sequence.first, exp.sequence.last);
         let mut frames = Vec::new();
         for frame in first..=last {
-            let targets: Vec<Value> = (0..self.exp.control.num_cams)
+            let targets: Vec<Value> = (0..exp.control.num_cams)
                 .map(|cam| {
-                    let f = targets_file(&self.exp, &self.out_root, cam, frame);
+                    let f = targets_file(&exp, &self.out_root, cam, frame);
                     read_targets(&f).map_or(Value::Null, |t| json!(t.len()))
                 })
                 .collect();
@@ -612,6 +650,60 @@ impl Gui {
         Response::json(200, &json!({ "frames": frames }))
     }
 
+    fn params_source(&self) -> params::Source {
+        params::source_of(&self.exp().params_dir)
+    }
+
+    /// `POST /api/params` (body: JSON object, field id -> new value): validates, writes the
+    /// changed files (with `.bck` backups) and reloads the experiment, or answers 400 with
+    /// the message of each invalid field and writes nothing.
+    fn save_params(&self, req: &Request) -> Result<Response, Response> {
+        let json_body = req.single_header("Content-Type").is_some_and(|t| {
+            t.split(';')
+                .next()
+                .is_some_and(|m| m.trim().eq_ignore_ascii_case("application/json"))
+        });
+        if !json_body {
+            return Err(Response::error(415, "the body must be application/json"));
+        }
+        let changes: serde_json::Map<String, Value> = match serde_json::from_slice(&req.body) {
+            Ok(Value::Object(m)) => m,
+            _ => {
+                return Err(Response::error(
+                    400,
+                    "the body must be a JSON object: field id -> new value",
+                ))
+            }
+        };
+        let _guard = self
+            .saving
+            .lock()
+            .map_err(|_| Response::error(500, "save state lost"))?;
+        if self.run_state().running {
+            return Err(Response::error(
+                409,
+                "a run is in progress: save the parameters after it",
+            ));
+        }
+        let exp = self.exp();
+        let source = params::source_of(&exp.params_dir);
+        let saved = params::apply(&source, &changes).map_err(params_error)?;
+        if !saved.written.is_empty() {
+            let fresh =
+                Experiment::load_with_params(&exp.dir, &exp.params_dir).map_err(lib_error)?;
+            match self.exp.write() {
+                Ok(mut e) => *e = Arc::new(fresh),
+                Err(poisoned) => *poisoned.into_inner() = Arc::new(fresh),
+            }
+        }
+        let names =
+            |v: &[PathBuf]| -> Vec<String> { v.iter().map(|p| p.display().to_string()).collect() };
+        Ok(Response::json(
+            200,
+            &json!({ "written": names(&saved.written), "backups": names(&saved.backups) }),
+        ))
+    }
+
     fn start_run(&self, q: &Query) -> Result<Response, Response> {
         let (first, last, _) = self.range(q)?;
         {
@@ -628,7 +720,7 @@ impl Gui {
                 ..RunState::default()
             };
         }
-        let exp = self.exp.clone();
+        let exp = Experiment::clone(&self.exp());
         let out = self.out_root.clone();
         let state = Arc::clone(&self.run);
         std::thread::spawn(move || {
@@ -742,10 +834,23 @@ impl Server {
     /// on its own thread.
     pub fn serve(self, gui: Gui) {
         let gui = Arc::new(gui);
-        for req in self.inner.incoming_requests() {
+        for mut req in self.inner.incoming_requests() {
             let gui = Arc::clone(&gui);
             std::thread::spawn(move || {
                 let mut r = Request::new(req.method().as_str(), req.url());
+                let mut body = Vec::new();
+                let read = std::io::Read::read_to_end(
+                    &mut std::io::Read::take(req.as_reader(), MAX_BODY as u64 + 1),
+                    &mut body,
+                );
+                if read.is_err() || body.len() > MAX_BODY {
+                    let resp =
+                        tiny_http::Response::from_string("request body too large or unreadable")
+                            .with_status_code(413);
+                    let _ = req.respond(resp);
+                    return;
+                }
+                r.body = body;
                 r.headers = req
                     .headers()
                     .iter()
