@@ -1030,13 +1030,17 @@ fn at_mut<'a>(v: &'a mut Value, path: &[String]) -> Option<&'a mut Value> {
 /// The `(section, key)` at 1-based `line` of the YAML `text` (for the reader's errors).
 fn key_at_line(text: &str, line: usize) -> Option<(String, String)> {
     let lines: Vec<&str> = text.lines().collect();
-    let l = lines.get(line.checked_sub(1)?)?;
+    let mut i = line.checked_sub(1)?;
+    lines.get(i)?;
     let indent = |s: &str| s.len() - s.trim_start().len();
     let key_of = |s: &str| s.trim_start().split(':').next().unwrap_or("").to_string();
-    let mut key = key_of(l);
-    let mut ind = indent(l);
+    // A list item (`- a`, written at its key's indentation): the key above it.
+    while i > 0 && lines[i].trim_start().starts_with('-') {
+        i -= 1;
+    }
+    let mut key = key_of(lines[i]);
+    let mut ind = indent(lines[i]);
     // Climb to the key at indentation 2 (a section's key) and its section at 0.
-    let mut i = line - 1;
     while ind > 2 && i > 0 {
         i -= 1;
         let s = lines[i];
