@@ -11,7 +11,13 @@
 //    targets overlay is drawn on it, the token leaves the address bar; "Run pipeline" runs to
 //    its end, writes its files under --out, and the trajectories and counts appear;
 //  * after that, a page of another origin that posts a form to /api/run is refused (403) and
-//    starts no run; without the cookie the page is refused again.
+//    starts no run; without the cookie the page is refused again;
+//  * the Parameters workspace, on a copy of test_cavity in a temporary folder with its own
+//    GUI: invalid values (text in a number field, a negative pixel count) show their errors
+//    at the fields and change no file; a higher grey threshold for camera 1 (targ_rec.par)
+//    is saved, and the page's Run then finds fewer targets in camera 1 (the others as
+//    before); a narrower x velocity range (track.par) is saved, and the next Run links fewer
+//    particles with the same targets.
 // Screenshots: ARTIFACTS_DIR/*.png. Exit status 0 when every check passed.
 "use strict";
 const { chromium } = require("playwright-core");
@@ -39,9 +45,10 @@ function check(ok, what, detail) {
   else { failed++; console.log(`FAILED: ${what}${detail === undefined ? "" : ": " + detail}`); }
 }
 
-/** Starts the GUI; resolves with { proc, url, base, token } once its first line is read. */
-function startGui() {
-  const proc = spawn(binary, ["gui", path.join(repo, "data/test_cavity"), "--port", "0", "--out", out],
+/** Starts the GUI on `exp` (results under `outDir`); resolves with { proc, url, base, token }
+ * once its first line is read. */
+function startGui(exp = path.join(repo, "data/test_cavity"), outDir = out) {
+  const proc = spawn(binary, ["gui", exp, "--port", "0", "--out", outDir],
     { stdio: ["ignore", "pipe", "pipe"] });
   proc.stderr.on("data", (d) => process.stderr.write("[openptv gui] " + d));
   return new Promise((resolve, reject) => {
@@ -73,6 +80,32 @@ function startAttacker(target) {
 }
 
 const wait = (ms) => new Promise((r) => setTimeout(r, ms));
+
+/** The files of `dir` (not recursive): name -> content. */
+function snapshot(dir) {
+  const o = {};
+  for (const f of fs.readdirSync(dir).sort()) {
+    const p = path.join(dir, f);
+    if (fs.statSync(p).isFile()) o[f] = fs.readFileSync(p, "latin1");
+  }
+  return o;
+}
+const sameFiles = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+/** The target count of a `_targets` file (its first line). */
+const targetCount = (file) => parseInt(fs.readFileSync(file, "utf8").split("\n")[0], 10);
+
+/** Clicks the page's Run and waits (through the API) until that run has finished. */
+async function runOnPage(page, gui) {
+  const before = (await api(gui, "/api/run")).json;
+  await page.click("#run");
+  const t0 = Date.now();
+  for (;;) {
+    await wait(300);
+    const s = (await api(gui, "/api/run")).json;
+    if (!s.running && (s.error || (s.message && s.message !== before.message))) return s;
+    if (Date.now() - t0 > 180000) throw new Error("run did not finish in 180 s: " + JSON.stringify(s));
+  }
+}
 
 (async () => {
   const gui = await startGui();
@@ -216,6 +249,89 @@ const wait = (ms) => new Promise((r) => setTimeout(r, ms));
     const r5 = await p5.goto(gui.base + "/");
     check(r5.status() === 403, "page without cookie and token: 403", r5.status());
     await p5.close();
+
+    // 6. The Parameters workspace, on a copy of test_cavity (data/ is never written).
+    const exp2 = path.join(tmp, "exp"), out2 = path.join(tmp, "out2"), pdir = path.join(exp2, "parameters");
+    for (const sub of ["parameters", "cal", "img"]) fs.cpSync(path.join(repo, "data/test_cavity", sub), path.join(exp2, sub), { recursive: true });
+    const gui2 = await startGui(exp2, out2);
+    try {
+      const pp = await context.newPage();
+      const pproblems = [];
+      pp.on("pageerror", (e) => pproblems.push("page error: " + e.message));
+      pp.on("console", (m) => { if (m.type() === "error" && !/status of 400/.test(m.text())) pproblems.push(`console.${m.type()}: ${m.text()}`); });
+      await pp.goto(gui2.url);
+      await pp.waitForFunction(() => document.getElementById("exp").textContent.length > 0, null, { timeout: 30000 });
+      await pp.click("#tab_params");
+      await pp.waitForSelector('[data-id="targ_rec.gvthres.0"]', { timeout: 30000 });
+      const files = await pp.$$eval("#pgroups section h2", (h) => h.map((x) => x.textContent));
+      check(["ptv.par", "sequence.par", "criteria.par", "targ_rec.par", "track.par", "detect_plate.par", "orient.par",
+        "man_ori.par", "man_ori.dat", "cal_ori.par", "dumbbell.par", "shaking.par", "examine.par", "multi_planes.par",
+        "sortgrid.par", "unsharp_mask.par", "pft_version.par"].every((f) => files.includes(f)),
+      "Parameters: every parameter file has its group", JSON.stringify(files));
+      check(!(await pp.isVisible("#viewer")) && await pp.isVisible("#pgroups"), "Parameters tab replaces the viewer");
+      const row = await pp.textContent('tr:has([data-id="track.dvxmin"])');
+      check(/mm\/frame/.test(row) && /Minimum x displacement/.test(row), "a field shows its meaning and unit", row);
+      const p0 = snapshot(pdir);
+      // Invalid values: text in a number field, a negative pixel count.
+      await pp.fill('[data-id="track.dvxmin"]', "abc");
+      await pp.fill('[data-id="targ_rec.nnmin"]', "-3");
+      await pp.click("#p_save");
+      await pp.waitForFunction(() => document.querySelector('[data-err="track.dvxmin"]').textContent.length > 0, null, { timeout: 30000 });
+      const errs = await pp.evaluate(() => ({
+        dvxmin: document.querySelector('[data-err="track.dvxmin"]').textContent,
+        nnmin: document.querySelector('[data-err="targ_rec.nnmin"]').textContent,
+        bad: Array.from(document.querySelectorAll("#pgroups input.bad")).map((e) => e.dataset.id),
+        msg: document.getElementById("p_msg").textContent }));
+      check(/not a number/.test(errs.dvxmin) && /out of range/.test(errs.nnmin) && errs.bad.length === 2 && /nothing written/.test(errs.msg),
+        "invalid values: errors shown at track.dvxmin and targ_rec.nnmin", JSON.stringify(errs));
+      check(sameFiles(snapshot(pdir), p0), "invalid values: no parameter file changed");
+      await pp.locator('[data-group="targ_rec"]').scrollIntoViewIfNeeded();
+      await pp.screenshot({ path: path.join(artifacts, "5-parameters-invalid.png") });
+      // A higher grey threshold for camera 1, saved; then the page's Run.
+      await pp.click("#p_reload");
+      await pp.waitForFunction(() => !document.querySelector("#pgroups input.bad"), null, { timeout: 30000 });
+      await pp.fill('[data-id="targ_rec.gvthres.0"]', "40");
+      await pp.click("#p_save");
+      await pp.waitForFunction(() => /^saved/.test(document.getElementById("p_msg").textContent), null, { timeout: 30000 });
+      const p1 = snapshot(pdir);
+      const targLines = p1["targ_rec.par"].split("\n"), targOld = p0["targ_rec.par"].split("\n");
+      check(targLines[0] === "40" && sameFiles(targLines.slice(1), targOld.slice(1)), "targ_rec.par: camera 1's threshold is 40, the other lines as before", targLines.join(" "));
+      check(p1["targ_rec.par.bck"] === p0["targ_rec.par"], "targ_rec.par.bck holds the old file");
+      check(Object.keys(p1).length === Object.keys(p0).length + 1 && Object.keys(p0).every((f) => f === "targ_rec.par" || p1[f] === p0[f]),
+        "no other parameter file changed");
+      check((await pp.inputValue('[data-id="targ_rec.gvthres.0"]')) === "40", "the saved value is shown after the save");
+      await pp.evaluate(() => window.scrollTo(0, 0));
+      await pp.screenshot({ path: path.join(artifacts, "4-parameters.png"), fullPage: true });
+      await pp.click("#tab_view");
+      const run1 = await runOnPage(pp, gui2);
+      const base = (cam) => targetCount(path.join(out, `img/cam${cam}.10001_targets`));
+      const after1 = (cam) => targetCount(path.join(out2, `img/cam${cam}.10001_targets`));
+      check(!run1.error && after1(1) > 0 && after1(1) < base(1), "Run after the save: fewer targets in camera 1 (threshold 40 vs 9)",
+        `${after1(1)} vs ${base(1)}; ${JSON.stringify(run1)}`);
+      check([2, 3, 4].every((c) => after1(c) === base(c)), "the other cameras' targets as before",
+        [2, 3, 4].map((c) => `${after1(c)}/${base(c)}`).join(" "));
+      const links = async () => (await api(gui2, "/api/stats")).json.frames.reduce((s, f) => s + (f.links || 0), 0);
+      const links1 = await links(), targets1 = after1(1);
+      // A narrower x velocity range (track.par), saved; the next Run links fewer particles.
+      await pp.click("#tab_params");
+      await pp.waitForSelector('[data-id="track.dvxmin"]');
+      await pp.fill('[data-id="track.dvxmin"]', "-1");
+      await pp.fill('[data-id="track.dvxmax"]', "1");
+      await pp.click("#p_save");
+      await pp.waitForFunction(() => /^saved/.test(document.getElementById("p_msg").textContent), null, { timeout: 30000 });
+      const track = fs.readFileSync(path.join(pdir, "track.par"), "utf8").split("\n");
+      check(track[0] === "-1" && track[1] === "1" && sameFiles(track.slice(2), p0["track.par"].split("\n").slice(2)),
+        "track.par: dvxmin -1, dvxmax 1, the other lines as before", track.join(" "));
+      await pp.click("#tab_view");
+      const run2 = await runOnPage(pp, gui2);
+      const links2 = await links();
+      check(!run2.error && after1(1) === targets1 && links2 < links1,
+        "Run after the track.par save: fewer links with the narrower velocity range", `${links2} vs ${links1} links, camera 1 ${after1(1)} vs ${targets1} targets`);
+      check(pproblems.length === 0, "Parameters page: no console errors", JSON.stringify(pproblems));
+      await pp.close();
+    } finally {
+      gui2.proc.kill();
+    }
   } catch (e) {
     check(false, "browser test ran to its end", e.stack || e);
   } finally {

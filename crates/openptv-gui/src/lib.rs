@@ -8,7 +8,9 @@
 //! bar and downloads the trajectory exports. Like the CLI it is a thin front end: every
 //! answer comes from the `openptv` library (the same reading, detection, pipeline and
 //! export functions), and nothing is written except by "Run", which writes what
-//! `openptv run EXP_DIR [--out DIR]` writes ([`Gui::with_out_root`]).
+//! `openptv run EXP_DIR [--out DIR]` writes ([`Gui::with_out_root`]), and by the
+//! Parameters workspace's "Save", which writes the experiment's parameter files through the
+//! library's writers ([`params`]).
 //!
 //! The routing is a plain function, [`Gui::handle`] ([`Request`]: method, URL, headers) ->
 //! [`Response`], so it is tested without a network; [`Server`] only moves requests and
@@ -37,6 +39,8 @@
 //! | `/api/stats` | per frame: targets per camera, 3D points, links (null where a file is missing) |
 //! | `POST /api/run?first=F&last=L` | starts the pipeline in the background (409 while one runs) |
 //! | `/api/run` | the run's state: stage, done, total, message or error |
+//! | `/api/params` | every parameter of the experiment's set (`.par` folder or PyPTV YAML), per file: id, value, kind, meaning, unit, range ([`params`]) |
+//! | `POST /api/params` (JSON body: field id -> value) | checks every value; 400 with `fields` (id -> message) and nothing written when one is invalid, else writes the changed files in their format (atomically, old ones kept as `.bck`) and reloads the experiment (409 while a run is in progress) |
 //! | `/api/export.csv`, `/api/export.vtk` (`first`, `last`, `min_len`) | the files of `openptv export` |
 
 use std::collections::HashMap;

@@ -890,7 +890,9 @@ fn kind(v: &Value) -> &'static str {
 }
 
 /// The answer of `GET /api/params`: the set's source, its format, and per file (YAML:
-/// per section) the fields with id, value, kind, meaning, unit, range and whether editable.
+/// per section) the fields with id, value, kind (`int`, `float`, `bool`, `text`), meaning,
+/// unit, range (`min`, `max`; `min_open`: the value must be above `min`), whether editable,
+/// and the file holding it.
 pub fn describe(source: &Source) -> Result<Value, ParamsError> {
     let ps = ParameterSet::load(&source.path)?;
     let t = tree(&ps)?;
@@ -905,7 +907,13 @@ pub fn describe(source: &Source) -> Result<Value, ParamsError> {
     };
     let mut sorted: Vec<&(Vec<String>, Value)> = all.iter().collect();
     // num_cams belongs to ptv.par (its first line); the sections in file order.
-    sorted.sort_by_key(|(p, _)| order(if p.len() == 1 { "ptv" } else { &p[0] }));
+    // Inside a section, the fields in the order of the table (the order of the files).
+    let row = |p: &[String]| {
+        field_doc(p)
+            .and_then(|d| FIELDS.iter().position(|x| std::ptr::eq(x, d)))
+            .unwrap_or(usize::MAX)
+    };
+    sorted.sort_by_key(|(p, _)| (order(if p.len() == 1 { "ptv" } else { &p[0] }), row(p)));
     for (path, value) in sorted {
         let section = if path.len() == 1 { "ptv" } else { &path[0] };
         let doc = field_doc(path);
@@ -920,7 +928,11 @@ pub fn describe(source: &Source) -> Result<Value, ParamsError> {
             "file": source.file_of(path),
         });
         if let Some(d) = doc.filter(|_| matches!(k, "int" | "float")) {
-            if d.min.is_finite() {
+            if d.min == POS {
+                // Must be > 0.
+                field["min"] = json!(0);
+                field["min_open"] = json!(true);
+            } else if d.min.is_finite() {
                 field["min"] = json!(d.min);
             }
             if d.max.is_finite() {

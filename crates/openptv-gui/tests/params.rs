@@ -394,3 +394,65 @@ fn yaml_parameters_are_edited_and_written_as_yaml() {
     assert_eq!(g.experiment().targets.gvthres[0], 33);
     assert_eq!(g.experiment().track.dvxmin, -11.0);
 }
+
+/// `POST /api/params` under the access rules: without the token, with a foreign Host or
+/// Origin, or without Origin and Authorization: 403 and no file changed; a script with the
+/// token in `Authorization` (no Origin) is answered.
+#[test]
+fn refused_saves_change_nothing() {
+    let d = experiment_copy();
+    let params = d.path().join("parameters");
+    let out = tempfile::tempdir().unwrap();
+    let g = gui(Experiment::load(d.path()).unwrap(), out.path());
+    let before = snapshot(&params);
+    let body = r#"{"targ_rec.gvthres.0": 50}"#;
+    let post = || {
+        Request::post("/api/params")
+            .header("Content-Type", "application/json")
+            .with_body(body)
+    };
+    let origin = format!("http://{ADDR}");
+    let cookie = format!("openptv-gui-token-8765={TOKEN}");
+    let refused = [
+        (
+            "no token",
+            post().header("Host", ADDR).header("Origin", &origin),
+        ),
+        (
+            "wrong token",
+            post()
+                .header("Host", ADDR)
+                .header("Origin", &origin)
+                .header("Cookie", "openptv-gui-token-8765=nope"),
+        ),
+        (
+            "foreign Host",
+            post()
+                .header("Host", "evil.example:8765")
+                .header("Origin", "http://evil.example:8765")
+                .header("Cookie", &cookie),
+        ),
+        (
+            "foreign Origin",
+            post()
+                .header("Host", ADDR)
+                .header("Origin", "http://127.0.0.1:9999")
+                .header("Cookie", &cookie),
+        ),
+        (
+            "no Origin, cookie only",
+            post().header("Host", ADDR).header("Cookie", &cookie),
+        ),
+    ];
+    for (why, r) in refused {
+        assert_eq!(g.handle(&r).status, 403, "{why}");
+        assert_eq!(snapshot(&params), before, "{why}: a file changed");
+    }
+    assert_eq!(g.experiment().targets.gvthres[0], 9);
+    let script = post()
+        .header("Host", ADDR)
+        .header("Authorization", &format!("token {TOKEN}"));
+    let r = g.handle(&script);
+    assert_eq!(r.status, 200, "{:?}", r.body_json());
+    assert_eq!(lines(&params.join("targ_rec.par"))[0], "50");
+}

@@ -15,7 +15,9 @@ const TOKEN: &str = "0123456789abcdef0123456789abcdef";
 const ADDR: &str = "127.0.0.1:8765";
 
 /// Every route, with the query of a valid request.
-const ROUTES: [(&str, &str); 14] = [
+/// (`POST /api/params` writes the experiment's parameter files: its refusals are tested on
+/// a copy of test_cavity in params.rs.)
+const ROUTES: [(&str, &str); 15] = [
     ("GET", "/"),
     ("GET", "/index.html"),
     ("GET", "/api/experiment"),
@@ -28,6 +30,7 @@ const ROUTES: [(&str, &str); 14] = [
     ("GET", "/api/stats"),
     ("GET", "/api/run"),
     ("POST", "/api/run?first=10001&last=10002"),
+    ("GET", "/api/params"),
     ("GET", "/api/export.csv"),
     ("GET", "/api/export.vtk"),
 ];
