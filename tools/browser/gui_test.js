@@ -287,6 +287,7 @@ async function runOnPage(page, gui) {
       check(sameFiles(snapshot(pdir), p0), "invalid values: no parameter file changed");
       await pp.locator('[data-group="targ_rec"]').scrollIntoViewIfNeeded();
       await pp.screenshot({ path: path.join(artifacts, "5-parameters-invalid.png") });
+      await pp.locator('[data-group="track"]').screenshot({ path: path.join(artifacts, "6-parameters-invalid-track.png") });
       // A higher grey threshold for camera 1, saved; then the page's Run.
       await pp.click("#p_reload");
       await pp.waitForFunction(() => !document.querySelector("#pgroups input.bad"), null, { timeout: 30000 });
@@ -325,6 +326,8 @@ async function runOnPage(page, gui) {
       await pp.click("#tab_view");
       const run2 = await runOnPage(pp, gui2);
       const links2 = await links();
+      console.log(`parameters: camera 1 targets (frame 10001) ${base(1)} at threshold 9, ${targets1} at 40; ` +
+        `links (all frames) ${links1} with dvx -15.5..15.5, ${links2} with dvx -1..1`);
       check(!run2.error && after1(1) === targets1 && links2 < links1,
         "Run after the track.par save: fewer links with the narrower velocity range", `${links2} vs ${links1} links, camera 1 ${after1(1)} vs ${targets1} targets`);
       check(pproblems.length === 0, "Parameters page: no console errors", JSON.stringify(pproblems));

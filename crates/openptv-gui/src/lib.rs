@@ -213,7 +213,7 @@ fn params_error(e: params::ParamsError) -> Response {
             }),
         ),
         params::ParamsError::Library(e) => lib_error(e),
-        params::ParamsError::Scratch(m) => Response::error(500, m),
+        params::ParamsError::Internal(m) => Response::error(500, m),
     }
 }
 
@@ -710,6 +710,12 @@ impl Gui {
 
     fn start_run(&self, q: &Query) -> Result<Response, Response> {
         let (first, last, _) = self.range(q)?;
+        // Not while the parameters are being saved: the run takes the experiment as it is
+        // now.
+        let _saving = self
+            .saving
+            .lock()
+            .map_err(|_| Response::error(500, "save state lost"))?;
         {
             let mut s = self
                 .run

@@ -34,9 +34,10 @@ pub enum ParamsError {
     /// The parameter set could not be read or written.
     #[error(transparent)]
     Library(#[from] openptv::Error),
-    /// The scratch folder for the `.par` check could not be made or read.
+    /// The set's YAML form could not be converted, or the scratch folder of the `.par`
+    /// check could not be written.
     #[error("{0}")]
-    Scratch(String),
+    Internal(String),
 }
 
 /// One row of the field table.
@@ -855,7 +856,7 @@ impl Source {
 fn tree(ps: &ParameterSet) -> Result<Value, ParamsError> {
     let text = ps.to_yaml()?;
     serde_yaml::from_str(&text)
-        .map_err(|e| ParamsError::Scratch(format!("cannot re-read the YAML form: {e}")))
+        .map_err(|e| ParamsError::Internal(format!("cannot re-read the YAML form: {e}")))
 }
 
 /// Every leaf of `v` with its path.
@@ -910,7 +911,11 @@ pub fn describe(source: &Source) -> Result<Value, ParamsError> {
     // Inside a section, the fields in the order of the table (the order of the files).
     let row = |p: &[String]| {
         field_doc(p)
-            .and_then(|d| FIELDS.iter().position(|x| std::ptr::eq(x, d)))
+            .and_then(|d| {
+                FIELDS
+                    .iter()
+                    .position(|x| x.section == d.section && x.key == d.key)
+            })
             .unwrap_or(usize::MAX)
     };
     sorted.sort_by_key(|(p, _)| (order(if p.len() == 1 { "ptv" } else { &p[0] }), row(p)));
@@ -1186,7 +1191,7 @@ pub fn apply(source: &Source, changes: &Map<String, Value>) -> Result<Saved, Par
         return Ok(Saved::default());
     }
     let text = serde_yaml::to_string(&t)
-        .map_err(|e| ParamsError::Scratch(format!("cannot write the YAML form: {e}")))?;
+        .map_err(|e| ParamsError::Internal(format!("cannot write the YAML form: {e}")))?;
     let new = match parse_yaml(&source.path, &text) {
         Ok(ps) => ps,
         Err(e) => {
@@ -1239,7 +1244,7 @@ fn check_par_folder(
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("openptv-gui-params-{}-{n}", std::process::id()));
-    let scratch = |e: std::io::Error| ParamsError::Scratch(format!("{}: {e}", dir.display()));
+    let scratch = |e: std::io::Error| ParamsError::Internal(format!("{}: {e}", dir.display()));
     std::fs::create_dir_all(&dir).map_err(scratch)?;
     let result = (|| {
         for (name, text) in files {

@@ -151,6 +151,32 @@ fn lists_every_file_and_field_with_its_meaning() {
             );
         }
     }
+    // The fields of a file in the order of the file (the table's order).
+    let track: Vec<&str> = p["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|g| g["file"] == "track.par")
+        .unwrap()["fields"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        track,
+        [
+            "track.dvxmin",
+            "track.dvxmax",
+            "track.dvymin",
+            "track.dvymax",
+            "track.dvzmin",
+            "track.dvzmax",
+            "track.angle",
+            "track.dacc",
+            "track.flagNewParticles"
+        ]
+    );
     let t = field(&p, "targ_rec.gvthres.0");
     assert_eq!(
         (t["value"].as_i64(), t["kind"].as_str()),
