@@ -969,7 +969,8 @@ pub fn describe(source: &Source) -> Result<Value, ParamsError> {
     }))
 }
 
-/// `text` (a submitted value, JSON) as a value of the kind of `current`, in range `doc`.
+/// `given` (a submitted JSON value; the page sends text) as a value of the kind of
+/// `current`, in the range of `doc`; names in a `.par` folder without spaces.
 fn parse_value(
     current: &Value,
     given: &Value,
