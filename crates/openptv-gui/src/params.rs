@@ -855,7 +855,7 @@ impl Source {
 /// The YAML tree of `ps` as JSON (maps keep the writer's key order).
 fn tree(ps: &ParameterSet) -> Result<Value, ParamsError> {
     let text = ps.to_yaml()?;
-    serde_yaml::from_str(&text)
+    yaml_serde::from_str(&text)
         .map_err(|e| ParamsError::Internal(format!("cannot re-read the YAML form: {e}")))
 }
 
@@ -1191,7 +1191,7 @@ pub fn apply(source: &Source, changes: &Map<String, Value>) -> Result<Saved, Par
     if changed.is_empty() {
         return Ok(Saved::default());
     }
-    let text = serde_yaml::to_string(&t)
+    let text = yaml_serde::to_string(&t)
         .map_err(|e| ParamsError::Internal(format!("cannot write the YAML form: {e}")))?;
     let new = match parse_yaml(&source.path, &text) {
         Ok(ps) => ps,
