@@ -57,6 +57,7 @@ use openptv::formats::results::{parse_links, read_rt_is, result_name};
 use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;
 use openptv::image_processing::{highpass_pyptv, GreyImage};
+use openptv::pipeline::dense::{run_dense, DenseMethod, DenseOptions, DenseProgress};
 use openptv::pipeline::detect::{detect_in_image, targets_file, DetectOptions};
 use openptv::pipeline::export::load_trajectories;
 use openptv::pipeline::run::{run_pipeline, PipelineOptions, Progress};
@@ -710,6 +711,19 @@ impl Gui {
 
     fn start_run(&self, q: &Query) -> Result<Response, Response> {
         let (first, last, _) = self.range(q)?;
+        // `method`: liboptv's pipeline (default) or a dense method configured from the
+        // experiment (`openptv run --method`), writing `res/` under the output root.
+        let dense = match q.get("method").map(String::as_str) {
+            None | Some("liboptv") => None,
+            Some("stb") => Some(DenseMethod::Stb),
+            Some("ipr") => Some(DenseMethod::Ipr),
+            Some(m) => {
+                return Err(Response::error(
+                    400,
+                    format!("method must be liboptv, stb or ipr, not {m:?}"),
+                ))
+            }
+        };
         // Not while the parameters are being saved: the run takes the experiment as it is
         // now.
         let _saving = self
@@ -741,23 +755,50 @@ impl Gui {
                     s.total = p.total;
                 }
             };
-            let r = run_pipeline(
-                &exp,
-                Some(first),
-                Some(last),
-                &out,
-                &PipelineOptions::default(),
-                &report,
-            );
+            let r = match dense {
+                None => run_pipeline(
+                    &exp,
+                    Some(first),
+                    Some(last),
+                    &out,
+                    &PipelineOptions::default(),
+                    &report,
+                )
+                .map(|sum| {
+                    let points: usize = sum.sequence.iter().map(|f| f.points).sum();
+                    format!(
+                        "frames {first}..{last}: {points} 3D points in {:.2} s",
+                        sum.seconds
+                    )
+                }),
+                Some(m) => run_dense(
+                    &exp,
+                    first,
+                    last,
+                    &out.join("res"),
+                    &DenseOptions::new(m),
+                    &|p: DenseProgress| {
+                        report(Progress {
+                            stage: p.stage,
+                            done: p.done,
+                            total: p.total,
+                        })
+                    },
+                )
+                .map(|sum| {
+                    let points: usize = sum.rows.iter().sum();
+                    let name = if m == DenseMethod::Stb { "stb" } else { "ipr" };
+                    format!(
+                        "frames {first}..{last} ({name}): {points} particles, {} tracks in {:.2} s",
+                        sum.tracks, sum.seconds
+                    )
+                }),
+            };
             if let Ok(mut s) = state.lock() {
                 s.running = false;
                 match r {
-                    Ok(sum) => {
-                        let points: usize = sum.sequence.iter().map(|f| f.points).sum();
-                        s.message = Some(format!(
-                            "frames {first}..{last}: {points} 3D points in {:.2} s",
-                            sum.seconds
-                        ));
+                    Ok(msg) => {
+                        s.message = Some(msg);
                         s.error = None;
                     }
                     Err(e) => {

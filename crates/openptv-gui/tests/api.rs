@@ -338,3 +338,38 @@ fn detection_tuning_overrides_targ_rec() {
     );
     assert_eq!(std::fs::read_dir(out.path()).unwrap().count(), 0);
 }
+
+/// "Run" with a dense method (`openptv run --method ipr`, configured from the
+/// experiment) writes its rt_is under `res/`, with as many rows as the run reports; an
+/// unknown method is refused and starts nothing.
+#[test]
+fn run_with_a_dense_method() {
+    let out = tempfile::tempdir().unwrap();
+    let gui = gui_with_out(out.path());
+    assert_eq!(
+        post(&gui, "/api/run?first=10002&last=10002&method=tomo").status,
+        400
+    );
+    assert!(!gui.run_state().running);
+    let r = post(&gui, "/api/run?first=10002&last=10002&method=ipr");
+    assert_eq!(r.status, 202, "{:?}", r.body_json());
+    let t0 = Instant::now();
+    while gui.run_state().running {
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "run did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let st = gui.run_state();
+    assert!(st.error.is_none(), "{:?}", st.error);
+    let msg = st.message.unwrap();
+    assert!(msg.contains("(ipr)"), "{msg}");
+    let recs = openptv::formats::results::read_rt_is(&out.path().join("res/rt_is.10002")).unwrap();
+    assert!(
+        msg.contains(&format!(": {} particles", recs.len())),
+        "{msg}"
+    );
+    assert!(recs.len() > 1000, "{}", recs.len());
+    assert!(recs.iter().all(|r| r.p.iter().all(|&p| p == -1)));
+}
