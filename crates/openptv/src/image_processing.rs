@@ -499,9 +499,127 @@ pub fn highpass_pyptv<T: Pixel>(img: &GreyImage<T>, chfield: Chfield) -> Result<
     prepare_image(img, PYPTV_HIGHPASS_SIZE, &HighpassFilter::None, chfield)
 }
 
+/// Running minimum of `src` over windows of `2 r + 1` samples (clipped at the ends),
+/// written to `dst` (the same length).
+fn running_min(src: &[f32], dst: &mut [f32], r: usize) {
+    let n = src.len();
+    // Van Herk / Gil-Werman: prefix minima within blocks of `2 r + 1`, suffix minima
+    // within the same blocks; the window's minimum is the smaller of a suffix and a prefix.
+    let w = 2 * r + 1;
+    let mut pre = vec![0f32; n];
+    let mut suf = vec![0f32; n];
+    for i in 0..n {
+        pre[i] = if i % w == 0 {
+            src[i]
+        } else {
+            pre[i - 1].min(src[i])
+        };
+    }
+    for i in (0..n).rev() {
+        suf[i] = if i % w == w - 1 || i == n - 1 {
+            src[i]
+        } else {
+            suf[i + 1].min(src[i])
+        };
+    }
+    for (i, d) in dst.iter_mut().enumerate() {
+        let (lo, hi) = (i.saturating_sub(r), (i + r).min(n - 1));
+        *d = suf[lo].min(pre[hi]);
+    }
+}
+
+/// Background removal for dense particle images: subtracts the **sliding minimum**
+/// over `(2 radius + 1)^2` pixels, smoothed by a box mean of the same size, from a grey
+/// image (`width x height`, row-major, in place). Unlike the highpass (image minus its
+/// box mean), the minimum carries no particle light however dense the seeding, so
+/// overlapping particle images keep their amplitude; walls and reflections broader than
+/// the window are removed. Values may go slightly negative (noise below the smoothed
+/// minimum).
+pub fn subtract_sliding_minimum(img: &mut [f32], width: usize, height: usize, radius: usize) {
+    if img.len() != width * height || width == 0 || height == 0 {
+        return;
+    }
+    let mut bg = vec![0f32; img.len()];
+    let mut row = vec![0f32; width];
+    for j in 0..height {
+        running_min(&img[j * width..(j + 1) * width], &mut row, radius);
+        bg[j * width..(j + 1) * width].copy_from_slice(&row);
+    }
+    let (mut col, mut out) = (vec![0f32; height], vec![0f32; height]);
+    for i in 0..width {
+        for j in 0..height {
+            col[j] = bg[j * width + i];
+        }
+        running_min(&col, &mut out, radius);
+        for j in 0..height {
+            bg[j * width + i] = out[j];
+        }
+    }
+    // Box mean of the minimum (separable, clipped windows), in f64 running sums.
+    let mean1d = |src: &[f32], dst: &mut [f32]| {
+        let n = src.len();
+        let mut acc = vec![0f64; n + 1];
+        for k in 0..n {
+            acc[k + 1] = acc[k] + f64::from(src[k]);
+        }
+        for (k, d) in dst.iter_mut().enumerate() {
+            let (lo, hi) = (k.saturating_sub(radius), (k + radius + 1).min(n));
+            *d = ((acc[hi] - acc[lo]) / (hi - lo) as f64) as f32;
+        }
+    };
+    for j in 0..height {
+        mean1d(&bg[j * width..(j + 1) * width], &mut row);
+        bg[j * width..(j + 1) * width].copy_from_slice(&row);
+    }
+    for i in 0..width {
+        for j in 0..height {
+            col[j] = bg[j * width + i];
+        }
+        mean1d(&col, &mut out);
+        for j in 0..height {
+            bg[j * width + i] = out[j];
+        }
+    }
+    for (v, b) in img.iter_mut().zip(&bg) {
+        *v -= b;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sliding_minimum_keeps_crowded_spots_and_removes_a_ramp() {
+        // A ramp background plus two overlapping bright spots: the spots' light stays
+        // whole (the highpass would subtract a part of it), the ramp goes.
+        let (w, h) = (64usize, 48usize);
+        let mut img: Vec<f32> = (0..w * h).map(|k| 10.0 + 0.5 * (k % w) as f32).collect();
+        for (cx, cy) in [(30.0f32, 20.0f32), (33.0, 21.0)] {
+            for j in 0..h {
+                for i in 0..w {
+                    let (dx, dy) = (i as f32 - cx, j as f32 - cy);
+                    img[j * w + i] += 100.0 * (-(dx * dx + dy * dy) / 2.0).exp();
+                }
+            }
+        }
+        let mut out = img.clone();
+        subtract_sliding_minimum(&mut out, w, h, 7);
+        // Far from the spots the ramp is removed (linear ramp: the smoothed minimum is
+        // the ramp minus the window's half width times the slope).
+        assert!(
+            out[5 * w + 5].abs() <= 0.5 * 7.0 + 1e-3,
+            "{}",
+            out[5 * w + 5]
+        );
+        // At a spot's centre nearly all its light is kept.
+        let peak = out[20 * w + 30] - out[5 * w + 30];
+        assert!(peak > 99.0, "{peak}");
+        // Running minimum by hand.
+        let mut d = vec![0f32; 7];
+        running_min(&[5.0, 3.0, 4.0, 9.0, 1.0, 8.0, 7.0], &mut d, 1);
+        assert_eq!(d, vec![3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 7.0]);
+    }
 
     /// The 5×5 test image of liboptv's `check_image_proc.c` and `test_image_processing.py`:
     /// a 3×3 block of 255 in a zero frame.
