@@ -41,11 +41,9 @@ impl Default for ModelOptions {
 /// The particle image model of one camera measured from its image.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraImageModel {
-    /// Background grey value (the image's median).
+    /// Background grey value (the mode of the grey values, [`background_noise`]).
     pub background: f32,
-    /// Standard deviation of the background noise, grey values (robust: 1.4826 x the
-    /// median of the deviations above the background, which also holds for images whose
-    /// negative half was clipped to 0 by the highpass).
+    /// Standard deviation of the background noise, grey values ([`background_noise`]).
     pub noise: f64,
     /// Isotropic Gaussian width, pixels: the median over the spots of the width of the
     /// isotropic Gaussian that fits each spot best (least squares over a 7 x 7 window),
@@ -124,29 +122,81 @@ fn median(v: &mut [f64]) -> Option<f64> {
     })
 }
 
-/// Background (median) and robust noise of an image; grey values.
+/// Background and robust noise of an image; grey values. The background is the mode of
+/// the grey values (a histogram of 0.25-grey bins), which particle light does not move
+/// even where particles cover most pixels. The noise is read off the side of the mode
+/// that particles do not reach: `median(mode - v | v < mode) / 0.6745` from the values
+/// below the mode when at least 10 % lie there; otherwise (an image whose negative half
+/// was clipped to 0 by the highpass) from the values above it, as the deviation quantile
+/// that is the 75th percentile of a symmetric distribution.
 pub fn background_noise(img: &[f32]) -> (f32, f64) {
     if img.is_empty() {
         return (0.0, 0.0);
     }
     // Subsample large images: the statistics need ~10^5 pixels.
     let step = (img.len() / 200_000).max(1);
-    let mut v: Vec<f64> = img.iter().step_by(step).map(|&x| f64::from(x)).collect();
-    let bg = median(&mut v).unwrap_or(0.0);
-    let mut up: Vec<f64> = v.iter().filter(|&&x| x > bg).map(|&x| x - bg).collect();
-    // The upper half of the deviations: for symmetric noise its median is the MAD.
-    let frac_above = up.len() as f64 / v.len() as f64;
-    let noise = if frac_above <= 0.0 {
-        0.0
+    let mut v: Vec<f64> = img
+        .iter()
+        .step_by(step)
+        .map(|&x| f64::from(x))
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    let (lo, hi) = (q(0.005), q(0.995));
+    let bin = 0.25;
+    let nb = (((hi - lo) / bin).floor() as usize + 1).min(1 << 20);
+    let mut hist = vec![0usize; nb];
+    for &x in &v {
+        if x >= lo && x <= hi {
+            hist[(((x - lo) / bin) as usize).min(nb - 1)] += 1;
+        }
+    }
+    let top = (0..nb)
+        .max_by_key(|&k| (hist[k], std::cmp::Reverse(k)))
+        .unwrap_or(0);
+    // The mode: the mean of the values in the fullest bin.
+    let (mut sum, mut cnt) = (0.0, 0usize);
+    for &x in &v {
+        if x >= lo + top as f64 * bin && x < lo + (top + 1) as f64 * bin {
+            sum += x;
+            cnt += 1;
+        }
+    }
+    let mut mode = if cnt > 0 { sum / cnt as f64 } else { q(0.5) };
+    // A clipped image (the highpass sets every negative value to 0): at least 10 % of
+    // the values sit exactly at the minimum; the background is that value and nothing
+    // lies below it.
+    let at_min = v.iter().take_while(|&&x| x == v[0]).count();
+    if at_min * 10 >= v.len() {
+        mode = v[0];
+    }
+    let below: Vec<f64> = v
+        .iter()
+        .filter(|&&x| x < mode - 1e-9)
+        .map(|&x| mode - x)
+        .collect();
+    let noise = if below.len() * 10 >= v.len() {
+        let mut b = below;
+        median(&mut b).unwrap_or(0.0) / 0.6745
     } else {
-        // The deviation quantile at 1 - (0.25 / frac_above) of the upper values is the
-        // 75th percentile of the full symmetric distribution (0.6745 sigma).
-        up.sort_by(f64::total_cmp);
-        let q = (1.0 - 0.25 / frac_above).clamp(0.0, 1.0);
-        let i = ((up.len() - 1) as f64 * q).round() as usize;
-        up[i] / 0.6745
+        let up: Vec<f64> = v
+            .iter()
+            .filter(|&&x| x > mode + 1e-9)
+            .map(|&x| x - mode)
+            .collect();
+        let frac_above = up.len() as f64 / v.len() as f64;
+        if frac_above <= 0.0 {
+            0.0
+        } else {
+            let qq = (1.0 - 0.25 / frac_above).clamp(0.0, 1.0);
+            up[((up.len() - 1) as f64 * qq).round() as usize] / 0.6745
+        }
     };
-    (bg as f32, noise)
+    (mode as f32, noise)
 }
 
 /// Estimates one camera's particle image model from its preprocessed image (`width x
@@ -333,7 +383,7 @@ mod tests {
         assert_eq!(m.spots, 120);
         assert!((m.sigma - 1.6).abs() < 0.006, "{m:?}");
         assert!((m.sigma_major - m.sigma_minor).abs() < 1e-6);
-        assert_eq!(m.background, 20.0);
+        assert!((m.background - 20.0).abs() < 0.01, "{m:?}");
     }
 
     #[test]
@@ -349,8 +399,9 @@ mod tests {
     fn noise_is_measured_and_widths_stay_close() {
         let (img, t) = scene(1.5, 1.5, 0.0, 2.0);
         let m = estimate_camera_model(&img, 400, 300, 255.0, &t, &ModelOptions::default()).unwrap();
-        // The spots' own pixels (~5 % of this image) lift the estimate a little: 2.24.
-        assert!(m.noise > 1.9 && m.noise < 2.4, "{m:?}");
+        // Read off below the mode, where the spots' light does not reach.
+        assert!((m.noise - 2.0).abs() < 0.15, "{m:?}");
+        assert!((m.background - 20.0).abs() < 0.3, "{m:?}");
         assert!((m.sigma - 1.5).abs() < 0.08, "{m:?}");
         // Crowded targets are not isolated: nothing to estimate from.
         let crowded: Vec<Target> = t
