@@ -42,7 +42,7 @@ pub struct Args {
     #[arg(long, value_name = "GREY")]
     pub threshold: Option<f32>,
     /// STB: search radius of a new track's first link, object-space pixels [default:
-    /// from the displacements of liboptv-method tracks, within track.par's bounds].
+    /// from the motion of liboptv's particle clouds, within track.par's bounds].
     #[arg(long, value_name = "PX")]
     pub search_px: Option<f64>,
     /// STB: tracking passes, alternating in direction [default: 3].

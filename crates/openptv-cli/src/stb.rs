@@ -18,8 +18,21 @@
 use std::path::PathBuf;
 
 use openptv::pipeline::dense::{
-    run_dense, write_stb_points, DenseMethod, DenseOptions, DenseProgress,
+    run_dense, write_stb_points, BackgroundFilter, DenseMethod, DenseOptions, DenseProgress,
 };
+
+/// `--background highpass` or `--background minimum:R`.
+pub fn parse_background(s: &str) -> Result<BackgroundFilter, String> {
+    if s == "highpass" {
+        return Ok(BackgroundFilter::Highpass);
+    }
+    match s.strip_prefix("minimum:").map(str::parse::<usize>) {
+        Some(Ok(r)) if r >= 1 => Ok(BackgroundFilter::SlidingMinimum(r)),
+        _ => Err(format!(
+            "expected `highpass` or `minimum:R` with R >= 1 pixels, found {s:?}"
+        )),
+    }
+}
 
 /// Arguments of `openptv stb`.
 #[derive(Debug, clap::Args)]
@@ -81,6 +94,10 @@ pub struct Args {
     /// Use the experiment's calibrations as they are (no volume self-calibration).
     #[arg(long)]
     pub no_self_calibration: bool,
+    /// Background removal when ptv.par's highpass flag is set: the detection's `highpass`,
+    /// or `minimum:R` (the sliding minimum over 2R+1 pixels, box-smoothed).
+    #[arg(long, value_name = "FILTER", value_parser = parse_background)]
+    pub background: Option<BackgroundFilter>,
     /// Also write stb_points.csv (per track point: intensity, width, per-camera
     /// amplitudes; diagnostics).
     #[arg(long)]
@@ -99,6 +116,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     opts.threshold = args.threshold;
     opts.search_px = args.search_px;
     opts.self_calibrate = !args.no_self_calibration;
+    if let Some(b) = args.background {
+        opts.background = b;
+    }
     let p = &mut opts.stb;
     let set = |v: Option<f64>, d: &mut f64| {
         if let Some(v) = v {

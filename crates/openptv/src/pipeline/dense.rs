@@ -21,6 +21,7 @@ use crate::formats::experiment::Experiment;
 use crate::formats::image::{read_image_sized, Image};
 use crate::formats::ori::write_calibration;
 use crate::formats::results::{format_links, result_name, write_rt_is, LinkRecord, RtIsRecord};
+use crate::image_processing::subtract_sliding_minimum;
 use crate::ipr::model::{estimate_camera_model, CameraImageModel, ModelOptions};
 use crate::ipr::{IprParams, IprParticle, IprSetup};
 use crate::pipeline::detect::{preprocessed_image, DetectOptions};
@@ -260,6 +261,19 @@ pub struct DenseOptions {
     /// the slow particles (STB kept 781 instead of 1 302 particles per frame,
     /// `docs/stb.md`).
     pub static_background: bool,
+    /// How the background is removed when `ptv.par`'s highpass flag is set.
+    pub background: BackgroundFilter,
+}
+
+/// The background removal of the dense methods (when `ptv.par`'s highpass flag is set).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BackgroundFilter {
+    /// The detection's highpass (image minus its 25 x 25 box mean, clipped at 0).
+    Highpass,
+    /// The sliding minimum of `(2 r + 1)^2` pixels, box-smoothed, subtracted
+    /// ([`crate::image_processing::subtract_sliding_minimum`]): keeps the light of
+    /// overlapping particle images at high seeding.
+    SlidingMinimum(usize),
 }
 
 impl DenseOptions {
@@ -275,6 +289,7 @@ impl DenseOptions {
             ipr: IprParams::default(),
             self_calibrate: true,
             static_background: false,
+            background: BackgroundFilter::Highpass,
         }
     }
 }
@@ -418,7 +433,19 @@ pub fn run_dense(
     let t0 = std::time::Instant::now();
     let n = exp.cals.len();
     let nframes = (last - first + 1).max(0) as usize;
-    let (mut frames, sat) = read_preprocessed_frames(exp, first, last, &opts.detect)?;
+    let (mut frames, sat) = match opts.background {
+        BackgroundFilter::SlidingMinimum(r) if exp.control.hp_flag => {
+            let mut plain = exp.clone();
+            plain.control.hp_flag = false;
+            let (mut f, sat) = read_preprocessed_frames(&plain, first, last, &opts.detect)?;
+            let (w, h) = (exp.control.imx, exp.control.imy);
+            f.par_iter_mut()
+                .flat_map(|cams| cams.par_iter_mut())
+                .for_each(|img| subtract_sliding_minimum(img, w, h, r));
+            (f, sat)
+        }
+        _ => read_preprocessed_frames(exp, first, last, &opts.detect)?,
+    };
     if opts.static_background && frames.len() >= 3 {
         subtract_temporal_minimum(&mut frames);
     }
@@ -510,7 +537,15 @@ pub fn run_dense(
         done: 1,
         total: 1,
     });
+    // The background per camera: the mode of the grey values (particle light does not
+    // move it, unlike the median at high seeding), the first frame's.
+    let background: Vec<f32> = if models.iter().all(Option::is_some) {
+        models.iter().flatten().map(|m| m.background).collect()
+    } else {
+        Vec::new()
+    };
     let configure = |p: &mut IprParams| {
+        p.background = background.clone();
         p.sigma_px = sigma_px.clone();
         p.peak_thresholds = thresholds.clone();
         p.peak_threshold = thresholds.iter().copied().fold(f32::INFINITY, f32::min);
