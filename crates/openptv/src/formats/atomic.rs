@@ -68,6 +68,21 @@ pub fn write_atomic_with_backup(path: &Path, bytes: &[u8]) -> Result<Option<Path
     Ok(backup)
 }
 
+/// The pid of the writer of a temporary file of [`write_atomic`], from its name
+/// (`.<name>.tmp<pid>`); `None` for any other name. Such files are never taken for results:
+/// their names start with a dot and end with `.tmp<pid>`, so no result pattern (`rt_is.*`,
+/// `*_targets`, ...) matches them. A writer killed between creating and renaming one
+/// leaves it behind; [`OutputLock`](crate::pipeline::lock::OutputLock) removes those of
+/// dead writers.
+pub fn temp_file_owner(file_name: &str) -> Option<u32> {
+    let rest = file_name.strip_prefix('.')?;
+    let (name, pid) = rest.rsplit_once(".tmp")?;
+    if name.is_empty() || pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
 fn temp_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
@@ -100,6 +115,23 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn temporary_names_are_recognised() {
+        let t = temp_path(Path::new("res/rt_is.10001"));
+        let name = t.file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(temp_file_owner(&name), Some(std::process::id()));
+        for other in [
+            "rt_is.10001",
+            ".tmp12",
+            ".a.tmp",
+            ".a.tmp1x",
+            "a.tmp12",
+            ".openptv.lock",
+        ] {
+            assert_eq!(temp_file_owner(other), None, "{other}");
+        }
     }
 
     #[test]

@@ -5,6 +5,7 @@
 pub mod dense;
 pub mod detect;
 pub mod export;
+pub mod lock;
 pub mod run;
 pub mod sequence;
 pub mod track;
