@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use openptv::formats::experiment::Experiment;
+use openptv::pipeline::lock::OutputLock;
 
 use crate::progress::ProgressMode;
 
@@ -40,6 +41,22 @@ pub struct GlobalArgs {
 }
 
 static GLOBAL: OnceLock<GlobalArgs> = OnceLock::new();
+
+/// Locks the output folder `dir` for this command ([`OutputLock`]: the lock file names
+/// this process and its command line), before anything is written there. Another run
+/// holding it makes this fail at once (exit code 1) with an error naming the folder and
+/// that run's pid, command and start time.
+pub fn lock_output(dir: &Path) -> anyhow::Result<OutputLock> {
+    let command = std::iter::once("openptv".to_string())
+        .chain(
+            std::env::args_os()
+                .skip(1)
+                .map(|a| a.to_string_lossy().into_owned()),
+        )
+        .collect::<Vec<_>>()
+        .join(" ");
+    Ok(OutputLock::acquire(dir, &command)?)
+}
 
 /// Stores the global flags and sets up rayon's global thread pool (`--jobs`).
 pub fn init(g: GlobalArgs) -> anyhow::Result<()> {

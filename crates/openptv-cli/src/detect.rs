@@ -63,8 +63,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     opts.targ_rec.fake_target_when_empty = !args.no_fake_target;
-    let frames = detect_frames(&exp, first, last, &opts)?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
+    // Held until the command returns: no other run writes into out_root meanwhile.
+    let _lock = crate::ctx::lock_output(&out_root)?;
+    let frames = detect_frames(&exp, first, last, &opts)?;
     let bases: Vec<String> = exp
         .sequence
         .img_base_names

@@ -79,6 +79,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .frames
         .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
+    // Held until the command returns: no other run writes into out_root meanwhile.
+    let _lock = crate::ctx::lock_output(&out_root)?;
     if args.method != Method::Liboptv {
         return run_dense_method(&args, &exp, first, last, &out_root);
     }

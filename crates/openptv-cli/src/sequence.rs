@@ -42,6 +42,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .frames
         .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out_root = args.out.clone().unwrap_or_else(|| exp.dir.clone());
+    // Held until the command returns: no other run writes into out_root meanwhile.
+    let _lock = crate::ctx::lock_output(&out_root)?;
     // Detection y-sorts and renumbers the targets (PyPTV's sort_y), so no second sort here.
     let opts = SequenceOptions {
         sort_y: false,

@@ -94,6 +94,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .frames
         .resolve(&exp.sequence, &crate::ctx::params_source(&args.exp_dir))?;
     let out = args.out.clone().unwrap_or_else(|| exp.dir.join("res"));
+    // `--out`, else the experiment folder (whose `res/` `openptv run` writes too), held
+    // until the command returns.
+    let _lock = crate::ctx::lock_output(args.out.as_deref().unwrap_or(&exp.dir))?;
     let mut opts = DenseOptions::new(DenseMethod::Stb);
     opts.sigma_px = args.sigma;
     opts.threshold = args.threshold;

@@ -74,6 +74,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (first, last) = a
         .frames
         .resolve(&exp.sequence, &crate::ctx::params_source(&a.exp_dir))?;
+    // The folder written (`--out`, else the experiment's `res/` and images' folders), held
+    // until the command returns.
+    let _lock = crate::ctx::lock_output(a.out.as_deref().unwrap_or(&a.exp_dir))?;
     let run = TrackRun {
         cpar: &exp.control,
         vpar: &exp.volume,
