@@ -734,6 +734,20 @@ impl Gui {
         let out = self.out_root.clone();
         let state = Arc::clone(&self.run);
         std::thread::spawn(move || {
+            // The output folder is locked for the run: a CLI run on it is refused
+            // meanwhile, and this one is refused while another run holds it.
+            let _lock =
+                match openptv::pipeline::lock::OutputLock::acquire(&out, "openptv gui (Run)") {
+                    Ok(lock) => lock,
+                    Err(e) => {
+                        if let Ok(mut s) = state.lock() {
+                            s.running = false;
+                            s.error = Some(e.to_string());
+                            s.message = None;
+                        }
+                        return;
+                    }
+                };
             let report = |p: Progress| {
                 if let Ok(mut s) = state.lock() {
                     s.stage = p.stage.to_string();

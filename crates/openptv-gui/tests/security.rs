@@ -346,6 +346,34 @@ fn run_writes_only_the_results_folder() {
     );
 }
 
+/// "Run" on a results folder that another run holds (`OutputLock`, as `openptv run --out`
+/// takes it) fails with the holder named and writes nothing; once released it runs.
+#[test]
+fn run_on_a_locked_results_folder_is_refused() {
+    use openptv::pipeline::lock::{OutputLock, LOCK_FILE};
+    let parent = tempfile::tempdir().unwrap();
+    let out = parent.path().join("out");
+    let lock = OutputLock::acquire(&out, "openptv run elsewhere --out out").unwrap();
+    let gui = gui(&out, ADDR.parse().unwrap());
+    let r = gui.handle(&page_request("POST", "/api/run?first=10000&last=10004"));
+    assert_eq!(r.status, 202, "{:?}", r.body_json());
+    let st = wait_for_run(&gui);
+    let e = st.error.expect("refused");
+    assert!(e.contains("in use by another run"), "{e}");
+    assert!(e.contains("`openptv run elsewhere --out out`"), "{e}");
+    let names: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, [LOCK_FILE], "written while locked");
+    drop(lock);
+    let r = gui.handle(&page_request("POST", "/api/run?first=10000&last=10004"));
+    assert_eq!(r.status, 202, "{:?}", r.body_json());
+    let st = wait_for_run(&gui);
+    assert!(st.error.is_none(), "{:?}", st.error);
+    assert!(out.join("res/ptv_is.10003").exists());
+}
+
 /// One HTTP/1.0 exchange: status, header lines (lower case), body.
 fn http(addr: SocketAddr, request: &str) -> (u16, Vec<String>, String) {
     let mut s = std::net::TcpStream::connect(addr).unwrap();
