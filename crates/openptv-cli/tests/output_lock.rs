@@ -103,8 +103,10 @@ fn a_locked_output_folder_is_refused_by_every_writing_command_then_released() {
     ] {
         assert!(written.contains(&PathBuf::from(f)), "{f}: {written:?}");
     }
-    // The run released the lock: its file is empty and can be taken again.
-    assert_eq!(std::fs::read(out.join(LOCK_FILE)).unwrap(), b"");
+    // The run released the lock: its file is gone (elsewhere than Unix: emptied) and the
+    // lock can be taken again.
+    assert!(read_holder(&out).is_none());
+    assert_eq!(out.join(LOCK_FILE).exists(), !cfg!(unix));
     drop(OutputLock::acquire(&out, "again").unwrap());
 }
 

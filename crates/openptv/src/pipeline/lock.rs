@@ -6,10 +6,12 @@
 //!
 //! The lock belongs to the open file, not to the file on disk: it ends when the
 //! [`OutputLock`] is dropped or the process ends in any way (also `SIGKILL` or a power cut),
-//! so a crashed run never leaves a stale lock behind. While held, the file names its holder
-//! (pid, command, start time) for the refusal message; on release it is emptied and left in
-//! place (removing it would let a third process lock a new file while a second still holds
-//! the removed one).
+//! so a crashed run never leaves a stale lock behind (a killed run leaves the file, which
+//! then locks nothing). While held, the file names its holder (pid, command, start time)
+//! for the refusal message. On release it is removed (on Unix; elsewhere emptied and left in
+//! place): the holder unlinks it while still holding the lock, and a process that locks a
+//! file that is no longer the one at the path (it lost the race with the unlink) lets go and
+//! tries again, so two processes never both hold "the" lock file.
 //!
 //! Taking the lock also removes the temporary files that killed writers left in the folder
 //! (`.<name>.tmp<pid>` of [`write_atomic`](crate::formats::atomic::write_atomic), of
@@ -133,21 +135,23 @@ impl OutputLock {
     pub fn acquire(folder: &Path, command: &str) -> Result<OutputLock> {
         std::fs::create_dir_all(folder).map_err(|e| Error::io(folder, e))?;
         let path = folder.join(LOCK_FILE);
-        // Not truncated on open: the holder's text stays readable for the refusal.
-        let mut file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|e| Error::io(&path, e))?;
         // A holder that has just locked has maybe not yet written its text, and one that
-        // has just released has emptied it: look again a few times before saying
-        // "unknown".
+        // has just released has removed or emptied it: look again a few times before
+        // saying "unknown".
         let mut tries = 0;
-        loop {
+        let mut file = loop {
+            // Not truncated on open: the holder's text stays readable for the refusal.
+            let mut file = OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(|e| Error::io(&path, e))?;
             match FileExt::try_lock(&file) {
-                Ok(()) => break,
+                Ok(()) if is_at(&file, &path) => break file,
+                // Locked the file a releasing holder has just removed: try the new one.
+                Ok(()) => tries += 1,
                 Err(fs4::TryLockError::WouldBlock) => {
                     let holder = read_holder_from(&mut file);
                     tries += 1;
@@ -166,7 +170,13 @@ impl OutputLock {
                 }
                 Err(fs4::TryLockError::Error(e)) => return Err(Error::io(&path, e)),
             }
-        }
+            if tries >= 100 {
+                return Err(Error::io(
+                    &path,
+                    std::io::Error::other("the lock file keeps being replaced"),
+                ));
+            }
+        };
         let holder = Holder {
             pid: std::process::id(),
             command: command.replace(['\n', '\r'], " "),
@@ -201,9 +211,32 @@ impl OutputLock {
 
 impl Drop for OutputLock {
     fn drop(&mut self) {
-        // Emptied while still held, then released (closing the file releases it too).
-        let _ = self.file.set_len(0);
+        // Removed (Unix) or emptied while still held, then released (closing the file
+        // releases it too).
+        if cfg!(unix) {
+            let _ = std::fs::remove_file(&self.path);
+        } else {
+            let _ = self.file.set_len(0);
+        }
         let _ = FileExt::unlock(&self.file);
+    }
+}
+
+/// Whether the open `file` is the one at `path` now (Unix: same device and inode; elsewhere
+/// the file is never removed, so it is).
+fn is_at(file: &File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), std::fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        true
     }
 }
 
@@ -336,12 +369,38 @@ mod tests {
         }
 
         drop(first);
-        // Released and emptied, left in place.
-        assert!(out.join(LOCK_FILE).exists());
+        // Released: removed (elsewhere than Unix emptied).
+        assert_eq!(out.join(LOCK_FILE).exists(), !cfg!(unix));
         assert_eq!(read_holder(&out), None);
         let again = OutputLock::acquire(&out, "openptv track exp").unwrap();
         assert_eq!(read_holder(&out).unwrap().command, "openptv track exp");
         assert_eq!(again.folder(), out);
+    }
+
+    #[test]
+    fn many_threads_taking_and_releasing_never_hold_it_together() {
+        // Each thread takes the lock (retrying when refused), checks that no one else
+        // holds it, and releases it: the removal on release must not let two in at once.
+        let dir = tempfile::tempdir().unwrap();
+        let inside = std::sync::atomic::AtomicUsize::new(0);
+        std::thread::scope(|s| {
+            for t in 0..4 {
+                let (dir, inside) = (dir.path(), &inside);
+                s.spawn(move || {
+                    let mut taken = 0;
+                    while taken < 50 {
+                        let Ok(lock) = OutputLock::acquire(dir, &format!("thread {t}")) else {
+                            continue;
+                        };
+                        assert_eq!(inside.fetch_add(1, std::sync::atomic::Ordering::SeqCst), 0);
+                        std::thread::yield_now();
+                        inside.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+                        drop(lock);
+                        taken += 1;
+                    }
+                });
+            }
+        });
     }
 
     #[test]
