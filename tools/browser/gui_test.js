@@ -102,7 +102,7 @@ async function runOnPage(page, gui) {
   for (;;) {
     await wait(300);
     const s = (await api(gui, "/api/run")).json;
-    if (!s.running && (s.error || (s.message && s.message !== before.message))) return s;
+    if (!s.running && s.runs > before.runs) return s;
     if (Date.now() - t0 > 180000) throw new Error("run did not finish in 180 s: " + JSON.stringify(s));
   }
 }

@@ -139,6 +139,9 @@ pub struct RunState {
     pub message: Option<String>,
     /// The error of the last failed run.
     pub error: Option<String>,
+    /// Runs started since the GUI started (a client tells its run's end from an earlier
+    /// one's by it: two runs may end with the same message).
+    pub runs: u64,
 }
 
 /// The GUI's view of one experiment folder.
@@ -741,6 +744,7 @@ impl Gui {
             *s = RunState {
                 running: true,
                 stage: "starting".into(),
+                runs: s.runs + 1,
                 ..RunState::default()
             };
         }
@@ -856,6 +860,7 @@ fn run_json(s: &RunState) -> Value {
         "total": s.total,
         "message": s.message,
         "error": s.error,
+        "runs": s.runs,
     })
 }
 

@@ -363,6 +363,8 @@ fn run_with_a_dense_method() {
     }
     let st = gui.run_state();
     assert!(st.error.is_none(), "{:?}", st.error);
+    // The refused request started nothing: this is the first run.
+    assert_eq!(st.runs, 1);
     let msg = st.message.unwrap();
     assert!(msg.contains("(ipr)"), "{msg}");
     let recs = openptv::formats::results::read_rt_is(&out.path().join("res/rt_is.10002")).unwrap();
