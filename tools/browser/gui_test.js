@@ -292,6 +292,7 @@ async function runOnPage(page, gui) {
       await pp.click("#p_reload");
       await pp.waitForFunction(() => !document.querySelector("#pgroups input.bad"), null, { timeout: 30000 });
       await pp.fill('[data-id="targ_rec.gvthres.0"]', "40");
+      await pp.evaluate(() => { document.getElementById("p_msg").textContent = ""; });
       await pp.click("#p_save");
       await pp.waitForFunction(() => /^saved/.test(document.getElementById("p_msg").textContent), null, { timeout: 30000 });
       const p1 = snapshot(pdir);
@@ -318,6 +319,9 @@ async function runOnPage(page, gui) {
       await pp.waitForSelector('[data-id="track.dvxmin"]');
       await pp.fill('[data-id="track.dvxmin"]', "-1");
       await pp.fill('[data-id="track.dvxmax"]', "1");
+      // The first save's "saved ..." is still shown: clear it, so the wait below sees
+      // this save's answer.
+      await pp.evaluate(() => { document.getElementById("p_msg").textContent = ""; });
       await pp.click("#p_save");
       await pp.waitForFunction(() => /^saved/.test(document.getElementById("p_msg").textContent), null, { timeout: 30000 });
       const track = fs.readFileSync(path.join(pdir, "track.par"), "utf8").split("\n");
