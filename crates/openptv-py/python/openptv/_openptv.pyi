@@ -22,6 +22,7 @@ __all__ = [
     "__version__",
     "correct_brown_affine_arr",
     "correspondences_arr",
+    "dense_run",
     "distort_brown_affine_arr",
     "distorted_to_flat_arr",
     "epipolar_curve_arr",
