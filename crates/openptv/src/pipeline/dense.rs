@@ -557,7 +557,7 @@ pub fn run_dense(
         p
     })?;
     let mm_per_px = setup0.mm_per_px;
-    match opts.method {
+    let (rows, motion, search_px, stb) = match opts.method {
         DenseMethod::Ipr => {
             let mut prm = opts.ipr.clone();
             configure(&mut prm);
@@ -572,23 +572,7 @@ pub fn run_dense(
                     total: nframes,
                 });
             }
-            Ok(DenseSummary {
-                frames: (first, last),
-                setup: DenseSetup {
-                    models,
-                    sigma_px,
-                    thresholds,
-                    motion: None,
-                    search_px: 0.0,
-                    mm_per_px,
-                    vsc,
-                    vsc_used,
-                },
-                rows,
-                tracks: 0,
-                stb: None,
-                seconds: t0.elapsed().as_secs_f64(),
-            })
+            (rows, None, 0.0, None)
         }
         DenseMethod::Stb => {
             let mut prm = opts.stb.clone();
@@ -646,23 +630,24 @@ pub fn run_dense(
                 &on_frame,
             )?;
             let rows = write_stb(out, first, nframes, n, &res)?;
-            Ok(DenseSummary {
-                frames: (first, last),
-                setup: DenseSetup {
-                    models,
-                    sigma_px,
-                    thresholds,
-                    motion,
-                    search_px,
-                    mm_per_px,
-                    vsc,
-                    vsc_used,
-                },
-                rows,
-                tracks: res.tracks.len(),
-                stb: Some(res),
-                seconds: t0.elapsed().as_secs_f64(),
-            })
+            (rows, motion, search_px, Some(res))
         }
-    }
+    };
+    Ok(DenseSummary {
+        frames: (first, last),
+        setup: DenseSetup {
+            models,
+            sigma_px,
+            thresholds,
+            motion,
+            search_px,
+            mm_per_px,
+            vsc,
+            vsc_used,
+        },
+        rows,
+        tracks: stb.as_ref().map_or(0, |r| r.tracks.len()),
+        stb,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }
