@@ -12,7 +12,8 @@ use anyhow::{bail, Context};
 use openptv::calibration::plate::rms;
 use openptv::calibration::report::residual_svg;
 use openptv::calibration::{
-    calibrate_plate, calibrate_plate_robust, raw_orient, OrientOptions, PlateResult, RobustOptions,
+    calibrate_plate, calibrate_plate_robust, click_residuals_px, pose_from_points, raw_orient,
+    OrientOptions, PlateResult, RobustOptions,
 };
 use openptv::camera::Calibration;
 use openptv::formats::calblock::{
@@ -36,6 +37,10 @@ pub enum Init {
     /// liboptv's raw orientation from the 4 points of `man_ori.par` clicked at the pixel
     /// positions of `man_ori.dat`, starting from the current `.ori`.
     Man,
+    /// A pose from the clicks of `man_ori.par`/`man_ori.dat` alone (perspective-n-point,
+    /// then refraction): the current `.ori`'s exterior is ignored, so a default one (camera
+    /// at the origin, no rotation) works; its interior orientation and glass vector are used.
+    Clicks,
 }
 
 /// Arguments of `openptv calibrate`.
@@ -181,7 +186,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(k) => bail!("--cam {k}: the experiment has cameras 1..{n}"),
         None => (0..n).collect(),
     };
-    let man = if args.init == Init::Man {
+    let man = if args.init != Init::Ori {
         let pp = man_ori_file(exp, &params, "man_ori.par");
         let dp = man_ori_file(exp, &params, "man_ori.dat");
         Some((
@@ -202,12 +207,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let mut start = old;
             if let Some((rows, clicks)) = &man {
                 let fix4 = man_ori_fix(&body, &rows[cam])?;
-                let r = raw_orient(&start, &cpar, &fix4, &clicks[cam])
-                    .context("raw orientation from man_ori.par/man_ori.dat")?;
-                if !r.converged {
-                    bail!("raw orientation from man_ori.par/man_ori.dat did not converge in {} iterations", r.iterations);
+                if args.init == Init::Clicks {
+                    start = pose_from_points(&start, &cpar, &fix4, &clicks[cam])
+                        .context("pose from the clicks of man_ori.par/man_ori.dat")?;
+                    let res = click_residuals_px(&start, &cpar, &fix4, &clicks[cam]);
+                    println!(
+                        "cam{}: pose from 4 clicks, click residuals {} px",
+                        cam + 1,
+                        res.iter()
+                            .map(|r| format!("{r:.2}"))
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    );
+                } else {
+                    let r = raw_orient(&start, &cpar, &fix4, &clicks[cam])
+                        .context("raw orientation from man_ori.par/man_ori.dat")?;
+                    if !r.converged {
+                        bail!("raw orientation from man_ori.par/man_ori.dat did not converge in {} iterations", r.iterations);
+                    }
+                    start = r.cal;
                 }
-                start = r.cal;
             }
             let det = detections(
                 exp,

@@ -66,6 +66,14 @@ fn liboptv_ext(k: usize) -> [f64; 6] {
     [e[0], e[1], e[2], e[3], e[4], e[5]]
 }
 
+/// liboptv's rotation matrix `Rx(omega) Ry(phi) Rz(kappa)`, row-major.
+fn rotation(omega: f64, phi: f64, kappa: f64) -> [f64; 9] {
+    let m = openptv::camera::rotation_matrix(omega, phi, kappa);
+    [
+        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+    ]
+}
+
 fn deviation(a: &[f64; 6], b: &[f64; 6]) -> (f64, f64) {
     let p = (0..3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max);
     let r = (3..6).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max);
@@ -262,6 +270,59 @@ fn init_from_manual_points() {
         before
     );
     assert!(!d.path().join("cal/cam1.tif.ori.bck").exists());
+}
+
+/// Issue 20: `--init clicks` from default `.ori` files (camera at the origin, no rotation;
+/// the shipped interior orientation and glass vector): the pose from the 4 clicks of
+/// man_ori.dat, then sortgrid + orient, lands within 0.05 mm and 1e-4 rad of the
+/// calibration from the shipped `.ori` (liboptv's full_calibration from the shipped start,
+/// the fixtures of tools/calibration_reference.py).
+#[test]
+fn init_from_clicks_with_default_ori() {
+    let d = experiment();
+    for k in 1..=4 {
+        let p = d.path().join(format!("cal/cam{k}.tif.ori"));
+        let t = std::fs::read_to_string(&p).unwrap();
+        let lines: Vec<&str> = t.lines().collect();
+        // Position, angles and the rotation matrix of a camera at the origin; keep the rest.
+        let mut out = vec![
+            "0.0 0.0 0.0",
+            "0.0 0.0 0.0",
+            "",
+            "1.0 0.0 0.0",
+            "0.0 1.0 0.0",
+            "0.0 0.0 1.0",
+        ];
+        out.extend(&lines[6..]);
+        std::fs::write(&p, out.join("\n") + "\n").unwrap();
+    }
+    // liboptv's raw orientation cannot start from there.
+    let man = run(d.path(), &["--init", "man", "--dry-run"]);
+    assert!(!man.status.success());
+    let out = run(d.path(), &["--init", "clicks"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("cam1: pose from 4 clicks"), "{stdout}");
+    for k in 1..=4 {
+        let got = ori_ext(&d.path().join(format!("cal/cam{k}.tif.ori")));
+        let want = liboptv_ext(k);
+        let (p, _) = deviation(&got, &want);
+        // The shipped angles are not reduced to one turn (omega -56.5 rad): compare the
+        // rotations (a matrix entry moves by at most the angle change).
+        let (a, b) = (
+            rotation(got[3], got[4], got[5]),
+            rotation(want[3], want[4], want[5]),
+        );
+        let r = (0..9).map(|i| (a[i] - b[i]).abs()).fold(0.0, f64::max);
+        assert!(
+            p < SAME_START_POS_MM && r < SAME_START_ANG_RAD,
+            "cam{k}: {p} mm {r} (rotation matrix)"
+        );
+    }
 }
 
 /// `--dumbbell` on generated data: test_cavity's cameras see a 25 mm dumbbell in 30 frames

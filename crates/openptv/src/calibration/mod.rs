@@ -12,6 +12,7 @@ pub mod lsq;
 pub mod multi;
 pub mod orient;
 pub mod plate;
+pub mod pnp;
 pub mod raw_orient;
 pub mod report;
 pub mod sortgrid;
@@ -23,6 +24,7 @@ pub use dumbbell::{
 pub use multi::{calibrate_multi_plane, shake, MultiPlaneResult, Plane, ShakeResult};
 pub use orient::{orient, orient_with, OrientOptions, OrientResult};
 pub use plate::{calibrate_plate, calibrate_plate_robust, PlateResult, RobustOptions};
+pub use pnp::{click_residuals_px, pose_from_points};
 pub use raw_orient::{raw_orient, RawOrient};
 pub use sortgrid::{nearest_neighbour_pix, sortgrid};
 
