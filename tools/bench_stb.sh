@@ -6,7 +6,9 @@
 # refraction) at N = ppp x 733 911 px (the illuminated region, docs/ipr.md) for ppp 0.001,
 # 0.004, 0.01, 0.05, and the generated 3-camera one-plane 256 x 256 rig (`--rig plane3`)
 # with 300 and 1 200 particles. Per case one synth sequence (FRAMES frames, largest speed
-# SPEED mm/frame, seed SEED, synth's default appearance), then:
+# SPEED mm/frame, seed SEED, synth's default appearance, or with STYLE=realistic
+# `openptv synth --realistic`: test_cavity's static backgrounds, per-camera focus, elliptic
+# spots of log-normal brightness), then:
 #   liboptv  tools/liboptv_reference.py (optv 0.3.2: highpass, targets, correspondences,
 #            3D, tracking forward + backward), its backward/ results scored;
 #   default  openptv run (the liboptv-equivalent pipeline), res/ scored;
@@ -36,7 +38,8 @@
 # env:   CASES (default "cavity:734 cavity:2936 cavity:7339 cavity:36696 plane3:300
 #        plane3:1200"), FRAMES (12), SPEED (0.3), SEED (1), METHODS ("liboptv default ipr
 #        stb"), IPR_FRAMES (per case "N:frames" words; default "36696:2"),
-#        PY (python with optv 0.3.2, default /work/venv-optv/bin/python)
+#        PY (python with optv 0.3.2, default /work/venv-optv/bin/python), STYLE
+#        (gaussian | realistic, default gaussian)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -50,6 +53,9 @@ SEED=${SEED:-1}
 METHODS=${METHODS:-"liboptv default ipr stb"}
 IPR_FRAMES=${IPR_FRAMES:-"36696:2"}
 PY=${PY:-/work/venv-optv/bin/python}
+STYLE=${STYLE:-gaussian}
+style=()
+[ "$STYLE" = realistic ] && style=(--realistic --background-from data/test_cavity)
 FIRST=10000
 LAST=$((FIRST + FRAMES - 1))
 
@@ -76,7 +82,7 @@ for c in $CASES; do
             src=(--cameras "$crop")
         else src=(--rig "$rig"); fi
         "$BIN" synth "$exp" --particles "$n" --frames "$FRAMES" --speed "$SPEED" \
-            --seed "$SEED" "${src[@]}" > /dev/null
+            --seed "$SEED" "${src[@]}" "${style[@]}" > /dev/null
     fi
     for m in $METHODS; do
         d=$WORK/$name/$m
@@ -130,7 +136,7 @@ for c in $CASES; do
 done
 
 echo
-echo "== $FRAMES-frame synth sequences, speed $SPEED mm/frame, seed $SEED; work dir $WORK"
+echo "== $FRAMES-frame $STYLE synth sequences, speed $SPEED mm/frame, seed $SEED; work dir $WORK"
 python3 - "$WORK" "$CASES" "$METHODS" <<'PY'
 import json, os, sys
 work, cases, methods = sys.argv[1], sys.argv[2].split(), sys.argv[3].split()

@@ -59,6 +59,54 @@ pub struct Args {
     /// Number of the first frame.
     #[arg(long, default_value_t = 10000)]
     pub first_frame: i32,
+    /// Camera-like images instead of round Gaussians on a flat background: the static
+    /// background of a real experiment's images (--background-from), per-camera focus and
+    /// depth of field, log-normal brightness, elliptic spots (openptv::synth::realistic).
+    #[arg(long)]
+    pub realistic: bool,
+    /// With --realistic: the experiment whose images give the static backgrounds (the
+    /// per-pixel minimum over up to 10 frames of its sequence, per camera, shrunk by an
+    /// integer factor, centre-cropped or mirror-tiled to the image size) [default: the --cameras experiment, or
+    /// data/test_cavity with --rig].
+    #[arg(long, value_name = "DIR", requires = "realistic")]
+    pub background_from: Option<PathBuf>,
+}
+
+/// Frames of the background source read for the static background.
+const BACKGROUND_FRAMES: i32 = 10;
+
+/// The static background of each of `n` cameras of `imx x imy` pixels from the images of
+/// experiment `src` (camera `k` uses the source's camera `k mod m`).
+fn backgrounds(src: &Path, n: usize, imx: usize, imy: usize) -> anyhow::Result<Vec<Vec<f32>>> {
+    use openptv::formats::image::read_image_sized;
+    let exp = Experiment::load(src)
+        .with_context(|| format!("{}: loading the background source", src.display()))?;
+    let (w, h) = (exp.control.imx, exp.control.imy);
+    let m = exp.control.num_cams;
+    let seq = &exp.sequence;
+    let last = seq
+        .last
+        .min(seq.first.saturating_add(BACKGROUND_FRAMES - 1));
+    let mut per_src = Vec::with_capacity(m);
+    for cam in 0..m.min(n) {
+        let mut frames = Vec::new();
+        for f in seq.first..=last {
+            let path = exp.image_path(cam, f);
+            let img = read_image_sized(&path, w, h)
+                .with_context(|| format!("{}: reading a background frame", path.display()))?
+                .into_u8_pyptv();
+            frames.push(img.into_data());
+        }
+        let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
+        let bg = synth::realistic::static_background(&refs, w, h).with_context(|| {
+            format!(
+                "{}: no frames in sequence.par to take a background from",
+                src.display()
+            )
+        })?;
+        per_src.push(synth::realistic::fit_background(&bg, w, h, imx, imy));
+    }
+    Ok((0..n).map(|k| per_src[k % per_src.len()].clone()).collect())
 }
 
 /// Runs `openptv synth`.
@@ -102,6 +150,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     p.max_speed = args
         .speed
         .unwrap_or(0.02 * size[0].max(size[1]).max(size[2]));
+    let realism = if args.realistic {
+        let src = match (&args.background_from, args.rig) {
+            (Some(d), _) => d.clone(),
+            (None, None) => args.cameras.clone(),
+            (None, Some(_)) => PathBuf::from("data/test_cavity"),
+        };
+        Some((
+            synth::realistic::Realism {
+                backgrounds: backgrounds(&src, cpar.num_cams, cpar.imx, cpar.imy)?,
+                focus: synth::realistic::focus_planes(&bounds, &exp.cals),
+                ..Default::default()
+            },
+            src,
+        ))
+    } else {
+        None
+    };
     let mut particles = synth::Particles::new(&p, &bounds)?;
     // 2. Images and truth, frame by frame.
     for k in 0..args.frames {
@@ -113,14 +178,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         write_truth(&truth_path(&out.join("truth"), frame), &truth)?;
         let images: Vec<GreyImage> = (0..cpar.num_cams)
             .into_par_iter()
-            .map(|cam| synth::render_camera(&truth, cam, k, cpar, &p))
+            .map(|cam| match &realism {
+                Some((r, _)) => synth::realistic::render_camera_realistic(
+                    &truth,
+                    cam,
+                    k,
+                    &exp.cals[cam],
+                    cpar,
+                    &p,
+                    r,
+                ),
+                None => synth::render_camera(&truth, cam, k, cpar, &p),
+            })
             .collect();
         for (cam, img) in images.iter().enumerate() {
             let path = exp.image_path(cam, frame);
             write_atomic(&path, &encode_tiff(img)?)?;
         }
     }
+    let realistic = realism.as_ref().map(|(r, src)| {
+        serde_json::json!({
+            "background_from": src.display().to_string(),
+            "focus_sigma_px": r.focus_sigma_px,
+            "depth_of_field_mm": r.focus.iter().map(|f| f.dof).collect::<Vec<_>>(),
+            "size_log_sigma": r.size_log_sigma,
+            "peak_median_grey": r.peak_median,
+            "peak_log_sigma": r.peak_log_sigma,
+            "peak_per_camera_jitter": r.peak_cam_jitter,
+            "max_aspect": r.max_aspect,
+        })
+    });
     let meta = serde_json::json!({
+        "realistic": realistic,
         "generator": concat!("openptv synth ", env!("CARGO_PKG_VERSION")),
         "cameras": source,
         "particles": p.particles,

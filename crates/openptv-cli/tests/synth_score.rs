@@ -164,3 +164,69 @@ fn score_names_a_missing_result_file() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("res/rt_is.10000"), "{err}");
 }
+
+/// `--realistic`: the images carry test_cavity's static background (the per-pixel minimum
+/// of its frames, shrunk 4 x and centre-cropped to the plane3 rig's 256 x 256), not a flat one: the
+/// minimum over the synthetic frames is within a few grey values of it (noise sigma 2, a
+/// few particles), while it departs from any flat level by far more; the settings are
+/// recorded in truth/synth.json.
+#[test]
+fn realistic_images_carry_the_real_background() {
+    use openptv::formats::image::read_image_sized;
+    use openptv::synth::realistic::{fit_background, static_background};
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("r");
+    ok(bin().args([
+        "synth",
+        exp.to_str().unwrap(),
+        "--rig",
+        "plane3",
+        "--particles",
+        "40",
+        "--frames",
+        "4",
+        "--realistic",
+    ]));
+    let read = |p: PathBuf, w, h| {
+        read_image_sized(&p, w, h)
+            .unwrap()
+            .into_u8_pyptv()
+            .into_data()
+    };
+    let cavity = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/test_cavity/img");
+    let real: Vec<Vec<u8>> = (10000..10005)
+        .map(|f| read(cavity.join(format!("cam1.{f}")), 1280, 1024))
+        .collect();
+    let refs: Vec<&[u8]> = real.iter().map(|v| v.as_slice()).collect();
+    let want = fit_background(
+        &static_background(&refs, 1280, 1024).unwrap(),
+        1280,
+        1024,
+        256,
+        256,
+    );
+    let ours: Vec<Vec<u8>> = (10000..10004)
+        .map(|f| read(exp.join(format!("img/cam1.{f}")), 256, 256))
+        .collect();
+    let refs: Vec<&[u8]> = ours.iter().map(|v| v.as_slice()).collect();
+    let got = static_background(&refs, 256, 256).unwrap();
+    let n = got.len() as f64;
+    let mad = got
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs() as f64)
+        .sum::<f64>()
+        / n;
+    let mean = want.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let spread = want.iter().map(|&v| (v as f64 - mean).abs()).sum::<f64>() / n;
+    assert!(
+        mad < 4.0,
+        "mean |synthetic minimum - real background| {mad}"
+    );
+    assert!(
+        spread > 2.0 * mad,
+        "the real background is nearly flat here: {spread}"
+    );
+    let meta = json(&exp.join("truth/synth.json"));
+    assert_eq!(meta["realistic"]["max_aspect"], 2.5);
+}

@@ -5,10 +5,12 @@
 //! seed; writing an experiment folder is the command line's job.
 //!
 //! * [`flow`]: the velocity field and RK4 path integration (world mm, mm/frame);
+//! * [`realistic`]: camera-like images (real static backgrounds, focus, elliptic spots);
 //! * [`render`]: Gaussian spots, background, noise, saturation (pixels, grey values);
 //! * [`rng`]: the seeded generator.
 
 pub mod flow;
+pub mod realistic;
 pub mod render;
 pub mod rng;
 

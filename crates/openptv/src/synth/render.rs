@@ -76,6 +76,68 @@ pub fn accumulate(canvas: &mut [f64], width: usize, height: usize, spots: &[Spot
     }
 }
 
+/// An elliptic Gaussian particle image (defocus, astigmatism, aberrations, motion blur):
+/// `peak * exp(-(u^2 / sigma_major^2 + v^2 / sigma_minor^2) / 2)` with `u`, `v` the offsets
+/// along and across the major axis. Same pixel frame as [`Spot`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EllipticSpot {
+    /// Centre x (column), pixels.
+    pub x: f64,
+    /// Centre y (row), pixels.
+    pub y: f64,
+    /// Peak grey value above the background (before saturation).
+    pub peak: f64,
+    /// Standard deviation along the major axis, pixels.
+    pub sigma_major: f64,
+    /// Standard deviation along the minor axis, pixels (<= `sigma_major`).
+    pub sigma_minor: f64,
+    /// Direction of the major axis, rad from +x (image columns) towards +y (rows, down).
+    pub angle: f64,
+}
+
+/// Adds elliptic `spots` into a float canvas (`width * height`, row-major), each out to
+/// [`SPOT_RADIUS_SIGMAS`] major-axis standard deviations.
+pub fn accumulate_elliptic(
+    canvas: &mut [f64],
+    width: usize,
+    height: usize,
+    spots: &[EllipticSpot],
+) {
+    for s in spots {
+        if !(s.sigma_minor > 0.0
+            && s.sigma_major >= s.sigma_minor
+            && s.peak.is_finite()
+            && s.x.is_finite()
+            && s.y.is_finite()
+            && s.angle.is_finite())
+        {
+            continue;
+        }
+        let r = SPOT_RADIUS_SIGMAS * s.sigma_major;
+        let (cx, cy) = (s.x - 0.5, s.y - 0.5);
+        let x0 = (cx - r).floor().max(0.0);
+        let x1 = (cx + r).ceil().min(width as f64 - 1.0);
+        let y0 = (cy - r).floor().max(0.0);
+        let y1 = (cy + r).ceil().min(height as f64 - 1.0);
+        if x0 > x1 || y0 > y1 {
+            continue;
+        }
+        let (c, sn) = (s.angle.cos(), s.angle.sin());
+        let (ia, ib) = (
+            1.0 / (s.sigma_major * s.sigma_major),
+            1.0 / (s.sigma_minor * s.sigma_minor),
+        );
+        for j in y0 as usize..=y1 as usize {
+            let dy = j as f64 - cy;
+            for i in x0 as usize..=x1 as usize {
+                let dx = i as f64 - cx;
+                let (u, v) = (c * dx + sn * dy, -sn * dx + c * dy);
+                canvas[j * width + i] += s.peak * (-0.5 * (u * u * ia + v * v * ib)).exp();
+            }
+        }
+    }
+}
+
 /// Renders `spots` on a `width x height` image: spots summed, background and noise added
 /// (noise drawn from `rng`, row by row), rounded and saturated to `0..=255`.
 pub fn render(
@@ -87,15 +149,36 @@ pub fn render(
 ) -> GreyImage {
     let mut canvas = vec![0.0f64; width * height];
     accumulate(&mut canvas, width, height, spots);
+    finish(width, height, canvas, noise, None, rng)
+}
+
+/// The 8-bit image of a canvas of particle light: plus the background (`background`, one
+/// grey value per pixel, when given; else `noise.background`) and the noise (drawn from
+/// `rng`, row by row), rounded and saturated to `0..=255`.
+///
+/// Panics if `background` is given with a length other than `width * height`.
+pub fn finish(
+    width: usize,
+    height: usize,
+    canvas: Vec<f64>,
+    noise: &Noise,
+    background: Option<&[f32]>,
+    rng: &mut SplitMix64,
+) -> GreyImage {
+    if let Some(b) = background {
+        assert_eq!(b.len(), width * height, "background of another image size");
+    }
     let pixels = canvas
         .iter()
-        .map(|&v| {
+        .enumerate()
+        .map(|(k, &v)| {
             let n = if noise.sigma > 0.0 {
                 noise.sigma * rng.normal()
             } else {
                 0.0
             };
-            (v + noise.background + n).round().clamp(0.0, 255.0) as u8
+            let bg = background.map_or(noise.background, |b| b[k] as f64);
+            (v + bg + n).round().clamp(0.0, 255.0) as u8
         })
         .collect();
     GreyImage {
@@ -195,6 +278,52 @@ mod tests {
             (var.sqrt() - (9.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.05,
             "sd {}",
             var.sqrt()
+        );
+    }
+
+    /// An elliptic spot: centroid at its centre, second moments along / across its axis
+    /// equal to the two sigmas (noise-free float canvas, sums over 4 sigma: within 1 %).
+    #[test]
+    fn elliptic_spot_moments() {
+        let (w, h) = (64, 64);
+        let s = EllipticSpot {
+            x: 30.3,
+            y: 33.8,
+            peak: 100.0,
+            sigma_major: 3.0,
+            sigma_minor: 1.2,
+            angle: 0.6,
+        };
+        let mut c = vec![0.0; w * h];
+        accumulate_elliptic(&mut c, w, h, &[s]);
+        let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for j in 0..h {
+            for i in 0..w {
+                let v = c[j * w + i];
+                sw += v;
+                sx += v * (i as f64 + 0.5);
+                sy += v * (j as f64 + 0.5);
+            }
+        }
+        let (mx, my) = (sx / sw, sy / sw);
+        assert!(
+            (mx - s.x).abs() < 1e-3 && (my - s.y).abs() < 1e-3,
+            "{mx} {my}"
+        );
+        let (mut su, mut sv) = (0.0, 0.0);
+        for j in 0..h {
+            for i in 0..w {
+                let (dx, dy) = (i as f64 + 0.5 - mx, j as f64 + 0.5 - my);
+                let u = s.angle.cos() * dx + s.angle.sin() * dy;
+                let v = -s.angle.sin() * dx + s.angle.cos() * dy;
+                su += c[j * w + i] * u * u;
+                sv += c[j * w + i] * v * v;
+            }
+        }
+        let (a, b) = ((su / sw).sqrt(), (sv / sw).sqrt());
+        assert!(
+            (a / 3.0 - 1.0).abs() < 0.01 && (b / 1.2 - 1.0).abs() < 0.01,
+            "{a} {b}"
         );
     }
 
