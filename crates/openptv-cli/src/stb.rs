@@ -98,6 +98,10 @@ pub struct Args {
     /// or `minimum:R` (the sliding minimum over 2R+1 pixels, box-smoothed).
     #[arg(long, value_name = "FILTER", value_parser = parse_background)]
     pub background: Option<BackgroundFilter>,
+    /// Subtract each pixel's minimum over the frames (the static background: walls,
+    /// reflections) before IPR; also removes particles that hardly move.
+    #[arg(long)]
+    pub static_background: bool,
     /// Also write stb_points.csv (per track point: intensity, width, per-camera
     /// amplitudes; diagnostics).
     #[arg(long)]
@@ -119,6 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     opts.threshold = args.threshold;
     opts.search_px = args.search_px;
     opts.self_calibrate = !args.no_self_calibration;
+    opts.static_background = args.static_background;
     if let Some(b) = args.background {
         opts.background = b;
     }
