@@ -19,7 +19,8 @@ use openptv::formats::calblock::{
     man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
     read_sortgrid_par,
 };
-use openptv::formats::image::read_image_sized;
+use openptv::formats::experiment::read_view;
+use openptv::image_processing::{prepare_image, HighpassFilter, PYPTV_HIGHPASS_SIZE};
 use openptv::formats::ori::{read_calibration, write_calibration};
 use openptv::formats::par::{read_control_par, read_orient_par, read_target_par};
 use openptv::formats::targets::read_targets;
@@ -78,22 +79,41 @@ pub struct Args {
     /// With --dumbbell: the camera (1-based) whose orientation stays fixed.
     #[arg(long, value_name = "K", default_value_t = 1)]
     pub fixed_cam: usize,
+    /// Detect and sort as PyPTV 0.4.3's calibration window does (Detection, Sort grid): the
+    /// highpass with liboptv's 3x3 lowpass after it (`preprocess_image(img, 1, cpar, 25)`)
+    /// and optv's default sortgrid radius of 25 pixels (the window ignores sortgrid.par).
+    /// Default: PyPTV's batch highpass (no 3x3 lowpass) and sortgrid.par's radius.
+    #[arg(long, conflicts_with = "use_targets")]
+    pub as_pyptv_gui: bool,
     /// Compute and report only; write no files.
     #[arg(long)]
     pub dry_run: bool,
 }
 
+/// How the calibration images are read and detected.
+#[derive(Debug, Clone, Copy)]
+struct DetectHow {
+    /// Read `<image>_targets` files.
+    use_targets: bool,
+    /// Image splitter: camera `cam`'s view of the first calibration image.
+    splitter: bool,
+    /// PyPTV's calibration window: the 3x3 lowpass after the highpass.
+    lowpass: bool,
+}
+
 /// Detections on calibration image `img` of camera `cam`: the `<image>_targets` file with
 /// `use_targets`, else PyPTV's detection (highpass when ptv.par's hp_flag, then targ_rec
-/// with detect_plate.par) on the image.
+/// with detect_plate.par) on the image (with an image splitter: on the camera's view of
+/// it, cut as PyPTV's `image_split`).
 fn detections(
     exp: &Path,
     img: &str,
     cam: usize,
     cpar: &ControlParams,
     tpar: &TargetParams,
-    use_targets: bool,
+    how: DetectHow,
 ) -> anyhow::Result<Vec<Target>> {
+    let use_targets = how.use_targets;
     if use_targets {
         let p = exp.join(format!("{img}_targets"));
         if !p.exists() {
@@ -106,9 +126,25 @@ fn detections(
         return Ok(read_targets(&p)?);
     }
     let path = exp.join(img);
-    let image = read_image_sized(&path, cpar.imx, cpar.imy)?.into_u8_pyptv();
-    detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default())
-        .with_context(|| format!("detecting targets on {}", path.display()))
+    let image = read_view(&path, cam, how.splitter, cpar.imx, cpar.imy)?.into_u8_pyptv();
+    let what = || {
+        if how.splitter {
+            format!("detecting targets on view {} of {}", cam + 1, path.display())
+        } else {
+            format!("detecting targets on {}", path.display())
+        }
+    };
+    if how.lowpass && cpar.hp_flag {
+        let hp = prepare_image(&image, PYPTV_HIGHPASS_SIZE, &HighpassFilter::Lowpass3, cpar.chfield)
+            .with_context(what)?;
+        let plain = ControlParams {
+            hp_flag: false,
+            ..cpar.clone()
+        };
+        return detect_in_image(&hp, None, &plain, tpar, cam, &DetectOptions::default())
+            .with_context(what);
+    }
+    detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default()).with_context(what)
 }
 
 fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
@@ -119,6 +155,10 @@ fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
         exp.join(name)
     }
 }
+
+/// The sortgrid radius PyPTV 0.4.3's calibration window uses (optv's
+/// `match_detection_to_ref` default), pixels.
+const PYPTV_GUI_SORTGRID_EPS: f64 = 25.0;
 
 const NAMES: [(&str, &str); 16] = [
     ("x0", "mm"),
@@ -169,7 +209,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let n = cpar.num_cams;
     let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;
     let flags = read_orient_par(&params.join("orient.par"))?;
-    let eps = read_sortgrid_par(&params.join("sortgrid.par"))?;
+    let eps = if args.as_pyptv_gui {
+        PYPTV_GUI_SORTGRID_EPS
+    } else {
+        read_sortgrid_par(&params.join("sortgrid.par"))?
+    };
+    let splitter = crate::ctx::global().splitter;
+    if splitter && n != 4 {
+        bail!("--splitter: an image splitter has 4 views, ptv.par has {n} cameras");
+    }
     let tpar = read_target_par(&params.join("detect_plate.par"))?;
     let body = read_calblock(&exp.join(&calori.fixp_name))?;
     let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
@@ -209,14 +257,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 }
                 start = r.cal;
             }
-            let det = detections(
-                exp,
-                &calori.img_names[cam],
-                cam,
-                &cpar,
-                &tpar,
-                args.use_targets,
-            )?;
+            let how = DetectHow {
+                use_targets: args.use_targets,
+                splitter,
+                lowpass: args.as_pyptv_gui,
+            };
+            // With a splitter the first calibration image holds every view.
+            let img = &calori.img_names[if splitter { 0 } else { cam }];
+            let det = detections(exp, img, cam, &cpar, &tpar, how)?;
             let r = if args.robust {
                 let opts = RobustOptions {
                     eps,
@@ -331,7 +379,7 @@ fn run_dumbbell(
     calori: &openptv::formats::calblock::CalOriParams,
 ) -> anyhow::Result<()> {
     use openptv::calibration::{calibrate_dumbbell, pair_dumbbell_ends, DumbbellOptions};
-    use openptv::formats::experiment::short_base;
+    use openptv::formats::experiment::{short_base, splitter_target_bases};
     use openptv::formats::targets::targets_path;
     use openptv::reconstruction::point_position;
     use openptv::transforms::pixel_to_flat;
@@ -352,13 +400,18 @@ fn run_dumbbell(
         let add = exp.join(calori.addpar_name(cam));
         cals.push(read_calibration(&ori, Some(&add))?);
     }
+    let bases: Vec<String> = if crate::ctx::global().splitter {
+        splitter_target_bases(&seq.img_base_names[0], n)
+    } else {
+        seq.img_base_names.iter().map(|b| short_base(b)).collect()
+    };
     let mut frames = Vec::new();
     let (mut two, mut dropped) = (0usize, 0usize);
     let mut frame = seq.first;
     while frame <= seq.last {
         let mut per_cam = Vec::with_capacity(n);
         for cam in 0..n {
-            let p = targets_path(exp, &short_base(&seq.img_base_names[cam]), frame);
+            let p = targets_path(exp, &bases[cam], frame);
             if !p.exists() {
                 bail!(
                     "{}: missing targets of frame {frame} (run `openptv detect` first)",

@@ -178,7 +178,7 @@ fn images(dir: &Path, ps: &ParameterSet, args: &Args, out: &mut Vec<String>) {
     };
     let (w, h) = (ps.control.imx, ps.control.imy);
     // Splitter mode: one image holds the 4 views, each imx x imy.
-    let (cams, w, h) = if ps.splitter {
+    let (cams, w, h) = if ps.splitter || ctx::global().splitter {
         (1, 2 * w, 2 * h)
     } else {
         (ps.num_cams(), w, h)

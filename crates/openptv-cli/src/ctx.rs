@@ -38,6 +38,13 @@ pub struct GlobalArgs {
         value_name = "DIR|FILE.yaml"
     )]
     pub params: Option<PathBuf>,
+    /// Image splitter: each image holds four views of ptv.par's imx x imy (one camera
+    /// behind a four-view splitter), cut as PyPTV does (cameras 1..4: top-left, top-right,
+    /// bottom-right, bottom-left) from camera 1's image names; the calibration views from
+    /// cal_ori.par's first calibration image. A YAML parameter set says so itself
+    /// (ptv.splitter, cal_ori.cal_splitter).
+    #[arg(long, global = true, help_heading = "Global options")]
+    pub splitter: bool,
 }
 
 static GLOBAL: OnceLock<GlobalArgs> = OnceLock::new();
@@ -96,7 +103,11 @@ pub fn params_source(exp_dir: &Path) -> PathBuf {
 /// Loads the experiment in `exp_dir` with the parameter source of the global flags.
 /// Its warnings (what liboptv goes on past, e.g. a missing `.addpar`) are shown by [`warn`].
 pub fn load_experiment(exp_dir: &Path) -> anyhow::Result<Experiment> {
-    let exp = Experiment::load_with_params(exp_dir, &params_source(exp_dir))?;
+    let mut exp = Experiment::load_with_params(exp_dir, &params_source(exp_dir))?;
+    if global().splitter {
+        exp.splitter = true;
+        exp.cal_splitter = true;
+    }
     for w in &exp.warnings {
         warn(w);
     }

@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use openptv::formats::experiment::short_base;
 use openptv::formats::targets::{targets_path, write_targets};
 use openptv::image_processing::BackgroundMode;
 use openptv::pipeline::detect::{detect_frames, Depth, DetectOptions};
@@ -67,12 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Held until the command returns: no other run writes into out_root meanwhile.
     let _lock = crate::ctx::lock_output(&out_root)?;
     let frames = detect_frames(&exp, first, last, &opts)?;
-    let bases: Vec<String> = exp
-        .sequence
-        .img_base_names
-        .iter()
-        .map(|b| short_base(b))
-        .collect();
+    let bases: Vec<String> = exp.target_bases();
     let writes: Vec<_> = frames
         .iter()
         .flat_map(|f| {

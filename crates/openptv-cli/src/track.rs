@@ -4,7 +4,6 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use openptv::formats::experiment::short_base;
 use openptv::pipeline::track::{run_track, run_track_both, TrackFiles, TrackRun};
 use openptv::tracking::{TrackOptions, TrackSummary};
 
@@ -51,12 +50,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     // --params (folder or YAML) and --quiet are global flags: see ctx.rs.
     let exp = crate::ctx::load_experiment(&a.exp_dir)?;
-    let bases: Vec<String> = exp
-        .sequence
-        .img_base_names
-        .iter()
-        .map(|b| short_base(b))
-        .collect();
+    let bases: Vec<String> = exp.target_bases();
     let mut files = TrackFiles::in_place(&a.exp_dir, &bases);
     if let Some(out) = &a.out {
         let out_bases: Vec<PathBuf> = files

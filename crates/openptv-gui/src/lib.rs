@@ -52,7 +52,7 @@ use std::sync::{Arc, Mutex, RwLock};
 use openptv::epipolar::epipolar_curve;
 use openptv::formats::experiment::Experiment;
 use openptv::formats::export::{format_csv, format_vtk};
-use openptv::formats::image::{read_image_sized, Image};
+use openptv::formats::image::Image;
 use openptv::formats::results::{parse_links, read_rt_is, result_name};
 use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;
@@ -404,8 +404,8 @@ impl Gui {
     }
 
     fn read_image(&self, cam: usize, frame: i32) -> Result<Image, Response> {
-        let path = self.exp().image_path(cam, frame);
-        read_image_sized(&path, self.exp().control.imx, self.exp().control.imy).map_err(lib_error)
+        // The camera's image, or its view of an image splitter's image.
+        self.exp().read_camera_image(cam, frame).map_err(lib_error)
     }
 
     fn image(&self, q: &Query) -> Result<Response, Response> {
@@ -697,8 +697,13 @@ impl Gui {
         let source = params::source_of(&exp.params_dir);
         let saved = params::apply(&source, &changes).map_err(params_error)?;
         if !saved.written.is_empty() {
-            let fresh =
+            let mut fresh =
                 Experiment::load_with_params(&exp.dir, &exp.params_dir).map_err(lib_error)?;
+            if !exp.params_dir.is_file() {
+                // A .par folder cannot say "splitter": keep what the command line said.
+                fresh.splitter = exp.splitter;
+                fresh.cal_splitter = exp.cal_splitter;
+            }
             match self.exp.write() {
                 Ok(mut e) => *e = Arc::new(fresh),
                 Err(poisoned) => *poisoned.into_inner() = Arc::new(fresh),

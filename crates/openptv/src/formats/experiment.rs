@@ -8,6 +8,7 @@ use super::parameter_set::ParameterSet;
 use super::{ori, par};
 use crate::camera::Calibration;
 use crate::error::Result;
+use crate::formats::image::{read_image_sized, read_split_view, Image};
 use crate::params::{ControlParams, SequenceParams, TargetParams, TrackParams, VolumeParams};
 
 /// The parameters and calibrations of an experiment, loaded from its folder.
@@ -29,6 +30,18 @@ pub struct Experiment {
     pub track: TrackParams,
     /// One calibration per camera, from `ptv.par`'s calibration base names + `.ori`/`.addpar`.
     pub cals: Vec<Calibration>,
+    /// Image splitter (PyPTV's YAML `ptv.splitter`; `--splitter` for `.par` folders): one
+    /// sensor behind a four-view splitter. Each image (camera 1's name in `sequence.par`)
+    /// holds the four views, each `ptv.par`'s `imx` x `imy`, cut as PyPTV's
+    /// `image_split(img, order=[0, 1, 3, 2])`: cameras 1..4 are the top-left, top-right,
+    /// bottom-right and bottom-left quadrants ([`crate::formats::image::split_view`]).
+    /// The `_targets` of camera K are `<folder of camera 1's image name>/camK.` (PyPTV's
+    /// `ParameterManager.get_target_filenames`).
+    pub splitter: bool,
+    /// Calibration splitter (PyPTV's YAML `cal_ori.cal_splitter`; `--splitter` for `.par`
+    /// folders): the four views are cut the same way from the first calibration image of
+    /// `cal_ori.par`.
+    pub cal_splitter: bool,
     /// What the loader went on past as liboptv does (which prints a line and goes on), in
     /// camera order; the library prints nothing, front ends show these.
     pub warnings: Vec<LoadWarning>,
@@ -91,6 +104,8 @@ impl Experiment {
             targets,
             track,
             cals,
+            splitter: false,
+            cal_splitter: false,
             warnings,
         })
     }
@@ -112,16 +127,74 @@ impl Experiment {
             targets: ps.targ_rec.clone(),
             track: ps.track,
             cals,
+            splitter: ps.splitter,
+            cal_splitter: ps.cal_ori.as_ref().is_some_and(|c| c.cal_splitter),
             warnings,
         })
     }
 
     /// Image file of camera `cam` (0-based) at `frame`: `sequence.par`'s base name formatted
     /// as PyPTV does (`%d`, `%05d`, ... patterns) or, for a plain prefix, prefix + frame.
+    /// With [`Experiment::splitter`] every camera's image is camera 1's (it holds the views).
     pub fn image_path(&self, cam: usize, frame: i32) -> PathBuf {
+        let cam = if self.splitter { 0 } else { cam };
         self.dir
             .join(format_frame_name(&self.sequence.img_base_names[cam], frame))
     }
+
+    /// Camera `cam`'s (0-based) image of `frame`, `imx` x `imy` pixels: the file
+    /// [`Experiment::image_path`] names, or with [`Experiment::splitter`] the camera's view
+    /// cut from it (the file must then be `2 imx` x `2 imy`). Errors name the file.
+    pub fn read_camera_image(&self, cam: usize, frame: i32) -> Result<Image> {
+        let path = self.image_path(cam, frame);
+        read_view(&path, cam, self.splitter, self.control.imx, self.control.imy)
+    }
+
+    /// The `_targets` base of every camera, relative to the experiment folder: PyPTV's short
+    /// base of the image name (`img/cam1.` for `img/cam1.%d`), or with
+    /// [`Experiment::splitter`] `<folder of camera 1's image name>/camK.` as PyPTV 0.4.3
+    /// names the views' targets (`img/cam1.1000001_targets`, ...).
+    pub fn target_bases(&self) -> Vec<String> {
+        if self.splitter {
+            return splitter_target_bases(&self.sequence.img_base_names[0], self.control.num_cams);
+        }
+        self.sequence
+            .img_base_names
+            .iter()
+            .map(|b| short_base(b))
+            .collect()
+    }
+}
+
+/// The image of camera `cam` (0-based) in `path`, `imx` x `imy`: the whole file, or with
+/// `splitter` the camera's view of a `2 imx` x `2 imy` file
+/// ([`crate::formats::image::split_view`]).
+pub fn read_view(path: &Path, cam: usize, splitter: bool, imx: usize, imy: usize) -> Result<Image> {
+    if splitter {
+        read_split_view(path, cam, imx, imy)
+    } else {
+        read_image_sized(path, imx, imy)
+    }
+}
+
+/// PyPTV 0.4.3's `_targets` bases of the `n` views of a splitter experiment whose image
+/// name is `base` (`img/C001H001S000%d.tif` -> `img/cam1.`, `img/cam2.`, ...): the folder of
+/// the image name joined with `camK`, plus the `.` PyPTV's `write_targets` puts before the
+/// frame number.
+pub fn splitter_target_bases(base: &str, n: usize) -> Vec<String> {
+    let parent = Path::new(base)
+        .parent()
+        .map(|p| p.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    (1..=n)
+        .map(|k| {
+            if parent.is_empty() {
+                format!("cam{k}.")
+            } else {
+                format!("{parent}/cam{k}.")
+            }
+        })
+        .collect()
 }
 
 /// One calibration per camera: `dir/<cal base>.ori` and `.addpar`.

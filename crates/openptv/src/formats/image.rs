@@ -214,17 +214,82 @@ pub fn read_image_sized_reusing(
     Ok(img)
 }
 
+/// PyPTV's splitter order (`pyptv.ptv.image_split(img, order=[0, 1, 3, 2])`): camera `k`
+/// (0-based) sees quadrant `SPLITTER_ORDER[k]` of top-left (0), top-right (1), bottom-left
+/// (2), bottom-right (3).
+pub const SPLITTER_ORDER: [usize; 4] = [0, 1, 3, 2];
+
+/// The view of camera `cam` (0-based, 0..4) in an image splitter's image, cut as PyPTV's
+/// `image_split(img, order=[0, 1, 3, 2])`: the image is cut at half its height and width
+/// (`h // 2`, `w // 2`; an odd size gives the bottom / right views the extra row / column),
+/// camera 1..4 see the top-left, top-right, bottom-right and bottom-left quadrants.
+pub fn split_view(img: &Image, cam: usize) -> Result<Image> {
+    fn cut<T: crate::image_processing::Pixel>(g: &GreyImage<T>, q: usize) -> Result<GreyImage<T>> {
+        let (w, h) = (g.width(), g.height());
+        let (x0, x1) = if q % 2 == 0 { (0, w / 2) } else { (w / 2, w) };
+        let (y0, y1) = if q < 2 { (0, h / 2) } else { (h / 2, h) };
+        let mut data = Vec::with_capacity((x1 - x0) * (y1 - y0));
+        for y in y0..y1 {
+            data.extend_from_slice(&g.row(y)[x0..x1]);
+        }
+        GreyImage::new(x1 - x0, y1 - y0, data)
+    }
+    let Some(&q) = SPLITTER_ORDER.get(cam) else {
+        return Err(Error::invalid(
+            "splitter camera",
+            format!("camera {} of an image splitter; it has 4 views", cam + 1),
+        ));
+    };
+    Ok(match img {
+        Image::U8(g) => Image::U8(cut(g, q)?),
+        Image::U16(g) => Image::U16(cut(g, q)?),
+    })
+}
+
+/// Reads an image splitter's image, which must be `2 width × 2 height` pixels (four views of
+/// ptv.par's `imx × imy`), and returns the view of camera `cam` ([`split_view`]).
+pub fn read_split_view(path: &Path, cam: usize, width: usize, height: usize) -> Result<Image> {
+    let is_raw = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("raw"));
+    let img = if is_raw {
+        Image::U8(read_raw_u8(path, 2 * width, 2 * height)?)
+    } else {
+        read_image(path)?
+    };
+    if img.width() != 2 * width || img.height() != 2 * height {
+        return Err(image_error(
+            path,
+            format!(
+                "image is {} x {} px, but an image splitter's image holds 4 views of \
+                 ptv.par's imx x imy = {width} x {height} px: {} x {} px expected",
+                img.width(),
+                img.height(),
+                2 * width,
+                2 * height
+            ),
+        ));
+    }
+    split_view(&img, cam)
+}
+
 /// Error unless `img` is `width × height` pixels (ptv.par's `imx × imy`).
 pub fn check_size(path: &Path, img: &Image, width: usize, height: usize) -> Result<()> {
     if img.width() != width || img.height() != height {
         return Err(image_error(
             path,
             format!(
-                "image is {} x {} px, but the experiment (ptv.par imx x imy) expects {} x {} px",
+                "image is {} x {} px, but the experiment (ptv.par imx x imy) expects {} x {} px{}",
                 img.width(),
                 img.height(),
                 width,
-                height
+                height,
+                if (img.width(), img.height()) == (2 * width, 2 * height) {
+                    " (four views of an image splitter? then say so: --splitter, or the \
+                     YAML's ptv.splitter)"
+                } else {
+                    ""
+                }
             ),
         ));
     }

@@ -35,20 +35,23 @@ use rayon::prelude::*;
 /// One camera image as grey values (`imx * imy`, row-major) and the sensor's largest
 /// value (255 for 8-bit, 65535 for 16-bit images); the size is checked against `ptv.par`.
 pub fn read_grey(path: &Path, imx: usize, imy: usize) -> Result<(Vec<f32>, f32)> {
-    Ok(match read_image_sized(path, imx, imy)? {
-        Image::U8(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 255.0),
-        Image::U16(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 65535.0),
-    })
+    Ok(grey_values(read_image_sized(path, imx, imy)?))
 }
 
-/// Every camera's image of `frame` (`sequence.par`'s names) and the largest sensor value
-/// of the images.
+fn grey_values(img: Image) -> (Vec<f32>, f32) {
+    match img {
+        Image::U8(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 255.0),
+        Image::U16(g) => (g.data().iter().map(|&v| f32::from(v)).collect(), 65535.0),
+    }
+}
+
+/// Every camera's image of `frame` (`sequence.par`'s names; the views of an image
+/// splitter: [`Experiment::read_camera_image`]) and the largest sensor value of the images.
 pub fn read_frame(exp: &Experiment, frame: i32) -> Result<(Vec<Vec<f32>>, f32)> {
-    let (imx, imy) = (exp.control.imx, exp.control.imy);
     let mut sat: f32 = 0.0;
     let mut images = Vec::with_capacity(exp.cals.len());
     for cam in 0..exp.cals.len() {
-        let (px, s) = read_grey(&exp.image_path(cam, frame), imx, imy)?;
+        let (px, s) = grey_values(exp.read_camera_image(cam, frame)?);
         sat = sat.max(s);
         images.push(px);
     }

@@ -2,6 +2,9 @@
 //! named by `sequence.par`, preprocess it as PyPTV's batch run does, detect targets with
 //! liboptv's `targ_rec` and sort them by y (optv's `TargetArray.sort_y()`).
 //!
+//! With an image splitter ([`Experiment::splitter`]) each camera's image is its view cut
+//! from the one image of the frame, as PyPTV's `ext_sequence_splitter` plugin does.
+//!
 //! Per image (PyPTV `py_sequence_loop`): RGB → grey, 16 bit → 8 bit (`img_as_ubyte`),
 //! optional negative, optional background subtraction, highpass
 //! (`preprocess_image(img, 0, cpar, 25)`) when `ptv.par`'s `hp_flag` is set, `targ_rec`,
@@ -14,7 +17,7 @@ use rayon::prelude::*;
 
 use crate::detection::{sort_targets_y, targ_rec, targ_rec_reusing, SearchWindow, TargRecOptions};
 use crate::error::{Error, Result};
-use crate::formats::experiment::{format_frame_name, short_base, Experiment};
+use crate::formats::experiment::{format_frame_name, Experiment};
 use crate::formats::image::{read_image_sized, read_image_sized_reusing, Image};
 use crate::formats::par::read_single_int;
 use crate::formats::targets::{read_targets, targets_read_name};
@@ -144,7 +147,7 @@ pub fn preprocessed_image(
     frame: i32,
     opts: &DetectOptions,
 ) -> Result<(Vec<f32>, f32)> {
-    let (c, path) = (&exp.control, exp.image_path(cam, frame));
+    let c = &exp.control;
     let background = match &opts.background {
         None => None,
         Some(pattern) => {
@@ -152,7 +155,7 @@ pub fn preprocessed_image(
             Some(read_image_sized(&p, c.imx, c.imy)?)
         }
     };
-    let img = read_image_sized(&path, c.imx, c.imy)?;
+    let img = exp.read_camera_image(cam, frame)?;
     fn grey<T: Pixel>(g: &GreyImage<T>) -> Vec<f32> {
         g.data().iter().map(|v| v.to_i64() as f32).collect()
     }
@@ -266,8 +269,8 @@ pub fn targets_file(
     cam: usize,
     frame: i32,
 ) -> std::path::PathBuf {
-    let base = short_base(&exp.sequence.img_base_names[cam]);
-    dir.join(targets_read_name(&base, frame))
+    let base = &exp.target_bases()[cam];
+    dir.join(targets_read_name(base, frame))
 }
 
 fn load_backgrounds(exp: &Experiment, opts: &DetectOptions) -> Result<Vec<Option<Image>>> {
@@ -298,10 +301,14 @@ fn detect_one(
         sort_targets_y(&mut t);
         return Ok(t);
     }
-    let path = exp.image_path(cam, frame);
-    let pixels = scratch.pool.pop().unwrap_or_default();
     let (c, tp) = (&exp.control, &exp.targets);
-    let img = read_image_sized_reusing(&path, c.imx, c.imy, &mut scratch.bytes, pixels)?;
+    let img = if exp.splitter {
+        exp.read_camera_image(cam, frame)?
+    } else {
+        let path = exp.image_path(cam, frame);
+        let pixels = scratch.pool.pop().unwrap_or_default();
+        read_image_sized_reusing(&path, c.imx, c.imy, &mut scratch.bytes, pixels)?
+    };
     match (img, opts.depth) {
         (Image::U16(g), Depth::Native) => {
             let bg = match background {

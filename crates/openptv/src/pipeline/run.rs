@@ -13,7 +13,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::error::Result;
-use crate::formats::experiment::{short_base, Experiment};
+use crate::formats::experiment::Experiment;
 use crate::formats::results::{format_rt_is, result_name};
 use crate::formats::targets::{format_targets, targets_path};
 use crate::pipeline::detect::{detect_frames, DetectOptions};
@@ -79,13 +79,10 @@ pub struct PipelineSummary {
     pub out_root: PathBuf,
 }
 
-/// The `_targets` bases of the experiment's cameras (`img/cam1.` for `img/cam1.%d`).
+/// The `_targets` bases of the experiment's cameras (`img/cam1.` for `img/cam1.%d`; the
+/// views of an image splitter: [`Experiment::target_bases`]).
 pub fn target_bases(exp: &Experiment) -> Vec<String> {
-    exp.sequence
-        .img_base_names
-        .iter()
-        .map(|b| short_base(b))
-        .collect()
+    exp.target_bases()
 }
 
 /// One file of the sequence step: a camera's `_targets` (`Some(cam)`) or `rt_is` (`None`).
