@@ -20,11 +20,11 @@ use openptv::formats::calblock::{
     read_sortgrid_par,
 };
 use openptv::formats::experiment::read_view;
-use openptv::image_processing::{prepare_image, HighpassFilter, PYPTV_HIGHPASS_SIZE};
 use openptv::formats::ori::{read_calibration, write_calibration};
 use openptv::formats::par::{read_control_par, read_orient_par, read_target_par};
 use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;
+use openptv::image_processing::{prepare_image, HighpassFilter, PYPTV_HIGHPASS_SIZE};
 use openptv::params::{ControlParams, OrientParams, TargetParams};
 use openptv::pipeline::detect::{detect_in_image, DetectOptions};
 use openptv::target::Target;
@@ -129,14 +129,23 @@ fn detections(
     let image = read_view(&path, cam, how.splitter, cpar.imx, cpar.imy)?.into_u8_pyptv();
     let what = || {
         if how.splitter {
-            format!("detecting targets on view {} of {}", cam + 1, path.display())
+            format!(
+                "detecting targets on view {} of {}",
+                cam + 1,
+                path.display()
+            )
         } else {
             format!("detecting targets on {}", path.display())
         }
     };
     if how.lowpass && cpar.hp_flag {
-        let hp = prepare_image(&image, PYPTV_HIGHPASS_SIZE, &HighpassFilter::Lowpass3, cpar.chfield)
-            .with_context(what)?;
+        let hp = prepare_image(
+            &image,
+            PYPTV_HIGHPASS_SIZE,
+            &HighpassFilter::Lowpass3,
+            cpar.chfield,
+        )
+        .with_context(what)?;
         let plain = ControlParams {
             hp_flag: false,
             ..cpar.clone()

@@ -373,3 +373,49 @@ fn dumbbell_from_sequence_targets() {
         assert!(p < 0.1 && r < 1e-4, "cam{k}: {p} mm {r} rad\n{stdout}");
     }
 }
+
+/// An image splitter (data/pyptv_test_splitter): `--splitter` cuts the four views from the
+/// one calibration image; from the shipped `.ori` each view lands where optv 0.3.2's
+/// full_calibration lands on the same view (tools/gen_splitter_fixtures.py), with PyPTV's
+/// batch flow (default) and its calibration window's (`--as-pyptv-gui`).
+#[test]
+fn splitter_views_of_one_calibration_image_equal_liboptv() {
+    let src = repo().join("data/pyptv_test_splitter");
+    for (flow, extra) in [("par", &[][..]), ("pyptv_gui", &["--as-pyptv-gui"][..])] {
+        let d = tempfile::tempdir().unwrap();
+        for sub in ["parameters", "cal"] {
+            copy_dir(&src.join(sub), &d.path().join(sub));
+        }
+        // Without --splitter the 1024 x 1024 image is not a 512 x 512 camera image.
+        let out = run_raw(d.path(), extra);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--splitter"), "{err}");
+        let out = run_raw(d.path(), &[&["--splitter"], extra].concat());
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        for k in 1..=4 {
+            let got = ori_ext(&d.path().join(format!("cal/cam_{k}.tif.ori")));
+            let t = std::fs::read_to_string(
+                src.join(format!("reference_pyptv/calibration/{flow}_cam{k}.txt")),
+            )
+            .unwrap();
+            let want: Vec<f64> = t
+                .lines()
+                .next()
+                .unwrap()
+                .split_whitespace()
+                .skip(1)
+                .map(|v| v.parse().unwrap())
+                .collect();
+            let (p, r) = deviation(&got, &want.try_into().unwrap());
+            // The .ori holds 8 decimals.
+            assert!(p < 1e-6 && r < 1e-7, "{flow} cam{k}: {p} mm {r} rad");
+            assert!(d.path().join(format!("cal/cam_{k}.tif.ori.bck")).exists());
+        }
+    }
+}

@@ -375,3 +375,41 @@ fn run_with_a_dense_method() {
     assert!(recs.len() > 1000, "{}", recs.len());
     assert!(recs.iter().all(|r| r.p.iter().all(|&p| p == -1)));
 }
+
+/// An image splitter (data/pyptv_test_splitter, YAML `ptv.splitter`): the image route shows
+/// the camera's view of the one image and the detection runs on it, as PyPTV's splitter
+/// plugin (its `_targets` from tools/gen_splitter_fixtures.py).
+#[test]
+fn splitter_views_in_image_and_targets_routes() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/pyptv_test_splitter");
+    let exp = Experiment::load_with_params(&dir, &dir.join("parameters_Run1.yaml")).unwrap();
+    assert!(exp.splitter);
+    let out = tempfile::tempdir().unwrap();
+    let gui = Gui::with_out_root(exp, out.path().to_path_buf(), access());
+    let r = get(&gui, "/api/image?cam=2&frame=1000001");
+    assert_eq!((r.status, r.content_type), (200, "image/png"));
+    let png = image::load_from_memory(&r.body).unwrap().to_luma8();
+    let Image::U8(whole) = read_image(&dir.join("img/C001H001S0001000001.tif")).unwrap() else {
+        panic!("8-bit image expected")
+    };
+    // Camera 3 is the bottom-right quadrant.
+    assert_eq!(png.dimensions(), (512, 512));
+    for (x, y) in [(0, 0), (100, 200), (511, 511)] {
+        assert_eq!(
+            Some(png.get_pixel(x, y)[0]),
+            whole.get(512 + x as usize, 512 + y as usize)
+        );
+    }
+    let t = get(&gui, "/api/targets?cam=2&frame=1000001")
+        .body_json()
+        .unwrap();
+    assert_eq!(t["source"], "detected");
+    let want = read_targets(&dir.join("reference_pyptv/img/cam3.1000001_targets")).unwrap();
+    let got = t["targets"].as_array().unwrap();
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(&want) {
+        assert!((g[0].as_f64().unwrap() - w.x).abs() < 6e-5);
+        assert!((g[1].as_f64().unwrap() - w.y).abs() < 6e-5);
+        assert_eq!(g[3].as_i64().unwrap(), w.sumg as i64);
+    }
+}

@@ -481,8 +481,9 @@ fn stb_run_experiment<'py>(
 /// default settings. Returns a dict: `rows` (per frame), `tracks`, `seconds`,
 /// `sigma_px` and `thresholds` (per camera), `search_px`, `self_calibrated`, and the
 /// disparity counts `vsc_below_1px` (before, after) when the self-calibration ran.
+/// `splitter`: the images hold the four views of an image splitter.
 #[pyfunction]
-#[pyo3(signature = (exp_dir, method, first=None, last=None, out=None, sigma=None, threshold=None, search_px=None, passes=None, self_calibrate=true))]
+#[pyo3(signature = (exp_dir, method, first=None, last=None, out=None, sigma=None, threshold=None, search_px=None, passes=None, self_calibrate=true, splitter=false))]
 #[allow(clippy::too_many_arguments)]
 fn dense_run<'py>(
     py: Python<'py>,
@@ -496,6 +497,7 @@ fn dense_run<'py>(
     search_px: Option<f64>,
     passes: Option<usize>,
     self_calibrate: bool,
+    splitter: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = match method {
         "stb" => DenseMethod::Stb,
@@ -506,7 +508,9 @@ fn dense_run<'py>(
             )))
         }
     };
-    let (exp, first, last, out) = open_exp(&exp_dir, first, last, out)?;
+    let (mut exp, first, last, out) = open_exp(&exp_dir, first, last, out)?;
+    // An image splitter's views (the .par folder cannot say so).
+    exp.splitter |= splitter;
     let mut opts = DenseOptions::new(method);
     opts.sigma_px = sigma;
     opts.threshold = threshold;

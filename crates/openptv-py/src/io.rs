@@ -255,6 +255,33 @@ fn read_image_u8<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, num
     Ok(numpy::IntoPyArray::into_pyarray(arr, py))
 }
 
+/// Camera `cam`'s (0-based) view of an image splitter's image (`2 imx` x `2 imy`, cut as
+/// PyPTV's `image_split(img, order=[0, 1, 3, 2])`) as an (imy, imx) uint8 array.
+#[pyfunction]
+fn read_view_u8<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    cam: usize,
+    imx: usize,
+    imy: usize,
+) -> PyResult<Bound<'py, numpy::PyArray2<u8>>> {
+    let img = py
+        .allow_threads(|| openptv::formats::image::read_split_view(&path, cam, imx, imy))
+        .map_err(to_py)?
+        .into_u8_pyptv();
+    let arr =
+        numpy::ndarray::Array2::from_shape_vec((img.height(), img.width()), img.data().to_vec())
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    Ok(numpy::IntoPyArray::into_pyarray(arr, py))
+}
+
+/// PyPTV 0.4.3's `_targets` bases of the `n` views of an image splitter whose image name
+/// is `base` (`img/C%d.tif` -> `img/cam1.`, ...).
+#[pyfunction]
+fn splitter_target_bases(base: &str, n: usize) -> Vec<String> {
+    experiment::splitter_target_bases(base, n)
+}
+
 /// Positions and per-camera target numbers of an `rt_is` file.
 type RtIs = (Vec<[f64; 3]>, Vec<Vec<i32>>);
 
@@ -295,6 +322,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_links, m)?)?;
     m.add_function(wrap_pyfunction!(trajectories_table, m)?)?;
     m.add_function(wrap_pyfunction!(read_image_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(read_view_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(splitter_target_bases, m)?)?;
     m.add_function(wrap_pyfunction!(format_frame_name, m)?)?;
     m.add_function(wrap_pyfunction!(short_base, m)?)?;
     m.add_function(wrap_pyfunction!(result_name, m)?)?;

@@ -17,6 +17,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[3]
 CAVITY = REPO / "data" / "test_cavity"
 FODDER = REPO / "data" / "liboptv_fodder"
+SPLITTER = REPO / "data" / "pyptv_test_splitter"
 
 optv = pytest.importorskip("optv", reason="the differential suite needs optv==0.3.2")
 assert optv.__version__ == "0.3.2", optv.__version__

@@ -72,7 +72,10 @@ fn par_folder_with_splitter_equals_pyptv_splitter_plugins() {
     assert!(!exp.splitter);
     // Without the splitter the 1024 x 1024 image does not fit ptv.par's 512 x 512.
     let e = exp.read_camera_image(0, FIRST).unwrap_err().to_string();
-    assert!(e.contains("C001H001S0001000001.tif") && e.contains("--splitter"), "{e}");
+    assert!(
+        e.contains("C001H001S0001000001.tif") && e.contains("--splitter"),
+        "{e}"
+    );
     exp.splitter = true;
     pipeline_equals_pyptv(&exp);
 }
@@ -91,13 +94,20 @@ fn views_are_pyptvs_quadrants_in_its_order() {
         };
         assert_eq!((v.width(), v.height()), (512, 512));
         for (y, x) in [(0, 0), (17, 300), (511, 511), (256, 3)] {
-            assert_eq!(v.get(x, y), whole.get(x0 + x, y0 + y), "cam {cam} ({x}, {y})");
+            assert_eq!(
+                v.get(x, y),
+                whole.get(x0 + x, y0 + y),
+                "cam {cam} ({x}, {y})"
+            );
         }
     }
     assert!(split_view(&Image::U8(whole), 4).is_err());
     // A file of the wrong size names the file and the size a splitter image needs.
     let e = read_view(&path, 0, true, 500, 500).unwrap_err().to_string();
-    assert!(e.contains("C001H001S0001000001.tif") && e.contains("1000 x 1000"), "{e}");
+    assert!(
+        e.contains("C001H001S0001000001.tif") && e.contains("1000 x 1000"),
+        "{e}"
+    );
 }
 
 /// `ext x0 y0 z0 omega phi kappa` and `shipped ...` of a calibration fixture.

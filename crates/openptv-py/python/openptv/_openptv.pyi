@@ -50,12 +50,14 @@ __all__ = [
     "read_target_par",
     "read_targets",
     "read_track_par",
+    "read_view_u8",
     "read_volume_par",
     "result_name",
     "rotation_matrix",
     "run_track_files",
     "short_base",
     "sortgrid_targets",
+    "splitter_target_bases",
     "stb_default_params",
     "stb_run",
     "stb_run_experiment",
@@ -139,6 +141,8 @@ def trajectories_table(
     res_dir: _Path, first: int, last: int, min_len: int = 2, frame_rate: float | None = None
 ) -> npt.NDArray[np.float64]: ...
 def read_image_u8(path: _Path) -> npt.NDArray[np.uint8]: ...
+def read_view_u8(path: _Path, cam: int, imx: int, imy: int) -> npt.NDArray[np.uint8]: ...
+def splitter_target_bases(base: str, n: int) -> list[str]: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...
 def read_volume_par(path: _Path) -> list[float]: ...
@@ -195,6 +199,7 @@ def dense_run(
     search_px: float | None = None,
     passes: int | None = None,
     self_calibrate: bool = True,
+    splitter: bool = False,
 ) -> dict[str, Any]: ...
 def synth_sequence(
     cals: Sequence[_Vals],

@@ -41,13 +41,19 @@ class Experiment:
     Arguments:
     path - the experiment folder; relative names in the parameter files are relative to it.
     params_dir - the parameter folder, relative to ``path`` (PyPTV's ``parametersRun1``...).
+    splitter - one camera behind a four-view image splitter (PyPTV's YAML ``ptv.splitter``):
+        each image (camera 1's name in sequence.par) holds the four views of ptv.par's
+        imx x imy, cut as PyPTV's ``image_split(img, order=[0, 1, 3, 2])`` (cameras 1..4:
+        top-left, top-right, bottom-right, bottom-left); the views' ``_targets`` are
+        ``<image folder>/camK.`` as PyPTV 0.4.3 names them.
 
     Errors from the files (missing, malformed) raise ``openptv.errors`` exceptions naming
     the file and line.
     """
 
-    def __init__(self, path: Any, params_dir: str = "parameters") -> None:
+    def __init__(self, path: Any, params_dir: str = "parameters", splitter: bool = False) -> None:
         self.path = os.fspath(path)
+        self.splitter = bool(splitter)
         pdir = os.path.join(self.path, params_dir)
         self.control = ControlParams(1)
         self.control.read_control_par(os.path.join(pdir, "ptv.par"))
@@ -78,7 +84,9 @@ class Experiment:
         return range(self.sequence_params.get_first(), self.sequence_params.get_last() + 1)
 
     def image_path(self, cam: int, frame: int) -> str:
-        """The image file of camera ``cam`` (0-based) at ``frame``."""
+        """The image file of camera ``cam`` (0-based) at ``frame`` (with the splitter: the
+        one image that holds every view)."""
+        cam = 0 if self.splitter else cam
         name = _openptv.format_frame_name(self.sequence_params.get_img_base_name(cam), int(frame))
         return os.path.join(self.path, name)
 
@@ -136,7 +144,7 @@ class Experiment:
         )  # fmt: skip
         out = []
         for cam in range(self.num_cams):
-            base = _openptv.short_base(self.sequence_params.get_img_base_name(cam))
+            base = self.short_base(cam)
             if base_dir is not None:
                 base = os.path.join(base_dir, os.path.basename(base))
             ta: TargetArray = read_targets(os.path.join(self.path, base), int(frame))
@@ -147,12 +155,19 @@ class Experiment:
 
     def short_base(self, cam: int) -> str:
         """The base name of camera ``cam``'s ``_targets`` files (the sequence image name
-        without its frame pattern, relative to the experiment folder)."""
+        without its frame pattern, relative to the experiment folder; with the splitter
+        ``<image folder>/camK.``)."""
+        if self.splitter:
+            base = self.sequence_params.get_img_base_name(0)
+            return _openptv.splitter_target_bases(base, self.num_cams)[cam]
         return _openptv.short_base(self.sequence_params.get_img_base_name(cam))
 
     def read_image(self, cam: int, frame: int) -> np.ndarray:
         """The (h, w) uint8 image of camera ``cam`` at ``frame`` (16-bit images reduced as
-        PyPTV does)."""
+        PyPTV does; with the splitter the camera's view)."""
+        if self.splitter:
+            w, h = self.control.get_image_size()
+            return _openptv.read_view_u8(self.image_path(cam, frame), cam, w, h)
         return _openptv.read_image_u8(self.image_path(cam, frame))
 
     def detect(self, frame: int) -> list[TargetArray]:
@@ -252,7 +267,9 @@ class Experiment:
 
         Returns a summary dict (``rows`` per frame, ``tracks``, ``seconds``, ``sigma_px``,
         ``thresholds``, ``search_px``, ``self_calibrated``)."""
-        return _openptv.dense_run(self.path, method, first, last, out, **overrides)
+        return _openptv.dense_run(
+            self.path, method, first, last, out, splitter=self.splitter, **overrides
+        )
 
     def trajectories(self) -> np.ndarray:
         """The tracking result as trajectories: an (m, 5) array of rows

@@ -147,7 +147,13 @@ impl Experiment {
     /// cut from it (the file must then be `2 imx` x `2 imy`). Errors name the file.
     pub fn read_camera_image(&self, cam: usize, frame: i32) -> Result<Image> {
         let path = self.image_path(cam, frame);
-        read_view(&path, cam, self.splitter, self.control.imx, self.control.imy)
+        read_view(
+            &path,
+            cam,
+            self.splitter,
+            self.control.imx,
+            self.control.imy,
+        )
     }
 
     /// The `_targets` base of every camera, relative to the experiment folder: PyPTV's short
