@@ -43,7 +43,14 @@ INSTANCES = {
 }
 
 #: Known differences: call -> (openptv's outcome, why). Empty when the layers agree.
-KNOWN: dict[str, tuple[str, str]] = {}
+KNOWN: dict[str, tuple[str, str]] = {
+    # optv's set_affine_trans indexes its argument without a type check (AttributeError
+    # from its body); openptv says the argument has the wrong type.
+    "calibration.Calibration.set_affine_trans|wrong": ("TypeError", "optv: AttributeError"),
+    # optv stores each element into a C int (TypeError for an array element); openptv
+    # converts the sequence at once (ValueError for a 2-D array).
+    "parameters.TargetParams.set_grey_thresholds|shape": ("ValueError", "optv: TypeError"),
+}
 
 # The child (and this process) run the same sweep code: it lists the calls and runs one.
 SWEEP = textwrap.dedent(
@@ -184,7 +191,7 @@ def test_wrong_arguments_end_as_in_optv(tmp_path, monkeypatch):
     differing = {
         call: (ref[call], ours[call]) for call in calls if not same(ref[call], ours[call])
     }
-    unexplained = {c: d for c, d in differing.items() if KNOWN.get(c, (None,))[0] != d[1]}
+    unexplained = {c: d for c, d in differing.items() if c not in KNOWN or KNOWN[c][0] != d[1]}
     gone = sorted(c for c in KNOWN if c not in differing)
     assert unexplained == {}, "\n".join(
         f"{c}: optv {a}, openptv {b}" for c, (a, b) in sorted(unexplained.items())

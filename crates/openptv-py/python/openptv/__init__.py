@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 import types
 
-from . import _openptv
+from . import _openptv, _util
 from . import calibration, correspondences, epipolar, errors, image_processing, imgcoord, orientation
 from . import parameters, segmentation, tracker, tracking_framebuf, transforms
 from . import ipr, stb, synth, trajectories
@@ -57,6 +57,10 @@ OPTV_MODULES = (
     "correspondences",
     "tracker",
 )
+
+
+for _name in OPTV_MODULES:
+    _util.check_typed_args(getattr(sys.modules[__name__], _name))
 
 
 def install_as_optv(force: bool = False) -> types.ModuleType:

@@ -131,6 +131,10 @@ def single_cam_correspondence(
     """Single camera "correspondence": every target is its own clique, in x order
     (``tnr`` = its row). As optv, ``sorted_pos[0][0, :, 1]`` holds the x pixel coordinate
     too (optv's bug, kept for compatibility)."""
+    if not isinstance(flat_coords[0], MatchedCoords):
+        raise TypeError(
+            f"flat_coords must hold MatchedCoords, got {type(flat_coords[0]).__name__}"
+        )
     _, pnrs = flat_coords[0].as_arrays()
     n = len(pnrs)
     pos = np.empty((1, n, 2))

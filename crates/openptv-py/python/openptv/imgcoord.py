@@ -17,6 +17,8 @@ __all__ = ["check_arrays", "flat_image_coordinates", "image_coordinates"]
 
 def check_arrays(input: Any, output: Any) -> None:
     """TypeError unless ``input`` is (n, 3) and ``output`` has n rows."""
+    if not isinstance(input, np.ndarray) or not isinstance(output, np.ndarray):
+        raise TypeError("input and output must be numpy arrays")
     if input.ndim != 2 or input.shape[1] != 3:
         raise TypeError("Input matrix must have three columns (each row for 3d coordinate).")
     if output.shape[0] != input.shape[0]:

@@ -65,8 +65,9 @@ class MultimediaParams:
 
     def set_layers(self, refr_index: Sequence[float], thickness: Sequence[float]) -> None:
         """Sets the intermediate layers (at most 3): indices and thicknesses (mm)."""
-        n2 = np.asarray(refr_index, dtype=np.float64).reshape(-1)
-        d = np.asarray(thickness, dtype=np.float64).reshape(-1)
+        # Element by element, as optv: a non-number element raises TypeError.
+        n2 = np.array([float(v) for v in refr_index], dtype=np.float64)
+        d = np.array([float(v) for v in thickness], dtype=np.float64)
         if len(n2) != len(d):
             raise ValueError("Lengths of layer indices and thicknesses must be equal")
         if len(n2) > 3:
@@ -398,19 +399,22 @@ class VolumeParams:
         self._cn, self._cnx, self._cny, self._csumg, self._eps0, self._corrmin = v[6:12]
 
     def set_X_lay(self, X_lay: Sequence[float]) -> None:
-        self._X_lay[:] = np.asarray(X_lay, dtype=np.float64)
+        # Element by element, as optv: a non-number element raises TypeError.
+        self._X_lay[:] = [float(X_lay[0]), float(X_lay[1])]
 
     def get_X_lay(self, copy: bool = True) -> np.ndarray:
         return self._X_lay.copy() if copy else self._X_lay
 
     def set_Zmin_lay(self, Zmin_lay: Sequence[float]) -> None:
-        self._Zmin_lay[:] = np.asarray(Zmin_lay, dtype=np.float64)
+        # Element by element, as optv: a non-number element raises TypeError.
+        self._Zmin_lay[:] = [float(Zmin_lay[0]), float(Zmin_lay[1])]
 
     def get_Zmin_lay(self, copy: bool = True) -> np.ndarray:
         return self._Zmin_lay.copy() if copy else self._Zmin_lay
 
     def set_Zmax_lay(self, Zmax_lay: Sequence[float]) -> None:
-        self._Zmax_lay[:] = np.asarray(Zmax_lay, dtype=np.float64)
+        # Element by element, as optv: a non-number element raises TypeError.
+        self._Zmax_lay[:] = [float(Zmax_lay[0]), float(Zmax_lay[1])]
 
     def get_Zmax_lay(self, copy: bool = True) -> np.ndarray:
         return self._Zmax_lay.copy() if copy else self._Zmax_lay
