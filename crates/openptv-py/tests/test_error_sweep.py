@@ -175,7 +175,7 @@ def test_wrong_arguments_end_as_in_optv(tmp_path, monkeypatch):
     scope: dict = {}
     exec(SWEEP, scope)  # noqa: S102 - the sweep's own code, above
     calls = scope["calls"]()
-    assert len(calls) > 150
+    assert len(calls) > 250
     ref = optv_outcomes(calls, tmp_path)
     assert sorted(ref) == sorted(calls)
     saved = {k: v for k, v in sys.modules.items() if k == "optv" or k.startswith("optv.")}
