@@ -9,24 +9,16 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use openptv::calibration::plate::rms;
-use openptv::calibration::report::residual_svg;
-use openptv::calibration::{
-    calibrate_plate, calibrate_plate_robust, raw_orient, OrientOptions, PlateResult, RobustOptions,
-};
 use openptv::camera::Calibration;
-use openptv::formats::calblock::{
-    man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
-    read_sortgrid_par,
-};
-use openptv::formats::image::read_image_sized;
 use openptv::formats::ori::{read_calibration, write_calibration};
-use openptv::formats::par::{read_control_par, read_orient_par, read_target_par};
-use openptv::formats::targets::read_targets;
 use openptv::formats::tokens::read_text;
-use openptv::params::{ControlParams, OrientParams, TargetParams};
-use openptv::pipeline::detect::{detect_in_image, DetectOptions};
-use openptv::target::Target;
+use openptv::params::ControlParams;
+use openptv::pipeline::calibrate::{
+    freed, values, CalibSetup, PlateOptions, PARAM_NAMES as NAMES,
+};
+use openptv::calibration::plate::rms;
+use openptv::calibration::PlateResult;
+use openptv::formats::targets::read_targets;
 
 /// How the start orientation is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -83,77 +75,6 @@ pub struct Args {
     pub dry_run: bool,
 }
 
-/// Detections on calibration image `img` of camera `cam`: the `<image>_targets` file with
-/// `use_targets`, else PyPTV's detection (highpass when ptv.par's hp_flag, then targ_rec
-/// with detect_plate.par) on the image.
-fn detections(
-    exp: &Path,
-    img: &str,
-    cam: usize,
-    cpar: &ControlParams,
-    tpar: &TargetParams,
-    use_targets: bool,
-) -> anyhow::Result<Vec<Target>> {
-    if use_targets {
-        let p = exp.join(format!("{img}_targets"));
-        if !p.exists() {
-            bail!(
-                "{}: no detections for calibration image {img} (drop --use-targets to detect \
-                 on the image with detect_plate.par)",
-                p.display()
-            );
-        }
-        return Ok(read_targets(&p)?);
-    }
-    let path = exp.join(img);
-    let image = read_image_sized(&path, cpar.imx, cpar.imy)?.into_u8_pyptv();
-    detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default())
-        .with_context(|| format!("detecting targets on {}", path.display()))
-}
-
-fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
-    let p = params.join(name);
-    if p.exists() {
-        p
-    } else {
-        exp.join(name)
-    }
-}
-
-const NAMES: [(&str, &str); 16] = [
-    ("x0", "mm"),
-    ("y0", "mm"),
-    ("z0", "mm"),
-    ("omega", "rad"),
-    ("phi", "rad"),
-    ("kappa", "rad"),
-    ("cc", "mm"),
-    ("xh", "mm"),
-    ("yh", "mm"),
-    ("k1", ""),
-    ("k2", ""),
-    ("k3", ""),
-    ("p1", ""),
-    ("p2", ""),
-    ("scx", ""),
-    ("she", "rad"),
-];
-
-fn values(c: &Calibration) -> [f64; 16] {
-    let (e, a) = (&c.ext, &c.added);
-    [
-        e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa, c.int.cc, c.int.xh, c.int.yh, a.k1, a.k2, a.k3,
-        a.p1, a.p2, a.scx, a.she,
-    ]
-}
-
-fn free(f: &OrientParams) -> [bool; 16] {
-    [
-        true, true, true, true, true, true, f.ccflag, f.xhflag, f.yhflag, f.k1flag, f.k2flag,
-        f.k3flag, f.p1flag, f.p2flag, f.scxflag, f.sheflag,
-    ]
-}
-
 /// Runs `openptv calibrate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let exp = &args.exp_dir;
@@ -165,16 +86,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             params.display()
         );
     }
-    let cpar = read_control_par(&params.join("ptv.par"))?;
+    let setup = CalibSetup::load(exp, &params)?;
+    let cpar = setup.control.clone();
     let n = cpar.num_cams;
-    let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;
-    let flags = read_orient_par(&params.join("orient.par"))?;
-    let eps = read_sortgrid_par(&params.join("sortgrid.par"))?;
-    let tpar = read_target_par(&params.join("detect_plate.par"))?;
-    let body = read_calblock(&exp.join(&calori.fixp_name))?;
-    let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
+    let flags = setup.orient;
+    let fix = setup.fix();
     if args.dumbbell {
-        return run_dumbbell(&args, exp, &params, &cpar, &calori);
+        return run_dumbbell(&args, exp, &params, &cpar, &setup.cal_ori);
     }
     let cams: Vec<usize> = match args.cam {
         Some(k) if (1..=n).contains(&k) => vec![k - 1],
@@ -182,57 +100,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => (0..n).collect(),
     };
     let man = if args.init == Init::Man {
-        let pp = man_ori_file(exp, &params, "man_ori.par");
-        let dp = man_ori_file(exp, &params, "man_ori.dat");
-        Some((
-            parse_man_ori_par(&pp, &read_text(&pp)?, n)?,
-            parse_man_ori_dat(&dp, &read_text(&dp)?, n)?,
-        ))
+        let m = setup.manual_points()?;
+        let clicks = m.clicks.with_context(|| {
+            format!(
+                "--init man: no man_ori.dat in {} or {}",
+                params.display(),
+                exp.display()
+            )
+        })?;
+        Some((m.rows, clicks))
     } else {
         None
+    };
+    let opts = PlateOptions {
+        robust: args.robust,
+        reject_outliers: args.reject_outliers,
+        free_prior_weight: args.free_prior_weight,
     };
 
     let mut done: Vec<(usize, PlateResult, Calibration)> = Vec::new();
     let mut failures = Vec::new();
     for &cam in &cams {
-        let ori = exp.join(&calori.ori_names[cam]);
-        let add = exp.join(calori.addpar_name(cam));
         let res = (|| -> anyhow::Result<(PlateResult, Calibration)> {
-            let old = read_calibration(&ori, Some(&add))?;
+            let old = setup.read_calibration(cam)?;
             let mut start = old;
             if let Some((rows, clicks)) = &man {
-                let fix4 = man_ori_fix(&body, &rows[cam])?;
-                let r = raw_orient(&start, &cpar, &fix4, &clicks[cam])
-                    .context("raw orientation from man_ori.par/man_ori.dat")?;
-                if !r.converged {
-                    bail!("raw orientation from man_ori.par/man_ori.dat did not converge in {} iterations", r.iterations);
-                }
-                start = r.cal;
+                start = setup.raw_orientation(&start, &rows[cam], &clicks[cam])?;
             }
-            let det = detections(
-                exp,
-                &calori.img_names[cam],
-                cam,
-                &cpar,
-                &tpar,
-                args.use_targets,
-            )?;
-            let r = if args.robust {
-                let opts = RobustOptions {
-                    eps,
-                    final_reject_k: args.reject_outliers,
-                    free_prior_weight: args.free_prior_weight,
-                    ..RobustOptions::default()
-                };
-                calibrate_plate_robust(&start, &cpar, &fix, &det, &flags, &opts)?
-            } else {
-                let o = OrientOptions {
-                    free_prior_weight: args.free_prior_weight,
-                    ..OrientOptions::default()
-                };
-                calibrate_plate(&start, &cpar, &fix, &det, eps, &flags, &o)?
-            };
-            Ok((r, old))
+            let det = setup.detect(cam, &setup.detect_plate, None, args.use_targets)?;
+            Ok((setup.calibrate(&start, &det, &flags, &opts)?, old))
         })();
         match res {
             Ok((r, old)) => done.push((cam, r, old)),
@@ -261,7 +157,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 String::new()
             }
         );
-        let (v, v0, fr) = (values(c), values(old), free(&flags));
+        let (v, v0, fr) = (values(c), values(old), freed(&flags));
         for i in 0..16 {
             if fr[i] {
                 let (name, unit) = NAMES[i];
@@ -284,39 +180,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     for (cam, r, _) in &done {
-        let ori = exp.join(&calori.ori_names[*cam]);
-        let add = exp.join(calori.addpar_name(*cam));
-        let backups = write_calibration(&r.orient.cal, &ori, &add)?;
-        let svg_name = match calori.ori_names[*cam].strip_suffix(".ori") {
-            Some(stem) => format!("{stem}.residuals.svg"),
-            None => format!("{}.residuals.svg", calori.ori_names[*cam]),
-        };
-        let svg = exp.join(svg_name);
-        let rejected: Vec<(f64, f64)> = r.rejected.iter().map(|&(_, x, y)| (x, y)).collect();
-        let text = residual_svg(
-            cpar.imx,
-            cpar.imy,
-            &format!("cam{}", cam + 1),
-            &r.pixel_residuals(&cpar, &fix),
-            &rejected,
-            args.plot_scale,
-        );
-        openptv::formats::atomic::write_atomic(&svg, text.as_bytes())?;
+        let w = setup.write_camera(*cam, &r.orient.cal, Some(r), args.plot_scale)?;
         println!(
             "cam{}: wrote {}, {} (backups: {}), plot {}",
             cam + 1,
-            ori.display(),
-            add.display(),
-            if backups.is_empty() {
+            w.ori.display(),
+            w.addpar.display(),
+            if w.backups.is_empty() {
                 "none".to_string()
             } else {
-                backups
+                w.backups
                     .iter()
                     .map(|b| b.display().to_string())
                     .collect::<Vec<_>>()
                     .join(", ")
             },
-            svg.display()
+            w.svg.as_ref().map_or(String::new(), |p| p.display().to_string())
         );
     }
     Ok(())

@@ -2,6 +2,7 @@
 //! stage reads its inputs through [`formats`](crate::formats), runs the algorithms (in
 //! parallel where they allow it) and returns its results; writing them is the caller's job.
 
+pub mod calibrate;
 pub mod dense;
 pub mod detect;
 pub mod export;
