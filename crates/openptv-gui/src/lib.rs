@@ -66,6 +66,7 @@ use openptv::trajectories::{Derivatives, Trajectory};
 use serde_json::{json, Value};
 
 mod access;
+mod calib;
 pub mod params;
 pub use access::{Access, Request, Token};
 
@@ -154,6 +155,8 @@ pub struct Gui {
     run: Arc<Mutex<RunState>>,
     /// Held while the parameters are written (one save at a time).
     saving: Mutex<()>,
+    /// The calibration workspace's working state (module `calib`).
+    calib: Mutex<calib::CalibState>,
 }
 
 /// The largest request body read (`POST /api/params`), bytes.
@@ -277,6 +280,7 @@ impl Gui {
             res_dir,
             run: Arc::new(Mutex::new(RunState::default())),
             saving: Mutex::new(()),
+            calib: Mutex::new(calib::CalibState::default()),
         }
     }
 
@@ -330,6 +334,11 @@ impl Gui {
 
     fn route(&self, req: &Request, path: &str, q: &Query) -> Response {
         let method = req.method.as_str();
+        if path.starts_with("/api/calib") {
+            if let Some(r) = self.calib_route(req, path, q) {
+                return r.unwrap_or_else(|e| e);
+            }
+        }
         let r = match (method, path) {
             ("GET", "/") | ("GET", "/index.html") => Ok(Response {
                 status: 200,

@@ -76,6 +76,13 @@ pub enum CalibrateError {
         /// The file or YAML section.
         what: String,
     },
+    /// A name in `cal_ori.par` that the caller does not allow (e.g. outside the experiment
+    /// folder).
+    #[error("cal_ori.par names {name:?}, outside the experiment folder: refused")]
+    Refused {
+        /// The name.
+        name: String,
+    },
     /// No backup to restore.
     #[error("{}: no backup to restore", path.display())]
     NoBackup {
@@ -214,6 +221,16 @@ fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
     }
 }
 
+/// The names of the files written for camera `cam`: `.ori`, `.addpar`, residual plot.
+fn written_names(co: &CalOriParams, cam: usize) -> Vec<String> {
+    let o = &co.ori_names[cam];
+    let svg = match o.strip_suffix(".ori") {
+        Some(stem) => format!("{stem}.residuals.svg"),
+        None => format!("{o}.residuals.svg"),
+    };
+    vec![o.clone(), co.addpar_name(cam), svg]
+}
+
 fn missing(path: &Path, what: &str) -> CalibrateError {
     CalibrateError::Missing {
         path: path.to_path_buf(),
@@ -225,6 +242,18 @@ impl CalibSetup {
     /// Reads the calibration inputs of the experiment `exp_dir` from `params` (a `.par`
     /// folder or a PyPTV 0.4 YAML file).
     pub fn load(exp_dir: &Path, params: &Path) -> Result<CalibSetup> {
+        Self::load_checked(exp_dir, params, &|_| true)
+    }
+
+    /// As [`CalibSetup::load`], but every file name of `cal_ori.par` (the body, the
+    /// calibration images, the `.ori` files, and the `.addpar` and residual-plot names made
+    /// from them) must pass `allow` before any of them is read
+    /// ([`CalibrateError::Refused`]).
+    pub fn load_checked(
+        exp_dir: &Path,
+        params: &Path,
+        allow: &dyn Fn(&str) -> bool,
+    ) -> Result<CalibSetup> {
         let (control, cal_ori, orient, sortgrid_eps, detect_plate) = if params.is_file() {
             let ps = ParameterSet::load(params)?;
             let n = ps.control.num_cams;
@@ -272,6 +301,17 @@ impl CalibSetup {
                 read_target_par(&params.join("detect_plate.par"))?,
             )
         };
+        let derived: Vec<String> = (0..cal_ori.ori_names.len())
+            .flat_map(|k| written_names(&cal_ori, k))
+            .collect();
+        let names = std::iter::once(&cal_ori.fixp_name)
+            .chain(&cal_ori.img_names)
+            .chain(&derived);
+        for n in names {
+            if !allow(n) {
+                return Err(CalibrateError::Refused { name: n.clone() });
+            }
+        }
         let body = read_calblock(&exp_dir.join(&cal_ori.fixp_name))?;
         Ok(CalibSetup {
             exp_dir: exp_dir.to_path_buf(),
@@ -322,12 +362,7 @@ impl CalibSetup {
     /// The files [`CalibSetup::write_camera`] may write for camera `cam`, as names relative
     /// to the experiment folder (for a front end's checks).
     pub fn written_names(&self, cam: usize) -> Vec<String> {
-        let o = &self.cal_ori.ori_names[cam];
-        let svg = match o.strip_suffix(".ori") {
-            Some(stem) => format!("{stem}.residuals.svg"),
-            None => format!("{o}.residuals.svg"),
-        };
-        vec![o.clone(), self.cal_ori.addpar_name(cam), svg]
+        written_names(&self.cal_ori, cam)
     }
 
     /// Camera `cam`'s current calibration (`.ori` + `.addpar`).
