@@ -9,16 +9,14 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use openptv::camera::Calibration;
-use openptv::formats::ori::{read_calibration, write_calibration};
-use openptv::formats::tokens::read_text;
-use openptv::params::ControlParams;
-use openptv::pipeline::calibrate::{
-    freed, values, CalibSetup, PlateOptions, PARAM_NAMES as NAMES,
-};
 use openptv::calibration::plate::rms;
 use openptv::calibration::PlateResult;
+use openptv::camera::Calibration;
+use openptv::formats::ori::{read_calibration, write_calibration};
 use openptv::formats::targets::read_targets;
+use openptv::formats::tokens::read_text;
+use openptv::params::ControlParams;
+use openptv::pipeline::calibrate::{freed, values, CalibSetup, PlateOptions, PARAM_NAMES as NAMES};
 
 /// How the start orientation is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -28,6 +26,10 @@ pub enum Init {
     /// liboptv's raw orientation from the 4 points of `man_ori.par` clicked at the pixel
     /// positions of `man_ori.dat`, starting from the current `.ori`.
     Man,
+    /// A pose from the clicks of `man_ori.par`/`man_ori.dat` alone (perspective-n-point,
+    /// then refraction): the current `.ori`'s exterior is ignored, so a default one (camera
+    /// at the origin, no rotation) works; its interior orientation and glass vector are used.
+    Clicks,
 }
 
 /// Arguments of `openptv calibrate`.
@@ -99,11 +101,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(k) => bail!("--cam {k}: the experiment has cameras 1..{n}"),
         None => (0..n).collect(),
     };
-    let man = if args.init == Init::Man {
+    let man = if args.init != Init::Ori {
         let m = setup.manual_points()?;
         let clicks = m.clicks.with_context(|| {
             format!(
-                "--init man: no man_ori.dat in {} or {}",
+                "--init man/clicks: no man_ori.dat in {} or {}",
                 params.display(),
                 exp.display()
             )
@@ -125,7 +127,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let old = setup.read_calibration(cam)?;
             let mut start = old;
             if let Some((rows, clicks)) = &man {
-                start = setup.raw_orientation(&start, &rows[cam], &clicks[cam])?;
+                if args.init == Init::Clicks {
+                    let (pose, res) = setup.pose_from_clicks(&start, &rows[cam], &clicks[cam])?;
+                    start = pose;
+                    println!(
+                        "cam{}: pose from 4 clicks, click residuals {} px",
+                        cam + 1,
+                        res.iter()
+                            .map(|r| format!("{r:.2}"))
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    );
+                } else {
+                    start = setup.raw_orientation(&start, &rows[cam], &clicks[cam])?;
+                }
             }
             let det = setup.detect(cam, &setup.detect_plate, None, args.use_targets)?;
             Ok((setup.calibrate(&start, &det, &flags, &opts)?, old))
@@ -195,7 +210,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     .collect::<Vec<_>>()
                     .join(", ")
             },
-            w.svg.as_ref().map_or(String::new(), |p| p.display().to_string())
+            w.svg
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string())
         );
     }
     Ok(())

@@ -50,8 +50,7 @@ fn inside(name: &str) -> bool {
     let p = Path::new(name);
     !name.is_empty()
         && !p.is_absolute()
-        && p
-            .components()
+        && p.components()
             .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
@@ -99,12 +98,20 @@ fn body_json(req: &Request) -> Result<Value, Response> {
 
 /// Four `[x, y]` pixel positions.
 fn four_points(v: &Value, what: &str) -> Result<[(f64, f64); 4], Response> {
-    let bad = || Response::error(400, format!("{what}: 4 points [x, y] (finite pixels) expected"));
+    let bad = || {
+        Response::error(
+            400,
+            format!("{what}: 4 points [x, y] (finite pixels) expected"),
+        )
+    };
     let a = v.as_array().filter(|a| a.len() == 4).ok_or_else(bad)?;
     let mut out = [(0.0, 0.0); 4];
     for (o, p) in out.iter_mut().zip(a) {
         let xy = p.as_array().filter(|p| p.len() == 2).ok_or_else(bad)?;
-        let (x, y) = (xy[0].as_f64().ok_or_else(bad)?, xy[1].as_f64().ok_or_else(bad)?);
+        let (x, y) = (
+            xy[0].as_f64().ok_or_else(bad)?,
+            xy[1].as_f64().ok_or_else(bad)?,
+        );
         if !(x.is_finite() && y.is_finite()) {
             return Err(bad());
         }
@@ -126,14 +133,22 @@ impl Gui {
         if cam >= s.num_cams() {
             return Err(Response::error(
                 400,
-                format!("camera {cam}: the experiment has cameras 0..{}", s.num_cams()),
+                format!(
+                    "camera {cam}: the experiment has cameras 0..{}",
+                    s.num_cams()
+                ),
             ));
         }
         Ok(cam)
     }
 
     /// Runs `f` on camera `cam`'s workspace state.
-    fn with_cam<T>(&self, n: usize, cam: usize, f: impl FnOnce(&mut CamState) -> T) -> Result<T, Response> {
+    fn with_cam<T>(
+        &self,
+        n: usize,
+        cam: usize,
+        f: impl FnOnce(&mut CamState) -> T,
+    ) -> Result<T, Response> {
         let mut st = self
             .calib
             .lock()
@@ -152,7 +167,12 @@ impl Gui {
         s.read_calibration(cam).map_err(calib_error)
     }
 
-    fn set_working(&self, s: &CalibSetup, cam: usize, cal: Option<Calibration>) -> Result<(), Response> {
+    fn set_working(
+        &self,
+        s: &CalibSetup,
+        cam: usize,
+        cal: Option<Calibration>,
+    ) -> Result<(), Response> {
         self.with_cam(s.num_cams(), cam, |c| {
             c.cal = cal;
             c.matched = None;
@@ -160,7 +180,12 @@ impl Gui {
         })
     }
 
-    pub(crate) fn calib_route(&self, req: &Request, path: &str, q: &Query) -> Option<Result<Response, Response>> {
+    pub(crate) fn calib_route(
+        &self,
+        req: &Request,
+        path: &str,
+        q: &Query,
+    ) -> Option<Result<Response, Response>> {
         let post = req.method == "POST";
         Some(match (req.method.as_str(), path) {
             ("GET", "/api/calib") => self.calib_state(),
@@ -176,7 +201,14 @@ impl Gui {
             ("POST", "/api/calib/restore") => self.calib_restore(q),
             (m, p) if CALIB_ROUTES.contains(&p) => Err(Response::error(
                 405,
-                format!("{m} {p} is not supported{}", if post { "" } else { " (state-changing routes are POST)" }),
+                format!(
+                    "{m} {p} is not supported{}",
+                    if post {
+                        ""
+                    } else {
+                        " (state-changing routes are POST)"
+                    }
+                ),
             )),
             _ => return None,
         })
@@ -213,7 +245,11 @@ impl Gui {
                 })
             })
             .collect();
-        let body: Vec<Value> = s.body.iter().map(|p| json!([p.id, p.pos[0], p.pos[1], p.pos[2]])).collect();
+        let body: Vec<Value> = s
+            .body
+            .iter()
+            .map(|p| json!([p.id, p.pos[0], p.pos[1], p.pos[2]]))
+            .collect();
         Ok(Response::json(
             200,
             &json!({
@@ -239,7 +275,8 @@ impl Gui {
         let cam = self.calib_cam(q, &s)?;
         let img = s.image(cam).map_err(calib_error)?;
         let img = if q.get("hp").is_some_and(|v| v == "1") {
-            openptv::image_processing::highpass_pyptv(&img, s.control.chfield).map_err(crate::lib_error)?
+            openptv::image_processing::highpass_pyptv(&img, s.control.chfield)
+                .map_err(crate::lib_error)?
         } else {
             img
         };
@@ -253,11 +290,19 @@ impl Gui {
     }
 
     /// `detect_plate.par` with the values the query overrides.
-    fn tried_detect_plate(&self, q: &Query, s: &CalibSetup, cam: usize) -> Result<TargetParams, Response> {
+    fn tried_detect_plate(
+        &self,
+        q: &Query,
+        s: &CalibSetup,
+        cam: usize,
+    ) -> Result<TargetParams, Response> {
         let mut t = s.detect_plate.clone();
         if let Some(g) = num::<i32>(q, "gvthres")? {
             if !(0..=65535).contains(&g) {
-                return Err(Response::error(400, format!("gvthres {g}: must be 0..65535")));
+                return Err(Response::error(
+                    400,
+                    format!("gvthres {g}: must be 0..65535"),
+                ));
             }
             if let Some(slot) = t.gvthres.get_mut(cam) {
                 *slot = g;
@@ -313,7 +358,15 @@ impl Gui {
         let cams = b["clicks"]
             .as_array()
             .filter(|a| a.len() == s.num_cams())
-            .ok_or_else(|| Response::error(400, format!("clicks: 4 points for each of the {} cameras expected", s.num_cams())))?;
+            .ok_or_else(|| {
+                Response::error(
+                    400,
+                    format!(
+                        "clicks: 4 points for each of the {} cameras expected",
+                        s.num_cams()
+                    ),
+                )
+            })?;
         let clicks = cams
             .iter()
             .enumerate()
@@ -322,12 +375,22 @@ impl Gui {
         let exp = self.exp();
         if !s.params.is_file() {
             let p = s.clicks_path();
-            let rel = p.strip_prefix(&exp.dir).ok().and_then(|r| r.to_str()).map(str::to_string);
+            let rel = p
+                .strip_prefix(&exp.dir)
+                .ok()
+                .and_then(|r| r.to_str())
+                .map(str::to_string);
             if !(rel.as_deref().is_some_and(inside) || p.starts_with(&exp.params_dir)) {
-                return Err(Response::error(403, format!("{}: outside the experiment: refused", p.display())));
+                return Err(Response::error(
+                    403,
+                    format!("{}: outside the experiment: refused", p.display()),
+                ));
             }
         }
-        let _guard = self.saving.lock().map_err(|_| Response::error(500, "save state lost"))?;
+        let _guard = self
+            .saving
+            .lock()
+            .map_err(|_| Response::error(500, "save state lost"))?;
         let (path, bck) = s.save_clicks(&clicks).map_err(calib_error)?;
         Ok(Response::json(
             200,
@@ -348,18 +411,31 @@ impl Gui {
             four_points(&b["points"], "points")?
         } else {
             man.clicks.as_ref().map(|c| c[cam]).ok_or_else(|| {
-                Response::error(422, "no clicks: click the 4 points (or save them to man_ori.dat) first")
+                Response::error(
+                    422,
+                    "no clicks: click the 4 points (or save them to man_ori.dat) first",
+                )
             })?
         };
         let rows = man.rows[cam];
         let start = self.working(&s, cam)?;
         let cal = match q.get("method").map(String::as_str) {
-            None | Some("raw") => s.raw_orientation(&start, &rows, &clicks).map_err(calib_error)?,
+            None | Some("raw") => s
+                .raw_orientation(&start, &rows, &clicks)
+                .map_err(calib_error)?,
             Some("pose") => self.pose_from_clicks(&s, &start, &rows, &clicks)?,
-            Some(m) => return Err(Response::error(400, format!("method must be raw or pose, not {m:?}"))),
+            Some(m) => {
+                return Err(Response::error(
+                    400,
+                    format!("method must be raw or pose, not {m:?}"),
+                ))
+            }
         };
         self.set_working(&s, cam, Some(cal))?;
-        Ok(Response::json(200, &json!({ "cam": cam, "calibration": cal_json(&cal) })))
+        Ok(Response::json(
+            200,
+            &json!({ "cam": cam, "calibration": cal_json(&cal) }),
+        ))
     }
 
     fn pose_from_clicks(
@@ -369,13 +445,19 @@ impl Gui {
         rows: &[usize; 4],
         clicks: &[(f64, f64); 4],
     ) -> Result<Calibration, Response> {
-        let _ = (s, start, rows, clicks);
-        Err(Response::error(501, "initial pose from clicks: not in this build"))
+        s.pose_from_clicks(start, rows, clicks)
+            .map(|(c, _)| c)
+            .map_err(calib_error)
     }
 
     /// The working calibration with the query's / body's parameter values (names of
     /// [`PARAM_NAMES`]) in place.
-    fn overridden(&self, s: &CalibSetup, cam: usize, given: &dyn Fn(&str) -> Result<Option<f64>, Response>) -> Result<Calibration, Response> {
+    fn overridden(
+        &self,
+        s: &CalibSetup,
+        cam: usize,
+        given: &dyn Fn(&str) -> Result<Option<f64>, Response>,
+    ) -> Result<Calibration, Response> {
         let base = self.working(s, cam)?;
         let mut v = values(&base);
         for (i, (name, _)) in PARAM_NAMES.iter().enumerate() {
@@ -419,26 +501,42 @@ impl Gui {
         if b.get("reset").and_then(Value::as_bool) == Some(true) {
             self.set_working(&s, cam, None)?;
         } else {
-            let obj = b.as_object().ok_or_else(|| Response::error(400, "the body must be a JSON object: name -> value"))?;
-            if let Some(k) = obj.keys().find(|k| !PARAM_NAMES.iter().any(|(n, _)| n == k)) {
-                return Err(Response::error(400, format!("no calibration parameter {k:?}")));
+            let obj = b.as_object().ok_or_else(|| {
+                Response::error(400, "the body must be a JSON object: name -> value")
+            })?;
+            if let Some(k) = obj
+                .keys()
+                .find(|k| !PARAM_NAMES.iter().any(|(n, _)| n == k))
+            {
+                return Err(Response::error(
+                    400,
+                    format!("no calibration parameter {k:?}"),
+                ));
             }
             let c = self.overridden(&s, cam, &|k| {
                 obj.get(k)
-                    .map(|v| v.as_f64().ok_or_else(|| Response::error(400, format!("{k}: not a number"))))
+                    .map(|v| {
+                        v.as_f64()
+                            .ok_or_else(|| Response::error(400, format!("{k}: not a number")))
+                    })
                     .transpose()
             })?;
             self.set_working(&s, cam, Some(c))?;
         }
         let c = self.working(&s, cam)?;
-        Ok(Response::json(200, &json!({ "cam": cam, "calibration": cal_json(&c) })))
+        Ok(Response::json(
+            200,
+            &json!({ "cam": cam, "calibration": cal_json(&c) }),
+        ))
     }
 
     fn detections(&self, s: &CalibSetup, cam: usize) -> Result<Vec<Target>, Response> {
         if let Some(d) = self.with_cam(s.num_cams(), cam, |c| c.det.clone())? {
             return Ok(d);
         }
-        let d = s.detect(cam, &s.detect_plate, None, false).map_err(calib_error)?;
+        let d = s
+            .detect(cam, &s.detect_plate, None, false)
+            .map_err(calib_error)?;
         self.with_cam(s.num_cams(), cam, |c| c.det = Some(d.clone()))?;
         Ok(d)
     }
@@ -474,7 +572,9 @@ impl Gui {
         let mut flags = s.orient;
         if let Some(f) = b.get("flags").and_then(Value::as_object) {
             for (k, v) in f {
-                let v = v.as_bool().ok_or_else(|| Response::error(400, format!("flags.{k}: true or false expected")))?;
+                let v = v.as_bool().ok_or_else(|| {
+                    Response::error(400, format!("flags.{k}: true or false expected"))
+                })?;
                 let slot = match k.as_str() {
                     "cc" => &mut flags.ccflag,
                     "xh" => &mut flags.xhflag,
@@ -487,7 +587,12 @@ impl Gui {
                     "scx" => &mut flags.scxflag,
                     "she" => &mut flags.sheflag,
                     "interf" => &mut flags.interfflag,
-                    other => return Err(Response::error(400, format!("no orient.par flag {other:?}"))),
+                    other => {
+                        return Err(Response::error(
+                            400,
+                            format!("no orient.par flag {other:?}"),
+                        ))
+                    }
                 };
                 *slot = v;
             }
@@ -495,8 +600,13 @@ impl Gui {
         let robust = q.get("robust").is_some_and(|v| v == "1");
         let det = self.detections(&s, cam)?;
         let start = self.working(&s, cam)?;
-        let opts = PlateOptions { robust, ..PlateOptions::default() };
-        let r = s.calibrate(&start, &det, &flags, &opts).map_err(calib_error)?;
+        let opts = PlateOptions {
+            robust,
+            ..PlateOptions::default()
+        };
+        let r = s
+            .calibrate(&start, &det, &flags, &opts)
+            .map_err(calib_error)?;
         let res = r.pixel_residuals(&s.control, &s.fix());
         let c = r.orient.cal;
         let (v, v0, fr) = (values(&c), values(&start), freed(&flags));
@@ -530,8 +640,9 @@ impl Gui {
     /// Reloads the experiment after its calibration files changed.
     fn reload(&self) -> Result<(), Response> {
         let exp = self.exp();
-        let fresh = openptv::formats::experiment::Experiment::load_with_params(&exp.dir, &exp.params_dir)
-            .map_err(crate::lib_error)?;
+        let fresh =
+            openptv::formats::experiment::Experiment::load_with_params(&exp.dir, &exp.params_dir)
+                .map_err(crate::lib_error)?;
         match self.exp.write() {
             Ok(mut e) => *e = std::sync::Arc::new(fresh),
             Err(poisoned) => *poisoned.into_inner() = std::sync::Arc::new(fresh),
@@ -544,14 +655,22 @@ impl Gui {
     fn calib_save(&self, q: &Query) -> Result<Response, Response> {
         let s = self.calib_setup()?;
         let cam = self.calib_cam(q, &s)?;
-        let _guard = self.saving.lock().map_err(|_| Response::error(500, "save state lost"))?;
+        let _guard = self
+            .saving
+            .lock()
+            .map_err(|_| Response::error(500, "save state lost"))?;
         if self.run_state().running {
-            return Err(Response::error(409, "a run is in progress: save the calibration after it"));
+            return Err(Response::error(
+                409,
+                "a run is in progress: save the calibration after it",
+            ));
         }
         let cal = self.working(&s, cam)?;
         let result = self.with_cam(s.num_cams(), cam, |c| c.result.clone())?;
         let result = result.filter(|r| r.orient.cal == cal);
-        let w = s.write_camera(cam, &cal, result.as_ref(), 20.0).map_err(calib_error)?;
+        let w = s
+            .write_camera(cam, &cal, result.as_ref(), 20.0)
+            .map_err(calib_error)?;
         self.set_working(&s, cam, None)?;
         self.reload()?;
         Ok(Response::json(
@@ -570,9 +689,15 @@ impl Gui {
     fn calib_restore(&self, q: &Query) -> Result<Response, Response> {
         let s = self.calib_setup()?;
         let cam = self.calib_cam(q, &s)?;
-        let _guard = self.saving.lock().map_err(|_| Response::error(500, "save state lost"))?;
+        let _guard = self
+            .saving
+            .lock()
+            .map_err(|_| Response::error(500, "save state lost"))?;
         if self.run_state().running {
-            return Err(Response::error(409, "a run is in progress: restore after it"));
+            return Err(Response::error(
+                409,
+                "a run is in progress: restore after it",
+            ));
         }
         let done = s.restore_backup(cam).map_err(calib_error)?;
         self.set_working(&s, cam, None)?;

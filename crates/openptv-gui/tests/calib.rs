@@ -103,7 +103,9 @@ fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 /// Equal up to the JSON round trip of the numbers.
 fn close(a: [f64; 16], b: [f64; 16]) -> bool {
-    a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + y.abs()))
+    a.iter()
+        .zip(&b)
+        .all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + y.abs()))
 }
 
 fn cal_values(j: &Value) -> [f64; 16] {
@@ -150,7 +152,13 @@ fn detect_sort_orient_save_restore_equal_the_library() {
     // Sortgrid and orient from the shipped .ori: as the library (and the CLI).
     let start = setup.read_calibration(cam).unwrap();
     let sorted = ok(post(&g, "/api/calib/sortgrid?cam=1", &json!({})));
-    let m = openptv::calibration::sortgrid(&start, &setup.control, &setup.fix(), &lib, setup.sortgrid_eps);
+    let m = openptv::calibration::sortgrid(
+        &start,
+        &setup.control,
+        &setup.fix(),
+        &lib,
+        setup.sortgrid_eps,
+    );
     assert_eq!(
         sorted["matched"].as_array().unwrap().len(),
         m.iter().filter(|t| t.pnr >= 0).count()
@@ -160,7 +168,10 @@ fn detect_sort_orient_save_restore_equal_the_library() {
         .calibrate(&start, &lib, &setup.orient, &PlateOptions::default())
         .unwrap();
     assert_eq!(r["used"].as_u64().unwrap() as usize, want.orient.used.len());
-    assert!(close(cal_values(&r["calibration"]), values(&want.orient.cal)));
+    assert!(close(
+        cal_values(&r["calibration"]),
+        values(&want.orient.cal)
+    ));
     assert!((r["rms_px"].as_f64().unwrap() - setup.rms_px(&want)).abs() < 1e-12);
     assert_eq!(
         r["residuals"].as_array().unwrap().len(),
@@ -171,15 +182,15 @@ fn detect_sort_orient_save_restore_equal_the_library() {
     let old = std::fs::read(setup.ori_path(cam)).unwrap();
     let saved = ok(post(&g, "/api/calib/save?cam=1", &json!({})));
     assert_eq!(saved["backups"].as_array().unwrap().len(), 2);
-    assert!(saved["plot"].as_str().unwrap().ends_with("cam2.tif.residuals.svg"));
+    assert!(saved["plot"]
+        .as_str()
+        .unwrap()
+        .ends_with("cam2.tif.residuals.svg"));
     let written = setup.read_calibration(cam).unwrap();
     let (a, b) = (values(&written), values(&want.orient.cal));
     assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-7));
     assert_eq!(
-        std::fs::read(openptv::formats::atomic::backup_path(
-            &setup.ori_path(cam)
-        ))
-        .unwrap(),
+        std::fs::read(openptv::formats::atomic::backup_path(&setup.ori_path(cam))).unwrap(),
         old
     );
     // The GUI's experiment follows (the viewer's projections use the new file).
@@ -209,6 +220,24 @@ fn clicks_raw_orientation_and_live_projection() {
     let want = setup
         .raw_orientation(&start, &man.rows[2], &clicks[2])
         .unwrap();
+    assert!(close(cal_values(&r["calibration"]), values(&want)));
+    // The initial pose from the same clicks, from a default start: as the library's.
+    let r = ok(post(
+        &g,
+        "/api/calib/init?cam=2&method=pose",
+        &json!({ "points": pts }),
+    ));
+    let (pose, res) = setup
+        .pose_from_clicks(&want, &man.rows[2], &clicks[2])
+        .unwrap();
+    assert!(close(cal_values(&r["calibration"]), values(&pose)));
+    assert!(res.iter().all(|&d| d < 5.0), "{res:?}");
+    let _ = ok(post(&g, "/api/calib/ori?cam=2", &json!({ "reset": true })));
+    let r = ok(post(
+        &g,
+        "/api/calib/init?cam=2&method=raw",
+        &json!({ "points": pts }),
+    ));
     assert!(close(cal_values(&r["calibration"]), values(&want)));
     // The projection follows the working orientation and the values given in the query.
     let p = ok(get(&g, "/api/calib/project?cam=2"));
@@ -245,7 +274,10 @@ fn clicks_raw_orientation_and_live_projection() {
     all[3][1] = [500.5, 400.25];
     let w = ok(post(&g, "/api/calib/clicks", &json!({ "clicks": all })));
     assert_eq!(w["written"], dat.display().to_string());
-    assert_eq!(std::fs::read(exp.join("parameters/man_ori.dat.bck")).unwrap(), old);
+    assert_eq!(
+        std::fs::read(exp.join("parameters/man_ori.dat.bck")).unwrap(),
+        old
+    );
     let again = setup.manual_points().unwrap().clicks.unwrap();
     assert_eq!(again[3][1], (500.5, 400.25));
     assert_eq!(again[0], clicks[0]);
@@ -282,7 +314,10 @@ fn yaml_experiment_saves_clicks_as_man_ori_coordinates() {
         .unwrap();
     assert_eq!(m.clicks.unwrap()[0][2], (250.0, 621.5));
     // The .par folder is not the YAML experiment's: untouched.
-    assert_eq!(std::fs::read(exp.join("parameters/man_ori.dat")).unwrap(), dat);
+    assert_eq!(
+        std::fs::read(exp.join("parameters/man_ori.dat")).unwrap(),
+        dat
+    );
 }
 
 #[test]
@@ -325,7 +360,10 @@ fn state_changing_routes_need_post_with_the_origin() {
         .unwrap()
         .read_calibration(0)
         .unwrap();
-    assert!(close(cal_values(&s["cameras"][0]["calibration"]), values(&start)));
+    assert!(close(
+        cal_values(&s["cameras"][0]["calibration"]),
+        values(&start)
+    ));
 }
 
 #[test]
@@ -335,7 +373,11 @@ fn writes_stay_inside_the_experiment_folder() {
     // cal_ori.par naming an .ori outside the experiment folder.
     let cal_ori = exp.join("parameters/cal_ori.par");
     let text = std::fs::read_to_string(&cal_ori).unwrap();
-    std::fs::write(&cal_ori, text.replacen("cal/cam1.tif.ori", "../cam1.tif.ori", 1)).unwrap();
+    std::fs::write(
+        &cal_ori,
+        text.replacen("cal/cam1.tif.ori", "../cam1.tif.ori", 1),
+    )
+    .unwrap();
     let before = tree(d.path());
     for (method, route) in [
         ("GET", "/api/calib"),
@@ -354,7 +396,11 @@ fn writes_stay_inside_the_experiment_folder() {
     assert_eq!(tree(d.path()), before);
     assert!(!d.path().join("cam1.tif.ori").exists());
     // An absolute body file: refused as well.
-    std::fs::write(&cal_ori, text.replacen("cal/target_on_a_side.txt", "/etc/passwd", 1)).unwrap();
+    std::fs::write(
+        &cal_ori,
+        text.replacen("cal/target_on_a_side.txt", "/etc/passwd", 1),
+    )
+    .unwrap();
     assert_eq!(get(&g, "/api/calib").status, 403);
     // Back to the shipped names: allowed again.
     std::fs::write(&cal_ori, &text).unwrap();

@@ -49,6 +49,9 @@ pub enum CalibrateError {
     /// The raw orientation from the 4 manual points failed.
     #[error("raw orientation from man_ori.par/man_ori.dat: {0}")]
     RawOrient(CalibError),
+    /// The initial pose from the 4 manual points failed.
+    #[error("pose from the clicks of man_ori.par/man_ori.dat: {0}")]
+    Pose(CalibError),
     /// The raw orientation did not converge.
     #[error("raw orientation from man_ori.par/man_ori.dat did not converge in {0} iterations")]
     RawNotConverged(usize),
@@ -257,11 +260,17 @@ impl CalibSetup {
         let (control, cal_ori, orient, sortgrid_eps, detect_plate) = if params.is_file() {
             let ps = ParameterSet::load(params)?;
             let n = ps.control.num_cams;
-            let co = ps.cal_ori.as_ref().ok_or_else(|| missing(params, "cal_ori"))?;
+            let co = ps
+                .cal_ori
+                .as_ref()
+                .ok_or_else(|| missing(params, "cal_ori"))?;
             if co.img_cal_name.len() < n || co.img_ori.len() < n {
                 return Err(Error::invalid(
                     "cal_ori",
-                    format!("{}: fewer than {n} calibration images / .ori names", params.display()),
+                    format!(
+                        "{}: fewer than {n} calibration images / .ori names",
+                        params.display()
+                    ),
                 )
                 .into());
             }
@@ -281,7 +290,11 @@ impl CalibSetup {
             if sg.radius <= 0 {
                 return Err(Error::invalid(
                     "sortgrid.radius",
-                    format!("{}: must be a positive number of pixels, is {}", params.display(), sg.radius),
+                    format!(
+                        "{}: must be a positive number of pixels, is {}",
+                        params.display(),
+                        sg.radius
+                    ),
                 )
                 .into());
             }
@@ -289,7 +302,13 @@ impl CalibSetup {
                 .detect_plate
                 .clone()
                 .ok_or_else(|| missing(params, "detect_plate"))?;
-            (ps.control.clone(), cal_ori, orient, f64::from(sg.radius), tpar)
+            (
+                ps.control.clone(),
+                cal_ori,
+                orient,
+                f64::from(sg.radius),
+                tpar,
+            )
         } else {
             let control = read_control_par(&params.join("ptv.par"))?;
             let n = control.num_cams;
@@ -376,8 +395,10 @@ impl CalibSetup {
     /// Camera `cam`'s calibration image as 8-bit grey values (16-bit images scaled as
     /// PyPTV does).
     pub fn image(&self, cam: usize) -> Result<GreyImage<u8>> {
-        Ok(read_image_sized(&self.image_path(cam), self.control.imx, self.control.imy)?
-            .into_u8_pyptv())
+        Ok(
+            read_image_sized(&self.image_path(cam), self.control.imx, self.control.imy)?
+                .into_u8_pyptv(),
+        )
     }
 
     /// The detections on camera `cam`'s calibration image with `tpar` (`detect_plate.par`
@@ -425,9 +446,11 @@ impl CalibSetup {
                 .as_ref()
                 .ok_or_else(|| missing(&self.params, "man_ori"))?;
             if nr.nr.len() < 4 * n {
-                return Err(
-                    Error::invalid("man_ori.nr", format!("4 point numbers per camera, {n} cameras")).into(),
-                );
+                return Err(Error::invalid(
+                    "man_ori.nr",
+                    format!("4 point numbers per camera, {n} cameras"),
+                )
+                .into());
             }
             let mut rows = Vec::with_capacity(n);
             for cam in 0..n {
@@ -437,7 +460,10 @@ impl CalibSetup {
                     if x < 1 {
                         return Err(Error::invalid(
                             "man_ori.nr",
-                            format!("camera {}: {x} is not a 1-based row of the calibration body", cam + 1),
+                            format!(
+                                "camera {}: {x} is not a 1-based row of the calibration body",
+                                cam + 1
+                            ),
                         )
                         .into());
                     }
@@ -488,7 +514,12 @@ impl CalibSetup {
     /// `.bck`. Returns the file written and its backup.
     pub fn save_clicks(&self, clicks: &[[(f64, f64); 4]]) -> Result<(PathBuf, Option<PathBuf>)> {
         let n = self.num_cams();
-        if clicks.len() != n || clicks.iter().flatten().any(|p| !(p.0.is_finite() && p.1.is_finite())) {
+        if clicks.len() != n
+            || clicks
+                .iter()
+                .flatten()
+                .any(|p| !(p.0.is_finite() && p.1.is_finite()))
+        {
             return Err(Error::invalid(
                 "clicks",
                 format!("4 finite pixel positions for each of the {n} cameras"),
@@ -498,7 +529,8 @@ impl CalibSetup {
         let path = self.clicks_path();
         let bytes = if self.params.is_file() {
             let mut ps = ParameterSet::load(&self.params)?;
-            let mut cams: Vec<[[f64; 2]; 4]> = clicks.iter().map(|c| c.map(|(x, y)| [x, y])).collect();
+            let mut cams: Vec<[[f64; 2]; 4]> =
+                clicks.iter().map(|c| c.map(|(x, y)| [x, y])).collect();
             // PyPTV keeps 4 camera slots: slots past num_cams stay as they were.
             if let Some(old) = &ps.man_ori_coordinates {
                 cams.extend(old.cameras.iter().skip(n).copied());
@@ -530,11 +562,30 @@ impl CalibSetup {
         clicks: &[(f64, f64); 4],
     ) -> Result<Calibration> {
         let fix4 = self.manual_fix(rows)?;
-        let r = raw_orient(start, &self.control, &fix4, clicks).map_err(CalibrateError::RawOrient)?;
+        let r =
+            raw_orient(start, &self.control, &fix4, clicks).map_err(CalibrateError::RawOrient)?;
         if !r.converged {
             return Err(CalibrateError::RawNotConverged(r.iterations));
         }
         Ok(r.cal)
+    }
+
+    /// The initial pose from the 4 manual points alone
+    /// ([`pose_from_points`](crate::calibration::pose_from_points): perspective-n-point, then
+    /// refraction): `start`'s exterior is ignored (a default `.ori` works), its interior
+    /// orientation and glass vector are used. Returns the calibration and the distance of
+    /// each click from its point's projection, pixels.
+    pub fn pose_from_clicks(
+        &self,
+        start: &Calibration,
+        rows: &[usize; 4],
+        clicks: &[(f64, f64); 4],
+    ) -> Result<(Calibration, Vec<f64>)> {
+        let fix4 = self.manual_fix(rows)?;
+        let cal = crate::calibration::pose_from_points(start, &self.control, &fix4, clicks)
+            .map_err(CalibrateError::Pose)?;
+        let res = crate::calibration::click_residuals_px(&cal, &self.control, &fix4, clicks);
+        Ok((cal, res))
     }
 
     /// sortgrid + orient (liboptv's, or the robust mode) of camera `start` against the
@@ -560,7 +611,15 @@ impl CalibSetup {
                 free_prior_weight: opts.free_prior_weight,
                 ..OrientOptions::default()
             };
-            calibrate_plate(start, &self.control, &fix, det, self.sortgrid_eps, flags, &o)?
+            calibrate_plate(
+                start,
+                &self.control,
+                &fix,
+                det,
+                self.sortgrid_eps,
+                flags,
+                &o,
+            )?
         })
     }
 
@@ -585,7 +644,8 @@ impl CalibSetup {
             None => None,
             Some(r) => {
                 let svg = self.svg_path(cam);
-                let rejected: Vec<(f64, f64)> = r.rejected.iter().map(|&(_, x, y)| (x, y)).collect();
+                let rejected: Vec<(f64, f64)> =
+                    r.rejected.iter().map(|&(_, x, y)| (x, y)).collect();
                 let text = residual_svg(
                     self.control.imx,
                     self.control.imy,
@@ -701,7 +761,10 @@ mod tests {
         let d = cavity_copy();
         let s = CalibSetup::load(d.path(), &d.path().join("parameters")).unwrap();
         assert!(!s.has_backup(0));
-        assert!(matches!(s.restore_backup(0), Err(CalibrateError::NoBackup { .. })));
+        assert!(matches!(
+            s.restore_backup(0),
+            Err(CalibrateError::NoBackup { .. })
+        ));
         let old = std::fs::read(s.ori_path(0)).unwrap();
         let mut c = s.read_calibration(0).unwrap();
         c.ext.x0 += 1.0;
