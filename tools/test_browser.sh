@@ -4,8 +4,10 @@
 # Chromium with apt-get when it is missing (as root; else it says what to install), the npm
 # package with `npm ci`; builds the release `openptv`; runs tools/browser/gui_test.js, which
 # starts `openptv gui data/test_cavity --port 0 --out TMP` and checks the page, the run and
-# the refusals (no token, DNS rebinding, cross-site POST). Called by tools/test_all.sh.
-# Screenshots: ${CARGO_TARGET_DIR:-target}/gui-artifacts/*.png.
+# the refusals (no token, DNS rebinding, cross-site POST); then tools/browser/calib_test.js,
+# which calibrates test_cavity's cameras through the Calibration workspace from default
+# .ori files and compares the result with `openptv calibrate`'s. Called by tools/test_all.sh.
+# Screenshots: ${CARGO_TARGET_DIR:-target}/gui-artifacts/*.png (calib-*.png: calibration).
 # CHROMIUM=/path/to/chromium picks another browser; OPENPTV_SKIP_BROWSER=1 skips the test
 # (saying so).
 set -euo pipefail
@@ -45,4 +47,6 @@ fi
 cargo build --release -p openptv-cli
 target="${CARGO_TARGET_DIR:-target}"
 CHROMIUM="$browser" timeout 600 node tools/browser/gui_test.js \
+  "$target/release/openptv" "$target/gui-artifacts"
+CHROMIUM="$browser" timeout 600 node tools/browser/calib_test.js \
   "$target/release/openptv" "$target/gui-artifacts"

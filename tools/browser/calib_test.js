@@ -76,6 +76,20 @@ function defaultOri(file) {
   fs.writeFileSync(file, out.join("\n"));
 }
 
+/** liboptv's rotation matrix Rx(omega) Ry(phi) Rz(kappa). */
+function rotation([om, ph, ka]) {
+  const [co, so, cp, sp, ck, sk] = [Math.cos(om), Math.sin(om), Math.cos(ph), Math.sin(ph), Math.cos(ka), Math.sin(ka)];
+  return [[cp * ck, -cp * sk, sp], [co * sk + so * sp * ck, co * ck - so * sp * sk, -so * cp], [so * sk - co * sp * ck, so * ck + co * sp * sk, co * cp]];
+}
+/** The angle (rad) of the rotation between two orientations: an angle triple and the
+ * same triple shifted by pi (omega + pi, pi - phi, kappa + pi) are the same rotation. */
+function rotationAngle(a, b) {
+  const A = rotation(a), B = rotation(b);
+  let tr = 0;
+  for (let i = 0; i < 3; i++) for (let k = 0; k < 3; k++) tr += A[k][i] * B[k][i];
+  return Math.acos(Math.min(1, Math.max(-1, (tr - 1) / 2)));
+}
+
 const wait = (ms) => new Promise((r) => setTimeout(r, ms));
 
 (async () => {
@@ -193,8 +207,9 @@ const wait = (ms) => new Promise((r) => setTimeout(r, ms));
     for (let c = 1; c <= ncams; c++) {
       const a = readOri(path.join(exp, `cal/cam${c}.tif.ori`)), b = readOri(path.join(ref, `cal/cam${c}.tif.ori`));
       const dp = Math.max(...a.pos.map((v, i) => Math.abs(v - b.pos[i])));
-      // Angles compared modulo 2 pi (the shipped files hold unreduced angles).
-      const da = Math.max(...a.ang.map((v, i) => { const d = Math.abs(v - b.ang[i]) % (2 * Math.PI); return Math.min(d, 2 * Math.PI - d); }));
+      // The rotations compared (the angle triples may differ by 2 pi, or by the pi shift
+      // that gives the same rotation).
+      const da = rotationAngle(a.ang, b.ang);
       console.log(`cam${c}: page vs CLI: position ${dp.toExponential(2)} mm, angles ${da.toExponential(2)} rad; RMS ${results[c - 1].rms_px.toFixed(3)} px`);
       worstPos = Math.max(worstPos, dp); worstAng = Math.max(worstAng, da);
       check(fs.existsSync(path.join(exp, `cal/cam${c}.tif.ori.bck`)), `cam${c}: the old .ori kept as .bck`);
