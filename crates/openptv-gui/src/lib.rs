@@ -8,9 +8,10 @@
 //! bar and downloads the trajectory exports. Like the CLI it is a thin front end: every
 //! answer comes from the `openptv` library (the same reading, detection, pipeline and
 //! export functions), and nothing is written except by "Run", which writes what
-//! `openptv run EXP_DIR [--out DIR]` writes ([`Gui::with_out_root`]), and by the
+//! `openptv run EXP_DIR [--out DIR]` writes ([`Gui::with_out_root`]), by the
 //! Parameters workspace's "Save", which writes the experiment's parameter files through the
-//! library's writers ([`params`]).
+//! library's writers ([`params`]), and by the Calibration workspace's "Save", "Save clicks"
+//! and "Restore" (`openptv::pipeline::calibrate`, the functions of `openptv calibrate`).
 //!
 //! The routing is a plain function, [`Gui::handle`] ([`Request`]: method, URL, headers) ->
 //! [`Response`], so it is tested without a network; [`Server`] only moves requests and
@@ -42,6 +43,17 @@
 //! | `/api/params` | every parameter of the experiment's set (`.par` folder or PyPTV YAML), per file: id, value, kind, meaning, unit, range ([`params`]) |
 //! | `POST /api/params` (JSON body: field id -> value) | checks every value; 400 with `fields` (id -> message) and nothing written when one is invalid, else writes the changed files in their format (atomically, old ones kept as `.bck`) and reloads the experiment (409 while a run is in progress) |
 //! | `/api/export.csv`, `/api/export.vtk` (`first`, `last`, `min_len`) | the files of `openptv export` |
+//! | `/api/calib` | the calibration workspace (module `calib`): body points, `orient.par` flags, sortgrid radius, per camera the calibration image, `.ori`, working calibration (16 values), `man_ori.par` rows and their point ids, saved clicks, `detect_plate.par` values, whether a `.bck` exists |
+//! | `/api/calib/image?cam=C[&hp=1]` | PNG of camera C's calibration image (highpassed with `hp=1`) |
+//! | `/api/calib/project?cam=C[&x0=..&y0=..&z0=..&omega=..&phi=..&kappa=..]` | the body projected (pixels, `[id, x, y]`) with the working calibration, the given values in place (nothing kept) |
+//! | `POST /api/calib/detect?cam=C[&hp=0/1][&gvthres=..&discont=..&nnmin=..&nnmax=..&nxmin=..&nxmax=..&nymin=..&nymax=..&sumg_min=..]` | detection on the calibration image with `detect_plate.par`'s values, the given ones in place (kept for sortgrid; nothing written) |
+//! | `POST /api/calib/clicks` (JSON `{"clicks": [[[x, y] x 4] per camera]}`) | writes `man_ori.dat` / YAML `man_ori_coordinates` (atomic, `.bck`) |
+//! | `POST /api/calib/init?cam=C&method=raw/pose` (JSON `{"points": [[x, y] x 4]}`, default the saved clicks) | working calibration from liboptv's raw orientation, or the initial pose from the clicks (`pose_from_points`) |
+//! | `POST /api/calib/ori?cam=C` (JSON name -> value, or `{"reset": true}`) | sets the working calibration |
+//! | `POST /api/calib/sortgrid?cam=C` | liboptv's sortgrid with the working calibration: `[row, id, x, y]` per match |
+//! | `POST /api/calib/orient?cam=C[&robust=1]` (JSON `{"flags": {"cc": bool, ..}}`, default `orient.par`) | sortgrid + orient: points used, RMS and sigma0 (px), each parameter with standard error and change, residual vectors; the working calibration becomes the result |
+//! | `POST /api/calib/save?cam=C` | writes the working calibration (`.ori`/`.addpar`, `.bck` kept; residual SVG after an orientation) and reloads the experiment |
+//! | `POST /api/calib/restore?cam=C` | the `.bck` files back in place (the replaced ones become the backups) |
 
 use std::collections::HashMap;
 use std::io::Cursor;

@@ -717,9 +717,8 @@ mod tests {
                 }
             }
         }
-        for f in ["parameters_Run1.yaml"] {
-            std::fs::copy(src.join(f), d.path().join(f)).unwrap();
-        }
+        let yaml = "parameters_Run1.yaml";
+        std::fs::copy(src.join(yaml), d.path().join(yaml)).unwrap();
         d
     }
 
