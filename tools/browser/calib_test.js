@@ -173,6 +173,18 @@ const wait = (ms) => new Promise((r) => setTimeout(r, ms));
         const [nf, nn] = [fewer, normal].map((m) => parseInt(/(\d+) targets/.exec(m)[1], 10));
         check(nf < nn && fs.readFileSync(path.join(exp, "parameters/detect_plate.par"), "utf8") === detectPlate,
           `threshold 150 tried live: ${nf} targets vs ${nn}, detect_plate.par unchanged`);
+        // "Save values": detect_plate.par gets camera 1's threshold (old file as .bck);
+        // then back to the shipped value.
+        const g0v = await page.inputValue("#cd_gvthres");
+        await page.fill("#cd_gvthres", String(+g0v + 1));
+        await press("c_detect_save");
+        const dp = fs.readFileSync(path.join(exp, "parameters/detect_plate.par"), "utf8").trim().split(/\s+/);
+        check(+dp[0] === +g0v + 1 && fs.readFileSync(path.join(exp, "parameters/detect_plate.par.bck"), "utf8") === detectPlate,
+          `Save values: detect_plate.par holds camera 1's threshold ${+g0v + 1}, the old file kept as .bck`, dp.join(" "));
+        await page.fill("#cd_gvthres", g0v);
+        await press("c_detect_save");
+        check(+fs.readFileSync(path.join(exp, "parameters/detect_plate.par"), "utf8").trim().split(/\s+/)[0] === +g0v, "threshold saved back");
+        await press("c_detect");
       } else {
         await press("c_detect");
       }

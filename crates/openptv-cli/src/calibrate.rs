@@ -6,16 +6,13 @@
 //! and writes a residual-vector SVG per camera. Nothing is written unless every selected
 //! camera calibrates.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use openptv::calibration::plate::rms;
 use openptv::calibration::PlateResult;
 use openptv::camera::Calibration;
-use openptv::formats::ori::{read_calibration, write_calibration};
-use openptv::formats::targets::read_targets;
-use openptv::formats::tokens::read_text;
-use openptv::params::ControlParams;
+use openptv::formats::ori::write_calibration;
 use openptv::pipeline::calibrate::{freed, values, CalibSetup, PlateOptions, PARAM_NAMES as NAMES};
 
 /// How the start orientation is obtained.
@@ -94,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let flags = setup.orient;
     let fix = setup.fix();
     if args.dumbbell {
-        return run_dumbbell(&args, exp, &params, &cpar, &setup.cal_ori);
+        return run_dumbbell(&args, &setup);
     }
     let cams: Vec<usize> = match args.cam {
         Some(k) if (1..=n).contains(&k) => vec![k - 1],
@@ -219,92 +216,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// `openptv calibrate --dumbbell`.
-fn run_dumbbell(
-    args: &Args,
-    exp: &Path,
-    params: &Path,
-    cpar: &ControlParams,
-    calori: &openptv::formats::calblock::CalOriParams,
-) -> anyhow::Result<()> {
-    use openptv::calibration::{calibrate_dumbbell, pair_dumbbell_ends, DumbbellOptions};
-    use openptv::formats::experiment::short_base;
-    use openptv::formats::targets::targets_path;
-    use openptv::reconstruction::point_position;
-    use openptv::transforms::pixel_to_flat;
-
-    let n = cpar.num_cams;
+fn run_dumbbell(args: &Args, setup: &CalibSetup) -> anyhow::Result<()> {
+    let n = setup.num_cams();
     if !(1..=n).contains(&args.fixed_cam) {
         bail!(
             "--fixed-cam {}: the experiment has cameras 1..{n}",
             args.fixed_cam
         );
     }
-    let seq = openptv::formats::par::read_sequence_par(&params.join("sequence.par"), n)?;
-    let dp = params.join("dumbbell.par");
-    let db = openptv::formats::calblock::parse_dumbbell_par(&dp, &read_text(&dp)?)?;
-    let mut cals = Vec::with_capacity(n);
-    for cam in 0..n {
-        let ori = exp.join(&calori.ori_names[cam]);
-        let add = exp.join(calori.addpar_name(cam));
-        cals.push(read_calibration(&ori, Some(&add))?);
-    }
-    let mut frames = Vec::new();
-    let (mut two, mut dropped) = (0usize, 0usize);
-    let mut frame = seq.first;
-    while frame <= seq.last {
-        let mut per_cam = Vec::with_capacity(n);
-        for cam in 0..n {
-            let p = targets_path(exp, &short_base(&seq.img_base_names[cam]), frame);
-            if !p.exists() {
-                bail!(
-                    "{}: missing targets of frame {frame} (run `openptv detect` first)",
-                    p.display()
-                );
-            }
-            per_cam.push(
-                read_targets(&p)?
-                    .iter()
-                    .map(|t| (t.x, t.y))
-                    .collect::<Vec<_>>(),
-            );
-        }
-        if per_cam.iter().all(|t| t.len() == 2) {
-            two += 1;
-            if let Some(f) = pair_dumbbell_ends(&cals, cpar, &per_cam) {
-                let tri = |end: &[Option<(f64, f64)>]| {
-                    let flat: Vec<_> = end
-                        .iter()
-                        .zip(&cals)
-                        .map(|(p, c)| p.map(|(x, y)| pixel_to_flat(x, y, cpar, c, 1e-5)))
-                        .collect();
-                    point_position(&flat, &cals, &cpar.mm).map(|r| r.0)
-                };
-                match (tri(&f.a), tri(&f.b)) {
-                    (Some(a), Some(b))
-                        if (openptv::vec3::norm(openptv::vec3::sub(a, b)) - db.scale).abs()
-                            <= db.eps =>
-                    {
-                        frames.push(f)
-                    }
-                    _ => dropped += 1,
-                }
-            }
-        }
-        frame += db.step as i32;
-    }
-    println!(
-        "dumbbell: {two} frames with 2 targets in every camera, {} used, {dropped} dropped (length off by more than {} mm)",
-        frames.len(),
-        db.eps
-    );
-    let opts = DumbbellOptions {
-        length: db.scale,
-        fixed_cam: args.fixed_cam - 1,
-        max_iter: db.niter.max(1),
-        ..DumbbellOptions::default()
-    };
-    let r = calibrate_dumbbell(&cals, cpar, &frames, &opts)
+    let cals = (0..n)
+        .map(|cam| setup.read_calibration(cam))
+        .collect::<Result<Vec<_>, _>>()?;
+    let d = setup
+        .dumbbell(&cals, args.fixed_cam - 1)
         .context("dumbbell calibration failed, no .ori/.addpar written")?;
+    println!(
+        "dumbbell: {} frames with 2 targets in every camera, {} used, {} dropped (length off by more than {} mm)",
+        d.two_target_frames, d.used, d.dropped, d.par.eps
+    );
+    let r = &d.result;
     println!(
         "dumbbell: {} iterations, length RMS {:.4} mm",
         r.iterations, r.length_rms_mm
@@ -329,9 +259,8 @@ fn run_dumbbell(
         return Ok(());
     }
     for cam in (0..n).filter(|&c| c + 1 != args.fixed_cam) {
-        let ori = exp.join(&calori.ori_names[cam]);
-        let add = exp.join(calori.addpar_name(cam));
-        write_calibration(&r.cals[cam], &ori, &add)?;
+        let ori = setup.ori_path(cam);
+        write_calibration(&r.cals[cam], &ori, &setup.addpar_path(cam))?;
         println!("cam{}: wrote {}", cam + 1, ori.display());
     }
     Ok(())

@@ -199,6 +199,7 @@ impl Gui {
             ("POST", "/api/calib/orient") => self.calib_orient(req, q),
             ("POST", "/api/calib/save") => self.calib_save(q),
             ("POST", "/api/calib/restore") => self.calib_restore(q),
+            ("POST", "/api/calib/dumbbell") => self.calib_dumbbell(q),
             (m, p) if CALIB_ROUTES.contains(&p) => Err(Response::error(
                 405,
                 format!(
@@ -637,6 +638,43 @@ impl Gui {
         Ok(Response::json(200, &body))
     }
 
+    /// `POST /api/calib/dumbbell?fixed_cam=K` (0-based, default 0): dumbbell calibration
+    /// (`openptv calibrate --dumbbell`) from the working calibrations over the sequence's
+    /// `_targets` files; every camera but K gets the result as its working calibration
+    /// (nothing written: Save per camera).
+    fn calib_dumbbell(&self, q: &Query) -> Result<Response, Response> {
+        let s = self.calib_setup()?;
+        let n = s.num_cams();
+        let fixed: usize = num(q, "fixed_cam")?.unwrap_or(0);
+        if fixed >= n {
+            return Err(Response::error(
+                400,
+                format!("fixed_cam {fixed}: the experiment has cameras 0..{n}"),
+            ));
+        }
+        let cals = (0..n)
+            .map(|k| self.working(&s, k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let d = s.dumbbell(&cals, fixed).map_err(calib_error)?;
+        for k in (0..n).filter(|&k| k != fixed) {
+            self.set_working(&s, k, Some(d.result.cals[k]))?;
+        }
+        let cams: Vec<Value> = (0..n)
+            .map(|k| {
+                let (a, b) = (&d.result.cals[k].ext, &d.before[k].ext);
+                json!({ "rms_px": d.result.rms_px[k], "fixed": k == fixed,
+                        "position_change": [a.x0 - b.x0, a.y0 - b.y0, a.z0 - b.z0],
+                        "calibration": cal_json(&d.result.cals[k]) })
+            })
+            .collect();
+        Ok(Response::json(
+            200,
+            &json!({ "frames_two_targets": d.two_target_frames, "used": d.used, "dropped": d.dropped,
+                     "length_mm": d.par.scale, "length_rms_mm": d.result.length_rms_mm,
+                     "iterations": d.result.iterations, "cameras": cams }),
+        ))
+    }
+
     /// Reloads the experiment after its calibration files changed.
     fn reload(&self) -> Result<(), Response> {
         let exp = self.exp();
@@ -712,7 +750,8 @@ impl Gui {
 }
 
 /// The calibration workspace's paths.
-pub(crate) const CALIB_ROUTES: [&str; 11] = [
+pub(crate) const CALIB_ROUTES: [&str; 12] = [
+    "/api/calib/dumbbell",
     "/api/calib",
     "/api/calib/image",
     "/api/calib/project",

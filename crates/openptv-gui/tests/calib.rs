@@ -200,6 +200,39 @@ fn detect_sort_orient_save_restore_equal_the_library() {
     assert_eq!(back["restored"].as_array().unwrap().len(), 2);
     assert_eq!(std::fs::read(setup.ori_path(cam)).unwrap(), old);
     assert!(close(cal_values(&back["calibration"]), values(&start)));
+    // Robust mode, with cc freed by a checkbox (orient.par keeps it fixed): as the
+    // library's; orient.par unchanged.
+    let orient_par = std::fs::read(exp.join("parameters/orient.par")).unwrap();
+    let r = ok(post(
+        &g,
+        "/api/calib/orient?cam=1&robust=1",
+        &json!({ "flags": { "cc": true } }),
+    ));
+    let mut flags = setup.orient;
+    flags.ccflag = true;
+    let opts = PlateOptions {
+        robust: true,
+        ..PlateOptions::default()
+    };
+    let want = setup.calibrate(&start, &lib, &flags, &opts).unwrap();
+    assert_eq!(r["robust"], true);
+    assert!(close(
+        cal_values(&r["calibration"]),
+        values(&want.orient.cal)
+    ));
+    assert_eq!(r["params"][6]["name"], "cc");
+    assert_eq!(r["params"][6]["free"], true);
+    assert!(r["params"][6]["sigma"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        std::fs::read(exp.join("parameters/orient.par")).unwrap(),
+        orient_par
+    );
+    let bad = post(
+        &g,
+        "/api/calib/orient?cam=1",
+        &json!({ "flags": { "nope": true } }),
+    );
+    assert_eq!(bad.status, 400);
 }
 
 #[test]
@@ -412,4 +445,99 @@ fn writes_stay_inside_the_experiment_folder() {
     let before = tree(d.path());
     assert_eq!(post(&g, "/api/calib/restore?cam=0", &json!({})).status, 404);
     assert_eq!(tree(d.path()), before);
+}
+
+/// Dumbbell calibration through the workspace: as the library's (which `openptv calibrate
+/// --dumbbell` calls), on targets projected from the shipped calibrations of a dumbbell
+/// moving through the volume, with cameras 2..4 moved away; only the working calibrations
+/// change, no file.
+#[test]
+fn dumbbell_sets_the_working_calibrations_as_the_library() {
+    use openptv::formats::targets::format_targets;
+    use openptv::target::Target;
+    let (_d, exp) = experiment_copy();
+    let setup = CalibSetup::load(&exp, &exp.join("parameters")).unwrap();
+    let truth: Vec<_> = (0..4).map(|k| setup.read_calibration(k).unwrap()).collect();
+    std::fs::write(
+        exp.join("parameters/sequence.par"),
+        "img/cam1.%d\nimg/cam2.%d\nimg/cam3.%d\nimg/cam4.%d\n20001\n20020\n",
+    )
+    .unwrap();
+    for (i, frame) in (20001..=20020).enumerate() {
+        let t = i as f64;
+        let c = [
+            15.0 * (0.7 * t).sin(),
+            10.0 * (0.4 * t).cos(),
+            10.0 * (0.9 * t).sin(),
+        ];
+        let dir = [
+            (0.5 * t).cos(),
+            (0.5 * t).sin() * (0.3 * t).cos(),
+            (0.3 * t).sin(),
+        ];
+        let nd = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+        let end = |s: f64| [0, 1, 2].map(|j| c[j] + s * 12.5 * dir[j] / nd);
+        for (k, cal) in truth.iter().enumerate() {
+            let ts: Vec<Target> = [end(1.0), end(-1.0)]
+                .iter()
+                .enumerate()
+                .map(|(j, &p)| {
+                    let (x, y) = point_to_pixel(p, cal, &setup.control);
+                    Target {
+                        pnr: j as i32,
+                        x,
+                        y,
+                        n: 20,
+                        nx: 5,
+                        ny: 5,
+                        sumg: 2000,
+                        tnr: -1,
+                    }
+                })
+                .collect();
+            std::fs::write(
+                exp.join(format!("img/cam{}.{frame}_targets", k + 1)),
+                format_targets(&ts),
+            )
+            .unwrap();
+        }
+    }
+    let g = gui(&exp, None);
+    let mut start = truth.clone();
+    for (k, c) in start.iter_mut().enumerate().skip(1) {
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let x0 = c.ext.x0 + s;
+        let _ = ok(post(
+            &g,
+            &format!("/api/calib/ori?cam={k}"),
+            &json!({ "x0": x0 }),
+        ));
+        c.ext.x0 = x0;
+        c.ext.update_rotation();
+    }
+    let before = tree(&exp);
+    let r = ok(post(&g, "/api/calib/dumbbell?fixed_cam=0", &json!({})));
+    let want = CalibSetup::load(&exp, &exp.join("parameters"))
+        .unwrap()
+        .dumbbell(&start, 0)
+        .unwrap();
+    assert_eq!(r["used"], 20);
+    assert_eq!(r["cameras"][0]["fixed"], true);
+    for k in 0..4 {
+        assert!(close(
+            cal_values(&r["cameras"][k]["calibration"]),
+            values(&want.result.cals[k])
+        ));
+        let s = ok(get(&g, "/api/calib"));
+        assert!(close(
+            cal_values(&s["cameras"][k]["calibration"]),
+            values(&want.result.cals[k])
+        ));
+        // Back near the truth the targets were made with.
+        assert!(
+            (want.result.cals[k].ext.x0 - truth[k].ext.x0).abs() < 0.05,
+            "cam{k}"
+        );
+    }
+    assert_eq!(tree(&exp), before, "dumbbell wrote a file");
 }

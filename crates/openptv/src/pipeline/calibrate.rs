@@ -701,6 +701,112 @@ impl CalibSetup {
     }
 }
 
+/// What [`CalibSetup::dumbbell`] found and computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DumbbellRun {
+    /// Frames with exactly 2 targets in every camera.
+    pub two_target_frames: usize,
+    /// Frames used (ends paired, length within `dumbbell.par`'s accepted deviation).
+    pub used: usize,
+    /// Frames dropped for their length.
+    pub dropped: usize,
+    /// `dumbbell.par`.
+    pub par: crate::formats::calblock::DumbbellPar,
+    /// The calibrations before (the current `.ori`/`.addpar`).
+    pub before: Vec<Calibration>,
+    /// The adjustment.
+    pub result: crate::calibration::DumbbellResult,
+}
+
+impl CalibSetup {
+    /// Dumbbell calibration (`openptv calibrate --dumbbell`) from `cals` (one per camera):
+    /// the frames of `sequence.par` (every `dumbbell.par` step-th) whose `_targets` files
+    /// hold exactly 2 targets in every camera, ends paired, kept when the reconstructed
+    /// length is within `dumbbell.par`'s deviation of its length; refines every camera but
+    /// `fixed_cam` (0-based). Needs a `.par` folder (`sequence.par`, `dumbbell.par`).
+    pub fn dumbbell(&self, cals: &[Calibration], fixed_cam: usize) -> Result<DumbbellRun> {
+        use crate::calibration::{calibrate_dumbbell, pair_dumbbell_ends, DumbbellOptions};
+        use crate::formats::experiment::short_base;
+        use crate::formats::targets::targets_path;
+        use crate::reconstruction::point_position;
+        use crate::transforms::pixel_to_flat;
+
+        let (n, cpar, exp) = (self.num_cams(), &self.control, &self.exp_dir);
+        if self.params.is_file() {
+            return Err(missing(
+                &self.params,
+                "dumbbell.par and sequence.par in a .par folder",
+            ));
+        }
+        let seq = crate::formats::par::read_sequence_par(&self.params.join("sequence.par"), n)?;
+        let dp = self.params.join("dumbbell.par");
+        let db = crate::formats::calblock::parse_dumbbell_par(&dp, &read_text(&dp)?)?;
+        let mut frames = Vec::new();
+        let (mut two, mut dropped) = (0usize, 0usize);
+        let mut frame = seq.first;
+        while frame <= seq.last {
+            let mut per_cam = Vec::with_capacity(n);
+            for cam in 0..n {
+                let p = targets_path(exp, &short_base(&seq.img_base_names[cam]), frame);
+                if !p.exists() {
+                    return Err(Error::invalid(
+                        "dumbbell frames",
+                        format!(
+                            "{}: missing targets of frame {frame} (run `openptv detect` first)",
+                            p.display()
+                        ),
+                    )
+                    .into());
+                }
+                per_cam.push(
+                    read_targets(&p)?
+                        .iter()
+                        .map(|t| (t.x, t.y))
+                        .collect::<Vec<_>>(),
+                );
+            }
+            if per_cam.iter().all(|t| t.len() == 2) {
+                two += 1;
+                if let Some(f) = pair_dumbbell_ends(cals, cpar, &per_cam) {
+                    let tri = |end: &[Option<(f64, f64)>]| {
+                        let flat: Vec<_> = end
+                            .iter()
+                            .zip(cals)
+                            .map(|(p, c)| p.map(|(x, y)| pixel_to_flat(x, y, cpar, c, 1e-5)))
+                            .collect();
+                        point_position(&flat, cals, &cpar.mm).map(|r| r.0)
+                    };
+                    match (tri(&f.a), tri(&f.b)) {
+                        (Some(a), Some(b))
+                            if (crate::vec3::norm(crate::vec3::sub(a, b)) - db.scale).abs()
+                                <= db.eps =>
+                        {
+                            frames.push(f)
+                        }
+                        _ => dropped += 1,
+                    }
+                }
+            }
+            frame += db.step as i32;
+        }
+        let opts = DumbbellOptions {
+            length: db.scale,
+            fixed_cam,
+            max_iter: db.niter.max(1),
+            ..DumbbellOptions::default()
+        };
+        let result = calibrate_dumbbell(cals, cpar, &frames, &opts)?;
+        Ok(DumbbellRun {
+            two_target_frames: two,
+            used: frames.len(),
+            dropped,
+            par: db,
+            before: cals.to_vec(),
+            result,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
