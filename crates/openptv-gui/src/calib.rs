@@ -424,7 +424,11 @@ impl Gui {
             None | Some("raw") => s
                 .raw_orientation(&start, &rows, &clicks)
                 .map_err(calib_error)?,
-            Some("pose") => self.pose_from_clicks(&s, &start, &rows, &clicks)?,
+            Some("pose") => {
+                s.pose_from_clicks(&start, &rows, &clicks)
+                    .map_err(calib_error)?
+                    .0
+            }
             Some(m) => {
                 return Err(Response::error(
                     400,
@@ -433,22 +437,13 @@ impl Gui {
             }
         };
         self.set_working(&s, cam, Some(cal))?;
+        // How far each click lies from its point projected with the new orientation.
+        let fix4 = s.manual_fix(&rows).map_err(calib_error)?;
+        let res = openptv::calibration::click_residuals_px(&cal, &s.control, &fix4, &clicks);
         Ok(Response::json(
             200,
-            &json!({ "cam": cam, "calibration": cal_json(&cal) }),
+            &json!({ "cam": cam, "calibration": cal_json(&cal), "click_residuals_px": res }),
         ))
-    }
-
-    fn pose_from_clicks(
-        &self,
-        s: &CalibSetup,
-        start: &Calibration,
-        rows: &[usize; 4],
-        clicks: &[(f64, f64); 4],
-    ) -> Result<Calibration, Response> {
-        s.pose_from_clicks(start, rows, clicks)
-            .map(|(c, _)| c)
-            .map_err(calib_error)
     }
 
     /// The working calibration with the query's / body's parameter values (names of

@@ -48,12 +48,13 @@
 //! | `/api/calib/project?cam=C[&x0=..&y0=..&z0=..&omega=..&phi=..&kappa=..]` | the body projected (pixels, `[id, x, y]`) with the working calibration, the given values in place (nothing kept) |
 //! | `POST /api/calib/detect?cam=C[&hp=0/1][&gvthres=..&discont=..&nnmin=..&nnmax=..&nxmin=..&nxmax=..&nymin=..&nymax=..&sumg_min=..]` | detection on the calibration image with `detect_plate.par`'s values, the given ones in place (kept for sortgrid; nothing written) |
 //! | `POST /api/calib/clicks` (JSON `{"clicks": [[[x, y] x 4] per camera]}`) | writes `man_ori.dat` / YAML `man_ori_coordinates` (atomic, `.bck`) |
-//! | `POST /api/calib/init?cam=C&method=raw/pose` (JSON `{"points": [[x, y] x 4]}`, default the saved clicks) | working calibration from liboptv's raw orientation, or the initial pose from the clicks (`pose_from_points`) |
+//! | `POST /api/calib/init?cam=C&method=raw/pose` (JSON `{"points": [[x, y] x 4]}`, default the saved clicks) | working calibration from liboptv's raw orientation, or the initial pose from the clicks (`pose_from_points`), and each click's distance from its projected point (px) |
 //! | `POST /api/calib/ori?cam=C` (JSON name -> value, or `{"reset": true}`) | sets the working calibration |
 //! | `POST /api/calib/sortgrid?cam=C` | liboptv's sortgrid with the working calibration: `[row, id, x, y]` per match |
 //! | `POST /api/calib/orient?cam=C[&robust=1]` (JSON `{"flags": {"cc": bool, ..}}`, default `orient.par`) | sortgrid + orient: points used, RMS and sigma0 (px), each parameter with standard error and change, residual vectors; the working calibration becomes the result |
 //! | `POST /api/calib/save?cam=C` | writes the working calibration (`.ori`/`.addpar`, `.bck` kept; residual SVG after an orientation) and reloads the experiment |
 //! | `POST /api/calib/restore?cam=C` | the `.bck` files back in place (the replaced ones become the backups) |
+//! | `POST /api/calib/dumbbell?fixed_cam=K` | dumbbell calibration (`openptv calibrate --dumbbell`) from the working calibrations and the sequence's `_targets`: every camera but K gets the result as its working calibration (nothing written) |
 
 use std::collections::HashMap;
 use std::io::Cursor;

@@ -265,6 +265,16 @@ fn clicks_raw_orientation_and_live_projection() {
         .unwrap();
     assert!(close(cal_values(&r["calibration"]), values(&pose)));
     assert!(res.iter().all(|&d| d < 5.0), "{res:?}");
+    let got: Vec<f64> = r["click_residuals_px"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        got.iter().zip(&res).all(|(a, b)| (a - b).abs() < 1e-9),
+        "{got:?} {res:?}"
+    );
     let _ = ok(post(&g, "/api/calib/ori?cam=2", &json!({ "reset": true })));
     let r = ok(post(
         &g,
