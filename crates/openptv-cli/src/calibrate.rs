@@ -6,29 +6,14 @@
 //! and writes a residual-vector SVG per camera. Nothing is written unless every selected
 //! camera calibrates.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{bail, Context};
 use openptv::calibration::plate::rms;
-use openptv::calibration::report::residual_svg;
-use openptv::calibration::{
-    calibrate_plate, calibrate_plate_robust, click_residuals_px, pose_from_points, raw_orient,
-    OrientOptions, PlateResult, RobustOptions,
-};
+use openptv::calibration::PlateResult;
 use openptv::camera::Calibration;
-use openptv::formats::calblock::{
-    man_ori_fix, parse_man_ori_dat, parse_man_ori_par, read_cal_ori_par, read_calblock,
-    read_sortgrid_par,
-};
-use openptv::formats::experiment::read_view;
-use openptv::formats::ori::{read_calibration, write_calibration};
-use openptv::formats::par::{read_control_par, read_orient_par, read_target_par};
-use openptv::formats::targets::read_targets;
-use openptv::formats::tokens::read_text;
-use openptv::image_processing::{prepare_image, HighpassFilter, PYPTV_HIGHPASS_SIZE};
-use openptv::params::{ControlParams, OrientParams, TargetParams};
-use openptv::pipeline::detect::{detect_in_image, DetectOptions};
-use openptv::target::Target;
+use openptv::formats::ori::write_calibration;
+use openptv::pipeline::calibrate::{freed, values, CalibSetup, PlateOptions, PARAM_NAMES as NAMES};
 
 /// How the start orientation is obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -95,119 +80,6 @@ pub struct Args {
     pub dry_run: bool,
 }
 
-/// How the calibration images are read and detected.
-#[derive(Debug, Clone, Copy)]
-struct DetectHow {
-    /// Read `<image>_targets` files.
-    use_targets: bool,
-    /// Image splitter: camera `cam`'s view of the first calibration image.
-    splitter: bool,
-    /// PyPTV's calibration window: the 3x3 lowpass after the highpass.
-    lowpass: bool,
-}
-
-/// Detections on calibration image `img` of camera `cam`: the `<image>_targets` file with
-/// `use_targets`, else PyPTV's detection (highpass when ptv.par's hp_flag, then targ_rec
-/// with detect_plate.par) on the image (with an image splitter: on the camera's view of
-/// it, cut as PyPTV's `image_split`).
-fn detections(
-    exp: &Path,
-    img: &str,
-    cam: usize,
-    cpar: &ControlParams,
-    tpar: &TargetParams,
-    how: DetectHow,
-) -> anyhow::Result<Vec<Target>> {
-    let use_targets = how.use_targets;
-    if use_targets {
-        let p = exp.join(format!("{img}_targets"));
-        if !p.exists() {
-            bail!(
-                "{}: no detections for calibration image {img} (drop --use-targets to detect \
-                 on the image with detect_plate.par)",
-                p.display()
-            );
-        }
-        return Ok(read_targets(&p)?);
-    }
-    let path = exp.join(img);
-    let image = read_view(&path, cam, how.splitter, cpar.imx, cpar.imy)?.into_u8_pyptv();
-    let what = || {
-        if how.splitter {
-            format!(
-                "detecting targets on view {} of {}",
-                cam + 1,
-                path.display()
-            )
-        } else {
-            format!("detecting targets on {}", path.display())
-        }
-    };
-    if how.lowpass && cpar.hp_flag {
-        let hp = prepare_image(
-            &image,
-            PYPTV_HIGHPASS_SIZE,
-            &HighpassFilter::Lowpass3,
-            cpar.chfield,
-        )
-        .with_context(what)?;
-        let plain = ControlParams {
-            hp_flag: false,
-            ..cpar.clone()
-        };
-        return detect_in_image(&hp, None, &plain, tpar, cam, &DetectOptions::default())
-            .with_context(what);
-    }
-    detect_in_image(&image, None, cpar, tpar, cam, &DetectOptions::default()).with_context(what)
-}
-
-fn man_ori_file(exp: &Path, params: &Path, name: &str) -> PathBuf {
-    let p = params.join(name);
-    if p.exists() {
-        p
-    } else {
-        exp.join(name)
-    }
-}
-
-/// The sortgrid radius PyPTV 0.4.3's calibration window uses (optv's
-/// `match_detection_to_ref` default), pixels.
-const PYPTV_GUI_SORTGRID_EPS: f64 = 25.0;
-
-const NAMES: [(&str, &str); 16] = [
-    ("x0", "mm"),
-    ("y0", "mm"),
-    ("z0", "mm"),
-    ("omega", "rad"),
-    ("phi", "rad"),
-    ("kappa", "rad"),
-    ("cc", "mm"),
-    ("xh", "mm"),
-    ("yh", "mm"),
-    ("k1", ""),
-    ("k2", ""),
-    ("k3", ""),
-    ("p1", ""),
-    ("p2", ""),
-    ("scx", ""),
-    ("she", "rad"),
-];
-
-fn values(c: &Calibration) -> [f64; 16] {
-    let (e, a) = (&c.ext, &c.added);
-    [
-        e.x0, e.y0, e.z0, e.omega, e.phi, e.kappa, c.int.cc, c.int.xh, c.int.yh, a.k1, a.k2, a.k3,
-        a.p1, a.p2, a.scx, a.she,
-    ]
-}
-
-fn free(f: &OrientParams) -> [bool; 16] {
-    [
-        true, true, true, true, true, true, f.ccflag, f.xhflag, f.yhflag, f.k1flag, f.k2flag,
-        f.k3flag, f.p1flag, f.p2flag, f.scxflag, f.sheflag,
-    ]
-}
-
 /// Runs `openptv calibrate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let exp = &args.exp_dir;
@@ -219,24 +91,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             params.display()
         );
     }
-    let cpar = read_control_par(&params.join("ptv.par"))?;
-    let n = cpar.num_cams;
-    let calori = read_cal_ori_par(&params.join("cal_ori.par"), n)?;
-    let flags = read_orient_par(&params.join("orient.par"))?;
-    let eps = if args.as_pyptv_gui {
-        PYPTV_GUI_SORTGRID_EPS
-    } else {
-        read_sortgrid_par(&params.join("sortgrid.par"))?
-    };
-    let splitter = crate::ctx::global().splitter;
-    if splitter && n != 4 {
-        bail!("--splitter: an image splitter has 4 views, ptv.par has {n} cameras");
+    let mut setup = CalibSetup::load(exp, &params)?;
+    setup.splitter |= crate::ctx::global().splitter;
+    if setup.splitter && setup.num_cams() != 4 {
+        bail!(
+            "--splitter: an image splitter has 4 views, ptv.par has {} cameras",
+            setup.num_cams()
+        );
     }
-    let tpar = read_target_par(&params.join("detect_plate.par"))?;
-    let body = read_calblock(&exp.join(&calori.fixp_name))?;
-    let fix: Vec<_> = body.iter().map(|p| p.pos).collect();
+    if args.as_pyptv_gui {
+        setup.gui_lowpass = true;
+        setup.sortgrid_eps = openptv::pipeline::calibrate::PYPTV_GUI_SORTGRID_EPS;
+    }
+    let cpar = setup.control.clone();
+    let n = cpar.num_cams;
+    let flags = setup.orient;
+    let fix = setup.fix();
     if args.dumbbell {
-        return run_dumbbell(&args, exp, &params, &cpar, &calori);
+        return run_dumbbell(&args, &setup);
     }
     let cams: Vec<usize> = match args.cam {
         Some(k) if (1..=n).contains(&k) => vec![k - 1],
@@ -244,30 +116,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => (0..n).collect(),
     };
     let man = if args.init != Init::Ori {
-        let pp = man_ori_file(exp, &params, "man_ori.par");
-        let dp = man_ori_file(exp, &params, "man_ori.dat");
-        Some((
-            parse_man_ori_par(&pp, &read_text(&pp)?, n)?,
-            parse_man_ori_dat(&dp, &read_text(&dp)?, n)?,
-        ))
+        let m = setup.manual_points()?;
+        let clicks = m.clicks.with_context(|| {
+            format!(
+                "--init man/clicks: no man_ori.dat in {} or {}",
+                params.display(),
+                exp.display()
+            )
+        })?;
+        Some((m.rows, clicks))
     } else {
         None
+    };
+    let opts = PlateOptions {
+        robust: args.robust,
+        reject_outliers: args.reject_outliers,
+        free_prior_weight: args.free_prior_weight,
     };
 
     let mut done: Vec<(usize, PlateResult, Calibration)> = Vec::new();
     let mut failures = Vec::new();
     for &cam in &cams {
-        let ori = exp.join(&calori.ori_names[cam]);
-        let add = exp.join(calori.addpar_name(cam));
         let res = (|| -> anyhow::Result<(PlateResult, Calibration)> {
-            let old = read_calibration(&ori, Some(&add))?;
+            let old = setup.read_calibration(cam)?;
             let mut start = old;
             if let Some((rows, clicks)) = &man {
-                let fix4 = man_ori_fix(&body, &rows[cam])?;
                 if args.init == Init::Clicks {
-                    start = pose_from_points(&start, &cpar, &fix4, &clicks[cam])
-                        .context("pose from the clicks of man_ori.par/man_ori.dat")?;
-                    let res = click_residuals_px(&start, &cpar, &fix4, &clicks[cam]);
+                    let (pose, res) = setup.pose_from_clicks(&start, &rows[cam], &clicks[cam])?;
+                    start = pose;
                     println!(
                         "cam{}: pose from 4 clicks, click residuals {} px",
                         cam + 1,
@@ -277,38 +153,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                             .join(" ")
                     );
                 } else {
-                    let r = raw_orient(&start, &cpar, &fix4, &clicks[cam])
-                        .context("raw orientation from man_ori.par/man_ori.dat")?;
-                    if !r.converged {
-                        bail!("raw orientation from man_ori.par/man_ori.dat did not converge in {} iterations", r.iterations);
-                    }
-                    start = r.cal;
+                    start = setup.raw_orientation(&start, &rows[cam], &clicks[cam])?;
                 }
             }
-            let how = DetectHow {
-                use_targets: args.use_targets,
-                splitter,
-                lowpass: args.as_pyptv_gui,
-            };
-            // With a splitter the first calibration image holds every view.
-            let img = &calori.img_names[if splitter { 0 } else { cam }];
-            let det = detections(exp, img, cam, &cpar, &tpar, how)?;
-            let r = if args.robust {
-                let opts = RobustOptions {
-                    eps,
-                    final_reject_k: args.reject_outliers,
-                    free_prior_weight: args.free_prior_weight,
-                    ..RobustOptions::default()
-                };
-                calibrate_plate_robust(&start, &cpar, &fix, &det, &flags, &opts)?
-            } else {
-                let o = OrientOptions {
-                    free_prior_weight: args.free_prior_weight,
-                    ..OrientOptions::default()
-                };
-                calibrate_plate(&start, &cpar, &fix, &det, eps, &flags, &o)?
-            };
-            Ok((r, old))
+            let det = setup.detect(cam, &setup.detect_plate, None, args.use_targets)?;
+            Ok((setup.calibrate(&start, &det, &flags, &opts)?, old))
         })();
         match res {
             Ok((r, old)) => done.push((cam, r, old)),
@@ -337,7 +186,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 String::new()
             }
         );
-        let (v, v0, fr) = (values(c), values(old), free(&flags));
+        let (v, v0, fr) = (values(c), values(old), freed(&flags));
         for i in 0..16 {
             if fr[i] {
                 let (name, unit) = NAMES[i];
@@ -360,136 +209,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     for (cam, r, _) in &done {
-        let ori = exp.join(&calori.ori_names[*cam]);
-        let add = exp.join(calori.addpar_name(*cam));
-        let backups = write_calibration(&r.orient.cal, &ori, &add)?;
-        let svg_name = match calori.ori_names[*cam].strip_suffix(".ori") {
-            Some(stem) => format!("{stem}.residuals.svg"),
-            None => format!("{}.residuals.svg", calori.ori_names[*cam]),
-        };
-        let svg = exp.join(svg_name);
-        let rejected: Vec<(f64, f64)> = r.rejected.iter().map(|&(_, x, y)| (x, y)).collect();
-        let text = residual_svg(
-            cpar.imx,
-            cpar.imy,
-            &format!("cam{}", cam + 1),
-            &r.pixel_residuals(&cpar, &fix),
-            &rejected,
-            args.plot_scale,
-        );
-        openptv::formats::atomic::write_atomic(&svg, text.as_bytes())?;
+        let w = setup.write_camera(*cam, &r.orient.cal, Some(r), args.plot_scale)?;
         println!(
             "cam{}: wrote {}, {} (backups: {}), plot {}",
             cam + 1,
-            ori.display(),
-            add.display(),
-            if backups.is_empty() {
+            w.ori.display(),
+            w.addpar.display(),
+            if w.backups.is_empty() {
                 "none".to_string()
             } else {
-                backups
+                w.backups
                     .iter()
                     .map(|b| b.display().to_string())
                     .collect::<Vec<_>>()
                     .join(", ")
             },
-            svg.display()
+            w.svg
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string())
         );
     }
     Ok(())
 }
 
 /// `openptv calibrate --dumbbell`.
-fn run_dumbbell(
-    args: &Args,
-    exp: &Path,
-    params: &Path,
-    cpar: &ControlParams,
-    calori: &openptv::formats::calblock::CalOriParams,
-) -> anyhow::Result<()> {
-    use openptv::calibration::{calibrate_dumbbell, pair_dumbbell_ends, DumbbellOptions};
-    use openptv::formats::experiment::{short_base, splitter_target_bases};
-    use openptv::formats::targets::targets_path;
-    use openptv::reconstruction::point_position;
-    use openptv::transforms::pixel_to_flat;
-
-    let n = cpar.num_cams;
+fn run_dumbbell(args: &Args, setup: &CalibSetup) -> anyhow::Result<()> {
+    let n = setup.num_cams();
     if !(1..=n).contains(&args.fixed_cam) {
         bail!(
             "--fixed-cam {}: the experiment has cameras 1..{n}",
             args.fixed_cam
         );
     }
-    let seq = openptv::formats::par::read_sequence_par(&params.join("sequence.par"), n)?;
-    let dp = params.join("dumbbell.par");
-    let db = openptv::formats::calblock::parse_dumbbell_par(&dp, &read_text(&dp)?)?;
-    let mut cals = Vec::with_capacity(n);
-    for cam in 0..n {
-        let ori = exp.join(&calori.ori_names[cam]);
-        let add = exp.join(calori.addpar_name(cam));
-        cals.push(read_calibration(&ori, Some(&add))?);
-    }
-    let bases: Vec<String> = if crate::ctx::global().splitter {
-        splitter_target_bases(&seq.img_base_names[0], n)
-    } else {
-        seq.img_base_names.iter().map(|b| short_base(b)).collect()
-    };
-    let mut frames = Vec::new();
-    let (mut two, mut dropped) = (0usize, 0usize);
-    let mut frame = seq.first;
-    while frame <= seq.last {
-        let mut per_cam = Vec::with_capacity(n);
-        for cam in 0..n {
-            let p = targets_path(exp, &bases[cam], frame);
-            if !p.exists() {
-                bail!(
-                    "{}: missing targets of frame {frame} (run `openptv detect` first)",
-                    p.display()
-                );
-            }
-            per_cam.push(
-                read_targets(&p)?
-                    .iter()
-                    .map(|t| (t.x, t.y))
-                    .collect::<Vec<_>>(),
-            );
-        }
-        if per_cam.iter().all(|t| t.len() == 2) {
-            two += 1;
-            if let Some(f) = pair_dumbbell_ends(&cals, cpar, &per_cam) {
-                let tri = |end: &[Option<(f64, f64)>]| {
-                    let flat: Vec<_> = end
-                        .iter()
-                        .zip(&cals)
-                        .map(|(p, c)| p.map(|(x, y)| pixel_to_flat(x, y, cpar, c, 1e-5)))
-                        .collect();
-                    point_position(&flat, &cals, &cpar.mm).map(|r| r.0)
-                };
-                match (tri(&f.a), tri(&f.b)) {
-                    (Some(a), Some(b))
-                        if (openptv::vec3::norm(openptv::vec3::sub(a, b)) - db.scale).abs()
-                            <= db.eps =>
-                    {
-                        frames.push(f)
-                    }
-                    _ => dropped += 1,
-                }
-            }
-        }
-        frame += db.step as i32;
-    }
-    println!(
-        "dumbbell: {two} frames with 2 targets in every camera, {} used, {dropped} dropped (length off by more than {} mm)",
-        frames.len(),
-        db.eps
-    );
-    let opts = DumbbellOptions {
-        length: db.scale,
-        fixed_cam: args.fixed_cam - 1,
-        max_iter: db.niter.max(1),
-        ..DumbbellOptions::default()
-    };
-    let r = calibrate_dumbbell(&cals, cpar, &frames, &opts)
+    let cals = (0..n)
+        .map(|cam| setup.read_calibration(cam))
+        .collect::<Result<Vec<_>, _>>()?;
+    let d = setup
+        .dumbbell(&cals, args.fixed_cam - 1)
         .context("dumbbell calibration failed, no .ori/.addpar written")?;
+    println!(
+        "dumbbell: {} frames with 2 targets in every camera, {} used, {} dropped (length off by more than {} mm)",
+        d.two_target_frames, d.used, d.dropped, d.par.eps
+    );
+    let r = &d.result;
     println!(
         "dumbbell: {} iterations, length RMS {:.4} mm",
         r.iterations, r.length_rms_mm
@@ -514,9 +276,8 @@ fn run_dumbbell(
         return Ok(());
     }
     for cam in (0..n).filter(|&c| c + 1 != args.fixed_cam) {
-        let ori = exp.join(&calori.ori_names[cam]);
-        let add = exp.join(calori.addpar_name(cam));
-        write_calibration(&r.cals[cam], &ori, &add)?;
+        let ori = setup.ori_path(cam);
+        write_calibration(&r.cals[cam], &ori, &setup.addpar_path(cam))?;
         println!("cam{}: wrote {}", cam + 1, ori.display());
     }
     Ok(())
