@@ -8,7 +8,8 @@
 #
 # Environment: PYTHON (interpreter >= 3.11, default python3), OPENPTV_PY_VENV (the venv,
 # default target/venv-py; created from PyPI when missing), OPENPTV_PY_PROFILE (cargo
-# profile of the build, default release).
+# profile of the build, default release). Exports OPENPTV_BIN (the `openptv` command built
+# with the same profile) to the tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
@@ -25,6 +26,16 @@ fi
 # PyPTV 0.4.3's batch runner and what it imports (tests/test_pyptv.py; its GUI deps are not needed).
 "$VENV/bin/python" -m pip install --quiet scipy scikit-image traits pyyaml tqdm
 "$VENV/bin/python" -m pip install --quiet --no-deps "pyptv==0.4.3"
+# openptv.distributed's optional extra (openptv[dask]): tests/test_distributed.py.
+"$VENV/bin/python" -m pip install --quiet "dask[distributed]"
+
+# The `openptv` command: test_distributed.py compares with `openptv run` and makes its
+# synthetic experiments with `openptv synth`.
+cargo build --quiet --profile "$PROFILE" -p openptv-cli
+TARGET_DIR=${CARGO_TARGET_DIR:-target}
+if [ "$PROFILE" = dev ]; then PROFILE_DIR=debug; else PROFILE_DIR=$PROFILE; fi
+export OPENPTV_BIN
+OPENPTV_BIN="$(cd "$TARGET_DIR/$PROFILE_DIR" && pwd)/openptv"
 
 rm -rf target/wheels/openptv-*.whl
 "$VENV/bin/maturin" build --quiet --profile "$PROFILE" -m crates/openptv-py/Cargo.toml \

@@ -507,14 +507,7 @@ fn dense_run<'py>(
         }
     };
     let (exp, first, last, out) = open_exp(&exp_dir, first, last, out)?;
-    let mut opts = DenseOptions::new(method);
-    opts.sigma_px = sigma;
-    opts.threshold = threshold;
-    opts.search_px = search_px;
-    opts.self_calibrate = self_calibrate;
-    if let Some(p) = passes {
-        opts.stb.passes = p.max(1);
-    }
+    let opts = dense_options(method, sigma, threshold, search_px, passes, self_calibrate);
     let s = py
         .allow_threads(|| run_dense(&exp, first, last, &out, &opts, &|_| {}))
         .map_err(to_py)?;
@@ -531,6 +524,26 @@ fn dense_run<'py>(
         d.set_item("vsc_below_1px", (v.before.below_1px, v.after.below_1px))?;
     }
     Ok(d)
+}
+
+/// The options of `openptv run --method stb|ipr` with the overrides of [`dense_run`].
+pub(crate) fn dense_options(
+    method: DenseMethod,
+    sigma: Option<f64>,
+    threshold: Option<f32>,
+    search_px: Option<f64>,
+    passes: Option<usize>,
+    self_calibrate: bool,
+) -> DenseOptions {
+    let mut opts = DenseOptions::new(method);
+    opts.sigma_px = sigma;
+    opts.threshold = threshold;
+    opts.search_px = search_px;
+    opts.self_calibrate = self_calibrate;
+    if let Some(p) = passes {
+        opts.stb.passes = p.max(1);
+    }
+    opts
 }
 
 /// A synthetic sequence as `openptv synth` makes it, in memory: `particles` particles in

@@ -13,6 +13,7 @@ mod convert;
 mod corresp;
 mod dense;
 mod detect;
+mod distributed;
 mod geometry;
 mod io;
 mod track;
@@ -25,6 +26,7 @@ fn _openptv(m: &Bound<'_, PyModule>) -> PyResult<()> {
     corresp::register(m)?;
     dense::register(m)?;
     detect::register(m)?;
+    distributed::register(m)?;
     geometry::register(m)?;
     io::register(m)?;
     track::register(m)?;

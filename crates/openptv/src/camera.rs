@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::vec3::Vec3;
 
 /// Exterior orientation: projection centre (mm) and angles (rad).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Exterior {
     /// Projection centre x, world mm.
     pub x0: f64,
@@ -72,7 +72,7 @@ pub fn rotation_matrix(omega: f64, phi: f64, kappa: f64) -> [[f64; 3]; 3] {
 }
 
 /// Interior orientation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Interior {
     /// Principal point shift x, sensor mm.
     pub xh: f64,
@@ -84,7 +84,7 @@ pub struct Interior {
 
 /// Brown (radial k1..k3, decentering p1, p2) and affine (scale `scx`, shear `she` in rad)
 /// distortion parameters, liboptv's `ap_52` (the `.addpar` file).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AddedPar {
     /// Radial distortion, mm^-2.
     pub k1: f64,
@@ -122,7 +122,7 @@ impl Default for AddedPar {
 /// The two `Optv032*` variants share optv 0.3.2's distortion (`flat_to_dist`) and differ in
 /// the correction used by `dist_to_flat`; `Classic` is the older model with both directions
 /// its own. See `docs/camera_model.md` for the formulas and the differences.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum DistortionModel {
     /// optv 0.3.2 exactly (the 2025 model): its distortion, and its `correct_brown_affine_exact`,
     /// which inverts the *classic* affine part and so misses by `(scx - 1) * y` when
@@ -143,7 +143,7 @@ pub enum DistortionModel {
 }
 
 /// A camera: pose, interior orientation, glass vector and distortion.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Calibration {
     /// Exterior orientation.
     pub ext: Exterior,

@@ -22,13 +22,17 @@ __all__ = [
     "__version__",
     "correct_brown_affine_arr",
     "correspondences_arr",
+    "dense_chunk_run",
     "dense_run",
+    "dense_setup_run",
+    "dense_stitch",
     "distort_brown_affine_arr",
     "distorted_to_flat_arr",
     "epipolar_curve_arr",
     "flat_coords_arr",
     "flat_image_coordinates_arr",
     "flat_to_distorted_arr",
+    "FolderLock",
     "format_frame_name",
     "image_coordinates_arr",
     "ipr_default_params",
@@ -37,6 +41,8 @@ __all__ = [
     "match_points_arr",
     "metric_to_pixel_arr",
     "orient_targets",
+    "pipeline_sequence",
+    "pipeline_track",
     "pixel_to_metric_arr",
     "point_positions_arr",
     "preprocess_arr",
@@ -206,3 +212,51 @@ def synth_sequence(
     speed: float | None = None,
 ) -> tuple[list[list[npt.NDArray[np.uint8]]], list[_F64]]: ...
 def match_points_arr(truth: _F64, points_: _F64, tol_mm: float) -> tuple[int, float, list[int]]: ...
+def pipeline_sequence(
+    exp_dir: _Path, first: int, last: int, out_root: _Path
+) -> list[tuple[int, list[int], int]]: ...
+def pipeline_track(
+    exp_dir: _Path,
+    first: int,
+    last: int,
+    in_root: _Path,
+    out_root: _Path,
+    backward: bool = True,
+) -> tuple[int, int]: ...
+def dense_setup_run(
+    exp_dir: _Path,
+    method: str,
+    first: int,
+    last: int,
+    out: _Path,
+    sigma: float | None = None,
+    threshold: float | None = None,
+    search_px: float | None = None,
+    passes: int | None = None,
+    self_calibrate: bool = True,
+) -> dict[str, Any]: ...
+def dense_chunk_run(
+    exp_dir: _Path,
+    method: str,
+    config: str,
+    first: int,
+    last: int,
+    out: _Path,
+    passes: int | None = None,
+) -> dict[str, Any]: ...
+def dense_stitch(
+    out: _Path,
+    first: int,
+    last: int,
+    ncams: int,
+    chunks: Sequence[_Path],
+    tol_mm: float,
+    end_margin: int = 1,
+    min_len: int = 4,
+) -> dict[str, Any]: ...
+
+class FolderLock:
+    def __init__(self, folder: _Path, command: str) -> None: ...
+    def release(self) -> None: ...
+    @property
+    def held(self) -> bool: ...

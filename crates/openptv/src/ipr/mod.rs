@@ -121,7 +121,7 @@ impl Default for IprParams {
 }
 
 /// A reconstructed particle.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IprParticle {
     /// Position, world mm.
     pub pos: Vec3,

@@ -411,28 +411,59 @@ pub fn subtract_temporal_minimum(frames: &mut [Vec<Vec<f32>>]) {
     }
 }
 
-/// Runs a dense method over the frames `first..=last` of an experiment, configured from
-/// the experiment itself, and writes its result files into `out` (module
-/// documentation):
-/// 1. the images through the detection's preprocessing ([`preprocessed_image`]);
-/// 2. per camera the particle image model measured from the isolated targets the
-///    detection finds ([`crate::ipr::model`]): sigma, noise, and the peak threshold
-///    (the larger of `targ_rec.par`'s grey threshold and 4 noise sigmas);
-/// 3. for STB the motion from the particle clouds of liboptv's correspondences in the
-///    same frames ([`crate::stb::motion`]): the search radius of the first links is 1.25
-///    x the 95th percentile of the matched displacements, within `track.par`'s bounds;
-/// 4. the method, [`write_ipr_frame`] / [`write_stb`].
-pub fn run_dense(
+/// What a dense method runs with, measured from the experiment by [`dense_setup`]: the
+/// calibrations (refined by the volume self-calibration when it was used) and the image
+/// model's settings. A distributed run measures it once over the whole frame range and
+/// runs every chunk with it ([`run_dense_chunk`]), as the single run does.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DenseConfig {
+    /// The calibrations used, one per camera.
+    pub cals: Vec<Calibration>,
+    /// Per camera: the Gaussian sigma of the particle images, pixels.
+    pub sigma_px: Vec<f64>,
+    /// Per camera: the 2D peak threshold, grey values above the background.
+    pub thresholds: Vec<f32>,
+    /// Per camera: the background grey value (empty: IPR estimates it per image).
+    pub background: Vec<f32>,
+    /// The sensor's largest grey value (255 for 8-bit images).
+    pub saturation: f32,
+    /// STB: the search radius of a new track's first link, object-space pixels.
+    pub search_px: f64,
+}
+
+impl DenseConfig {
+    /// Sets the measured image model in IPR's parameters.
+    fn configure(&self, p: &mut IprParams) {
+        p.background = self.background.clone();
+        p.sigma_px = self.sigma_px.clone();
+        p.peak_thresholds = self.thresholds.clone();
+        p.peak_threshold = self
+            .thresholds
+            .iter()
+            .copied()
+            .fold(f32::INFINITY, f32::min);
+        p.saturation = self.saturation;
+    }
+
+    /// STB's parameters of `opts` with the measured settings.
+    fn stb_params(&self, opts: &DenseOptions) -> StbParams {
+        let mut prm = opts.stb.clone();
+        self.configure(&mut prm.ipr);
+        self.configure(&mut prm.residual_ipr);
+        prm.search_px = self.search_px;
+        prm
+    }
+}
+
+/// The frames `first..=last` with the dense methods' preprocessing (`opts.background`,
+/// and the static background when asked for and at least 3 frames), indexed
+/// `[frame - first][camera]`, and the sensor's largest value.
+fn read_dense_frames(
     exp: &Experiment,
     first: i32,
     last: i32,
-    out: &Path,
     opts: &DenseOptions,
-    progress: &(dyn Fn(DenseProgress) + Sync),
-) -> Result<DenseSummary> {
-    let t0 = std::time::Instant::now();
-    let n = exp.cals.len();
-    let nframes = (last - first + 1).max(0) as usize;
+) -> Result<(Vec<Vec<Vec<f32>>>, f32)> {
     let (mut frames, sat) = match opts.background {
         BackgroundFilter::SlidingMinimum(r) if exp.control.hp_flag => {
             let mut plain = exp.clone();
@@ -449,6 +480,43 @@ pub fn run_dense(
     if opts.static_background && frames.len() >= 3 {
         subtract_temporal_minimum(&mut frames);
     }
+    Ok((frames, sat))
+}
+
+/// Measures what a dense method over `first..=last` runs with (steps 2 and 3 of
+/// [`run_dense`]): the image model from the first frame, the volume self-calibration
+/// and (STB) the motion from liboptv's correspondences of all the frames. Writes the
+/// refined calibrations into `out/vsc/` when they are used. Reads the images of the
+/// first frame only (all frames with `opts.static_background`).
+pub fn dense_setup(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    out: &Path,
+    opts: &DenseOptions,
+) -> Result<(DenseSetup, DenseConfig)> {
+    if last < first {
+        return Err(Error::invalid(
+            "frames",
+            format!("last frame {last} is before first frame {first}"),
+        ));
+    }
+    let read_last = if opts.static_background { last } else { first };
+    let (frames, sat) = read_dense_frames(exp, first, read_last, opts)?;
+    setup_from(exp, first, last, out, opts, &frames[0], sat)
+}
+
+/// [`dense_setup`] from the preprocessed images of the first frame (`frame0[camera]`).
+fn setup_from(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    out: &Path,
+    opts: &DenseOptions,
+    frame0: &[Vec<f32>],
+    sat: f32,
+) -> Result<(DenseSetup, DenseConfig)> {
+    let n = exp.cals.len();
     // liboptv's detection and correspondences of the same frames (in memory): the
     // isolated targets calibrate the image model, the 3D clouds give the motion.
     let det = DetectOptions {
@@ -466,7 +534,7 @@ pub fn run_dense(
     let models: Vec<Option<CameraImageModel>> = (0..n)
         .map(|k| {
             estimate_camera_model(
-                &frames[0][k],
+                &frame0[k],
                 exp.control.imx,
                 exp.control.imy,
                 sat,
@@ -532,11 +600,6 @@ pub fn run_dense(
             })
         })
         .collect();
-    progress(DenseProgress {
-        stage: "setup",
-        done: 1,
-        total: 1,
-    });
     // The background per camera: the mode of the grey values (particle light does not
     // move it, unlike the median at high seeding), the first frame's.
     let background: Vec<f32> = if models.iter().all(Option::is_some) {
@@ -544,110 +607,362 @@ pub fn run_dense(
     } else {
         Vec::new()
     };
-    let configure = |p: &mut IprParams| {
-        p.background = background.clone();
-        p.sigma_px = sigma_px.clone();
-        p.peak_thresholds = thresholds.clone();
-        p.peak_threshold = thresholds.iter().copied().fold(f32::INFINITY, f32::min);
-        p.saturation = sat;
+    let mut cfg = DenseConfig {
+        cals,
+        sigma_px,
+        thresholds,
+        background,
+        saturation: sat,
+        search_px: 0.0,
     };
-    let setup0 = IprSetup::new(&frames[0], &cals, &exp.control, &exp.volume, &{
+    let setup0 = IprSetup::new(frame0, &cfg.cals, &exp.control, &exp.volume, &{
         let mut p = opts.ipr.clone();
-        configure(&mut p);
+        cfg.configure(&mut p);
         p
     })?;
     let mm_per_px = setup0.mm_per_px;
-    let (rows, motion, search_px, stb) = match opts.method {
-        DenseMethod::Ipr => {
-            let mut prm = opts.ipr.clone();
-            configure(&mut prm);
-            let mut rows = Vec::with_capacity(nframes);
-            for (i, images) in frames.iter().enumerate() {
-                let r = crate::ipr::run_ipr(images, &cals, &exp.control, &exp.volume, &prm)?;
-                write_ipr_frame(out, first + i as i32, &r.particles, n)?;
-                rows.push(r.particles.len());
-                progress(DenseProgress {
-                    stage: "ipr",
-                    done: i + 1,
-                    total: nframes,
-                });
-            }
-            (rows, None, 0.0, None)
-        }
+    let mut motion = None;
+    if opts.method == DenseMethod::Stb {
+        let prm = &opts.stb;
+        let t = &exp.track;
+        let bound_mm = [
+            t.dvxmin.abs().max(t.dvxmax.abs()),
+            t.dvymin.abs().max(t.dvymax.abs()),
+            t.dvzmin.abs().max(t.dvzmax.abs()),
+        ];
+        let bound_px = norm(bound_mm) / mm_per_px;
+        // Particles of 3 or more cameras (fewer ghosts than pairs).
+        let clouds: Vec<Vec<[f64; 3]>> = matched
+            .iter()
+            .map(|o| {
+                o.rt_is
+                    .iter()
+                    .filter(|r| r.p.iter().filter(|&&k| k >= 0).count() >= 3.min(n))
+                    .map(|r| r.pos)
+                    .filter(|p| p.iter().all(|v| v.is_finite()))
+                    .collect()
+            })
+            .collect();
+        motion = estimate_motion(
+            &clouds,
+            &CloudMatchOptions {
+                max_mm: norm(bound_mm),
+                ratio: 0.5,
+            },
+        );
+        cfg.search_px = opts.search_px.unwrap_or_else(|| {
+            let measured = motion
+                .as_ref()
+                .map_or(prm.search_px, |m| 1.25 * m.p95_mm / mm_per_px);
+            measured.max(prm.link_px * 2.0).min(bound_px)
+        });
+    }
+    let setup = DenseSetup {
+        models,
+        sigma_px: cfg.sigma_px.clone(),
+        thresholds: cfg.thresholds.clone(),
+        motion,
+        search_px: cfg.search_px,
+        mm_per_px,
+        vsc,
+        vsc_used,
+    };
+    Ok((setup, cfg))
+}
+
+/// STB over the frames `first..=last` with a measured configuration (a chunk of a
+/// distributed run, [`dense_setup`] measured over the whole range): the images through
+/// the same preprocessing as [`run_dense`], the tracks returned (frame indices from
+/// `first`), no file written. `progress` as [`run_dense`]'s "stb" stage.
+pub fn run_dense_chunk(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    opts: &DenseOptions,
+    cfg: &DenseConfig,
+    progress: &(dyn Fn(DenseProgress) + Sync),
+) -> Result<StbResult> {
+    let (frames, _) = read_dense_frames(exp, first, last, opts)?;
+    run_stb_configured(exp, &frames, opts, cfg, progress)
+}
+
+fn run_stb_configured(
+    exp: &Experiment,
+    frames: &[Vec<Vec<f32>>],
+    opts: &DenseOptions,
+    cfg: &DenseConfig,
+    progress: &(dyn Fn(DenseProgress) + Sync),
+) -> Result<StbResult> {
+    let prm = cfg.stb_params(opts);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let total = frames.len() * prm.passes.max(1);
+    let on_frame = |_: &crate::stb::FrameStats| {
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(DenseProgress {
+            stage: "stb",
+            done: d.min(total),
+            total,
+        });
+    };
+    crate::stb::run_stb_with(
+        frames,
+        &cfg.cals,
+        &exp.control,
+        &exp.volume,
+        &prm,
+        &on_frame,
+    )
+}
+
+/// IPR per frame of `first..=last` with a measured configuration, `out/rt_is.FRAME`
+/// written (atomically) per frame. Returns the particles per frame.
+pub fn run_ipr_frames(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    out: &Path,
+    opts: &DenseOptions,
+    cfg: &DenseConfig,
+    progress: &(dyn Fn(DenseProgress) + Sync),
+) -> Result<Vec<usize>> {
+    let (frames, _) = read_dense_frames(exp, first, last, opts)?;
+    ipr_configured(exp, first, out, &frames, opts, cfg, progress)
+}
+
+fn ipr_configured(
+    exp: &Experiment,
+    first: i32,
+    out: &Path,
+    frames: &[Vec<Vec<f32>>],
+    opts: &DenseOptions,
+    cfg: &DenseConfig,
+    progress: &(dyn Fn(DenseProgress) + Sync),
+) -> Result<Vec<usize>> {
+    let mut prm = opts.ipr.clone();
+    cfg.configure(&mut prm);
+    let n = cfg.cals.len();
+    let mut rows = Vec::with_capacity(frames.len());
+    for (i, images) in frames.iter().enumerate() {
+        let r = crate::ipr::run_ipr(images, &cfg.cals, &exp.control, &exp.volume, &prm)?;
+        write_ipr_frame(out, first + i as i32, &r.particles, n)?;
+        rows.push(r.particles.len());
+        progress(DenseProgress {
+            stage: "ipr",
+            done: i + 1,
+            total: frames.len(),
+        });
+    }
+    Ok(rows)
+}
+
+/// Runs a dense method over the frames `first..=last` of an experiment, configured from
+/// the experiment itself, and writes its result files into `out` (module
+/// documentation):
+/// 1. the images through the detection's preprocessing ([`preprocessed_image`]);
+/// 2. per camera the particle image model measured from the isolated targets the
+///    detection finds ([`crate::ipr::model`]): sigma, noise, and the peak threshold
+///    (the larger of `targ_rec.par`'s grey threshold and 4 noise sigmas);
+/// 3. for STB the motion from the particle clouds of liboptv's correspondences in the
+///    same frames ([`crate::stb::motion`]): the search radius of the first links is 1.25
+///    x the 95th percentile of the matched displacements, within `track.par`'s bounds;
+/// 4. the method, [`write_ipr_frame`] / [`write_stb`].
+///
+/// Steps 2 and 3 are [`dense_setup`]; a distributed run does them once and step 4 per
+/// chunk ([`run_dense_chunk`], [`run_ipr_frames`]).
+pub fn run_dense(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    out: &Path,
+    opts: &DenseOptions,
+    progress: &(dyn Fn(DenseProgress) + Sync),
+) -> Result<DenseSummary> {
+    let t0 = std::time::Instant::now();
+    let n = exp.cals.len();
+    let nframes = (last - first + 1).max(0) as usize;
+    let (frames, sat) = read_dense_frames(exp, first, last, opts)?;
+    let (setup, cfg) = setup_from(exp, first, last, out, opts, &frames[0], sat)?;
+    progress(DenseProgress {
+        stage: "setup",
+        done: 1,
+        total: 1,
+    });
+    let (rows, stb) = match opts.method {
+        DenseMethod::Ipr => (
+            ipr_configured(exp, first, out, &frames, opts, &cfg, progress)?,
+            None,
+        ),
         DenseMethod::Stb => {
-            let mut prm = opts.stb.clone();
-            configure(&mut prm.ipr);
-            configure(&mut prm.residual_ipr);
-            let t = &exp.track;
-            let bound_mm = [
-                t.dvxmin.abs().max(t.dvxmax.abs()),
-                t.dvymin.abs().max(t.dvymax.abs()),
-                t.dvzmin.abs().max(t.dvzmax.abs()),
-            ];
-            let bound_px = norm(bound_mm) / mm_per_px;
-            // Particles of 3 or more cameras (fewer ghosts than pairs).
-            let clouds: Vec<Vec<[f64; 3]>> = matched
-                .iter()
-                .map(|o| {
-                    o.rt_is
-                        .iter()
-                        .filter(|r| r.p.iter().filter(|&&k| k >= 0).count() >= 3.min(n))
-                        .map(|r| r.pos)
-                        .filter(|p| p.iter().all(|v| v.is_finite()))
-                        .collect()
-                })
-                .collect();
-            let motion = estimate_motion(
-                &clouds,
-                &CloudMatchOptions {
-                    max_mm: norm(bound_mm),
-                    ratio: 0.5,
-                },
-            );
-            let search_px = opts.search_px.unwrap_or_else(|| {
-                let measured = motion
-                    .as_ref()
-                    .map_or(prm.search_px, |m| 1.25 * m.p95_mm / mm_per_px);
-                measured.max(prm.link_px * 2.0).min(bound_px)
-            });
-            prm.search_px = search_px;
-            let done = std::sync::atomic::AtomicUsize::new(0);
-            let total = nframes * prm.passes.max(1);
-            let on_frame = |_: &crate::stb::FrameStats| {
-                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                progress(DenseProgress {
-                    stage: "stb",
-                    done: d.min(total),
-                    total,
-                });
-            };
-            let res = crate::stb::run_stb_with(
-                &frames,
-                &cals,
-                &exp.control,
-                &exp.volume,
-                &prm,
-                &on_frame,
-            )?;
+            let res = run_stb_configured(exp, &frames, opts, &cfg, progress)?;
             let rows = write_stb(out, first, nframes, n, &res)?;
-            (rows, motion, search_px, Some(res))
+            (rows, Some(res))
         }
     };
     Ok(DenseSummary {
         frames: (first, last),
-        setup: DenseSetup {
-            models,
-            sigma_px,
-            thresholds,
-            motion,
-            search_px,
-            mm_per_px,
-            vsc,
-            vsc_used,
-        },
+        setup,
         rows,
         tracks: stb.as_ref().map_or(0, |r| r.tracks.len()),
         stb,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// One chunk's STB result as a file of a distributed run: the chunk's frames and its
+/// tracks (frame indices from `first`), JSON with exact floats.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ChunkFile {
+    /// First frame number of the chunk.
+    pub first: i32,
+    /// Last frame number of the chunk.
+    pub last: i32,
+    /// STB's result on the chunk.
+    pub result: StbResult,
+}
+
+/// Writes a chunk's result to `path` (atomically): the tracks' positions, intensities and
+/// widths and the per-frame statistics; the particles' per-camera projections and
+/// amplitudes (only `stb_points.csv` shows them) are not kept.
+pub fn write_stb_chunk(path: &Path, mut chunk: ChunkFile) -> Result<()> {
+    for p in chunk
+        .result
+        .tracks
+        .iter_mut()
+        .flat_map(|t| t.particles.iter_mut())
+    {
+        p.pix = Vec::new();
+        p.amp = Vec::new();
+    }
+    let text = serde_json::to_string(&chunk)
+        .map_err(|e| Error::invalid("chunk", format!("cannot encode: {e}")))?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Reads a chunk file of [`write_stb_chunk`].
+pub fn read_stb_chunk(path: &Path) -> Result<ChunkFile> {
+    let text = crate::formats::tokens::read_text(path)?;
+    let c: ChunkFile = serde_json::from_str(&text).map_err(|e| Error::Parse {
+        path: path.to_path_buf(),
+        line: e.line(),
+        expected: "a chunk of a distributed STB run (JSON)".into(),
+        found: e.to_string(),
+    })?;
+    if c.last < c.first || c.result.frames.len() != (c.last - c.first + 1) as usize {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            line: 1,
+            expected: format!(
+                "frames {}..{} with one forward-pass entry per frame",
+                c.first, c.last
+            ),
+            found: format!("{} entries", c.result.frames.len()),
+        });
+    }
+    Ok(c)
+}
+
+/// Stitches chunk results ([`crate::stb::stitch`]) covering `first..=last` and writes STB's
+/// result files into `out` ([`write_stb`]) as a single run over the range writes them.
+/// Returns the rows per frame, the tracks written and what was done at each cut.
+pub fn write_stitched(
+    out: &Path,
+    first: i32,
+    last: i32,
+    ncams: usize,
+    chunks: &[ChunkFile],
+    opts: &crate::stb::stitch::StitchOptions,
+) -> Result<(Vec<usize>, usize, Vec<crate::stb::stitch::CutReport>)> {
+    if last < first {
+        return Err(Error::invalid(
+            "frames",
+            format!("last frame {last} is before first frame {first}"),
+        ));
+    }
+    let mut parts = Vec::with_capacity(chunks.len());
+    for c in chunks {
+        let offset = usize::try_from(c.first - first).map_err(|_| {
+            Error::invalid(
+                "chunks",
+                format!("chunk {}..{} starts before frame {first}", c.first, c.last),
+            )
+        })?;
+        parts.push(crate::stb::stitch::Chunk {
+            offset,
+            frames: (c.last - c.first + 1) as usize,
+            result: c.result.clone(),
+        });
+    }
+    parts.sort_by_key(|c| c.offset);
+    let nframes = (last - first + 1) as usize;
+    let (res, cuts) = crate::stb::stitch::stitch(&parts, nframes, opts)?;
+    let rows = write_stb(out, first, nframes, ncams, &res)?;
+    Ok((rows, res.tracks.len(), cuts))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ipr::IprParticle;
+    use crate::stb::{FrameStats, Track};
+
+    fn stats(frame: usize) -> FrameStats {
+        FrameStats {
+            frame,
+            predicted: 3,
+            lost: 1,
+            new_particles: 2,
+            linked: 1,
+            started: 0,
+            tracked: 5,
+            full_ipr: frame == 0,
+            shake_s: 0.125,
+            ipr_s: 0.5,
+            wall_s: 1.0 / 3.0,
+            shift_tol_mm: [0.1, 0.2, 0.30000000000000004],
+        }
+    }
+
+    #[test]
+    fn chunk_files_round_trip_exactly_without_the_image_data() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("chunk.json");
+        let p = |x: f64| IprParticle {
+            pos: [x, -1.0 / 7.0, 1e-300],
+            pix: vec![[1.0, 2.0]; 3],
+            amp: vec![9.0; 3],
+            intensity: 0.1 + 0.2,
+            width: std::f64::consts::PI,
+        };
+        let result = StbResult {
+            tracks: vec![Track {
+                start: 1,
+                particles: vec![p(0.1), p(1.0 / 3.0)],
+                active: true,
+            }],
+            frames: (0..3).map(stats).collect(),
+            passes: vec![vec![stats(2)]],
+            backward: Vec::new(),
+        };
+        let chunk = ChunkFile {
+            first: 10,
+            last: 12,
+            result,
+        };
+        write_stb_chunk(&path, chunk.clone()).unwrap();
+        let back = read_stb_chunk(&path).unwrap();
+        let mut want = chunk;
+        for q in &mut want.result.tracks[0].particles {
+            q.pix.clear();
+            q.amp.clear();
+        }
+        assert_eq!(back, want);
+        // A chunk whose statistics do not cover its frames is refused, naming the file.
+        let mut bad = want.clone();
+        bad.last = 13;
+        write_stb_chunk(&path, bad).unwrap();
+        let e = read_stb_chunk(&path).unwrap_err().to_string();
+        assert!(e.contains("chunk.json") && e.contains("3 entries"), "{e}");
+        std::fs::write(&path, "{").unwrap();
+        assert!(read_stb_chunk(&path).is_err());
+    }
 }

@@ -19,7 +19,8 @@ use crate::formats::targets::{format_targets, targets_path};
 use crate::pipeline::detect::{detect_frames, DetectOptions};
 use crate::pipeline::sequence::{process_frame, FrameOutput, FrameSummary, Scene, SequenceOptions};
 use crate::pipeline::track::{
-    reread_sequence_frame, run_track, track_forward_backward, FrameFile, TrackFiles, TrackRun,
+    reread_sequence_frame, run_track, run_track_both, track_forward_backward, FrameFile,
+    ResultNames, TrackFiles, TrackRun,
 };
 use crate::pipeline::write::write_files;
 use crate::tracking::{FrameData, TrackOptions, TrackSummary};
@@ -172,6 +173,45 @@ pub fn sequence_stage(
 /// next to the images).
 pub fn track_files(exp: &Experiment, root: &Path) -> TrackFiles {
     TrackFiles::in_place(root, &target_bases(exp))
+}
+
+/// Tracking forward and backward of `first..=last` (the second half of [`run_pipeline`]):
+/// reads the sequence step's files as [`sequence_stage`] wrote them under `in_root` and
+/// writes under `out_root` the files `run_pipeline` leaves there, byte for byte (`rt_is`,
+/// `ptv_is`, `added`, the `_targets`; the backward pass works on the forward pass's files
+/// there, [`run_track_both`]). `in_root` may be `out_root`. A distributed run calls
+/// this once after the sequence step of its frames ran on the workers.
+pub fn track_stage(
+    exp: &Experiment,
+    first: i32,
+    last: i32,
+    in_root: &Path,
+    out_root: &Path,
+    opts: &PipelineOptions,
+) -> Result<(TrackSummary, Option<TrackSummary>)> {
+    let bases = target_bases(exp);
+    let files = TrackFiles {
+        res_in: in_root.join("res"),
+        res_out: out_root.join("res"),
+        names: ResultNames::default(),
+        targets_in: bases.iter().map(|b| in_root.join(b)).collect(),
+        targets_out: bases.iter().map(|b| out_root.join(b)).collect(),
+    };
+    let run = TrackRun {
+        cpar: &exp.control,
+        vpar: &exp.volume,
+        tpar: &exp.track,
+        cals: &exp.cals,
+        first,
+        last,
+        backward: false,
+        options: opts.track,
+    };
+    if opts.skip_backward {
+        return Ok((run_track(&run, &files)?, None));
+    }
+    let both = run_track_both(&run, &files)?;
+    Ok((both.forward, both.backward))
 }
 
 /// Whether the tracker, run on the files the sequence step writes under `out_root`, reads

@@ -46,6 +46,7 @@
 pub mod grid;
 pub mod motion;
 pub mod predict;
+pub mod stitch;
 
 use std::time::Instant;
 
@@ -172,7 +173,7 @@ impl Default for StbParams {
 }
 
 /// A track: the particle of each frame from `start` on (consecutive frames).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Track {
     /// Frame index (0-based, in the sequence given to [`run_stb`]) of the first point.
     pub start: usize,
@@ -211,7 +212,7 @@ impl Track {
 }
 
 /// What the forward pass did in one frame.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FrameStats {
     /// Frame index.
     pub frame: usize,
@@ -242,7 +243,7 @@ pub struct FrameStats {
 }
 
 /// What the backward pass did at one frame.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BackStats {
     /// Frame index.
     pub frame: usize,
@@ -257,7 +258,7 @@ pub struct BackStats {
 }
 
 /// The result of [`run_stb`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StbResult {
     /// The output tracks (at least [`StbParams::min_len`] points), ordered by start frame
     /// then by creation.
