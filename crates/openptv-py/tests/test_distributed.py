@@ -141,6 +141,24 @@ def test_liboptv_method_on_test_cavity_equals_openptv_run(client, tmp_path):
         assert (got / "res" / f.name).read_bytes() == f.read_bytes(), f.name
 
 
+def test_command_line_local_cluster(tmp_path):
+    ref, got = tmp_path / "ref", tmp_path / "got"
+    openptv("run", CAVITY, "--first", 10000, "--last", 10004, "--out", ref)
+    r = subprocess.run(
+        [sys.executable, "-m", "openptv.distributed", "run", str(CAVITY), "--first", "10000",
+         "--last", "10004", "--out", str(got), "--local", "2", "--frames-per-task", "2"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    lines = [x for x in r.stderr.splitlines() if x.startswith("sequence: ")]
+    assert [x.split()[1] for x in lines] == ["1/3", "2/3", "3/3"], r.stderr
+    assert "frames 10000..10004, liboptv: 3 tasks run" in r.stdout
+    assert_same_files(ref, got)
+    bad = subprocess.run([sys.executable, "-m", "openptv.distributed", "run", str(CAVITY)],
+                         capture_output=True, text=True)  # fmt: skip
+    assert bad.returncode == 2 and "--local" in bad.stderr
+
+
 def test_liboptv_method_50_frames_equals_openptv_run(client, synth50, synth50_reference,
                                                      tmp_path):  # fmt: skip
     got = tmp_path / "got"

@@ -7,7 +7,7 @@ Flat value layouts (see ``src/convert.rs``): calibration = 19 floats
 """
 
 from os import PathLike
-from typing import Any, Sequence
+from typing import Any, Sequence, final
 
 import numpy as np
 import numpy.typing as npt
@@ -255,8 +255,9 @@ def dense_stitch(
     min_len: int = 4,
 ) -> dict[str, Any]: ...
 
+@final
 class FolderLock:
-    def __init__(self, folder: _Path, command: str) -> None: ...
+    def __new__(cls, folder: _Path, command: str) -> FolderLock: ...
     def release(self) -> None: ...
     @property
     def held(self) -> bool: ...
