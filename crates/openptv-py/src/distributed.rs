@@ -10,7 +10,7 @@
 //!   ([`write_stitched`]); IPR per chunk of frames ([`run_ipr_frames`]);
 //! * the output folder's lock ([`OutputLock`]), held by the process that drives the run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use openptv::formats::experiment::Experiment;
 use openptv::pipeline::dense::{
@@ -27,7 +27,7 @@ use pyo3::types::PyDict;
 use crate::convert::to_py;
 use crate::dense::dense_options;
 
-fn load(exp_dir: &PathBuf) -> PyResult<Experiment> {
+fn load(exp_dir: &Path) -> PyResult<Experiment> {
     Experiment::load(exp_dir).map_err(to_py)
 }
 
