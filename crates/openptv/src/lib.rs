@@ -33,6 +33,7 @@ mod isa;
 pub mod multimedia;
 pub mod params;
 pub mod pipeline;
+pub mod postprocess;
 pub mod projection;
 pub mod reconstruction;
 mod sort;

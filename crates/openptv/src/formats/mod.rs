@@ -12,6 +12,7 @@ pub mod image;
 pub mod ori;
 pub mod par;
 pub mod parameter_set;
+pub mod postprocess;
 pub mod pyptv_par;
 pub mod results;
 pub mod targets;

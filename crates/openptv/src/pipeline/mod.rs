@@ -6,6 +6,7 @@ pub mod dense;
 pub mod detect;
 pub mod export;
 pub mod lock;
+pub mod postprocess;
 pub mod run;
 pub mod sequence;
 pub mod track;

@@ -94,6 +94,34 @@ impl CellFlow {
         ]
     }
 
+    /// Velocity gradient at `p` (world mm), analytic: `g[i][j] = du_i/dx_j`, 1/frame.
+    pub fn gradient(&self, p: Vec3) -> [[f64; 3]; 3] {
+        let s = self.bounds.size();
+        let k: [f64; 3] = std::array::from_fn(|c| PI / s[c]);
+        let a: [f64; 3] = std::array::from_fn(|c| k[c] * (p[c] - self.bounds.lo[c]));
+        let (sx, cx) = a[0].sin_cos();
+        let (sy, cy) = a[1].sin_cos();
+        let (sz, cz) = a[2].sin_cos();
+        let u = self.amp;
+        [
+            [
+                u * s[0] * k[0] * cx * cy * cz,
+                -u * s[0] * k[1] * sx * sy * cz,
+                -u * s[0] * k[2] * sx * cy * sz,
+            ],
+            [
+                -u * s[1] * k[0] * sx * sy * cz,
+                u * s[1] * k[1] * cx * cy * cz,
+                -u * s[1] * k[2] * cx * sy * sz,
+            ],
+            [
+                2.0 * u * s[2] * k[0] * sx * cy * sz,
+                2.0 * u * s[2] * k[1] * cx * sy * sz,
+                -2.0 * u * s[2] * k[2] * cx * cy * cz,
+            ],
+        ]
+    }
+
     /// Divergence at `p` by central differences with step `h` mm (for tests), 1/frame.
     pub fn divergence_fd(&self, p: Vec3, h: f64) -> f64 {
         (0..3)
@@ -152,6 +180,32 @@ mod tests {
         for p in [[0.0, 0.0, 0.0], [13.0, -7.0, 4.0], [-33.0, 41.0, -18.0]] {
             let d = f.divergence_fd(p, 1e-3);
             assert!(d.abs() < TOL_PER_FRAME, "div {d} at {p:?}");
+        }
+    }
+
+    /// The analytic gradient equals central differences of the velocity (h = 1e-4 mm,
+    /// truncation ~ h^2 times the third derivative, ~ 1e-9 /frame) and its trace is zero.
+    #[test]
+    fn gradient_matches_finite_differences() {
+        const TOL_PER_FRAME: f64 = 1e-7;
+        let f = cell();
+        for p in [[0.0, 0.0, 0.0], [13.0, -7.0, 4.0], [-33.0, 41.0, -18.0]] {
+            let g = f.gradient(p);
+            for j in 0..3 {
+                let (mut a, mut b) = (p, p);
+                a[j] += 1e-4;
+                b[j] -= 1e-4;
+                let (ua, ub) = (f.velocity(a), f.velocity(b));
+                for i in 0..3 {
+                    let fd = (ua[i] - ub[i]) / 2e-4;
+                    assert!(
+                        (g[i][j] - fd).abs() < TOL_PER_FRAME,
+                        "{i}{j} {} {fd}",
+                        g[i][j]
+                    );
+                }
+            }
+            assert!((g[0][0] + g[1][1] + g[2][2]).abs() < 1e-12);
         }
     }
 
