@@ -53,6 +53,24 @@ pub struct Args {
     pub frame_rate: Option<f64>,
 }
 
+/// The frame range of the flags, the missing ends from the experiment's `sequence.par`
+/// (read only when needed).
+pub fn frame_range(
+    exp_dir: &std::path::Path,
+    frames: &crate::ctx::FrameRange,
+) -> anyhow::Result<(i32, i32)> {
+    let source = crate::ctx::params_source(exp_dir);
+    frames.resolve_with(&source, || {
+        let ps = ParameterSet::load(&source).with_context(|| {
+            format!(
+                "loading the parameters of {} for the frame range (or give --first and --last)",
+                exp_dir.display()
+            )
+        })?;
+        Ok((ps.sequence.first, ps.sequence.last))
+    })
+}
+
 /// Runs `openptv export`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.min_len == 0 {
@@ -63,17 +81,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return Err(Usage(format!("--frame-rate must be a positive number, not {r}")).into());
         }
     }
-    // The parameters are needed only for a frame range end the flags leave out.
-    let source = crate::ctx::params_source(&args.exp_dir);
-    let (first, last) = args.frames.resolve_with(&source, || {
-        let ps = ParameterSet::load(&source).with_context(|| {
-            format!(
-                "loading the parameters of {} for the frame range (or give --first and --last)",
-                args.exp_dir.display()
-            )
-        })?;
-        Ok((ps.sequence.first, ps.sequence.last))
-    })?;
+    let (first, last) = frame_range(&args.exp_dir, &args.frames)?;
     let res = args
         .results
         .clone()

@@ -19,6 +19,8 @@ mod gui;
 mod info;
 mod ipr;
 mod memory;
+mod plot;
+mod postprocess;
 mod progress;
 mod run;
 mod score;
@@ -61,6 +63,10 @@ enum Command {
     Score(score::Args),
     /// Export trajectories (from ptv_is) with velocities: CSV table, VTK polylines, ParaView files.
     Export(export::Args),
+    /// Filtered trajectories (moving polynomial fit), validation flags, velocity gradients, grid statistics.
+    Postprocess(postprocess::Args),
+    /// Plots as PNG and SVG: trajectories coloured by speed, velocity/acceleration PDFs, counts per frame.
+    Plot(plot::Args),
     /// Local browser GUI: images and targets, 3D trajectories, counts, run, downloads.
     Gui(gui::Args),
     /// Validate an experiment folder and list every problem found.
@@ -120,6 +126,8 @@ fn main() -> ExitCode {
         Command::Ipr(a) => ipr::run(a),
         Command::Stb(a) => stb::run(a),
         Command::Export(a) => export::run(a),
+        Command::Postprocess(a) => postprocess::run(a),
+        Command::Plot(a) => plot::run(a),
         Command::Gui(a) => gui::run(a),
         Command::Check(a) => check::run(a),
         Command::Convert(a) => convert::run(a),

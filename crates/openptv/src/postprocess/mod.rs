@@ -25,6 +25,7 @@ pub mod filter;
 pub mod gradient;
 pub mod grid;
 mod lstsq;
+pub mod stats;
 pub mod validate;
 
 #[cfg(test)]
