@@ -25,6 +25,9 @@ fi
 # PyPTV 0.4.3's batch runner and what it imports (tests/test_pyptv.py; its GUI deps are not needed).
 "$VENV/bin/python" -m pip install --quiet scipy scikit-image traits pyyaml tqdm
 "$VENV/bin/python" -m pip install --quiet --no-deps "pyptv==0.4.3"
+# flowtracks 1.8.0 reads our HDF5 trajectories (tests/test_postprocess.py): its legacy HDF5
+# reader needs PyTables; openptv.postprocess writes the file with h5py.
+"$VENV/bin/python" -m pip install --quiet "flowtracks==1.8.0" tables h5py
 
 rm -rf target/wheels/openptv-*.whl
 "$VENV/bin/maturin" build --quiet --profile "$PROFILE" -m crates/openptv-py/Cargo.toml \

@@ -241,6 +241,102 @@ fn trajectories_table<'py>(
     Ok(numpy::IntoPyArray::into_pyarray(arr, py))
 }
 
+/// Post-processing of `res_dir/ptv_is.FIRST..=LAST` ([`openptv::pipeline::postprocess`]):
+/// one (n, 16) float array with the columns of `openptv postprocess`'s CSV (trajectory,
+/// frame, filtered x, y, z (mm), u, v, w, ax, ay, az, measured x, y, z (NaN in a bridged
+/// gap), residual (mm), flags), (n, 31) with the gradient columns when `gradient_radius`
+/// is given; with the noise (mm) and the half window (frames) used. `outlier_sigmas` 0: no
+/// outlier test.
+#[pyfunction]
+#[pyo3(signature = (res_dir, first, last, min_len=2, frame_rate=None, half_window=None,
+    max_half_window=10, order=3, noise=None, outlier_sigmas=5.0, max_gap=0,
+    bridge_radius=1.0, max_acc=None, max_jerk=None, gradient_radius=None,
+    gradient_min_points=8))]
+#[allow(clippy::too_many_arguments)]
+fn postprocess_table<'py>(
+    py: Python<'py>,
+    res_dir: PathBuf,
+    first: i32,
+    last: i32,
+    min_len: usize,
+    frame_rate: Option<f64>,
+    half_window: Option<usize>,
+    max_half_window: usize,
+    order: usize,
+    noise: Option<f64>,
+    outlier_sigmas: f64,
+    max_gap: usize,
+    bridge_radius: f64,
+    max_acc: Option<f64>,
+    max_jerk: Option<f64>,
+    gradient_radius: Option<f64>,
+    gradient_min_points: usize,
+) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, f64, usize)> {
+    use openptv::pipeline::postprocess::{postprocess_results, PostprocessOptions};
+    use openptv::postprocess::{GradientParams, ValidateParams};
+    if min_len == 0 {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "min_len must be at least 1",
+        ));
+    }
+    let opts = PostprocessOptions {
+        half_window,
+        max_half_window,
+        order,
+        noise,
+        outlier_sigmas: (outlier_sigmas > 0.0).then_some(outlier_sigmas),
+        validate: ValidateParams {
+            max_gap,
+            bridge_radius,
+            max_acc,
+            max_jerk,
+        },
+        gradient: gradient_radius.map(|radius| GradientParams {
+            radius,
+            min_points: gradient_min_points,
+        }),
+        grid: None,
+        frame_rate,
+    };
+    let cols = if gradient_radius.is_some() { 31 } else { 16 };
+    let (flat, noise, h) = py
+        .allow_threads(|| -> openptv::Result<(Vec<f64>, f64, usize)> {
+            let pp = postprocess_results(&res_dir, first, last, min_len, &opts)?;
+            let mut flat = Vec::new();
+            for (k, t) in pp.filtered.iter().enumerate() {
+                for (i, p) in t.points.iter().enumerate() {
+                    flat.extend_from_slice(&[t.id as f64, p.frame as f64]);
+                    flat.extend_from_slice(&p.pos);
+                    flat.extend_from_slice(&p.vel);
+                    flat.extend_from_slice(&p.acc);
+                    flat.extend_from_slice(&p.raw.unwrap_or([f64::NAN; 3]));
+                    flat.extend_from_slice(&[p.residual, p.flags as f64]);
+                    if let Some(g) = &pp.gradients {
+                        match g[k][i] {
+                            Some(gp) => {
+                                for row in gp.grad {
+                                    flat.extend_from_slice(&row);
+                                }
+                                flat.extend_from_slice(&[gp.div, gp.rel_div]);
+                                flat.extend_from_slice(&gp.vorticity);
+                                flat.push(gp.points as f64);
+                            }
+                            None => {
+                                flat.extend_from_slice(&[f64::NAN; 14]);
+                                flat.push(0.0);
+                            }
+                        }
+                    }
+                }
+            }
+            Ok((flat, pp.noise, pp.half_window))
+        })
+        .map_err(to_py)?;
+    let arr = numpy::ndarray::Array2::from_shape_vec((flat.len() / cols, cols), flat)
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    Ok((numpy::IntoPyArray::into_pyarray(arr, py), noise, h))
+}
+
 /// An image file (TIFF, PNG, BMP, JPEG; 16 bit reduced as PyPTV's `img_as_ubyte`) as an
 /// (h, w) uint8 array.
 #[pyfunction]
@@ -294,6 +390,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(write_rt_is, m)?)?;
     m.add_function(wrap_pyfunction!(read_links, m)?)?;
     m.add_function(wrap_pyfunction!(trajectories_table, m)?)?;
+    m.add_function(wrap_pyfunction!(postprocess_table, m)?)?;
     m.add_function(wrap_pyfunction!(read_image_u8, m)?)?;
     m.add_function(wrap_pyfunction!(format_frame_name, m)?)?;
     m.add_function(wrap_pyfunction!(short_base, m)?)?;

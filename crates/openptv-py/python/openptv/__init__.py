@@ -17,7 +17,7 @@ import types
 from . import _openptv
 from . import calibration, correspondences, epipolar, errors, image_processing, imgcoord, orientation
 from . import parameters, segmentation, tracker, tracking_framebuf, transforms
-from . import ipr, stb, synth, trajectories
+from . import ipr, postprocess, stb, synth, trajectories
 from .experiment import Experiment
 
 __version__: str = _openptv.__version__
@@ -34,6 +34,7 @@ __all__ = [
     "ipr",
     "orientation",
     "parameters",
+    "postprocess",
     "segmentation",
     "stb",
     "synth",

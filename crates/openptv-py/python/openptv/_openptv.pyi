@@ -39,6 +39,7 @@ __all__ = [
     "orient_targets",
     "pixel_to_metric_arr",
     "point_positions_arr",
+    "postprocess_table",
     "preprocess_arr",
     "raw_orient_points",
     "read_calibration",
@@ -138,6 +139,24 @@ def read_links(path: _Path, prio: bool = False) -> list[tuple[int, int, float, f
 def trajectories_table(
     res_dir: _Path, first: int, last: int, min_len: int = 2, frame_rate: float | None = None
 ) -> npt.NDArray[np.float64]: ...
+def postprocess_table(
+    res_dir: _Path,
+    first: int,
+    last: int,
+    min_len: int = 2,
+    frame_rate: float | None = None,
+    half_window: int | None = None,
+    max_half_window: int = 10,
+    order: int = 3,
+    noise: float | None = None,
+    outlier_sigmas: float = 5.0,
+    max_gap: int = 0,
+    bridge_radius: float = 1.0,
+    max_acc: float | None = None,
+    max_jerk: float | None = None,
+    gradient_radius: float | None = None,
+    gradient_min_points: int = 8,
+) -> tuple[npt.NDArray[np.float64], float, int]: ...
 def read_image_u8(path: _Path) -> npt.NDArray[np.uint8]: ...
 def read_control_par(path: _Path) -> dict[str, Any]: ...
 def read_sequence_par(path: _Path, num_cams: int) -> tuple[list[str], int, int]: ...

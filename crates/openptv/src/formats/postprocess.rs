@@ -102,7 +102,7 @@ pub fn format_filtered_vtk(trajs: &[FilteredTrajectory], title: &str) -> String 
         s.push('\n');
         first += t.points.len();
     }
-    let _ = write!(s, "POINT_DATA {n}\n");
+    let _ = writeln!(s, "POINT_DATA {n}");
     for name in ["trajectory", "frame", "flags"] {
         let _ = write!(s, "SCALARS {name} int 1\nLOOKUP_TABLE default\n");
         for (id, p) in all() {

@@ -52,7 +52,7 @@ pub struct FilterParams {
     /// Position noise, mm (standard deviation per component), for the outlier test.
     pub noise: f64,
     /// Outlier threshold in units of `noise` (3D distance of the measurement from the fit);
-    /// `None` flags no outliers.
+    /// `None` (or a zero `noise`) flags no outliers.
     pub outlier_sigmas: Option<f64>,
 }
 
@@ -224,7 +224,8 @@ pub fn filter_trajectory(track: &Track, params: &FilterParams) -> Result<Filtere
     let pos = &track.pos;
     let (h, order) = (params.half_window, params.order);
     let mut outlier = vec![false; pos.len()];
-    if let Some(k) = params.outlier_sigmas {
+    // No test at zero noise: every deviation would be an outlier.
+    if let Some(k) = params.outlier_sigmas.filter(|_| params.noise > 0.0) {
         // One outlier at a time, the worst first: a spike pulls the fits of its neighbours,
         // which must not be flagged for it.
         let limit = k * params.noise;

@@ -108,7 +108,7 @@ pub fn velocity_gradients(
         }
     }
     let frames: Vec<(i32, Vec<(usize, usize)>)> = by_frame.into_iter().collect();
-    let results: Vec<Vec<((usize, usize), Option<GradientPoint>)>> = frames
+    let results: Vec<Vec<PointGradient>> = frames
         .par_iter()
         .map(|(_, pts)| frame_gradients(trajs, pts, params))
         .collect();
@@ -120,11 +120,14 @@ pub fn velocity_gradients(
     Ok(out)
 }
 
+/// A point (trajectory, index) and its gradient.
+type PointGradient = ((usize, usize), Option<GradientPoint>);
+
 fn frame_gradients(
     trajs: &[FilteredTrajectory],
     pts: &[(usize, usize)],
     params: &GradientParams,
-) -> Vec<((usize, usize), Option<GradientPoint>)> {
+) -> Vec<PointGradient> {
     let r = params.radius;
     let get = |&(k, i): &(usize, usize)| {
         let p = &trajs[k].points[i];

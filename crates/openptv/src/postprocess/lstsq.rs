@@ -17,7 +17,7 @@ pub struct Normal<const K: usize> {
 impl<const K: usize> Normal<K> {
     /// Empty system of `n <= MAX_N` unknowns.
     pub fn new(n: usize) -> Self {
-        debug_assert!(n >= 1 && n <= MAX_N);
+        debug_assert!((1..=MAX_N).contains(&n));
         Normal {
             n,
             ata: [[0.0; MAX_N]; MAX_N],

@@ -16,7 +16,7 @@ pub struct Pdf {
 /// 0` or an empty range.
 pub fn pdf(x: &[f64], lo: f64, hi: f64, bins: usize) -> Pdf {
     let n = x.iter().filter(|v| v.is_finite()).count();
-    if n == 0 || bins == 0 || !(hi > lo) {
+    if n == 0 || bins == 0 || hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         return Pdf {
             centre: vec![],
             density: vec![],
@@ -51,11 +51,12 @@ pub fn quantile(x: &[f64], q: f64) -> Option<f64> {
 mod tests {
     use super::*;
 
-    /// A uniform sample on [0, 1) has density 1 in every bin; the quantiles are its ranks.
+    /// A uniform sample on [0, 1) (bin-interior values) has density 1 in every bin; the
+    /// quantiles are its ranks.
     #[test]
     fn uniform_density() {
         let x: Vec<f64> = (0..1000)
-            .map(|k| k as f64 / 1000.0)
+            .map(|k| (k as f64 + 0.5) / 1000.0)
             .chain([f64::NAN])
             .collect();
         let p = pdf(&x, 0.0, 1.0, 10);
@@ -66,7 +67,8 @@ mod tests {
             "{:?}",
             p.density
         );
-        assert_eq!(quantile(&x, 0.5), Some(0.5));
+        // Nearest rank: index round(0.5 * 999) = 500.
+        assert_eq!(quantile(&x, 0.5), Some(0.5005));
         assert!(pdf(&[], 0.0, 1.0, 3).centre.is_empty());
     }
 }

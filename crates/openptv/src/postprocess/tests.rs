@@ -436,3 +436,33 @@ fn linear_field_gradient_exact() {
     )
     .is_err());
 }
+
+/// The window choice follows the signal: straight noisy paths take the largest window, a
+/// fast oscillation (period 12 frames, amplitude 5 mm) a small one.
+#[test]
+fn window_follows_the_signal() {
+    const SIGMA_MM: f64 = 0.05;
+    let mut rng = SplitMix64::new(9);
+    let mut lines = Vec::new();
+    let mut waves = Vec::new();
+    for id in 0..50 {
+        let line: Vec<Vec3> = (0..60)
+            .map(|t| {
+                std::array::from_fn(|c| 0.7 * t as f64 * (c + 1) as f64 + SIGMA_MM * rng.normal())
+            })
+            .collect();
+        let wave: Vec<Vec3> = (0..60)
+            .map(|t| {
+                let s = 5.0 * (std::f64::consts::TAU * t as f64 / 12.0 + id as f64).sin();
+                std::array::from_fn(|c| s * (c + 1) as f64 / 3.0 + SIGMA_MM * rng.normal())
+            })
+            .collect();
+        lines.push(Track::from_trajectory(&traj(id, 0, &line)));
+        waves.push(Track::from_trajectory(&traj(id, 0, &wave)));
+    }
+    let n_line = estimate_noise(&lines).unwrap();
+    assert!((n_line / SIGMA_MM - 1.0).abs() < 0.1, "{n_line}");
+    assert_eq!(choose_half_window(&lines, 3, n_line, 10), 10);
+    let h = choose_half_window(&waves, 3, SIGMA_MM, 10);
+    assert!(h <= 3, "wave window {h}");
+}
