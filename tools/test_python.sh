@@ -36,6 +36,9 @@ TARGET_DIR=${CARGO_TARGET_DIR:-target}
 if [ "$PROFILE" = dev ]; then PROFILE_DIR=debug; else PROFILE_DIR=$PROFILE; fi
 export OPENPTV_BIN
 OPENPTV_BIN="$(cd "$TARGET_DIR/$PROFILE_DIR" && pwd)/openptv"
+# flowtracks 1.8.0 reads our HDF5 trajectories (tests/test_postprocess.py): its legacy HDF5
+# reader needs PyTables; openptv.postprocess writes the file with h5py.
+"$VENV/bin/python" -m pip install --quiet "flowtracks==1.8.0" tables h5py
 
 rm -rf target/wheels/openptv-*.whl
 "$VENV/bin/maturin" build --quiet --profile "$PROFILE" -m crates/openptv-py/Cargo.toml \
