@@ -59,6 +59,21 @@ fn image_error(path: &Path, message: impl Into<String>) -> Error {
     }
 }
 
+/// The most a compressed image may expand by: decoded bytes per byte of the file. TIFF LZW
+/// reaches ~2730 (a 12-bit code for a 4096-byte string), deflate (PNG, TIFF) 1032, PackBits
+/// 64, JPEG a few hundred. A file claiming a larger image than this times its size is
+/// refused before its pixels are allocated.
+pub const MAX_EXPANSION: usize = 4096;
+
+/// The most [`decode_image_with_crate`] lets a decoder allocate for a file of `len` bytes:
+/// [`MAX_EXPANSION`] bytes per byte + 64 KiB, at most the `image` crate's default 512 MiB.
+pub fn max_alloc(len: usize) -> u64 {
+    let most = (len as u64)
+        .saturating_mul(MAX_EXPANSION as u64)
+        .saturating_add(64 << 10);
+    most.min(512 << 20)
+}
+
 const SUPPORTED: &str = "supported: TIFF, PNG, BMP, JPEG; headerless 8-bit raw files need \
                          the `.raw` extension and the image size";
 
@@ -140,9 +155,24 @@ pub fn decode_image_with_crate(path: &Path, bytes: &[u8]) -> Result<Image> {
     if bytes.is_empty() {
         return Err(image_error(path, "empty file"));
     }
-    let reader = ImageReader::new(Cursor::new(bytes))
+    if let Some((tag, count, size)) = super::tiff_fast::entry_beyond_file(bytes) {
+        return Err(image_error(
+            path,
+            format!(
+                "corrupt TIFF: tag {tag} claims {count} values of {size} bytes, more than the \
+                 file's {} bytes hold",
+                bytes.len()
+            ),
+        ));
+    }
+    let mut reader = ImageReader::new(Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| image_error(path, e.to_string()))?;
+    // The decoders allocate what the header claims before decoding (the `image` crate
+    // checks it against `max_alloc` first): at most what the file can expand to.
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(max_alloc(bytes.len()));
+    reader.limits(limits);
     if reader.format().is_none() {
         return Err(image_error(
             path,
@@ -155,7 +185,17 @@ pub fn decode_image_with_crate(path: &Path, bytes: &[u8]) -> Result<Image> {
             image::ImageError::Decoding(_) | image::ImageError::IoError(_) => {
                 "corrupt or truncated image"
             }
-            image::ImageError::Limits(_) => "image too large",
+            image::ImageError::Limits(_) => {
+                return image_error(
+                    path,
+                    format!(
+                        "image too large for a file of {} bytes (its header claims more pixels \
+                         than the file can hold; at most {MAX_EXPANSION} decoded bytes per \
+                         file byte): {e}",
+                        bytes.len()
+                    ),
+                )
+            }
             _ => "cannot decode image",
         };
         image_error(path, format!("{kind}: {e}"))
@@ -296,6 +336,28 @@ mod tests {
 
     fn ramp8() -> ImageBuffer<Luma<u8>, Vec<u8>> {
         ImageBuffer::from_fn(7, 5, |x, y| Luma([(x * 30 + y) as u8]))
+    }
+
+    /// The fuzz corpus's hand-made files claiming 100000 x 100000 px (10 GB) in a few
+    /// hundred bytes, and the inputs the fuzz test found allocating up to 256 MiB in the
+    /// `tiff` crate for an IFD entry counting more values than the file holds: errors that
+    /// say why. (Their allocation is bounded by the fuzz test, which runs them first.)
+    #[test]
+    fn headers_claiming_more_than_the_file_holds_are_refused() {
+        let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_corpus");
+        for (name, says) in [
+            ("tiff/crafted__100000x100000_raw.tif", "image too large for a file of 222 bytes"),
+            ("tiff/crafted__100000x100000_lzw.tif", "image too large for a file of 126 bytes"),
+            ("png/crafted__100000x100000.png", "image too large for a file of 74 bytes"),
+            ("tiff/crash__entry_count_beyond_file_a.tif", "corrupt TIFF: tag"),
+            ("tiff/crash__entry_count_beyond_file_b.tif", "corrupt TIFF: tag"),
+        ] {
+            let path = corpus.join(name);
+            let bytes = std::fs::read(&path).unwrap();
+            assert!(super::super::tiff_fast::decode(&bytes).is_none(), "{name}");
+            let e = decode_image(&path, &bytes).unwrap_err().to_string();
+            assert!(e.contains(says) && e.contains(name), "{name}: {e}");
+        }
     }
 
     #[test]

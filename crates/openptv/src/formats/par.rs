@@ -33,8 +33,10 @@ pub fn parse_control_par(path: &Path, text: &str) -> Result<ControlParams> {
             found: "0".into(),
         });
     }
-    let mut img = Vec::with_capacity(num_cams);
-    let mut cal = Vec::with_capacity(num_cams);
+    // Capacity bounded by the text: a huge num_cams must not allocate before it fails
+    // (each camera takes two tokens, each at least 2 bytes with its separator).
+    let mut img = Vec::with_capacity(num_cams.min(text.len() / 4));
+    let mut cal = Vec::with_capacity(num_cams.min(text.len() / 4));
     for cam in 1..=num_cams {
         img.push(
             t.next_str(&format!("image name of camera {cam}"))?
@@ -98,7 +100,7 @@ pub fn read_control_par(path: &Path) -> Result<ControlParams> {
 /// Parses `sequence.par` content: `num_cams` base names, then first and last frame.
 pub fn parse_sequence_par(path: &Path, text: &str, num_cams: usize) -> Result<SequenceParams> {
     let mut t = Tokens::new(path, text);
-    let mut names = Vec::with_capacity(num_cams);
+    let mut names = Vec::with_capacity(num_cams.min(text.len() / 2));
     for cam in 1..=num_cams {
         names.push(
             t.next_str(&format!("image base name of camera {cam}"))?
@@ -396,6 +398,17 @@ mod tests {
     const PTV: &str = "4\nimg/cam1.10002\ncal/cam1.tif\nimg/cam2.10002\ncal/cam2.tif\n\
         img/cam3.10002\ncal/cam3.tif\nimg/cam4.10002\ncal/cam4.tif\n1\n0\n1\n1280\n1024\n\
         0.012\n0.012\n0\n1\n1.33\n1.46\n6\n";
+
+    /// Found by the fuzz test (tests/fuzz_corpus/ptv_par/crash__num_cams_4294967296):
+    /// `Vec::with_capacity(num_cams)` asked for 103 GB and aborted the process.
+    #[test]
+    fn huge_num_cams_is_an_error_not_an_allocation() {
+        let text = PTV.replacen('4', "4294967296", 1);
+        let e = parse_control_par(Path::new("ptv.par"), &text).unwrap_err();
+        assert!(e.to_string().contains("ptv.par"), "{e}");
+        let e = parse_sequence_par(Path::new("sequence.par"), "a\n1\n2\n", usize::MAX);
+        assert!(e.is_err());
+    }
 
     #[test]
     fn reads_test_cavity_ptv_par() {

@@ -74,6 +74,65 @@ impl Ifd<'_> {
     }
 }
 
+/// Bytes per value of TIFF field type `typ` (TIFF 6 and BigTIFF types); `None`: unknown.
+fn type_size(typ: u16) -> Option<u64> {
+    Some(match typ {
+        1 | 2 | 6 | 7 => 1,
+        3 | 8 => 2,
+        4 | 9 | 11 | 13 => 4,
+        5 | 10 | 12 | 16 | 17 | 18 => 8,
+        _ => return None,
+    })
+}
+
+/// The first entry of a TIFF's first IFD whose values do not fit in the file, as (tag,
+/// count, bytes per value); `None` when all fit or `bytes` is not a (Big)TIFF. The `tiff`
+/// crate allocates an entry's values (16 bytes each, up to 256 MiB) before reading them,
+/// whatever the file's size: check this first.
+pub fn entry_beyond_file(bytes: &[u8]) -> Option<(u16, u64, u64)> {
+    let (le, big) = match bytes.get(..4)? {
+        [b'I', b'I', 42, 0] => (true, false),
+        [b'M', b'M', 0, 42] => (false, false),
+        [b'I', b'I', 43, 0] => (true, true),
+        [b'M', b'M', 0, 43] => (false, true),
+        _ => return None,
+    };
+    let f = Ifd { b: bytes, le };
+    let u64_at = |o: usize| -> Option<u64> {
+        let (a, b) = (u64::from(f.u32_at(o)?), u64::from(f.u32_at(o + 4)?));
+        Some(if le { a | (b << 32) } else { (a << 32) | b })
+    };
+    let len = bytes.len() as u64;
+    let (ifd, n, entry_size, inline) = if big {
+        let ifd = usize::try_from(u64_at(8)?).ok()?;
+        (ifd + 8, usize::try_from(u64_at(ifd)?).ok()?, 20, 8)
+    } else {
+        let ifd = f.u32_at(4)? as usize;
+        (ifd + 2, usize::from(f.u16_at(ifd)?), 12, 4)
+    };
+    for i in 0..n {
+        let e = ifd.checked_add(i.checked_mul(entry_size)?)?;
+        let (Some(tag), Some(typ)) = (f.u16_at(e), f.u16_at(e + 2)) else {
+            return None; // a truncated IFD: the decoder reports it
+        };
+        let Some(size) = type_size(typ) else { continue };
+        let (count, offset) = if big {
+            (u64_at(e + 4)?, u64_at(e + 12))
+        } else {
+            (u64::from(f.u32_at(e + 4)?), f.u32_at(e + 8).map(u64::from))
+        };
+        let total = count.saturating_mul(size);
+        if total <= inline {
+            continue;
+        }
+        let end = offset.map_or(u64::MAX, |o| o.saturating_add(total));
+        if end > len {
+            return Some((tag, count, size));
+        }
+    }
+    None
+}
+
 /// Decodes `bytes` if it is a TIFF this fast path handles; `None` otherwise (also for
 /// damaged files: the caller then decodes with the `image` crate and reports its error).
 pub fn decode(bytes: &[u8]) -> Option<FastTiff> {
@@ -137,6 +196,22 @@ pub fn decode_with(bytes: &[u8], buf: Vec<u8>) -> Option<FastTiff> {
         return None;
     }
     let total = row_bytes.checked_mul(h)?;
+    // Before allocating: the strips must lie in the file and be able to hold the pixels
+    // the header claims (uncompressed: byte for byte; LZW: at most `LZW_MAX_EXPANSION`
+    // bytes per byte), so a small file claiming a huge image allocates nothing.
+    let mut stored = 0usize;
+    for s in 0..nstrips {
+        let (off, cnt) = (offsets[s] as usize, counts[s] as usize);
+        stored += bytes.get(off..off.checked_add(cnt)?)?.len();
+    }
+    let most = if compression == 1 {
+        stored
+    } else {
+        stored.saturating_mul(LZW_MAX_EXPANSION)
+    };
+    if total > most {
+        return None;
+    }
     // Every byte is written below (the strips cover the image), so a recycled buffer is
     // used as it is. Strips are decoded in place, each writing up to SLACK bytes past its end (into the
     // next strip's place, decoded later, or the spare tail), so the buffer has SLACK more.
@@ -198,6 +273,9 @@ const MAX_CODES: usize = 4096;
 /// past the strip's end before the excess is dropped, and block copies write up to 16
 /// bytes past a string's end.
 const SLACK: usize = MAX_CODES + 16;
+/// The most bytes LZW decodes per byte of input: a code has at least 9 bits and stands
+/// for at most `MAX_CODES` bytes.
+pub const LZW_MAX_EXPANSION: usize = MAX_CODES * 8 / 9 + 1;
 
 /// Copies `len` bytes from `buf[src..]` to `buf[pos..]` where `src + len <= pos`, in
 /// 16-byte blocks: bytes past `src + len` that a block reads are never the ones the string

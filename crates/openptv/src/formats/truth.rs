@@ -73,7 +73,8 @@ pub fn parse_truth(path: &Path, text: &str) -> Result<Vec<TruthParticle>> {
             head.trim(),
         )
     })?;
-    let mut out = Vec::with_capacity(n);
+    // At most one particle per line: a count larger than the file must not allocate.
+    let mut out = Vec::with_capacity(n.min(text.len() / 8));
     let mut ncols = None;
     for (i, l) in lines {
         let line = i + 1;

@@ -24,7 +24,9 @@ pub fn load_trajectories(
             format!("first {first} is after last {last}"),
         ));
     }
-    let mut frames = Vec::with_capacity((last - first + 1) as usize);
+    // Grown as the files are read: a range of a million frames without files fails at its
+    // first missing file without allocating for all of them.
+    let mut frames = Vec::new();
     for frame in first..=last {
         let path = res_dir.join(result_name("ptv_is", frame));
         let rows = parse_links(&path, &read_text(&path)?, false)?;
