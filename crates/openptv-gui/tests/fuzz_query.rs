@@ -55,7 +55,10 @@ fn gui_query() {
     }
     std::fs::create_dir_all(exp_dir.join("img")).unwrap();
     let out = tmp.path().join("out");
-    copy_dir(&cavity().join("reference_liboptv/forward"), &out.join("res"));
+    copy_dir(
+        &cavity().join("reference_liboptv/forward"),
+        &out.join("res"),
+    );
     let addr = ADDR.parse().unwrap();
     let gui = Gui::with_out_root(
         Experiment::load(&exp_dir).unwrap(),

@@ -23,7 +23,9 @@ const TEXT_INPUTS: u64 = 4000;
 const IMAGE_INPUTS: u64 = 1500;
 
 fn dir(reader: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_corpus").join(reader)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fuzz_corpus")
+        .join(reader)
 }
 
 fn text(b: &[u8]) -> Cow<'_, str> {
@@ -85,12 +87,24 @@ text_reader!(
     |p, s| pyptv_par::parse_dumbbell_par(p, s).is_ok(),
     |p, s| calblock::parse_dumbbell_par(p, s).is_ok()
 );
-text_reader!(sortgrid_par, |p, s| pyptv_par::parse_sortgrid_par(p, s).is_ok());
-text_reader!(shaking_par, |p, s| pyptv_par::parse_shaking_par(p, s).is_ok());
-text_reader!(examine_par, |p, s| pyptv_par::parse_examine_par(p, s).is_ok());
-text_reader!(multi_planes_par, |p, s| pyptv_par::parse_multi_planes_par(p, s).is_ok());
-text_reader!(unsharp_mask_par, |p, s| pyptv_par::parse_unsharp_mask_par(p, s).is_ok());
-text_reader!(pft_version_par, |p, s| pyptv_par::parse_pft_version_par(p, s).is_ok());
+text_reader!(sortgrid_par, |p, s| pyptv_par::parse_sortgrid_par(p, s)
+    .is_ok());
+text_reader!(shaking_par, |p, s| pyptv_par::parse_shaking_par(p, s)
+    .is_ok());
+text_reader!(examine_par, |p, s| pyptv_par::parse_examine_par(p, s)
+    .is_ok());
+text_reader!(multi_planes_par, |p, s| pyptv_par::parse_multi_planes_par(
+    p, s
+)
+.is_ok());
+text_reader!(unsharp_mask_par, |p, s| pyptv_par::parse_unsharp_mask_par(
+    p, s
+)
+.is_ok());
+text_reader!(pft_version_par, |p, s| pyptv_par::parse_pft_version_par(
+    p, s
+)
+.is_ok());
 text_reader!(yaml, |p, s| yaml::parse_yaml(p, s).is_ok());
 text_reader!(ori, |p, s| ori::parse_ori(p, s).is_ok());
 text_reader!(addpar, |p, s| ori::parse_addpar(p, s).is_ok());
@@ -101,8 +115,18 @@ text_reader!(ptv_is, |p, s| results::parse_links(p, s, false).is_ok());
 text_reader!(added, |p, s| results::parse_links(p, s, true).is_ok());
 
 fn image_reader(reader: &str, corpus: &str, kind: Kind, target: impl Fn(&[u8]) -> bool) {
-    let r = fuzz(reader, &dir(corpus), kind, inputs(IMAGE_INPUTS), image_bound, target);
-    assert!(r.accepted > 0, "no input decoded: the seeds are not {corpus}");
+    let r = fuzz(
+        reader,
+        &dir(corpus),
+        kind,
+        inputs(IMAGE_INPUTS),
+        image_bound,
+        target,
+    );
+    assert!(
+        r.accepted > 0,
+        "no input decoded: the seeds are not {corpus}"
+    );
 }
 
 /// The TIFF fast path alone (camera TIFFs: grey, strips, LZW or none), into a fresh and
@@ -120,7 +144,9 @@ fn tiff_fast() {
 /// A TIFF as the pipeline reads it: the fast path, else the `image` crate.
 #[test]
 fn tiff() {
-    image_reader("tiff", "tiff", Kind::Tiff, |b| image::decode_image(Path::new(P), b).is_ok());
+    image_reader("tiff", "tiff", Kind::Tiff, |b| {
+        image::decode_image(Path::new(P), b).is_ok()
+    });
 }
 
 /// A TIFF through the `image` crate only (what the fast path declines).
@@ -133,7 +159,9 @@ fn tiff_crate() {
 
 #[test]
 fn png() {
-    image_reader("png", "png", Kind::Png, |b| image::decode_image(Path::new(P), b).is_ok());
+    image_reader("png", "png", Kind::Png, |b| {
+        image::decode_image(Path::new(P), b).is_ok()
+    });
 }
 
 /// Headerless 8-bit raw: the size comes from ptv.par (here the seeds' 64 x 12, and sizes

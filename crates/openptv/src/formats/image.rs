@@ -346,11 +346,26 @@ mod tests {
     fn headers_claiming_more_than_the_file_holds_are_refused() {
         let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_corpus");
         for (name, says) in [
-            ("tiff/crafted__100000x100000_raw.tif", "image too large for a file of 222 bytes"),
-            ("tiff/crafted__100000x100000_lzw.tif", "image too large for a file of 126 bytes"),
-            ("png/crafted__100000x100000.png", "image too large for a file of 74 bytes"),
-            ("tiff/crash__entry_count_beyond_file_a.tif", "corrupt TIFF: tag"),
-            ("tiff/crash__entry_count_beyond_file_b.tif", "corrupt TIFF: tag"),
+            (
+                "tiff/crafted__100000x100000_raw.tif",
+                "image too large for a file of 222 bytes",
+            ),
+            (
+                "tiff/crafted__100000x100000_lzw.tif",
+                "image too large for a file of 126 bytes",
+            ),
+            (
+                "png/crafted__100000x100000.png",
+                "image too large for a file of 74 bytes",
+            ),
+            (
+                "tiff/crash__entry_count_beyond_file_a.tif",
+                "corrupt TIFF: tag",
+            ),
+            (
+                "tiff/crash__entry_count_beyond_file_b.tif",
+                "corrupt TIFF: tag",
+            ),
         ] {
             let path = corpus.join(name);
             let bytes = std::fs::read(&path).unwrap();

@@ -597,7 +597,12 @@ fn mutate_tiff(rng: &mut Rng, b: &mut Vec<u8>, other: &[u8]) {
         _ => *rng.pick(INTERESTING_U32),
     };
     match rng.below(6) {
-        0 => wr16(b, e, le, *rng.pick(&[0u16, 1, 2, 3, 4, 5, 7, 11, 12, 13, 16, 17, 0xffff])),
+        0 => wr16(
+            b,
+            e,
+            le,
+            *rng.pick(&[0u16, 1, 2, 3, 4, 5, 7, 11, 12, 13, 16, 17, 0xffff]),
+        ),
         1 => {
             let v = extreme(rng);
             wr32(b, e + 4, le, v)
@@ -629,7 +634,14 @@ fn mutate_tiff(rng: &mut Rng, b: &mut Vec<u8>, other: &[u8]) {
         }
         _ => {
             // the tag itself
-            wr16(b, e, le, *rng.pick(&[254u16, 256, 257, 258, 259, 262, 273, 277, 278, 279, 284, 317, 322, 339]))
+            wr16(
+                b,
+                e,
+                le,
+                *rng.pick(&[
+                    254u16, 256, 257, 258, 259, 262, 273, 277, 278, 279, 284, 317, 322, 339,
+                ]),
+            )
         }
     }
 }
@@ -639,7 +651,11 @@ fn crc32(data: &[u8]) -> u32 {
     for &x in data {
         c ^= u32::from(x);
         for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ 0xedb8_8320 } else { c >> 1 };
+            c = if c & 1 != 0 {
+                (c >> 1) ^ 0xedb8_8320
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -912,6 +928,6 @@ pub fn fuzz(
 
 fn fnv(b: &[u8]) -> u64 {
     b.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| {
-        (h ^ u64::from(x)).wrapping_mul(0x1_0000_0001_b3)
+        (h ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3)
     })
 }
