@@ -3,7 +3,7 @@
 experiment in air without distortion and writes its tracks as our result files.
 
     /work/venv-lpt/bin/python tools/bench_openlpt.py EXP WORK [--threads 2]
-        [--preprocess mean|none] [--openptv BIN]
+        [--preprocess mean|none] [--unit-mm 1] [--openptv BIN]
 
 Steps (all files under WORK; EXP is only read):
 
@@ -11,16 +11,19 @@ Steps (all files under WORK; EXP is only read):
    x = xh - cc c0 / c2, y = yh - cc c1 / c2 in mm; pixel u = x / pix_x + imx / 2,
    v = imy / 2 - y / pix_y) become OpenLPT PINHOLE files (OpenCV convention: c' = R X + t,
    u = fx c'0 / c'2 + cx, v = fy c'1 / c'2 + cy) with R = diag(1, -1, -1) dm^T, t = -R X0,
-   fx = cc / pix_x, fy = cc / pix_y, cx = xh / pix_x + imx / 2, cy = imy / 2 - yh / pix_y and
-   zero distortion. Refused unless the experiment is in air (ptv.par's n1 = n2 = n3 = 1) and
-   the .addpar is the identity. Checked by projecting every ground-truth particle of the
-   first frame with OpenLPT's own `Camera.project`: the largest difference to truth's pixel
-   positions must stay below 0.01 px.
+   fx = cc / pix_x, fy = cc / pix_y, cx = xh / pix_x + imx / 2 - 0.5,
+   cy = imy / 2 - yh / pix_y - 0.5 and zero distortion (the -0.5: OpenLPT's 2D finder reports
+   centres 0.5 px smaller than liboptv / synth; measured on the first frame, asserted within
+   0.1 px on round spots). Refused unless the experiment is in air (ptv.par's
+   n1 = n2 = n3 = 1) and the .addpar is the identity. Checked by projecting every ground-truth
+   particle of the first frame with OpenLPT's own `Camera.project`: the largest difference to
+   truth's pixel positions - 0.5 must stay below 0.01 px.
 2. Images: symlinked as `.tif` (OpenLPT reads TIFF by name); with `--preprocess mean`,
    OpenLPT's own preprocessing (`modules.image_preprocessing`, the GUI's "Image
    Preprocessing": mean background over the sequence subtracted).
 3. Configuration (every value, with its reason, is printed and written to WORK/choices.txt).
-4. `pyopenlpt.run(config)`, timed (wall seconds, the whole run).
+4. `pyopenlpt.run(config)` (its output in WORK/openlpt.log), timed: wall and process cpu
+   seconds of the run; the long tracks its linear-fit test cut are counted from the log.
 5. OpenLPT's track CSV files become `rt_is.FRAME` / `ptv_is.FRAME` under WORK/res, scored
    with `openptv score` when `--openptv` is given.
 """
@@ -324,7 +327,9 @@ def main():
     off = detector_offset(pyopenlpt, work, exp, first, cfg)
     print(f"OpenLPT's 2D finder on frame {first}: median (finder - truth pixel) = "
           f"{off[0]:+.3f}, {off[1]:+.3f} px per camera 1 (camera files use {PIXEL_SHIFT:+g})")
-    assert max(abs(off[0] - PIXEL_SHIFT), abs(off[1] - PIXEL_SHIFT)) < 0.1, off
+    if not synth.get("realistic"):
+        # round spots on a flat background: the finder's convention shows undisturbed
+        assert max(abs(off[0] - PIXEL_SHIFT), abs(off[1] - PIXEL_SHIFT)) < 0.1, off
 
     # 4. run
     load0 = open("/proc/loadavg").read().split()[:3]
