@@ -13,7 +13,7 @@ Steps (all files under WORK; EXP is only read):
    u = fx c'0 / c'2 + cx, v = fy c'1 / c'2 + cy) with R = diag(1, -1, -1) dm^T, t = -R X0,
    fx = cc / pix_x, fy = cc / pix_y, cx = xh / pix_x + imx / 2 - 0.5,
    cy = imy / 2 - yh / pix_y - 0.5 and zero distortion (the -0.5: OpenLPT's 2D finder reports
-   centres 0.5 px smaller than liboptv / synth; measured on the first frame, asserted within
+   centres 0.5 px smaller than synth's truth pixels; measured on the first frame, asserted within
    0.1 px on round spots). Refused unless the experiment is in air (ptv.par's
    n1 = n2 = n3 = 1) and the .addpar is the identity. Checked by projecting every ground-truth
    particle of the first frame with OpenLPT's own `Camera.project`: the largest difference to
@@ -81,7 +81,7 @@ def csv(a):
     return ",".join(repr(float(x)) for x in a)
 
 
-# OpenLPT's 2D finder puts pixel centres half a pixel lower than liboptv / openptv synth
+# OpenLPT's 2D finder reports centres half a pixel lower than openptv synth's truth pixels
 # (measured in `detector_offset`: median -0.496 px in both axes on plane3 300): its camera
 # files are in its own pixel frame, so the principal point moves by this much.
 PIXEL_SHIFT = -0.5
