@@ -98,8 +98,9 @@ pub struct Args {
     /// or `minimum:R` (the sliding minimum over 2R+1 pixels, box-smoothed).
     #[arg(long, value_name = "FILTER", value_parser = parse_background)]
     pub background: Option<BackgroundFilter>,
-    /// Subtract each pixel's minimum over the frames (the static background: walls,
-    /// reflections) before IPR; also removes particles that hardly move.
+    /// Subtract the static background (walls, reflections, hot pixels: each pixel's
+    /// minimum over the frames where the pixel is static, its neighbours' where light
+    /// comes and goes) before IPR; only particles that do not move at all are removed.
     #[arg(long)]
     pub static_background: bool,
     /// Also write stb_points.csv (per track point: intensity, width, per-camera

@@ -257,12 +257,12 @@ pub struct DenseOptions {
     /// same frames first ([`crate::calibration::vsc`]); the refined calibrations are used
     /// when more particles agree to 1 px with them. Default true.
     pub self_calibrate: bool,
-    /// Subtract each pixel's minimum over the run's frames (per camera) after the
-    /// preprocessing, when the run has at least 3 frames: what does not move (walls,
-    /// reflections, hot pixels) is removed, a particle only where it stays on the same
-    /// pixel in every frame. Default false: on test_cavity's 5 frames it also removed
-    /// the slow particles (STB kept 781 instead of 1 302 particles per frame,
-    /// `docs/stb.md`).
+    /// Subtract the static background after the preprocessing, when the run has at
+    /// least 3 frames ([`subtract_temporal_minimum`]): each pixel's minimum over the
+    /// frames where that pixel is static (walls, reflections, hot pixels), its static
+    /// neighbours' elsewhere, so slow particles keep their light. Default false (not yet
+    /// checked on test_cavity's real images; on realistic synthetic images it cuts the
+    /// ghosts 3-5 x, `docs/stb.md`).
     pub static_background: bool,
     /// How the background is removed when `ptv.par`'s highpass flag is set.
     pub background: BackgroundFilter,
@@ -394,20 +394,105 @@ pub fn read_preprocessed_frames(
     Ok((frames, sat))
 }
 
-/// Subtracts from every image (`frames[t][camera]`) its camera's per-pixel minimum over
-/// the frames.
-pub fn subtract_temporal_minimum(frames: &mut [Vec<Vec<f32>>]) {
+/// Pixels of a static structure hold a temporal median within this many noise sigmas of
+/// their temporal minimum (noise alone: ~1.6 sigmas over 12 frames).
+pub const STATIC_MEDIAN_SIGMAS: f32 = 3.0;
+/// Half size of the window over which a pixel that is not static takes the static
+/// background of its neighbours, pixels.
+pub const STATIC_FILL_RADIUS: usize = 4;
+
+/// Subtracts from every image (`frames[t][camera]`, `width x height` row-major) its
+/// camera's static background: the per-pixel minimum over the frames where that pixel is
+/// static (its temporal median within [`STATIC_MEDIAN_SIGMAS`] noise sigmas of its minimum:
+/// walls, reflections, hot pixels, the floor), elsewhere (light that comes and goes: a
+/// particle passing slowly) the mean static background of the static pixels within
+/// [`STATIC_FILL_RADIUS`], so that slow particles keep their light. The noise sigma is
+/// read from the differences of the first two frames (1.4826 MAD / sqrt 2, over the
+/// pixels a highpass did not clip to 0).
+pub fn subtract_temporal_minimum(frames: &mut [Vec<Vec<f32>>], width: usize, height: usize) {
     let Some(first) = frames.first() else { return };
     let ncam = first.len();
+    let nf = frames.len();
     for k in 0..ncam {
-        let mut min = frames[0][k].clone();
-        for f in frames.iter().skip(1) {
-            for (m, &v) in min.iter_mut().zip(&f[k]) {
-                *m = m.min(v);
+        let npx = frames[0][k].len();
+        if npx != width * height || frames.iter().any(|f| f[k].len() != npx) {
+            continue;
+        }
+        let noise = if nf >= 2 {
+            // Pixels clipped at 0 by a highpass carry no noise: left out.
+            let mut d: Vec<f32> = frames[0][k]
+                .iter()
+                .zip(&frames[1][k])
+                .filter(|(a, b)| **a > 0.0 && **b > 0.0)
+                .map(|(a, b)| (a - b).abs())
+                .collect();
+            if d.is_empty() {
+                0.0
+            } else {
+                let mid = d.len() / 2;
+                let (_, m, _) = d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+                1.4826 * *m / std::f32::consts::SQRT_2
+            }
+        } else {
+            0.0
+        };
+        let mut min = vec![0.0f32; npx];
+        let mut is_static = vec![false; npx];
+        let mut col = vec![0.0f32; nf];
+        for p in 0..npx {
+            for (c, f) in col.iter_mut().zip(frames.iter()) {
+                *c = f[k][p];
+            }
+            let (_, med, _) = col.select_nth_unstable_by(nf / 2, |a, b| a.total_cmp(b));
+            let med = *med;
+            let mn = col.iter().copied().fold(f32::INFINITY, f32::min);
+            min[p] = mn;
+            is_static[p] = med - mn <= STATIC_MEDIAN_SIGMAS * noise.max(0.5);
+        }
+        // Box sums of the static minimum and of the static mask (integral images).
+        let (w, h) = (width, height);
+        let mut sum = vec![0.0f64; (w + 1) * (h + 1)];
+        let mut cnt = vec![0u32; (w + 1) * (h + 1)];
+        for y in 0..h {
+            for x in 0..w {
+                let p = y * w + x;
+                let (v, c) = if is_static[p] {
+                    (min[p] as f64, 1)
+                } else {
+                    (0.0, 0)
+                };
+                let i = (y + 1) * (w + 1) + x + 1;
+                sum[i] = v + sum[i - 1] + sum[i - (w + 1)] - sum[i - (w + 1) - 1];
+                cnt[i] = c + cnt[i - 1] + cnt[i - (w + 1)] - cnt[i - (w + 1) - 1];
+            }
+        }
+        let r = STATIC_FILL_RADIUS;
+        let floor = {
+            let mut m: Vec<f32> = min.clone();
+            let mid = m.len() / 2;
+            *m.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
+        };
+        let mut bg = min;
+        for y in 0..h {
+            for x in 0..w {
+                let p = y * w + x;
+                if is_static[p] {
+                    continue;
+                }
+                let (x0, x1, y0, y1) = (
+                    x.saturating_sub(r),
+                    (x + r + 1).min(w),
+                    y.saturating_sub(r),
+                    (y + r + 1).min(h),
+                );
+                let at = |yy: usize, xx: usize| yy * (w + 1) + xx;
+                let s = sum[at(y1, x1)] - sum[at(y0, x1)] - sum[at(y1, x0)] + sum[at(y0, x0)];
+                let c = cnt[at(y1, x1)] + cnt[at(y0, x0)] - cnt[at(y0, x1)] - cnt[at(y1, x0)];
+                bg[p] = if c > 0 { (s / c as f64) as f32 } else { floor };
             }
         }
         for f in frames.iter_mut() {
-            for (v, &m) in f[k].iter_mut().zip(&min) {
+            for (v, &m) in f[k].iter_mut().zip(&bg) {
                 *v -= m;
             }
         }
@@ -481,7 +566,7 @@ fn read_dense_frames(
         _ => read_preprocessed_frames(exp, first, last, &opts.detect)?,
     };
     if opts.static_background && frames.len() >= 3 {
-        subtract_temporal_minimum(&mut frames);
+        subtract_temporal_minimum(&mut frames, exp.control.imx, exp.control.imy);
     }
     Ok((frames, sat))
 }
@@ -967,5 +1052,61 @@ mod tests {
         assert!(e.contains("chunk.json") && e.contains("3 entries"), "{e}");
         std::fs::write(&path, "{").unwrap();
         assert!(read_stb_chunk(&path).is_err());
+    }
+
+    /// The static background goes (a wall, a hot pixel), a slow particle stays: it moves
+    /// 0.15 px per frame (1.7 px over the frames), so its light comes and goes at every pixel
+    /// it covers and it keeps it, where the plain per-pixel minimum takes much of it away.
+    #[test]
+    fn static_background_keeps_slow_particles() {
+        let (w, h, nf) = (24usize, 24usize, 12usize);
+        let spot = |x: f64, y: f64, px: usize, py: usize| {
+            let d2 = (px as f64 + 0.5 - x).powi(2) + (py as f64 + 0.5 - y).powi(2);
+            60.0 * (-d2 / 2.0).exp()
+        };
+        let mut frames: Vec<Vec<Vec<f32>>> = (0..nf)
+            .map(|t| {
+                let mut img = vec![0.0f32; w * h];
+                for y in 0..h {
+                    for x in 0..w {
+                        let wall = if x < 5 { 50.0 } else { 0.0 };
+                        let hot = if (x, y) == (10, 4) { 80.0 } else { 0.0 };
+                        // Deterministic "noise" of +-1 grey.
+                        let n = (((x * 7 + y * 13 + t * 5) % 3) as f64) - 1.0;
+                        img[y * w + x] =
+                            (10.0 + wall + hot + n + spot(12.0 + 0.15 * t as f64, 15.0, x, y))
+                                as f32;
+                    }
+                }
+                vec![img]
+            })
+            .collect();
+        let before = frames.clone();
+        subtract_temporal_minimum(&mut frames, w, h);
+        let at = |f: &[Vec<Vec<f32>>], t: usize, x: usize, y: usize| f[t][0][y * w + x];
+        // The wall and the hot pixel are gone (within the noise).
+        for t in 0..nf {
+            assert!(
+                at(&frames, t, 2, 10).abs() <= 2.5,
+                "wall {}",
+                at(&frames, t, 2, 10)
+            );
+            assert!(
+                at(&frames, t, 10, 4).abs() <= 2.5,
+                "hot {}",
+                at(&frames, t, 10, 4)
+            );
+        }
+        // The particle's brightest pixel in the middle frame keeps most of its light.
+        let t = nf / 2;
+        let x = (12.0 + 0.15 * t as f64) as usize;
+        let kept = at(&frames, t, x, 15);
+        let raw = at(&before, t, x, 15) - 10.0;
+        assert!(kept >= 0.8 * raw, "kept {kept} of {raw}");
+        // The plain minimum over the frames would have taken much of it.
+        let min = (0..nf)
+            .map(|u| at(&before, u, x, 15))
+            .fold(f32::INFINITY, f32::min);
+        assert!(at(&before, t, x, 15) - min < 0.8 * raw);
     }
 }
