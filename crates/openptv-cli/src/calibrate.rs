@@ -142,8 +142,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let mut start = old;
             if let Some((rows, clicks)) = &man {
                 if args.init == Init::Clicks {
-                    let (pose, res) = setup.pose_from_clicks(&start, &rows[cam], &clicks[cam])?;
-                    start = pose;
+                    start = setup.pose_from_clicks(&start, &rows[cam], &clicks[cam])?;
+                    let res = setup.click_residuals(&start, &rows[cam], &clicks[cam])?;
                     println!(
                         "cam{}: pose from 4 clicks, click residuals {} px",
                         cam + 1,

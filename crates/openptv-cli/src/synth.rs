@@ -78,7 +78,6 @@ const BACKGROUND_FRAMES: i32 = 10;
 /// The static background of each of `n` cameras of `imx x imy` pixels from the images of
 /// experiment `src` (camera `k` uses the source's camera `k mod m`).
 fn backgrounds(src: &Path, n: usize, imx: usize, imy: usize) -> anyhow::Result<Vec<Vec<f32>>> {
-    use openptv::formats::image::read_image_sized;
     let exp = Experiment::load(src)
         .with_context(|| format!("{}: loading the background source", src.display()))?;
     let (w, h) = (exp.control.imx, exp.control.imy);
@@ -91,11 +90,13 @@ fn backgrounds(src: &Path, n: usize, imx: usize, imy: usize) -> anyhow::Result<V
     for cam in 0..m.min(n) {
         let mut frames = Vec::new();
         for f in seq.first..=last {
-            let path = exp.image_path(cam, f);
-            let img = read_image_sized(&path, w, h)
-                .with_context(|| format!("{}: reading a background frame", path.display()))?
-                .into_u8_pyptv();
-            frames.push(img.into_data());
+            let img = exp.read_camera_image(cam, f).with_context(|| {
+                format!(
+                    "{}: reading a background frame",
+                    exp.image_path(cam, f).display()
+                )
+            })?;
+            frames.push(img.into_u8_pyptv().into_data());
         }
         let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();
         let bg = synth::realistic::static_background(&refs, w, h).with_context(|| {

@@ -297,36 +297,7 @@ impl Gui {
         s: &CalibSetup,
         cam: usize,
     ) -> Result<TargetParams, Response> {
-        let mut t = s.detect_plate.clone();
-        if let Some(g) = num::<i32>(q, "gvthres")? {
-            if !(0..=65535).contains(&g) {
-                return Err(Response::error(
-                    400,
-                    format!("gvthres {g}: must be 0..65535"),
-                ));
-            }
-            if let Some(slot) = t.gvthres.get_mut(cam) {
-                *slot = g;
-            }
-        }
-        for (key, field) in [
-            ("discont", &mut t.discont),
-            ("nnmin", &mut t.nnmin),
-            ("nnmax", &mut t.nnmax),
-            ("nxmin", &mut t.nxmin),
-            ("nxmax", &mut t.nxmax),
-            ("nymin", &mut t.nymin),
-            ("nymax", &mut t.nymax),
-            ("sumg_min", &mut t.sumg_min),
-        ] {
-            if let Some(v) = num::<i32>(q, key)? {
-                if v < 0 {
-                    return Err(Response::error(400, format!("{key} {v}: must be >= 0")));
-                }
-                *field = v;
-            }
-        }
-        Ok(t)
+        crate::with_target_overrides(s.detect_plate.clone(), q, cam)
     }
 
     /// `POST /api/calib/detect?cam=C[&hp=0|1][&gvthres=..&discont=..]`: the detection on
@@ -424,11 +395,9 @@ impl Gui {
             None | Some("raw") => s
                 .raw_orientation(&start, &rows, &clicks)
                 .map_err(calib_error)?,
-            Some("pose") => {
-                s.pose_from_clicks(&start, &rows, &clicks)
-                    .map_err(calib_error)?
-                    .0
-            }
+            Some("pose") => s
+                .pose_from_clicks(&start, &rows, &clicks)
+                .map_err(calib_error)?,
             Some(m) => {
                 return Err(Response::error(
                     400,
@@ -438,8 +407,9 @@ impl Gui {
         };
         self.set_working(&s, cam, Some(cal))?;
         // How far each click lies from its point projected with the new orientation.
-        let fix4 = s.manual_fix(&rows).map_err(calib_error)?;
-        let res = openptv::calibration::click_residuals_px(&cal, &s.control, &fix4, &clicks);
+        let res = s
+            .click_residuals(&cal, &rows, &clicks)
+            .map_err(calib_error)?;
         Ok(Response::json(
             200,
             &json!({ "cam": cam, "calibration": cal_json(&cal), "click_residuals_px": res }),

@@ -217,6 +217,45 @@ fn num<T: std::str::FromStr>(q: &Query, key: &str) -> Result<Option<T>, Response
     }
 }
 
+/// Detection parameters `t` (`targ_rec.par` or `detect_plate.par`) with the values the
+/// query gives in their place: `gvthres` (camera `cam`'s, 0..65535) and the sizes and sums
+/// (`discont`, `nnmin` .. `nymax`, `sumg_min`, each >= 0). A value out of range is a 400.
+pub(crate) fn with_target_overrides(
+    mut t: openptv::params::TargetParams,
+    q: &Query,
+    cam: usize,
+) -> Result<openptv::params::TargetParams, Response> {
+    if let Some(g) = num::<i32>(q, "gvthres")? {
+        if !(0..=65535).contains(&g) {
+            return Err(Response::error(
+                400,
+                format!("gvthres {g}: must be 0..65535"),
+            ));
+        }
+        if let Some(slot) = t.gvthres.get_mut(cam) {
+            *slot = g;
+        }
+    }
+    for (key, field) in [
+        ("discont", &mut t.discont),
+        ("nnmin", &mut t.nnmin),
+        ("nnmax", &mut t.nnmax),
+        ("nxmin", &mut t.nxmin),
+        ("nxmax", &mut t.nxmax),
+        ("nymin", &mut t.nymin),
+        ("nymax", &mut t.nymax),
+        ("sumg_min", &mut t.sumg_min),
+    ] {
+        if let Some(v) = num::<i32>(q, key)? {
+            if v < 0 {
+                return Err(Response::error(400, format!("{key} {v}: must be >= 0")));
+            }
+            *field = v;
+        }
+    }
+    Ok(t)
+}
+
 fn need<T: std::str::FromStr>(q: &Query, key: &str) -> Result<T, Response> {
     num(q, key)?.ok_or_else(|| Response::error(400, format!("missing query parameter {key}")))
 }
@@ -495,33 +534,7 @@ impl Gui {
         q: &Query,
         cam: usize,
     ) -> Result<openptv::params::TargetParams, Response> {
-        let mut t = self.exp().targets.clone();
-        if let Some(g) = num::<i32>(q, "gvthres")? {
-            if !(0..=65535).contains(&g) {
-                return Err(Response::error(
-                    400,
-                    format!("gvthres {g}: must be 0..65535"),
-                ));
-            }
-            if let Some(slot) = t.gvthres.get_mut(cam) {
-                *slot = g;
-            }
-        }
-        for (key, field) in [
-            ("discont", &mut t.discont),
-            ("nnmin", &mut t.nnmin),
-            ("nnmax", &mut t.nnmax),
-            ("nxmin", &mut t.nxmin),
-            ("nxmax", &mut t.nxmax),
-            ("nymin", &mut t.nymin),
-            ("nymax", &mut t.nymax),
-            ("sumg_min", &mut t.sumg_min),
-        ] {
-            if let Some(v) = num::<i32>(q, key)? {
-                *field = v;
-            }
-        }
-        Ok(t)
+        with_target_overrides(self.exp().targets.clone(), q, cam)
     }
 
     fn points(&self, q: &Query) -> Result<Response, Response> {

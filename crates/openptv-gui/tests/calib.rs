@@ -260,8 +260,11 @@ fn clicks_raw_orientation_and_live_projection() {
         "/api/calib/init?cam=2&method=pose",
         &json!({ "points": pts }),
     ));
-    let (pose, res) = setup
+    let pose = setup
         .pose_from_clicks(&want, &man.rows[2], &clicks[2])
+        .unwrap();
+    let res = setup
+        .click_residuals(&pose, &man.rows[2], &clicks[2])
         .unwrap();
     assert!(close(cal_values(&r["calibration"]), values(&pose)));
     assert!(res.iter().all(|&d| d < 5.0), "{res:?}");

@@ -622,19 +622,33 @@ impl CalibSetup {
     /// The initial pose from the 4 manual points alone
     /// ([`pose_from_points`](crate::calibration::pose_from_points): perspective-n-point, then
     /// refraction): `start`'s exterior is ignored (a default `.ori` works), its interior
-    /// orientation and glass vector are used. Returns the calibration and the distance of
-    /// each click from its point's projection, pixels.
+    /// orientation and glass vector are used.
     pub fn pose_from_clicks(
         &self,
         start: &Calibration,
         rows: &[usize; 4],
         clicks: &[(f64, f64); 4],
-    ) -> Result<(Calibration, Vec<f64>)> {
+    ) -> Result<Calibration> {
         let fix4 = self.manual_fix(rows)?;
-        let cal = crate::calibration::pose_from_points(start, &self.control, &fix4, clicks)
-            .map_err(CalibrateError::Pose)?;
-        let res = crate::calibration::click_residuals_px(&cal, &self.control, &fix4, clicks);
-        Ok((cal, res))
+        crate::calibration::pose_from_points(start, &self.control, &fix4, clicks)
+            .map_err(CalibrateError::Pose)
+    }
+
+    /// The distance of each click from the projection of its point (`man_ori.par` rows)
+    /// with `cal`, pixels.
+    pub fn click_residuals(
+        &self,
+        cal: &Calibration,
+        rows: &[usize; 4],
+        clicks: &[(f64, f64); 4],
+    ) -> Result<Vec<f64>> {
+        let fix4 = self.manual_fix(rows)?;
+        Ok(crate::calibration::click_residuals_px(
+            cal,
+            &self.control,
+            &fix4,
+            clicks,
+        ))
     }
 
     /// sortgrid + orient (liboptv's, or the robust mode) of camera `start` against the
